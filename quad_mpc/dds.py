@@ -1,0 +1,55 @@
+"""DDS confinement: every quad_mpc entry point keeps ROS 2 traffic on loopback by default.
+
+Default Fast DDS binds UDP sockets on every interface and multicasts on all of them, and
+``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` alone still opens sockets on external interfaces.
+The packaged profile (``resources/fastdds_loopback.xml``) disables the builtin transports and
+whitelists 127.0.0.1 plus shared memory.
+
+Opt-out (documented in the README): ``QUAD_MPC_DDS_PROFILE=system`` leaves the DDS environment
+exactly as the user set it; ``QUAD_MPC_DDS_PROFILE=/path/profile.xml`` selects another profile.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import MutableMapping
+
+PROFILE_ENV = "QUAD_MPC_DDS_PROFILE"
+_PROFILE = Path(__file__).resolve().parent / "resources" / "fastdds_loopback.xml"
+
+
+def loopback_profile_path() -> Path:
+    """Path of the packaged loopback-only Fast DDS profile."""
+    return _PROFILE
+
+
+def configure_dds(environ: MutableMapping[str, str] | None = None) -> str:
+    """Select the DDS profile for this process (call before ``rclpy.init``).
+
+    Parameters
+    ----------
+    environ : mapping, optional
+        Environment to modify (default ``os.environ``, which also updates the C environment
+        that Fast DDS reads when the first participant is created).
+
+    Returns
+    -------
+    str
+        The profile in use, or ``"system"`` when the user opted out.
+    """
+    env = os.environ if environ is None else environ
+    choice = env.get(PROFILE_ENV, "").strip()
+    if choice.lower() == "system":
+        return "system"
+    profile = Path(choice).expanduser() if choice else _PROFILE
+    if not profile.is_file():
+        raise FileNotFoundError(f"{PROFILE_ENV}={choice!r}: no such profile file")
+    env["FASTDDS_DEFAULT_PROFILES_FILE"] = str(profile)
+    env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(profile)  # pre-2.x Fast DDS name
+    env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    # A discovery range/localhost-only setting would make rmw add its own transports and peers on
+    # top of the profile; the profile alone is what was verified to stay on loopback.
+    env.pop("ROS_LOCALHOST_ONLY", None)
+    env.pop("ROS_AUTOMATIC_DISCOVERY_RANGE", None)
+    return str(profile)

@@ -1,0 +1,59 @@
+#!/usr/bin/env bash
+# Create (or refresh) the project's environment and build the workspace. Idempotent and fast when
+# nothing changed: the venv is rebuilt only when requirements.txt/constraints.txt change, colcon
+# runs only when a build input changed (Python sources are symlinked, so editing them needs no
+# rebuild).
+#
+#   scripts/bootstrap.sh            # .venv + build into install/
+#   QUAD_MPC_PYTHON=python3.11 ...  # choose the interpreter (default: python3.11, else python3)
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$ROOT"
+VENV="$ROOT/.venv"
+PY="${QUAD_MPC_PYTHON:-$(command -v python3.11 || command -v python3)}"
+
+log() { printf '[bootstrap] %s\n' "$*" >&2; }
+
+hash_of() { cat "$@" 2>/dev/null | sha256sum | cut -d" " -f1 || true; }
+
+# ---------------------------------------------------------------- 1. virtual environment
+req_hash="$(hash_of requirements.txt constraints.txt)"
+if [ ! -x "$VENV/bin/python" ] || [ "$(cat "$VENV/.quad_mpc_requirements" 2>/dev/null)" != "$req_hash" ]; then
+  if [ ! -x "$VENV/bin/python" ]; then
+    "$PY" -c 'import sys; assert sys.version_info[:2] == (3, 11), sys.version' || {
+      log "Python 3.11 is required (the ROS 2 Jazzy wheels are cp311); set QUAD_MPC_PYTHON"; exit 1; }
+    log "creating $VENV"
+    "$PY" -m venv "$VENV"
+  fi
+  log "installing pinned packages (requirements.txt + constraints.txt)"
+  "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check \
+      -r requirements.txt -c constraints.txt
+  echo "$req_hash" > "$VENV/.quad_mpc_requirements"
+else
+  log "environment up to date"
+fi
+
+# ---------------------------------------------------------------- 2. colcon build
+# The wheels install CMake configs under <venv>/share/<pkg>/cmake and the ament index under
+# <venv>/share/ament_index: both prefix paths must include the venv.
+export CMAKE_PREFIX_PATH="$VENV${CMAKE_PREFIX_PATH:+:$CMAKE_PREFIX_PATH}"
+export AMENT_PREFIX_PATH="$VENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
+export PATH="$VENV/bin:$PATH"
+build_inputs=(package.xml setup.py setup.cfg resource/quad_mpc quad_msgs/package.xml
+              quad_msgs/CMakeLists.txt quad_msgs/cmake/*.cmake quad_msgs/msg/*.msg
+              config/*.yaml config/scenarios/*.yaml)
+build_hash="$( (echo "$req_hash"; ls -1 "${build_inputs[@]}" 2>/dev/null || true; hash_of "${build_inputs[@]}") | sha256sum | cut -d' ' -f1)"
+if [ -f install/setup.bash ] && [ "$(cat install/.quad_mpc_build 2>/dev/null)" = "$build_hash" ]; then
+  log "build up to date (install/)"
+else
+  log "colcon build (quad_msgs, quad_mpc)"
+  start=$(date +%s)
+  # colcon does not descend into a directory that is itself a package: name quad_msgs explicitly.
+  "$VENV/bin/colcon" --log-base log build --base-paths . quad_msgs --symlink-install \
+      --event-handlers console_cohesion- status- \
+      --cmake-args -DBUILD_TESTING=OFF -DPython3_EXECUTABLE="$VENV/bin/python" \
+      > log/colcon-build.txt 2>&1 || {
+        mkdir -p log; tail -n 60 log/colcon-build.txt >&2; log "colcon build failed (log/colcon-build.txt)"; exit 1; }
+  echo "$build_hash" > install/.quad_mpc_build
+  log "built in $(( $(date +%s) - start )) s"
+fi

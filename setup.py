@@ -1,0 +1,37 @@
+"""ament_python package quad_mpc: the Python packages quad_mpc (controller, nodes, tools) and
+quad_sim (plant). Build with colcon: ``colcon build --base-paths . quad_msgs``."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "quad_mpc"
+EXECUTABLES = {
+    "sim_node": "quad_mpc.nodes.sim_node:main",
+    "mpc_node": "quad_mpc.nodes.mpc_node:main",
+    "reference_node": "quad_mpc.nodes.reference_node:main",
+    "recorder_node": "quad_mpc.nodes.recorder_node:main",
+    "replay": "quad_mpc.tools.replay:main",
+    "analyze": "quad_mpc.tools.analyze:main",
+    "reproduce": "quad_mpc.tools.reproduce:main",
+}
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(include=["quad_mpc", "quad_mpc.*", "quad_sim", "quad_sim.*"]),
+    package_data={"quad_mpc": ["resources/*.xml"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/config/scenarios", glob("config/scenarios/*.yaml")),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=False,
+    maintainer="quad_mpc maintainers",
+    maintainer_email="maintainers@quad-mpc.dev",
+    description="Quadcopter linear MPC (OSQP) over ROS 2: plant, controller, reference, recorder.",
+    license="Apache-2.0",
+    entry_points={"console_scripts": [f"{k} = {v}" for k, v in EXECUTABLES.items()]},
+)
