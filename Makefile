@@ -1,0 +1,24 @@
+# The README's two commands are `make demo` and `make test`; both set everything up by themselves
+# (scripts/bootstrap.sh: pinned .venv + colcon build, idempotent).
+.PHONY: demo full test test-core build bench clean
+
+demo:            ## the main job: paper Table 2 scenarios through the ROS graph, recorded + analysed
+	scripts/run.sh reproduce
+
+full:            ## the full set: Table 2 + Figure 2 (N sweep) + Figure 3 (disturbance sweep)
+	scripts/run.sh reproduce --full
+
+test:            ## the whole test suite
+	scripts/run.sh python -m pytest test
+
+test-core:       ## only the ROS-free core tests
+	scripts/run.sh python -m pytest test/core
+
+build:
+	scripts/bootstrap.sh
+
+bench:           ## speed figures (printed, not asserted)
+	scripts/run.sh sh -c 'for b in bench/bench_*.py; do python "$$b" || exit 1; done'
+
+clean:
+	rm -rf build install log

@@ -1,0 +1,237 @@
+"""The one place where ROS messages and numpy arrays meet.
+
+Every message <-> array conversion of the project lives here (nodes and tools import these
+functions; nothing else touches message fields of quad_msgs). Frame conversion (NED -> ENU for
+the standard mirror messages) is delegated to :mod:`quad_mpc.frames`.
+
+Inbound conversions validate: wrong sizes, out-of-range indices and non-finite values raise
+:class:`quad_sim.errors.ConfigError` with the reason, so a node can log it and keep its last good
+data instead of feeding garbage to the estimator or the solver.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Odometry, Path
+from quad_msgs.msg import ControlInput, Measurement, MpcStatus, QuadState, ReferenceTrajectory
+
+from quad_mpc import frames
+from quad_sim.errors import ConfigError
+from quad_sim.state import NX
+
+WORLD_NED = "world_ned"
+WORLD_ENU = "map"          # REP 105 world frame for viewers
+BODY_FLU = "base_link"     # REP 105 body frame
+
+#: Reject values beyond this magnitude as absurd (positions, rates, ...): far outside anything
+#: the simulated vehicle can reach, but well inside float range so arithmetic stays finite.
+ABSURD = 1.0e6
+
+
+# ---------------------------------------------------------------------------- time
+def ns_to_time(ns: int) -> Time:
+    """Integer nanoseconds -> builtin_interfaces/Time."""
+    ns = int(ns)
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def time_to_ns(stamp: Time) -> int:
+    """builtin_interfaces/Time -> integer nanoseconds."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def seconds_to_ns(t: float) -> int:
+    """Seconds -> integer nanoseconds (rounded), the project's exact time representation."""
+    return int(round(float(t) * 1e9))
+
+
+def _finite(name: str, a: np.ndarray, limit: float = ABSURD) -> np.ndarray:
+    if not np.all(np.isfinite(a)):
+        raise ConfigError(f"{name} contains non-finite values: {a.tolist()}")
+    if np.any(np.abs(a) > limit):
+        raise ConfigError(f"{name} has absurd values (|v| > {limit:g}): {a.tolist()}")
+    return a
+
+
+# ---------------------------------------------------------------------------- state
+def state_to_msg(x: Sequence[float], stamp_ns: int,
+                 rotor_speeds: Sequence[float] = (0.0, 0.0, 0.0, 0.0)) -> QuadState:
+    """12-element NED/FRD state -> quad_msgs/QuadState."""
+    s = [float(v) for v in x]
+    msg = QuadState()
+    msg.header.stamp = ns_to_time(stamp_ns)
+    msg.header.frame_id = WORLD_NED
+    msg.position.x, msg.position.y, msg.position.z = s[0:3]
+    msg.velocity.x, msg.velocity.y, msg.velocity.z = s[3:6]
+    msg.euler.x, msg.euler.y, msg.euler.z = s[6:9]
+    msg.body_rates.x, msg.body_rates.y, msg.body_rates.z = s[9:12]
+    msg.rotor_speeds = [float(w) for w in rotor_speeds]
+    return msg
+
+
+def msg_to_state(msg: QuadState) -> np.ndarray:
+    """quad_msgs/QuadState -> state (12,), validated finite."""
+    x = np.array([msg.position.x, msg.position.y, msg.position.z,
+                  msg.velocity.x, msg.velocity.y, msg.velocity.z,
+                  msg.euler.x, msg.euler.y, msg.euler.z,
+                  msg.body_rates.x, msg.body_rates.y, msg.body_rates.z], dtype=float)
+    return _finite("state", x)
+
+
+# ---------------------------------------------------------------------------- measurement
+def measurement_to_msg(indices: Sequence[int], values: Sequence[float],
+                       stamp_ns: int) -> Measurement:
+    """Measured state components -> quad_msgs/Measurement."""
+    msg = Measurement()
+    msg.header.stamp = ns_to_time(stamp_ns)
+    msg.header.frame_id = WORLD_NED
+    msg.indices = bytes(int(i) for i in indices)
+    msg.values = [float(v) for v in values]
+    return msg
+
+
+def msg_to_measurement(msg: Measurement,
+                       expected: Sequence[int] | None = None) -> tuple[tuple[int, ...], np.ndarray]:
+    """quad_msgs/Measurement -> (indices, values (k,)), validated.
+
+    Parameters
+    ----------
+    expected : sequence of int, optional
+        The indices the consumer was configured for; a different set is rejected.
+    """
+    idx = tuple(int(i) for i in msg.indices)
+    vals = np.array(msg.values, dtype=float)
+    if len(idx) != len(vals):
+        raise ConfigError(f"measurement has {len(idx)} indices but {len(vals)} values")
+    if not idx:
+        raise ConfigError("measurement is empty")
+    if any(i < 0 or i >= NX for i in idx) or len(set(idx)) != len(idx):
+        raise ConfigError(f"measurement indices must be distinct and in 0..{NX - 1}, got {idx}")
+    if expected is not None and idx != tuple(expected):
+        raise ConfigError(f"measurement indices {idx} differ from the configured {tuple(expected)}")
+    return idx, _finite("measurement", vals)
+
+
+# ---------------------------------------------------------------------------- control
+def control_to_msg(u: Sequence[float], stamp_ns: int, valid_until_ns: int) -> ControlInput:
+    """Input (4,) -> quad_msgs/ControlInput answering the measurement stamped ``stamp_ns``."""
+    msg = ControlInput()
+    msg.header.stamp = ns_to_time(stamp_ns)
+    msg.header.frame_id = "base_frd"
+    msg.u1, msg.u2, msg.u3, msg.u4 = (float(v) for v in u)
+    msg.valid_until = ns_to_time(valid_until_ns)
+    return msg
+
+
+def msg_to_control(msg: ControlInput) -> np.ndarray:
+    """quad_msgs/ControlInput -> u (4,), validated finite (bounds are the consumer's job)."""
+    return _finite("control", np.array([msg.u1, msg.u2, msg.u3, msg.u4], dtype=float))
+
+
+# ---------------------------------------------------------------------------- reference
+def reference_to_msg(traj, start_time_ns: int, revision: int = 0, effective_time: float = 0.0,
+                     name: str = "", spec_yaml: str = "") -> ReferenceTrajectory:
+    """A :class:`quad_mpc.trajectories.SampledTrajectory` -> quad_msgs/ReferenceTrajectory."""
+    msg = ReferenceTrajectory()
+    msg.header.stamp = ns_to_time(start_time_ns)
+    msg.header.frame_id = WORLD_NED
+    msg.start_time = ns_to_time(start_time_ns)
+    msg.revision = int(revision)
+    msg.effective_time = float(effective_time)
+    msg.name = name
+    msg.spec_yaml = spec_yaml
+    msg.t0 = float(traj.t0)
+    msg.dt = float(traj.dt)
+    pos = np.ascontiguousarray(traj.positions, dtype=float)
+    msg.x, msg.y, msg.z = pos[:, 0].tolist(), pos[:, 1].tolist(), pos[:, 2].tolist()
+    msg.yaw = np.asarray(traj.yaws, dtype=float).tolist()
+    if traj.velocities is not None:
+        vel = np.asarray(traj.velocities, dtype=float)
+        msg.vx, msg.vy, msg.vz = vel[:, 0].tolist(), vel[:, 1].tolist(), vel[:, 2].tolist()
+    return msg
+
+
+def msg_to_reference(msg: ReferenceTrajectory):
+    """quad_msgs/ReferenceTrajectory -> (SampledTrajectory, start_time_ns), validated."""
+    from quad_mpc.trajectories import SampledTrajectory  # local: keeps import light for tools
+
+    n = len(msg.x)
+    if n == 0:
+        raise ConfigError("reference trajectory has no samples")
+    if len(msg.y) != n or len(msg.z) != n or len(msg.yaw) != n:
+        raise ConfigError(f"reference arrays differ in length: x {n}, y {len(msg.y)}, "
+                          f"z {len(msg.z)}, yaw {len(msg.yaw)}")
+    nv = (len(msg.vx), len(msg.vy), len(msg.vz))
+    if nv != (0, 0, 0) and nv != (n, n, n):
+        raise ConfigError(f"reference velocities must be empty or of length {n}, got {nv}")
+    if not (np.isfinite(msg.dt) and msg.dt > 0.0 and np.isfinite(msg.t0)):
+        raise ConfigError(f"reference grid needs finite t0 and dt > 0, got t0={msg.t0}, "
+                          f"dt={msg.dt}")
+    pos = _finite("reference position", np.column_stack(
+        [np.asarray(msg.x, float), np.asarray(msg.y, float), np.asarray(msg.z, float)]))
+    yaw = _finite("reference yaw", np.asarray(msg.yaw, dtype=float))
+    vel = None
+    if nv[0]:
+        vel = _finite("reference velocity", np.column_stack(
+            [np.asarray(msg.vx, float), np.asarray(msg.vy, float), np.asarray(msg.vz, float)]))
+    traj = SampledTrajectory(float(msg.t0), float(msg.dt), pos, yaw, vel)
+    return traj, time_to_ns(msg.start_time)
+
+
+# ---------------------------------------------------------------------------- status
+def status_to_msg(stamp_ns: int, **fields) -> MpcStatus:
+    """Build quad_msgs/MpcStatus from keyword fields named as in the message."""
+    msg = MpcStatus()
+    msg.header.stamp = ns_to_time(stamp_ns)
+    for key, value in fields.items():
+        if key == "disturbance_estimate":
+            value = [float(v) for v in value]
+        setattr(msg, key, value)
+    return msg
+
+
+# ---------------------------------------------------------------------------- ENU mirrors
+def state_to_odometry(x: Sequence[float], stamp_ns: int) -> Odometry:
+    """NED/FRD state -> nav_msgs/Odometry in ENU (``map``) with FLU child frame (REP 103/105)."""
+    enu = frames.state_to_enu(x)
+    msg = Odometry()
+    msg.header.stamp = ns_to_time(stamp_ns)
+    msg.header.frame_id = WORLD_ENU
+    msg.child_frame_id = BODY_FLU
+    p, q = enu["position"], enu["orientation"]
+    msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.position.z = p.tolist()
+    o = msg.pose.pose.orientation
+    o.x, o.y, o.z, o.w = q.tolist()
+    v, w = enu["velocity_body"], enu["angular_velocity"]
+    msg.twist.twist.linear.x, msg.twist.twist.linear.y, msg.twist.twist.linear.z = v.tolist()
+    msg.twist.twist.angular.x, msg.twist.twist.angular.y, msg.twist.twist.angular.z = w.tolist()
+    return msg
+
+
+def pose_stamped_enu(position_ned: Sequence[float], yaw_ned: float, stamp_ns: int) -> PoseStamped:
+    """A NED position + yaw -> geometry_msgs/PoseStamped in ENU (level attitude)."""
+    msg = PoseStamped()
+    msg.header.stamp = ns_to_time(stamp_ns)
+    msg.header.frame_id = WORLD_ENU
+    p = frames.ned_to_enu(position_ned)
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = p.tolist()
+    q = frames.attitude_ned_to_enu(0.0, 0.0, float(yaw_ned))
+    o = msg.pose.orientation
+    o.x, o.y, o.z, o.w = q.tolist()
+    return msg
+
+
+def path_enu(positions_ned: np.ndarray, yaws_ned: Sequence[float] | None,
+             stamps_ns: Sequence[int], frame_stamp_ns: int) -> Path:
+    """NED positions (n, 3) -> nav_msgs/Path in ENU."""
+    msg = Path()
+    msg.header.stamp = ns_to_time(frame_stamp_ns)
+    msg.header.frame_id = WORLD_ENU
+    pos = np.asarray(positions_ned, dtype=float).reshape(-1, 3)
+    yaws = np.zeros(len(pos)) if yaws_ned is None else np.asarray(yaws_ned, dtype=float)
+    msg.poses = [pose_stamped_enu(p, y, s) for p, y, s in zip(pos, yaws, stamps_ns)]
+    return msg

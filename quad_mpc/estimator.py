@@ -1,0 +1,348 @@
+"""State estimation: the paper's "linear quadratic estimator" as a steady-state Kalman filter.
+
+The filter runs on the discretized hover model (deviation coordinates) augmented with constant
+disturbance states d, which is what makes the MPC offset-free:
+
+    [dx; d][k+1] = [[Ad, Ed], [0, I]] [dx; d][k] + [Bd; 0] du[k] + noise
+    dy[k]        = [C_meas, Cd] [dx; d][k] + noise
+
+``Ed`` / ``Cd`` come from :func:`quad_mpc.linearization.disturbance_matrices` (models ``"none"``,
+``"input"``, ``"acceleration"``; ``"output"`` is refused for this plant because it is not
+detectable, see :class:`KalmanEstimator`). The gain is the steady-state (predictor-corrector)
+Kalman gain ``L = P C^T (C P C^T + R)^-1`` with ``P`` the a-priori covariance from
+:func:`scipy.linalg.solve_discrete_are`.
+
+Verb: ``x_hat = estimator.update(u, y)`` where ``u`` is the input that was applied over the
+interval that ended with the measurement ``y`` (predict with ``u``, then correct with ``y``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+import scipy.linalg
+
+from quad_mpc.linearization import (DISTURBANCE_MODELS, LinearModel, disturbance_matrices,
+                                    disturbance_size)
+from quad_sim.errors import ConfigError, ModelValidityError
+from quad_sim.state import NU, NX, PSI, STATE_NAMES
+
+
+def _wrap(angle: np.ndarray | float) -> np.ndarray | float:
+    """Wrap an angle [rad] to (-pi, pi]."""
+    return np.pi - np.mod(np.pi - angle, 2.0 * np.pi)
+
+
+def _variances(name: str, value: Any, allowed_sizes: Sequence[int] | None = None
+               ) -> tuple[float, ...]:
+    """A tuple of finite variances > 0 (a scalar is kept as a 1-tuple, broadcast later)."""
+    if np.isscalar(value):
+        value = (value,)
+    try:
+        v = tuple(float(x) for x in value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name} must be a number or a list of numbers, got {value!r}") from None
+    if not v or any(not math.isfinite(x) or x <= 0.0 for x in v):
+        raise ConfigError(f"{name} must contain finite variances > 0, got {value!r}")
+    if allowed_sizes is not None and len(v) not in (1, *allowed_sizes):
+        raise ConfigError(f"{name} must have 1 or {' or '.join(map(str, allowed_sizes))} "
+                          f"entries, got {len(v)}")
+    return v
+
+
+def _broadcast(name: str, v: tuple[float, ...], size: int) -> np.ndarray:
+    if len(v) == 1:
+        return np.full(size, v[0])
+    if len(v) != size:
+        raise ConfigError(f"{name} has {len(v)} entries but the model needs 1 or {size}")
+    return np.array(v)
+
+
+# ---------------------------------------------------------------------------- config
+@dataclass(frozen=True)
+class EstimatorConfig:
+    """Settings of :class:`KalmanEstimator` (validated; build from YAML with ``from_mapping``).
+
+    Attributes
+    ----------
+    disturbance_model : {"input", "acceleration", "none", "output"}
+        Constant disturbance states appended to the state (see module docstring).
+        ``"output"`` is accepted here but refused by :class:`KalmanEstimator` for this plant
+        (not detectable).
+    process_noise : float or sequence of 12 float
+        Diagonal of the per-step process-noise covariance Q on the 12 states, in squared state
+        units (m^2, (m/s)^2, rad^2, (rad/s)^2). A single number is used for all states.
+    disturbance_noise : float or sequence of nd float
+        Diagonal of the per-step random-walk covariance on the disturbance states, in squared
+        disturbance units (N^2 / (N m)^2 for ``"input"``, (m/s^2)^2 / (rad/s^2)^2 for
+        ``"acceleration"``). Larger = faster disturbance estimation, more noise.
+    measurement_noise : float or sequence of ny float
+        Diagonal of the measurement-noise covariance R, one per measured output (m^2, rad^2).
+    """
+
+    disturbance_model: str = "input"
+    process_noise: Any = (1e-6, 1e-6, 1e-6, 1e-4, 1e-4, 1e-4,
+                          1e-6, 1e-6, 1e-6, 1e-3, 1e-3, 1e-3)
+    disturbance_noise: Any = 1e-4
+    measurement_noise: Any = (1e-4, 1e-4, 1e-4, 1e-5, 1e-5, 1e-5)
+
+    def __post_init__(self) -> None:
+        if self.disturbance_model not in DISTURBANCE_MODELS:
+            raise ConfigError(f"disturbance_model must be one of {list(DISTURBANCE_MODELS)}, "
+                              f"got {self.disturbance_model!r}")
+        object.__setattr__(self, "process_noise",
+                           _variances("process_noise", self.process_noise, (NX,)))
+        object.__setattr__(self, "disturbance_noise",
+                           _variances("disturbance_noise", self.disturbance_noise))
+        object.__setattr__(self, "measurement_noise",
+                           _variances("measurement_noise", self.measurement_noise))
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any] | None) -> "EstimatorConfig":
+        """Build from a dict (e.g. the YAML ``estimator:`` section); unknown keys are an error."""
+        if data is None:
+            return cls()
+        if not isinstance(data, Mapping):
+            raise ConfigError(f"estimator config must be a mapping, got {type(data).__name__}")
+        allowed = [f.name for f in dataclasses.fields(cls)]
+        unknown = sorted(set(data) - set(allowed))
+        if unknown:
+            raise ConfigError(f"unknown estimator setting(s) {unknown}; allowed: {allowed}")
+        return cls(**dict(data))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict (lists for tuples), suitable for YAML."""
+        return {k: (list(v) if isinstance(v, tuple) else v)
+                for k, v in dataclasses.asdict(self).items()}
+
+
+# ---------------------------------------------------------------------------- checks
+def _check_vector(name: str, value: Any, size: int) -> np.ndarray:
+    try:
+        v = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name} must be {size} numbers, got {value!r}") from None
+    if v.shape != (size,):
+        raise ConfigError(f"{name} must have shape ({size},), got {v.shape}")
+    if not np.all(np.isfinite(v)):
+        raise ConfigError(f"{name} must be finite, got {v}")
+    return v
+
+
+def undetectable_modes(a: np.ndarray, c: np.ndarray, tol: float = 1e-8
+                       ) -> list[tuple[complex, np.ndarray]]:
+    """PBH test: modes of (A, C) with ``|lambda| >= 1`` that the outputs cannot see.
+
+    Returns
+    -------
+    list of (lambda, basis)
+        For each marginal/unstable eigenvalue where ``rank [lambda I - A; C] < n``, an
+        orthonormal basis (n, k) of the null space (the undetectable directions).
+        Empty = detectable.
+    """
+    n = a.shape[0]
+    bad: list[tuple[complex, np.ndarray]] = []
+    seen: list[complex] = []
+    for lam in np.linalg.eigvals(a):
+        if abs(lam) < 1.0 - 1e-9:
+            continue
+        # Integrators give clusters of eigenvalues near 1; test each cluster once, at its value
+        # rounded onto the unit circle's real point when it is numerically 1.
+        if abs(lam - 1.0) < 1e-6:
+            lam = 1.0 + 0.0j
+        if any(abs(lam - s) < 1e-6 for s in seen):
+            continue
+        seen.append(lam)
+        pbh = np.vstack([lam * np.eye(n) - a, c])
+        _, s, vh = np.linalg.svd(pbh)
+        rank = int(np.sum(s > tol * max(1.0, s[0])))
+        if rank < n:
+            bad.append((lam, vh[rank:].conj().T))
+    return bad
+
+
+# ---------------------------------------------------------------------------- estimators
+class KalmanEstimator:
+    """Steady-state Kalman filter on the hover model with constant-disturbance states.
+
+    Parameters
+    ----------
+    model : LinearModel
+        Discretized model; the filter runs at ``model.Ts`` on ``model.measured`` outputs.
+    config : EstimatorConfig
+
+    Attributes
+    ----------
+    x_hat : ndarray, shape (12,)
+        Current a-posteriori state estimate (absolute, NED/FRD, SI).
+    d_hat : ndarray, shape (nd,)
+        Current disturbance estimate (units of the disturbance model; empty for ``"none"``).
+    disturbance_model : str
+    gain : ndarray, shape (12 + nd, ny)
+        Steady-state Kalman gain L (read-only).
+    covariance : ndarray, shape (12 + nd, 12 + nd)
+        Steady-state a-priori error covariance P (the DARE solution, read-only).
+
+    Raises
+    ------
+    ConfigError
+        Noise sizes that do not match the model, or an undetectable augmented model (always the
+        case for ``"output"`` here: at hover x, y, z and psi are pure integrators, so a constant
+        offset of their measurements is indistinguishable from a constant position/yaw offset).
+    """
+
+    def __init__(self, model: LinearModel, config: EstimatorConfig | None = None) -> None:
+        config = EstimatorConfig() if config is None else config
+        if not isinstance(model, LinearModel):
+            raise ConfigError(f"model must be a LinearModel, got {type(model).__name__}")
+        self.model = model
+        self.config = config
+        self.disturbance_model = config.disturbance_model
+        nd = disturbance_size(model, config.disturbance_model)
+        ny = len(model.measured)
+        ed, cd = disturbance_matrices(model, config.disturbance_model)
+        n = NX + nd
+        self._nd, self._ny = nd, ny
+        a = np.eye(n)
+        a[:NX, :NX] = model.Ad
+        a[:NX, NX:] = ed
+        b = np.zeros((n, NU))
+        b[:NX] = model.Bd
+        c = np.hstack([model.C_meas, cd])
+        self._a, self._b, self._c = a, b, c
+
+        bad = undetectable_modes(a, c)
+        if bad:
+            names = [STATE_NAMES[i] for i in range(NX)] + [f"d{i}" for i in range(nd)]
+            parts = []
+            for lam, vec in bad:
+                weight = np.linalg.norm(vec, axis=1)
+                big = [names[i] for i in np.flatnonzero(weight > 0.1 * weight.max())]
+                parts.append(f"{vec.shape[1]} undetectable direction(s) at eigenvalue "
+                             f"{lam.real:.6g}{lam.imag:+.3g}j involving {big}")
+            why = ""
+            if config.disturbance_model == "output":
+                why = (" At hover the positions and the yaw are pure integrators (eigenvalue 1),"
+                       " so a constant offset of their measurements cannot be told apart from a"
+                       " constant offset of the states themselves.")
+            raise ConfigError(
+                f"disturbance model {config.disturbance_model!r} with measured outputs "
+                f"{[STATE_NAMES[i] for i in model.measured]} is not detectable: "
+                f"{'; '.join(parts)}.{why} Use 'input' or 'acceleration' (both detectable "
+                "with the default measurements), or 'none'.")
+
+        q = np.concatenate([_broadcast("process_noise", config.process_noise, NX),
+                            _broadcast("disturbance_noise", config.disturbance_noise, nd)])
+        r = _broadcast("measurement_noise", config.measurement_noise, ny)
+        try:
+            p = scipy.linalg.solve_discrete_are(a.T, c.T, np.diag(q), np.diag(r))
+        except (np.linalg.LinAlgError, ValueError) as exc:
+            raise ConfigError(f"Kalman DARE has no stabilizing solution: {exc}") from None
+        s = c @ p @ c.T + np.diag(r)
+        gain = np.linalg.solve(s, c @ p).T      # P C^T S^-1, S symmetric
+        if not np.all(np.isfinite(gain)):
+            raise ConfigError("Kalman gain is not finite; check the noise covariances")
+        self.gain = gain
+        self.covariance = p
+        self.gain.setflags(write=False)
+        self.covariance.setflags(write=False)
+        self._y_op = model.C_meas @ model.x_op
+        # Which measured output is the yaw: its innovation is wrapped to (-pi, pi].
+        self._yaw_row = model.measured.index(PSI) if PSI in model.measured else None
+        self._z = np.zeros(n)
+
+    # ------------------------------------------------------------------ state
+    @property
+    def x_hat(self) -> np.ndarray:
+        """Current state estimate, shape (12,) (a copy)."""
+        return self.model.x_op + self._z[:NX]
+
+    @property
+    def d_hat(self) -> np.ndarray:
+        """Current disturbance estimate, shape (nd,) (a copy)."""
+        return self._z[NX:].copy()
+
+    def reset(self, x0: Sequence[float], d0: Sequence[float] | None = None) -> None:
+        """Set the estimate to ``x0`` (12,) and the disturbance to ``d0`` (nd,) or zero."""
+        x0 = _check_vector("x0", x0, NX)
+        d0 = np.zeros(self._nd) if d0 is None else _check_vector("d0", d0, self._nd)
+        z = np.concatenate([x0 - self.model.x_op, d0])
+        z[PSI] = _wrap(z[PSI])
+        self._z = z
+
+    def update(self, u: Sequence[float], y: Sequence[float]) -> np.ndarray:
+        """One filter step: predict with the applied input, correct with the measurement.
+
+        Parameters
+        ----------
+        u : array_like, shape (4,)
+            Input applied over the interval that ended at ``y`` (N, N, N, N m).
+        y : array_like, shape (ny,)
+            Measured outputs ``x[model.measured]`` (m, rad).
+
+        Returns
+        -------
+        ndarray, shape (12,)
+            The new state estimate ``x_hat``.
+
+        Raises
+        ------
+        ConfigError
+            ``u`` or ``y`` has the wrong size or is not finite; the estimate is left unchanged.
+        """
+        u = _check_vector("u", u, NU)
+        y = _check_vector("y", y, self._ny)
+        z_pred = self._a @ self._z + self._b @ (u - self.model.u_op)
+        innovation = y - self._y_op - self._c @ z_pred
+        if self._yaw_row is not None:
+            innovation[self._yaw_row] = _wrap(innovation[self._yaw_row])
+        z_new = z_pred + self.gain @ innovation
+        if not np.all(np.isfinite(z_new)):
+            raise ModelValidityError("Kalman update produced a non-finite estimate; "
+                                     "estimate left unchanged")
+        self._z = z_new
+        return self.x_hat
+
+
+class PassThroughEstimator:
+    """For comparison: the full state is measured, so the "estimate" is the measurement.
+
+    ``update(u, y)`` checks ``u`` (4,) and ``y`` (12,) and returns a copy of ``y``.
+    There are no disturbance states (``disturbance_model == "none"``, ``d_hat`` empty).
+    """
+
+    disturbance_model = "none"
+
+    def __init__(self, model: LinearModel | None = None) -> None:
+        self.model = model
+        self._x = np.zeros(NX) if model is None else np.array(model.x_op)
+
+    @property
+    def x_hat(self) -> np.ndarray:
+        """Last measured state, shape (12,) (a copy)."""
+        return self._x.copy()
+
+    @property
+    def d_hat(self) -> np.ndarray:
+        """Always empty, shape (0,)."""
+        return np.zeros(0)
+
+    def reset(self, x0: Sequence[float], d0: Sequence[float] | None = None) -> None:
+        """Set the estimate to ``x0`` (12,); ``d0`` must be None or empty."""
+        x0 = _check_vector("x0", x0, NX)
+        if d0 is not None and np.size(d0) != 0:
+            raise ConfigError("PassThroughEstimator has no disturbance states; d0 must be None")
+        self._x = x0
+
+    def update(self, u: Sequence[float], y: Sequence[float]) -> np.ndarray:
+        """Return the measured full state ``y`` (12,) after checking ``u`` (4,) and ``y``."""
+        _check_vector("u", u, NU)
+        self._x = _check_vector("y (full state)", y, NX)
+        return self._x.copy()
+
+
+__all__ = ["EstimatorConfig", "KalmanEstimator", "PassThroughEstimator", "undetectable_modes"]

@@ -1,0 +1,118 @@
+"""What every quad_mpc node shares: the Jazzy-style ``main()``, parameter declaration with
+descriptors, and clean shutdown.
+
+Shutdown: SIGINT and SIGTERM only set a flag (rclpy's own handlers are disabled), so the spin
+loop returns and the node's :meth:`QuadNode.on_stop` still runs with a live context -- the
+controller can publish its final safe command and the recorder can close its bag complete --
+before ``destroy_node`` and ``rclpy.try_shutdown``. Exit code 0, no traceback.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import threading
+from typing import Any, Callable, Sequence
+
+import rclpy
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+from quad_mpc.dds import configure_dds
+
+#: Executor used by the nodes: "events" (rclpy.experimental.EventsExecutor, measured ~2.5x faster
+#: round trips here, see bench/) or "single" (SingleThreadedExecutor).
+EXECUTOR_ENV = "QUAD_MPC_EXECUTOR"
+
+
+class QuadNode(Node):
+    """Base class: parameter helpers, a stop hook and an exit code."""
+
+    def __init__(self, name: str, **kwargs: Any) -> None:
+        super().__init__(name, **kwargs)
+        self.finished = False      # set True to end spinning (e.g. a run reached its duration)
+        self.exit_code = 0
+
+    # ------------------------------------------------------------------ parameters
+    def declare(self, name: str, default: Any, description: str, *, read_only: bool = False,
+                low: float | int | None = None, high: float | int | None = None,
+                step: float | int = 0, constraints: str = "") -> Any:
+        """Declare a parameter with a full descriptor and return its value.
+
+        Numeric ranges become ``FloatingPointRange``/``IntegerRange`` so ``ros2 param`` and the
+        parameter service refuse out-of-range values before the node sees them.
+        """
+        desc = ParameterDescriptor(description=description, read_only=read_only,
+                                   additional_constraints=constraints)
+        if low is not None and high is not None:
+            if isinstance(default, bool):
+                pass
+            elif isinstance(default, int):
+                desc.integer_range = [IntegerRange(from_value=int(low), to_value=int(high),
+                                                   step=int(step))]
+            elif isinstance(default, float):
+                desc.floating_point_range = [FloatingPointRange(
+                    from_value=float(low), to_value=float(high), step=float(step))]
+        return self.declare_parameter(name, default, desc).value
+
+    def refuse(self, reason: str) -> SetParametersResult:
+        """A failed SetParametersResult, logged, for set-parameters callbacks."""
+        self.get_logger().warning(f"parameter change refused: {reason}")
+        return SetParametersResult(successful=False, reason=reason)
+
+    # ------------------------------------------------------------------ lifecycle
+    def on_stop(self) -> None:
+        """Called once on SIGINT/SIGTERM or when ``finished`` is set, with a live context."""
+
+
+def make_executor():
+    """The executor selected by QUAD_MPC_EXECUTOR (default: events)."""
+    if os.environ.get(EXECUTOR_ENV, "events") == "single":
+        return SingleThreadedExecutor()
+    from rclpy.experimental import EventsExecutor
+    return EventsExecutor()
+
+
+def main_for(factory: Callable[[], QuadNode], args: Sequence[str] | None = None) -> int:
+    """Jazzy-style main: init, spin, stop hook, destroy, try_shutdown; returns the exit code."""
+    configure_dds()
+    stop = threading.Event()
+
+    def _on_signal(signum, frame):  # noqa: ARG001 - signal handler signature
+        stop.set()
+
+    signal.signal(signal.SIGINT, _on_signal)
+    signal.signal(signal.SIGTERM, _on_signal)
+    rclpy.init(args=list(sys.argv if args is None else args),
+               signal_handler_options=SignalHandlerOptions.NO)
+    node: QuadNode | None = None
+    code = 0
+    try:
+        node = factory()
+        executor = make_executor()
+        executor.add_node(node)
+        while rclpy.ok() and not stop.is_set() and not node.finished:
+            executor.spin_once(timeout_sec=0.05)
+        code = node.exit_code
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception as exc:  # a clear one-line error instead of a traceback
+        name = node.get_name() if node is not None else "node"
+        print(f"{name}: fatal error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        if os.environ.get("QUAD_MPC_DEBUG"):
+            raise
+        code = 1
+    finally:
+        if node is not None:
+            try:
+                node.on_stop()
+            except Exception as exc:  # keep shutting down; say what failed
+                print(f"{node.get_name()}: error while stopping: {exc}", file=sys.stderr)
+                code = code or 1
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

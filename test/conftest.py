@@ -1,0 +1,39 @@
+"""Test session setup: loopback-only DDS, a random ROS_DOMAIN_ID per session, repo on sys.path.
+
+Every rclpy process a test starts (in-process or as a subprocess, which inherits this
+environment) uses quad_mpc's loopback profile, so no test traffic leaves 127.0.0.1, and a random
+domain keeps parallel sessions on one machine from seeing each other.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from quad_mpc.dds import configure_dds  # noqa: E402
+
+configure_dds()
+os.environ["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(1, 100))
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+try:  # hypothesis: derandomized, bounded profile in CI (HYPOTHESIS_PROFILE=ci)
+    from hypothesis import HealthCheck, settings
+
+    settings.register_profile("ci", derandomize=True, deadline=None, print_blob=True,
+                              suppress_health_check=[HealthCheck.too_slow])
+    settings.register_profile("dev", deadline=None)
+    settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "dev"))
+except ImportError:  # pragma: no cover - hypothesis is in requirements.txt
+    pass
+
+
+def pytest_report_header(config):
+    return (f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} "
+            f"FASTDDS_DEFAULT_PROFILES_FILE={os.environ.get('FASTDDS_DEFAULT_PROFILES_FILE')}")
