@@ -9,6 +9,7 @@ before ``destroy_node`` and ``rclpy.try_shutdown``. Exit code 0, no traceback.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import signal
 import sys
@@ -58,6 +59,29 @@ class QuadNode(Node):
                 desc.floating_point_range = [FloatingPointRange(
                     from_value=float(low), to_value=float(high), step=float(step))]
         return self.declare_parameter(name, default, desc).value
+
+    def declare_dataclass(self, prefix: str, obj: Any, descriptions: dict[str, str],
+                          read_only: bool = True) -> dict[str, Any]:
+        """Declare one parameter per field of a (frozen) dataclass instance, defaults from it.
+
+        Tuples become arrays; ``None`` fields are skipped (they keep the dataclass default).
+        Returns {field: value} with arrays as lists, ready for ``Dataclass.from_mapping``.
+        """
+        out: dict[str, Any] = {}
+        for f in dataclasses.fields(obj):
+            default = getattr(obj, f.name)
+            if default is None:
+                continue
+            if isinstance(default, tuple):
+                default = list(default)
+                if default and all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                                   for v in default) and any(isinstance(v, float)
+                                                             for v in default):
+                    default = [float(v) for v in default]
+            desc = descriptions.get(f.name, f"{prefix}{f.name} (see the dataclass docs)")
+            value = self.declare(f"{prefix}{f.name}", default, desc, read_only=read_only)
+            out[f.name] = list(value) if isinstance(value, (list, tuple)) else value
+        return out
 
     def refuse(self, reason: str) -> SetParametersResult:
         """A failed SetParametersResult, logged, for set-parameters callbacks."""

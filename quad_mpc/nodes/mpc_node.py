@@ -1,20 +1,337 @@
-"""`mpc_node` (skeleton: filled in by a later issue)."""
+"""``mpc_node``: Kalman estimator + linear MPC (OSQP) on the ROS graph.
+
+Holds one :class:`quad_mpc.pipeline.ControlPipeline` (the same object the in-process loop
+uses). Subscribes to ``/quad/measurement`` (or ``/quad/state`` with
+``estimator_mode: passthrough``) and ``/quad/reference``; publishes ``/quad/control`` (stamped
+with the measurement it answers, valid until the next control instant), ``/quad/mpc/status``
+every step and ``/quad/mpc/predicted_path`` (ENU).
+
+Modes (``mode``, read-only):
+
+lockstep (default)
+    Every measurement is answered at once with the control for its stamp. With
+    ``wait_for_reference`` the answer to a measurement that arrives before any reference is
+    deferred until the reference arrives (at most ``reference_wait_timeout`` wall seconds),
+    which makes a run's first steps deterministic.
+realtime
+    A timer at 1/Ts (node clock) controls from the latest measurement. Safe behaviours: a
+    measurement older than ``state_timeout`` -> level attitude with hover thrust (MODE_STALE_STATE);
+    the reference ending more than ``reference_timeout`` ago -> hold position at the last good
+    estimate (MODE_STALE_REFERENCE). Normal control resumes with fresh data.
+
+Safety in both modes: a malformed or non-finite measurement is rejected with a logged reason
+and answered with the safe command (MODE_INVALID_INPUT); a bad reference is rejected and the
+previous one kept; every published command is finite and inside the input bounds; on
+SIGINT/SIGTERM a final safe command (hover thrust, frame_id ``safe_stop``) is published.
+Parameter changes to ``mpc.*``/``estimator.*`` rebuild the pipeline (it re-initializes from the
+next measurement) or are refused with the reason, leaving the running configuration unchanged.
+"""
 
 from __future__ import annotations
 
+import math
 import sys
+import time
+from typing import Any
 
+import numpy as np
+import yaml
+from rclpy.duration import Duration
+from nav_msgs.msg import Path
+from quad_msgs.msg import ControlInput, Measurement, MpcStatus, QuadState, ReferenceTrajectory
+from rcl_interfaces.msg import SetParametersResult
+
+from quad_mpc import conversions as cv
+from quad_mpc.estimator import EstimatorConfig
+from quad_mpc.mpc import MpcConfig
+from quad_mpc.mpc import MpcStatus as CoreStatus
 from quad_mpc.nodes.common import QuadNode, main_for
+from quad_mpc.nodes.sim_node import VEHICLE_DOCS
+from quad_mpc.pipeline import ControlPipeline
+from quad_mpc.qos import DATA, LATCHED, TOPICS
+from quad_sim.errors import ConfigError, QuadError
+from quad_sim.params import VehicleParams
+
+MODE_OF = {CoreStatus.OK: MpcStatus.MODE_MPC, CoreStatus.INACCURATE: MpcStatus.MODE_MPC,
+           CoreStatus.NO_REFERENCE: MpcStatus.MODE_NO_REFERENCE,
+           CoreStatus.SHIFTED_PLAN: MpcStatus.MODE_SHIFTED_PLAN,
+           CoreStatus.FALLBACK_LQR: MpcStatus.MODE_FALLBACK_LQR}
+MODE_TEXT = {MpcStatus.MODE_MPC: "mpc", MpcStatus.MODE_SHIFTED_PLAN: "shifted_plan",
+             MpcStatus.MODE_FALLBACK_LQR: "fallback_lqr", MpcStatus.MODE_NO_REFERENCE:
+             "no_reference", MpcStatus.MODE_STALE_REFERENCE: "stale_reference",
+             MpcStatus.MODE_STALE_STATE: "stale_state",
+             MpcStatus.MODE_INVALID_INPUT: "invalid_input"}
 
 
-class Skeleton(QuadNode):
+def _to_param(value: Any) -> Any:
+    """Config value -> ROS parameter value (mappings as YAML text, numeric lists as floats)."""
+    if isinstance(value, dict):
+        return yaml.safe_dump(value, default_flow_style=True).strip()
+    if isinstance(value, (list, tuple)):
+        return [float(v) for v in value]
+    return value
+
+
+def _from_param(value: Any, default: Any) -> Any:
+    if isinstance(default, dict):
+        try:
+            parsed = yaml.safe_load(value) if isinstance(value, str) else value
+        except yaml.YAMLError as exc:
+            raise ConfigError(f"invalid YAML {value!r}: {exc}") from None
+        return parsed or {}
+    if isinstance(value, (list, tuple)):
+        return list(value)
+    return value
+
+
+class ShiftedReference:
+    """A reference whose trajectory time zero is at ROS time ``offset`` [s]."""
+
+    def __init__(self, traj, offset: float) -> None:
+        self.traj, self.offset = traj, offset
+
+    def sample_many(self, times):
+        return self.traj.sample_many(np.asarray(times, dtype=float) - self.offset)
+
+
+class MpcNode(QuadNode):
+    """Thin ROS wrapper around :class:`ControlPipeline`."""
+
     def __init__(self) -> None:
         super().__init__("mpc_node")
-        self.get_logger().info("mpc_node started (skeleton)")
+        d = self.declare
+        self.mode = d("mode", "lockstep", "lockstep | realtime", read_only=True)
+        self.est_mode = d("estimator_mode", "kalman", "kalman | passthrough (full state from "
+                          "/quad/state)", read_only=True)
+        self.measured = tuple(d("measured_indices", [0, 1, 2, 6, 7, 8],
+                                "state indices in /quad/measurement", read_only=True))
+        self.wait_for_reference = d("wait_for_reference", False,
+                                    "lockstep: defer answers until a reference arrived")
+        self.ref_wait = d("reference_wait_timeout", 10.0, "max wall wait for the reference [s]",
+                          low=0.0, high=3600.0)
+        self.state_timeout = d("state_timeout", 0.2, "realtime: measurement age limit [s]",
+                               low=1e-3, high=60.0)
+        self.ref_timeout = d("reference_timeout", 0.5,
+                             "realtime: how long past its end a reference may be used [s]",
+                             low=0.0, high=3600.0)
+        self.publish_path = d("publish_predicted_path", True, "publish the predicted path")
+        vehicle = self.declare_dataclass("vehicle.", VehicleParams(), VEHICLE_DOCS)
+        self.vehicle = VehicleParams.from_mapping(vehicle)
+        self.mpc_defaults = MpcConfig().to_dict()
+        self.est_defaults = EstimatorConfig().to_dict()
+        self.mpc_values = self._declare_config("mpc.", self.mpc_defaults, {"Ts"})
+        self.est_values = self._declare_config("estimator.", self.est_defaults, set())
+        self.pipeline = self._build(self.mpc_values, self.est_values)
+        self.ts_ns = cv.seconds_to_ns(self.pipeline.mpc_config.Ts)
+        self.lower, self.upper = self.vehicle.input_bounds()
+        self.safe_u = np.array([self.vehicle.hover_thrust, 0.0, 0.0, 0.0])
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        self.reference = None
+        self.reference_end = math.inf      # ROS time [s] of the reference's last sample
+        self.pending = None                # deferred (stamp_ns, y, wall) while waiting
+        self.latest = None                 # realtime: (stamp_ns, y, wall_received)
+        self.last_stamp = None
+        self.counters = {"solver_failures": 0, "fallbacks": 0, "rejected": 0}
+
+        self.pub_u = self.create_publisher(ControlInput, TOPICS["control"], DATA)
+        self.pub_status = self.create_publisher(MpcStatus, TOPICS["status"], DATA)
+        self.pub_path = self.create_publisher(Path, TOPICS["predicted_path"], DATA)
+        if self.est_mode == "passthrough":
+            self.create_subscription(QuadState, TOPICS["state"], self._on_state, DATA)
+        else:
+            self.create_subscription(Measurement, TOPICS["measurement"], self._on_measurement,
+                                     DATA)
+        self.create_subscription(ReferenceTrajectory, TOPICS["reference"], self._on_reference,
+                                 LATCHED)
+        if self.mode == "realtime":
+            self.create_timer(self.pipeline.mpc_config.Ts, self._on_timer)
+        elif self.mode != "lockstep":
+            raise ConfigError(f"mode must be 'lockstep' or 'realtime', got {self.mode!r}")
+        self.create_timer(0.02, self._check_pending, clock=None)
+        cfg = self.pipeline.mpc_config
+        self.get_logger().info(f"mpc_node ready: {self.mode}, Ts={cfg.Ts} s, N={cfg.N}, "
+                               f"M={cfg.M}, estimator={self.est_mode}/"
+                               f"{self.pipeline.disturbance_model}")
+
+    # ------------------------------------------------------------------ configuration
+    def _declare_config(self, prefix: str, defaults: dict, read_only: set) -> dict:
+        values = {}
+        for key, default in defaults.items():
+            value = self.declare(f"{prefix}{key}", _to_param(default),
+                                 f"{prefix}{key}: see docs/controller.md",
+                                 read_only=key in read_only)
+            values[key] = _from_param(value, default)
+        return values
+
+    def _build(self, mpc_values: dict, est_values: dict) -> ControlPipeline:
+        return ControlPipeline(self.vehicle, MpcConfig.from_mapping(mpc_values),
+                               EstimatorConfig.from_mapping(est_values),
+                               tuple(range(12)) if self.est_mode == "passthrough"
+                               else self.measured, self.est_mode)
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        mpc_values, est_values = dict(self.mpc_values), dict(self.est_values)
+        touched = False
+        try:
+            for p in params:
+                for prefix, values, defaults in (("mpc.", mpc_values, self.mpc_defaults),
+                                                 ("estimator.", est_values, self.est_defaults)):
+                    if p.name.startswith(prefix):
+                        key = p.name[len(prefix):]
+                        values[key] = _from_param(p.value, defaults.get(key))
+                        touched = True
+            if not touched:
+                return SetParametersResult(successful=True)
+            pipeline = self._build(mpc_values, est_values)
+        except (QuadError, ValueError, TypeError) as exc:
+            return self.refuse(str(exc))
+        self.pipeline, self.mpc_values, self.est_values = pipeline, mpc_values, est_values
+        self.get_logger().info("controller rebuilt with the new parameters")
+        return SetParametersResult(successful=True)
+
+    # ------------------------------------------------------------------ inputs
+    def _reject(self, what: str, exc: Exception) -> None:
+        self.counters["rejected"] += 1
+        self.get_logger().warning(f"{what} rejected ({self.counters['rejected']} so far): {exc}",
+                                  throttle_duration_sec=1.0)
+
+    def _on_reference(self, msg: ReferenceTrajectory) -> None:
+        try:
+            traj, start_ns = cv.msg_to_reference(msg)
+        except (QuadError, ValueError) as exc:
+            self._reject("reference", exc)
+            return
+        offset = start_ns * 1e-9
+        self.reference = traj if start_ns == 0 else ShiftedReference(traj, offset)
+        self.reference_end = offset + traj.t0 + traj.dt * (len(traj.positions) - 1)
+        self.get_logger().info(f"reference '{msg.name}' revision {msg.revision} received "
+                               f"({len(traj.positions)} samples)")
+        self._check_pending()
+
+    def _on_measurement(self, msg: Measurement) -> None:
+        stamp = cv.time_to_ns(msg.header.stamp)
+        try:
+            _, y = cv.msg_to_measurement(msg, expected=self.measured)
+        except (QuadError, ValueError) as exc:
+            self._reject("measurement", exc)
+            if self.mode == "lockstep":
+                self._publish_safe(stamp, MpcStatus.MODE_INVALID_INPUT)
+            return
+        self._accept(stamp, y)
+
+    def _on_state(self, msg: QuadState) -> None:
+        stamp = cv.time_to_ns(msg.header.stamp)
+        if stamp % self.ts_ns:
+            return   # passthrough: only the control instants of the fine state grid
+        try:
+            y = cv.msg_to_state(msg)
+        except (QuadError, ValueError) as exc:
+            self._reject("state", exc)
+            if self.mode == "lockstep":
+                self._publish_safe(stamp, MpcStatus.MODE_INVALID_INPUT)
+            return
+        self._accept(stamp, y)
+
+    def _accept(self, stamp: int, y: np.ndarray) -> None:
+        if self.mode == "realtime":
+            self.latest = (stamp, y, time.monotonic())
+            return
+        if self.reference is None and self.wait_for_reference:
+            self.pending = (stamp, y, time.monotonic())
+            return
+        self._control(stamp, y, self.reference)
+
+    def _check_pending(self) -> None:
+        if self.pending is None:
+            return
+        stamp, y, since = self.pending
+        if self.reference is not None or time.monotonic() - since > self.ref_wait:
+            if self.reference is None:
+                self.get_logger().warning("no reference within reference_wait_timeout: "
+                                          "hovering")
+            self.pending = None
+            self._control(stamp, y, self.reference)
+
+    def _on_timer(self) -> None:
+        if self.latest is None:
+            return
+        stamp, y, received = self.latest
+        now_ns = self.get_clock().now().nanoseconds
+        if time.monotonic() - received > self.state_timeout:
+            self._publish_safe(max(stamp, now_ns), MpcStatus.MODE_STALE_STATE)
+            return
+        ref = self.reference
+        stale_ref = ref is not None and now_ns * 1e-9 > self.reference_end + self.ref_timeout
+        self._control(stamp, y, None if stale_ref else ref,
+                      MpcStatus.MODE_STALE_REFERENCE if stale_ref else None)
+
+    # ------------------------------------------------------------------ outputs
+    def _control(self, stamp: int, y: np.ndarray, reference, mode_override=None) -> None:
+        started = time.perf_counter()
+        try:
+            out = self.pipeline.step(stamp * 1e-9, y, reference)
+        except (QuadError, ValueError, ArithmeticError) as exc:
+            self._reject("controller step", exc)
+            self._publish_safe(stamp, MpcStatus.MODE_INVALID_INPUT)
+            return
+        res = out.result
+        u = np.clip(np.nan_to_num(res.u, nan=0.0), self.lower, self.upper)
+        if not np.array_equal(u, res.u):   # last line of defence; the core already clips
+            self.pipeline.applied(u)
+        self.last_stamp = stamp
+        self.pub_u.publish(cv.control_to_msg(u, stamp, stamp + self.ts_ns))
+        mode = MODE_OF.get(res.status, MpcStatus.MODE_FALLBACK_LQR)
+        if mode_override is not None:
+            mode = mode_override
+        failed = res.status in (CoreStatus.SHIFTED_PLAN, CoreStatus.FALLBACK_LQR)
+        self.counters["solver_failures"] += int(failed)
+        self.counters["fallbacks"] += int(bool(res.fallback))
+        if failed:
+            self.get_logger().warning(f"solver: {res.solver_status} -> {MODE_TEXT[mode]} "
+                                      f"({self.counters['solver_failures']} failures so far)",
+                                      throttle_duration_sec=1.0)
+        self._publish_status(stamp, mode, res, out, time.perf_counter() - started)
+        if self.publish_path:
+            pred = np.asarray(res.predicted_states)
+            stamps = [stamp + i * self.ts_ns for i in range(len(pred))]
+            self.pub_path.publish(cv.path_enu(pred[:, 0:3], pred[:, 8], stamps, stamp))
+
+    def _publish_status(self, stamp, mode, res, out, step_time) -> None:
+        self.pub_status.publish(cv.status_to_msg(
+            stamp, mode=int(mode), mode_text=MODE_TEXT[mode], solver_status=res.solver_status,
+            iterations=int(res.iterations), solve_time=float(res.solve_time),
+            step_time=float(step_time), cost=float(res.cost) if math.isfinite(res.cost) else 0.0,
+            fallback=bool(res.fallback), clipped=bool(res.clipped),
+            disturbance_estimate=out.d_hat, disturbance_model=out.disturbance_model,
+            predicted_length=len(res.predicted_states), **self._totals()))
+
+    def _totals(self) -> dict:
+        return {"solver_failures_total": self.counters["solver_failures"],
+                "fallbacks_total": self.counters["fallbacks"],
+                "rejected_inputs_total": self.counters["rejected"]}
+
+    def _publish_safe(self, stamp: int, mode: int, frame_id: str = "base_frd") -> None:
+        """Level attitude, hover thrust: the documented safe command."""
+        msg = cv.control_to_msg(self.safe_u, stamp, stamp + self.ts_ns)
+        msg.header.frame_id = frame_id
+        self.pub_u.publish(msg)
+        self.pipeline.applied(self.safe_u)
+        self.counters["fallbacks"] += 1
+        self.pub_status.publish(cv.status_to_msg(
+            stamp, mode=int(mode), mode_text=MODE_TEXT[mode], fallback=True,
+            disturbance_model=self.pipeline.disturbance_model, **self._totals()))
+
+    def on_stop(self) -> None:
+        stamp = self.last_stamp + self.ts_ns if self.last_stamp is not None else 0
+        self._publish_safe(stamp, MpcStatus.MODE_STALE_STATE, frame_id="safe_stop")
+        self.pub_u.wait_for_all_acked(Duration(seconds=1.0))
+        self.get_logger().info(f"stopped after publishing a final safe command; "
+                               f"totals: {self.counters}")
 
 
 def main(args=None) -> int:
-    return main_for(Skeleton, args)
+    return main_for(MpcNode, args)
 
 
 if __name__ == "__main__":

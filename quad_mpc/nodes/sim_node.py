@@ -1,20 +1,279 @@
-"""`sim_node` (skeleton: filled in by a later issue)."""
+"""``sim_node``: the nonlinear 6-DOF plant (quad_sim.Plant) and its sensor on the ROS graph.
+
+Publishes ``/quad/state`` (true state, quad_msgs/QuadState) and ``/clock`` on a fine grid
+(``output_period``), ``/quad/odom`` (ENU mirror) and ``/quad/measurement`` (noisy sensor output,
+at every control instant); subscribes to ``/quad/control``.
+
+Modes (parameter ``mode``, read-only):
+
+lockstep (default)
+    Simulated time advances only when the control answering the current control instant has
+    arrived (its header.stamp equals the measurement's). A run is deterministic and runs as
+    fast as the nodes allow. If no matching control arrives within ``lockstep_timeout`` wall
+    seconds, the simulator logs it and either holds the last applied input for one control
+    period (``on_timeout: hold``; hover thrust if there was none) or ends the run with exit
+    code 3 (``on_timeout: stop``). It never hangs.
+realtime
+    A wall-clock timer advances the plant by ``output_period`` per tick with the latest control;
+    late controls are applied when they arrive and their latency (wall time from measurement to
+    control) is logged at shutdown. A silent controller means the last input is held
+    (hover thrust before the first control).
+
+The run ends at ``duration`` simulated seconds (0 = run until stopped): the node waits until
+subscribers acknowledged every message, then exits with code 0. If the vehicle leaves the
+model's validity (pitch at +-90 deg, non-finite state) the run ends with exit code 4 and the
+reason is logged.
+"""
 
 from __future__ import annotations
 
 import sys
+import time
 
+import numpy as np
+import yaml
+from rclpy.duration import Duration
+from nav_msgs.msg import Odometry
+from quad_msgs.msg import ControlInput, Measurement, QuadState
+from rosgraph_msgs.msg import Clock
+
+from quad_mpc import conversions as cv
 from quad_mpc.nodes.common import QuadNode, main_for
+from quad_mpc.qos import DATA, TOPICS
+from quad_sim.dynamics import hover_input
+from quad_sim.errors import ConfigError, ModelValidityError
+from quad_sim.params import VehicleParams
+from quad_sim.plant import Plant
+from quad_sim.sensor import Sensor
+
+VEHICLE_DOCS = {
+    "mass": "vehicle mass m [kg]",
+    "gravity": "gravitational acceleration g [m/s^2]",
+    "arm_length": "arm length l [m]",
+    "inertia": "principal inertia (Ix, Iy, Iz) [kg m^2]",
+    "rotor_inertia": "rotor inertia Ir [kg m^2]",
+    "kf": "thrust coefficient kf [N s^2]",
+    "km": "drag-moment coefficient kM [N m s^2]",
+    "kt": "translational drag (x, y, z) [N s/m]",
+    "kr": "rotational drag (x, y, z) [N m s]",
+    "omega_max": "rotor speed limit [rad/s]",
+    "motor_time_constant": "first-order motor lag [s]; 0 = off (the paper)",
+}
+MISMATCH = ("mass", "inertia", "kf", "km", "drag")
 
 
-class Skeleton(QuadNode):
+def _yaml_list(name: str, text: str) -> list:
+    try:
+        data = yaml.safe_load(text) if text.strip() else []
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{name}: invalid YAML: {exc}") from None
+    if data is None:
+        return []
+    if not isinstance(data, list):
+        raise ConfigError(f"{name} must be a YAML list of mappings, got {text!r}")
+    return data
+
+
+class SimNode(QuadNode):
+    """Holds a :class:`quad_sim.plant.Plant` and a :class:`quad_sim.sensor.Sensor`."""
+
     def __init__(self) -> None:
         super().__init__("sim_node")
-        self.get_logger().info("sim_node started (skeleton)")
+        d = self.declare
+        self.mode = d("mode", "lockstep", "lockstep | realtime", read_only=True,
+                      constraints="lockstep or realtime")
+        ts = d("control_period", 0.02, "control period Ts [s] (measurement rate)",
+               read_only=True, low=1e-3, high=10.0)
+        out = d("output_period", 0.01, "state/clock publication grid [s]; divides Ts",
+                read_only=True, low=1e-3, high=10.0)
+        self.duration = d("duration", 0.0, "simulated run length [s]; 0 = until stopped",
+                          read_only=True, low=0.0, high=1e7)
+        self.timeout = d("lockstep_timeout", 5.0, "wall seconds to wait for a control",
+                         low=0.01, high=3600.0)
+        self.on_timeout = d("on_timeout", "hold", "hold (last input) | stop (end the run)",
+                            constraints="hold or stop")
+        self.min_subs = d("min_state_subscribers", 0,
+                          "start only when /quad/state has this many subscribers (recorder)",
+                          read_only=True, low=0, high=100)
+        self.start_delay = d("start_delay", 0.0, "wall seconds to wait once ready",
+                             read_only=True, low=0.0, high=60.0)
+        self.publish_odom = d("publish_odom", True, "mirror the state as ENU nav_msgs/Odometry")
+        seed = d("seed", 0, "seed of every random disturbance and the sensor noise",
+                 read_only=True, low=0, high=2 ** 31 - 1)
+        vehicle = self.declare_dataclass("vehicle.", VehicleParams(), VEHICLE_DOCS)
+        mismatch = {k: d(f"mismatch.{k}", 1.0, f"true/nominal factor on {k}", read_only=True,
+                         low=1e-3, high=1e3) for k in MISMATCH}
+        dt_int = d("plant.dt_internal", 1e-3, "RK4 step [s]", read_only=True, low=1e-5,
+                   high=0.1)
+        x0 = d("plant.initial_state", [0.0] * 12, "initial state (x..r), NED/FRD, SI",
+               read_only=True)
+        dist = d("plant.input_disturbances", "[]",
+                 "YAML list of input disturbances, e.g. [{kind: constant, value: [0.1,0.1,0.1,"
+                 "0.1]}] (kinds: constant, step, white, sine)", read_only=True)
+        ext = d("plant.external", "[]",
+                "YAML list of external force/torque specs (wind), see quad_sim.disturbances",
+                read_only=True)
+        indices = d("sensor.indices", [0, 1, 2, 6, 7, 8], "measured state indices (0..11)",
+                    read_only=True)
+        noise = d("sensor.noise_std", [0.0], "noise std per measured index (one value = all)",
+                  read_only=True)
+
+        if self.mode not in ("lockstep", "realtime"):
+            raise ConfigError(f"mode must be 'lockstep' or 'realtime', got {self.mode!r}")
+        if self.on_timeout not in ("hold", "stop"):
+            raise ConfigError(f"on_timeout must be 'hold' or 'stop', got {self.on_timeout!r}")
+        self.ts_ns, self.out_ns = cv.seconds_to_ns(ts), cv.seconds_to_ns(out)
+        if self.ts_ns % self.out_ns:
+            raise ConfigError(f"output_period ({out}) must divide control_period ({ts})")
+        if len(x0) != 12:
+            raise ConfigError(f"plant.initial_state needs 12 values, got {len(x0)}")
+        nominal = VehicleParams.from_mapping(vehicle)
+        self.plant = Plant(nominal.scaled(**mismatch), dt_internal=dt_int,
+                           input_disturbances=_yaml_list("plant.input_disturbances", dist),
+                           external=_yaml_list("plant.external", ext), seed=seed)
+        noise = noise[0] if len(noise) == 1 else list(noise)
+        self.sensor = Sensor(indices=tuple(indices), noise_std=noise, seed=seed)
+        self.duration_ns = cv.seconds_to_ns(self.duration)
+        self.hover = hover_input(nominal)
+
+        self.x = np.array(x0, dtype=float)
+        self.t_ns = 0
+        self.u = None                 # input being applied
+        self.awaiting_ns = None       # stamp of the measurement waiting for its control
+        self.sent_wall = {}           # stamp -> wall time the measurement was sent (latency)
+        self.latencies = []
+        self.started = False
+        self.ready_since = None
+        self.timeouts = 0
+        self.rejected = 0
+
+        self.pub_state = self.create_publisher(QuadState, TOPICS["state"], DATA)
+        self.pub_meas = self.create_publisher(Measurement, TOPICS["measurement"], DATA)
+        self.pub_odom = self.create_publisher(Odometry, TOPICS["odom"], DATA)
+        self.pub_clock = self.create_publisher(Clock, TOPICS["clock"], DATA)
+        self.create_subscription(ControlInput, TOPICS["control"], self._on_control, DATA)
+        period = out if self.mode == "realtime" else 0.005
+        self.timer = self.create_timer(period, self._tick)
+        self.get_logger().info(
+            f"sim_node ready: mode={self.mode} Ts={ts} s output={out} s duration="
+            f"{self.duration or 'unbounded'} s, waiting for a controller")
+
+    # ------------------------------------------------------------------ publishing
+    def _publish_outputs(self, measure: bool) -> None:
+        stamp = self.t_ns
+        clock = Clock()
+        clock.clock = cv.ns_to_time(stamp)
+        self.pub_clock.publish(clock)
+        self.pub_state.publish(cv.state_to_msg(self.x, stamp, self.plant.last_rotor_speeds))
+        if self.publish_odom:
+            self.pub_odom.publish(cv.state_to_odometry(self.x, stamp))
+        if measure:
+            y = self.sensor.measure(self.x, stamp * 1e-9)
+            if len(self.sent_wall) > 1000:   # unanswered instants (realtime, silent control)
+                self.sent_wall.clear()
+            self.sent_wall[stamp] = time.monotonic()
+            self.pub_meas.publish(cv.measurement_to_msg(self.sensor.indices, y, stamp))
+            self.awaiting_ns = stamp if self.mode == "lockstep" else None
+
+    def _end_run(self, code: int, why: str) -> None:
+        self.awaiting_ns = None
+        self.timer.cancel()
+        for pub in (self.pub_state, self.pub_meas, self.pub_clock, self.pub_odom):
+            # Lossless hand-over to the recorder before exiting.
+            pub.wait_for_all_acked(Duration(seconds=2.0))
+        log = self.get_logger().info if code == 0 else self.get_logger().error
+        log(f"run ended at t={self.t_ns * 1e-9:.3f} s: {why}")
+        self.exit_code = code
+        self.finished = True
+
+    # ------------------------------------------------------------------ simulation
+    def _advance(self, u: np.ndarray, steps: int) -> None:
+        """Integrate ``steps`` output periods holding u, publishing on the output grid."""
+        dt = self.out_ns * 1e-9
+        for _ in range(steps):
+            try:
+                self.x = self.plant.step(self.x, u, dt)
+            except ModelValidityError as exc:
+                self._end_run(4, f"vehicle left the model's validity: {exc}")
+                return
+            self.t_ns += self.out_ns
+            at_control = self.t_ns % self.ts_ns == 0
+            # Runs end on a control instant: n_steps = ceil(duration / Ts), as in process.
+            done = bool(self.duration_ns) and at_control and self.t_ns >= self.duration_ns
+            self._publish_outputs(measure=at_control and not done)
+            if done:
+                self._end_run(0, "duration reached")
+                return
+
+    def _tick(self) -> None:
+        if not self.started:
+            self._maybe_start()
+            return
+        if self.mode == "realtime":
+            self._advance(self.hover if self.u is None else self.u, 1)
+            return
+        if self.awaiting_ns is not None:
+            waited = time.monotonic() - self.sent_wall.get(self.awaiting_ns, time.monotonic())
+            if waited > self.timeout:
+                self.timeouts += 1
+                self.get_logger().warning(
+                    f"no control for t={self.awaiting_ns * 1e-9:.3f} s within "
+                    f"{self.timeout} s (timeout #{self.timeouts}): {self.on_timeout}")
+                if self.on_timeout == "stop":
+                    self._end_run(3, "controller silent (lockstep timeout)")
+                    return
+                self.awaiting_ns = None
+                self._advance(self.hover if self.u is None else self.u,
+                              self.ts_ns // self.out_ns)
+
+    def _maybe_start(self) -> None:
+        ready = self.pub_state.get_subscription_count() >= self.min_subs
+        if self.mode == "lockstep":
+            ready = ready and self.pub_meas.get_subscription_count() > 0
+        if not ready:
+            self.ready_since = None
+            return
+        now = time.monotonic()
+        if self.ready_since is None:
+            self.ready_since = now
+        if now - self.ready_since < self.start_delay:
+            return
+        self.started = True
+        self.get_logger().info("controller connected: starting the run")
+        self._publish_outputs(measure=True)
+
+    def _on_control(self, msg: ControlInput) -> None:
+        try:
+            u = cv.msg_to_control(msg)
+        except ConfigError as exc:
+            self.rejected += 1
+            self.get_logger().warning(f"control rejected ({self.rejected} so far): {exc}",
+                                      throttle_duration_sec=1.0)
+            return
+        stamp = cv.time_to_ns(msg.header.stamp)
+        sent = self.sent_wall.pop(stamp, None)
+        if sent is not None:
+            self.latencies.append(time.monotonic() - sent)
+        if self.mode == "realtime":
+            self.u = u
+            return
+        if self.awaiting_ns is None or stamp != self.awaiting_ns:
+            return   # a late answer to an instant already handled (e.g. after a timeout)
+        self.awaiting_ns = None
+        self.u = u
+        self._advance(u, self.ts_ns // self.out_ns)
+
+    def on_stop(self) -> None:
+        if self.latencies:
+            lat = np.array(self.latencies) * 1e3
+            self.get_logger().info(
+                f"control latency over {lat.size} steps: p50 {np.median(lat):.3f} ms, "
+                f"max {lat.max():.3f} ms; lockstep timeouts: {self.timeouts}; "
+                f"rejected controls: {self.rejected}")
 
 
 def main(args=None) -> int:
-    return main_for(Skeleton, args)
+    return main_for(SimNode, args)
 
 
 if __name__ == "__main__":

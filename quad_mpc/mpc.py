@@ -1,0 +1,761 @@
+"""Linear MPC of the quadcopter (paper eqs. 19-37) as one sparse OSQP problem built once.
+
+Decision vector (deviations from the operating point of the :class:`LinearModel`)::
+
+    z = [ x_1 .. x_N  (12 N) | v_0 .. v_{M-1}  (4 M) | s  (n_soft) ]
+
+with the blocked input ``u_i = v_{min(i, M-1)}`` (control horizon M: the inputs after the M-th
+move are held, as in the MATLAB MPC toolbox the paper used) and one slack per soft-limited
+state, shared over the horizon. The cost (weights are squared, MATLAB style, eq. 25)::
+
+    J = sum_{i=1..N}   |Wy (C_track x_i - r_i)|^2
+      + sum_{i=0..N-1} |Wu (u_i - u_s)|^2 + sum_{i=0..M-1} |Wdu (v_i - v_{i-1})|^2
+      + [xi_N - xi_s]^T (P_inf - Q_xi) [xi_N - xi_s]      (optional terminal cost)
+      + rho * sum(s)                                        (exact L1 penalty of soft limits)
+
+where ``r_i`` is the reference at ``t_k + i Ts``, ``v_{-1}`` the previously applied input,
+``(x_s, u_s)`` the steady-state target for the disturbance estimate, and ``P_inf`` the DARE
+solution of the rate-augmented system ``xi = [x; u_prev]``. Constraint rows::
+
+    x_{i+1} - Ad x_i - Bd v_b(i) = (Ad x_0 if i == 0) + Ed d     dynamics (l = u)
+    u_lb - u_op <= v_j <= u_ub - u_op                            eqs. 28-30
+    0 <= Minv (u_op + v_j) / W^2 <= 1                            optional motor limits
+    lo - s <= x_i[j] ,  x_i[j] <= hi + s ,  s >= 0               soft limits, eqs. 31-37
+
+Per step only q, l and u change; the solver is warm-started from the shifted previous solution.
+Every solve's status is checked; see :class:`MpcStatus` for the fallback ladder.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+import osqp
+import scipy.linalg
+import scipy.sparse as sp
+
+from quad_mpc.linearization import (LinearModel, disturbance_matrices, disturbance_size,
+                                    mixer_inverse_matrix)
+from quad_sim.dynamics import continuous_dynamics
+from quad_sim.errors import ConfigError, SolverError
+from quad_sim.params import VehicleParams
+from quad_sim.state import NU, NX, PSI, STATE_NAMES
+
+_INF = math.inf
+
+
+def _wrap(angle):
+    """Wrap an angle [rad] to (-pi, pi]."""
+    return np.pi - np.mod(np.pi - angle, 2.0 * np.pi)
+
+
+# ---------------------------------------------------------------------------- config
+def _weights(name: str, value: Any, size: int | None) -> tuple[float, ...]:
+    if np.isscalar(value):
+        value = (value,) * (size or 1)
+    try:
+        v = tuple(float(x) for x in value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name} must be a list of numbers, got {value!r}") from None
+    if size is not None and len(v) != size:
+        raise ConfigError(f"{name} must have {size} entries, got {len(v)}")
+    if not v or any(not math.isfinite(x) or x < 0.0 for x in v):
+        raise ConfigError(f"{name} must be finite and >= 0, got {value!r}")
+    return v
+
+
+def _soft_limits(value: Any) -> tuple[tuple[str, float, float], ...]:
+    if value is None:
+        return ()
+    items = value.items() if isinstance(value, Mapping) else value
+    out = {}
+    try:
+        for entry in items:
+            name, bounds = (entry[0], entry[1:]) if len(entry) == 3 else entry
+            lo, hi = bounds
+            out[str(name)] = (lo, hi)
+    except (TypeError, ValueError):
+        raise ConfigError("soft_limits must map a state name to [lower, upper] "
+                          f"(null = unbounded), got {value!r}") from None
+    result = []
+    for name, (lo, hi) in out.items():
+        if name not in STATE_NAMES:
+            raise ConfigError(f"soft_limits: unknown state {name!r}; allowed: {list(STATE_NAMES)}")
+        lo = -_INF if lo is None else float(lo)
+        hi = _INF if hi is None else float(hi)
+        if math.isnan(lo) or math.isnan(hi) or not lo < hi or (lo == -_INF and hi == _INF):
+            raise ConfigError(f"soft_limits[{name!r}] needs lower < upper with at least one "
+                              f"finite bound, got [{lo}, {hi}]")
+        result.append((name, lo, hi))
+    result.sort(key=lambda e: STATE_NAMES.index(e[0]))
+    return tuple(result)
+
+
+@dataclass(frozen=True)
+class MpcConfig:
+    """Settings of :class:`MpcController` (validated; build from YAML with ``from_mapping``).
+
+    Attributes
+    ----------
+    Ts : float
+        Sampling period [s]; must equal the LinearModel's.
+    N : int
+        Prediction horizon [steps].
+    M : int
+        Control horizon [steps], 1 <= M <= N; inputs after the M-th move are held.
+    output_weights : sequence of float
+        Wy, one per tracked output (default x, y, z, psi) [1/m, 1/rad]; squared in the cost.
+    input_weights : sequence of 4 float
+        Wu on ``u - u_s`` (u_s = steady-state input) [1/N, 1/(N m)].
+    input_rate_weights : sequence of 4 float
+        Wdu on the move ``u_i - u_{i-1}`` per sample.
+    terminal_cost : bool
+        Add the infinite-horizon (DARE) cost-to-go of the rate-augmented system at x_N.
+    motor_constraints : bool
+        Also constrain every rotor, 0 <= Omega_i^2 <= omega_max^2, through the inverse mixer
+        (beyond the paper's box bounds on u, which are always applied).
+    soft_limits : mapping state name -> [lower, upper]
+        Soft state limits (NED/FRD, SI; null = unbounded side), e.g. ``{"phi": [-0.5, 0.5]}``.
+    soft_penalty : float
+        L1 penalty rho per unit of the largest violation of each limit (exact when large).
+    eps_abs, eps_rel : float
+        OSQP tolerances.
+    max_iter : int
+        OSQP iteration limit.
+    time_limit : float
+        OSQP wall-time limit per solve [s], 0 < time_limit < Ts.
+    polishing : bool
+        OSQP solution polishing (more accurate, costs a factorization per solve).
+    check_termination : int
+        OSQP checks convergence every this many iterations.
+    adaptive_rho : bool
+        OSQP adaptive step size (may refactor during a solve).
+    fallback_steps : int
+        K: after a failed solve, apply the previous plan for up to K steps, then the LQR.
+    """
+
+    Ts: float = 0.02
+    N: int = 30
+    M: int = 30
+    output_weights: Any = (1.0, 1.0, 1.0, 1.0)
+    input_weights: Any = (0.0, 0.0, 0.0, 0.0)
+    input_rate_weights: Any = (0.1, 0.1, 0.1, 0.1)
+    terminal_cost: bool = False
+    motor_constraints: bool = False
+    soft_limits: Any = field(default_factory=dict)
+    soft_penalty: float = 1e3
+    eps_abs: float = 1e-5
+    eps_rel: float = 1e-5
+    max_iter: int = 4000
+    time_limit: float = 0.01
+    polishing: bool = False
+    check_termination: int = 10
+    adaptive_rho: bool = True
+    fallback_steps: int = 5
+
+    def __post_init__(self) -> None:
+        def put(name: str, value: Any) -> None:
+            object.__setattr__(self, name, value)
+
+        def integer(name: str, lo: int) -> int:
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
+                raise ConfigError(f"{name} must be an integer >= {lo}, got {v!r}")
+            return int(v)
+
+        def positive(name: str) -> float:
+            v = getattr(self, name)
+            try:
+                v = float(v)
+            except (TypeError, ValueError):
+                raise ConfigError(f"{name} must be a number, got {v!r}") from None
+            if not (math.isfinite(v) and v > 0.0):
+                raise ConfigError(f"{name} must be finite and > 0, got {v!r}")
+            return v
+
+        def flag(name: str) -> bool:
+            v = getattr(self, name)
+            if not isinstance(v, (bool, np.bool_)):
+                raise ConfigError(f"{name} must be true or false, got {v!r}")
+            return bool(v)
+
+        put("Ts", positive("Ts"))
+        put("N", integer("N", 1))
+        put("M", integer("M", 1))
+        if self.M > self.N:
+            raise ConfigError(f"control horizon M = {self.M} must be <= prediction horizon "
+                              f"N = {self.N}")
+        put("output_weights", _weights("output_weights", self.output_weights, None))
+        if max(self.output_weights) <= 0.0:
+            raise ConfigError("output_weights: at least one tracked output needs a weight > 0")
+        put("input_weights", _weights("input_weights", self.input_weights, NU))
+        put("input_rate_weights", _weights("input_rate_weights", self.input_rate_weights, NU))
+        for j in range(NU):
+            if self.input_weights[j] == 0.0 and self.input_rate_weights[j] == 0.0:
+                raise ConfigError(f"input u{j + 1} needs input_weights > 0 or "
+                                  "input_rate_weights > 0 (else the QP is not strictly convex "
+                                  "in that input)")
+        for name in ("terminal_cost", "motor_constraints", "polishing", "adaptive_rho"):
+            put(name, flag(name))
+        put("soft_limits", _soft_limits(self.soft_limits))
+        for name in ("soft_penalty", "eps_abs", "eps_rel", "time_limit"):
+            put(name, positive(name))
+        if self.time_limit >= self.Ts:
+            raise ConfigError(f"time_limit = {self.time_limit} s must be < Ts = {self.Ts} s")
+        put("max_iter", integer("max_iter", 1))
+        put("check_termination", integer("check_termination", 1))
+        put("fallback_steps", integer("fallback_steps", 0))
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any] | None) -> "MpcConfig":
+        """Build from a dict (e.g. the YAML ``mpc:`` section); unknown keys are an error."""
+        if data is None:
+            return cls()
+        if not isinstance(data, Mapping):
+            raise ConfigError(f"mpc config must be a mapping, got {type(data).__name__}")
+        allowed = [f.name for f in dataclasses.fields(cls)]
+        unknown = sorted(set(data) - set(allowed))
+        if unknown:
+            raise ConfigError(f"unknown mpc setting(s) {unknown}; allowed: {allowed}")
+        return cls(**dict(data))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict, suitable for YAML (soft limits as {name: [lo, hi]}, inf as null)."""
+        out = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if f.name == "soft_limits":
+                v = {n: [None if math.isinf(lo) else lo, None if math.isinf(hi) else hi]
+                     for n, lo, hi in v}
+            elif isinstance(v, tuple):
+                v = list(v)
+            out[f.name] = v
+        return out
+
+    def osqp_settings(self) -> dict[str, Any]:
+        """The OSQP settings this config implies."""
+        return dict(eps_abs=self.eps_abs, eps_rel=self.eps_rel, max_iter=self.max_iter,
+                    time_limit=self.time_limit, polishing=self.polishing,
+                    check_termination=self.check_termination, adaptive_rho=self.adaptive_rho,
+                    warm_starting=True, verbose=False)
+
+
+# ---------------------------------------------------------------------------- result
+class MpcStatus(enum.IntEnum):
+    """Outcome of one controller step (0 = nominal; anything else is worth logging).
+
+    OK            QP solved to tolerance; first move applied.
+    INACCURATE    OSQP "solved inaccurate" (met relaxed tolerances); its first move applied.
+    NO_REFERENCE  No reference: QP solved holding hover at the latched position and yaw.
+    SHIFTED_PLAN  QP failed: the previous good plan, shifted, is applied (<= K steps).
+    FALLBACK_LQR  QP failed and no usable plan: discrete LQR towards the reference/hold point.
+    """
+
+    OK = 0
+    INACCURATE = 1
+    NO_REFERENCE = 2
+    SHIFTED_PLAN = 3
+    FALLBACK_LQR = 4
+
+
+@dataclass(frozen=True, eq=False)
+class MpcResult:
+    """What one :meth:`MpcController.update` produced (all arrays absolute, SI).
+
+    Attributes
+    ----------
+    u : ndarray, shape (4,)
+        Input to apply now; always finite and inside ``params.input_bounds()``.
+    status : MpcStatus
+    solver_status : str
+        OSQP's status string of this step's solve (e.g. "solved", "maximum iterations
+        reached").
+    iterations : int
+        OSQP iterations of this step's solve.
+    solve_time : float
+        OSQP run time of this step (update + solve + polish) [s].
+    cost : float
+        Value of the MPC cost J of the returned plan (nan for fallbacks).
+    fallback : bool
+        True for SHIFTED_PLAN and FALLBACK_LQR.
+    clipped : bool
+        The final clip to the input bounds moved some input by more than 1e-3 of its range.
+    predicted_states : ndarray, shape (N+1, 12)
+        Predicted states x_0 (= x_hat) .. x_N of the plan actually used.
+    predicted_inputs : ndarray, shape (N, 4)
+        Predicted inputs u_0 .. u_{N-1} of that plan.
+    clip_amount : float
+        Largest change the final clip made to u (any size) [N or N m].
+    soft_violation : float
+        Largest slack, i.e. predicted violation of a soft limit (0 when all are met).
+    """
+
+    u: np.ndarray
+    status: MpcStatus
+    solver_status: str
+    iterations: int
+    solve_time: float
+    cost: float
+    fallback: bool
+    clipped: bool
+    predicted_states: np.ndarray
+    predicted_inputs: np.ndarray
+    clip_amount: float = 0.0
+    soft_violation: float = 0.0
+
+
+# ---------------------------------------------------------------------------- controller
+class MpcController:
+    """Linear MPC on OSQP with move blocking, soft state limits, preview and a fallback ladder.
+
+    Parameters
+    ----------
+    model : LinearModel
+        Linearized, discretized model (e.g. :func:`quad_mpc.linearization.hover_model`); its
+        operating point must be an equilibrium and ``model.Ts == config.Ts``.
+    config : MpcConfig
+    params : VehicleParams
+        Supplies the input bounds (eqs. 28-30) and the mixer for the motor constraints.
+
+    Notes
+    -----
+    Call :meth:`update` once per sample. The controller remembers the last input it returned
+    (for the rate penalty), the last good plan (for the fallback) and the solver's iterate
+    (for the warm start); :meth:`reset` forgets them.
+    """
+
+    def __init__(self, model: LinearModel, config: MpcConfig,
+                 params: VehicleParams) -> None:
+        if not isinstance(model, LinearModel):
+            raise ConfigError(f"model must be a LinearModel, got {type(model).__name__}")
+        if not isinstance(config, MpcConfig):
+            raise ConfigError(f"config must be an MpcConfig, got {type(config).__name__}")
+        if abs(model.Ts - config.Ts) > 1e-12 * config.Ts:
+            raise ConfigError(f"model Ts = {model.Ts} s differs from config Ts = {config.Ts} s")
+        ny = len(model.tracked)
+        if len(config.output_weights) != ny:
+            raise ConfigError(f"output_weights has {len(config.output_weights)} entries but the "
+                              f"model tracks {ny} outputs "
+                              f"{[STATE_NAMES[i] for i in model.tracked]}")
+        drift = continuous_dynamics(model.x_op, model.u_op, params)
+        if np.abs(drift).max() > 1e-9:
+            raise ConfigError(f"the model's operating point is not an equilibrium "
+                              f"(f(x_op, u_op) = {drift}); linearize at hover")
+        self.model, self.config, self.params = model, config, params
+        n, m, N, M = NX, NU, config.N, config.M
+        self._n, self._m, self._N, self._M, self._ny = n, m, N, M, ny
+        self._u_lb, self._u_ub = params.input_bounds()
+        self._u_range = self._u_ub - self._u_lb
+
+        self._wy2 = np.square(config.output_weights)
+        self._wu2 = np.square(config.input_weights)
+        self._wdu2 = np.square(config.input_rate_weights)
+        # Blocked input index of each prediction step and how often each move is used.
+        self._block = np.minimum(np.arange(N), M - 1)
+        self._count = np.bincount(self._block, minlength=M).astype(float)
+
+        self._soft_idx = np.array([STATE_NAMES.index(nm) for nm, _, _ in config.soft_limits],
+                                  dtype=int)
+        self._soft_lo = np.array([lo for _, lo, _ in config.soft_limits])
+        self._soft_hi = np.array([hi for _, _, hi in config.soft_limits])
+        ns = len(self._soft_idx)
+        self._ns = ns
+
+        # Steady-state target: [[Ad - I, Bd], [C, 0]] [x_s; u_s] = [-w; r] (least squares).
+        ad, bd, ct = model.Ad, model.Bd, model.C_track
+        kkt = np.block([[ad - np.eye(n), bd], [ct, np.zeros((ny, m))]])
+        self._target_map = np.linalg.pinv(kkt)
+
+        self._lqr_gain, self._p_term = self._riccati()
+        self._disturbance_cache: dict[str, np.ndarray] = {}
+        self._build_qp()
+        self.reset()
+
+    # ------------------------------------------------------------------ set-up
+    def _riccati(self) -> tuple[np.ndarray, np.ndarray]:
+        """DARE of the rate-augmented system xi = [x; u_prev], move du = u - u_prev."""
+        n, m = self._n, self._m
+        ad, bd, ct = self.model.Ad, self.model.Bd, self.model.C_track
+        a = np.block([[ad, bd], [np.zeros((m, n)), np.eye(m)]])
+        b = np.vstack([bd, np.eye(m)])
+        q = scipy.linalg.block_diag(ct.T @ np.diag(self._wy2) @ ct, np.diag(self._wu2))
+        # Without a rate weight on some input, a tiny one keeps R > 0 (the DARE needs it).
+        r = np.diag(np.maximum(self._wdu2, 1e-8))
+        try:
+            p = scipy.linalg.solve_discrete_are(a, b, q, r)
+        except (np.linalg.LinAlgError, ValueError) as exc:
+            raise ConfigError(f"LQR/terminal-cost DARE failed (are the tracked outputs enough "
+                              f"to detect the plant?): {exc}") from None
+        k = np.linalg.solve(r + b.T @ p @ b, b.T @ p @ a)
+        self._xi_a, self._xi_b = a, b
+        return k, p - q
+
+    def _build_qp(self) -> None:
+        n, m, N, M, ns = self._n, self._m, self._N, self._M, self._ns
+        cfg, model = self.config, self.model
+        ad, bd, ct = model.Ad, model.Bd, model.C_track
+        nxv, nuv = n * N, m * M
+        nz = nxv + nuv + ns
+        self._nz, self._nxv, self._nuv = nz, nxv, nuv
+
+        # ---- cost: J = z^T H z + g^T z + c  ->  OSQP P = 2 H, q = g.
+        qx = ct.T @ np.diag(self._wy2) @ ct
+        h_x = sp.kron(sp.eye(N), qx, format="lil")
+        t = self._p_term
+        if cfg.terminal_cost:
+            h_x[nxv - n:, nxv - n:] = qx + t[:n, :n]
+        h_u = sp.lil_matrix((nuv, nuv))
+        for j in range(M):
+            blk = np.diag(self._count[j] * self._wu2 + self._wdu2 * (2.0 if j < M - 1 else 1.0))
+            h_u[j * m:(j + 1) * m, j * m:(j + 1) * m] = blk
+            if j < M - 1:
+                h_u[j * m:(j + 1) * m, (j + 1) * m:(j + 2) * m] = -np.diag(self._wdu2)
+                h_u[(j + 1) * m:(j + 2) * m, j * m:(j + 1) * m] = -np.diag(self._wdu2)
+        if cfg.terminal_cost:
+            h_u[nuv - m:, nuv - m:] = h_u[nuv - m:, nuv - m:].toarray() + t[n:, n:]
+        h = sp.block_diag([h_x, h_u, sp.csc_matrix((ns, ns))], format="lil")
+        if cfg.terminal_cost:
+            h[nxv - n:nxv, nz - ns - m:nz - ns] = t[:n, n:]
+            h[nz - ns - m:nz - ns, nxv - n:nxv] = t[n:, :n]
+        p_full = sp.csc_matrix(2.0 * h)
+        self._h = sp.csc_matrix(h)
+
+        # ---- constraints
+        rows: list[sp.spmatrix] = []
+        lo: list[np.ndarray] = []
+        hi: list[np.ndarray] = []
+        # Dynamics: x_{i+1} - Ad x_i - Bd v_b(i) = rhs_i.
+        a_xx = sp.eye(nxv) - sp.kron(sp.eye(N, k=-1), ad)
+        sel = sp.csr_matrix((np.ones(N), (np.arange(N), self._block)), shape=(N, M))
+        a_xu = -sp.kron(sel, bd)
+        rows.append(sp.hstack([a_xx, a_xu, sp.csc_matrix((nxv, ns))]))
+        lo.append(np.zeros(nxv))
+        hi.append(np.zeros(nxv))
+        self._dyn_rows = slice(0, nxv)
+        # Input box bounds on every move (eqs. 28-30).
+        rows.append(sp.hstack([sp.csc_matrix((nuv, nxv)), sp.eye(nuv), sp.csc_matrix((nuv, ns))]))
+        lo.append(np.tile(self._u_lb - model.u_op, M))
+        hi.append(np.tile(self._u_ub - model.u_op, M))
+        n_motor = 0
+        if cfg.motor_constraints:
+            w2 = self.params.omega_max ** 2
+            minv = mixer_inverse_matrix(self.params) / w2     # rows scaled to "fraction of max"
+            rows.append(sp.hstack([sp.csc_matrix((nuv, nxv)), sp.kron(sp.eye(M), minv),
+                                   sp.csc_matrix((nuv, ns))]))
+            base = minv @ model.u_op
+            lo.append(np.tile(-base, M))
+            hi.append(np.tile(1.0 - base, M))
+            n_motor = nuv
+        # Soft limits, one block of N rows per (limit k, side):
+        #   lower side  x_i[j] + s_k >= lo_k,   upper side  x_i[j] - s_k <= hi_k  (deviations).
+        n_soft_blocks = 0
+        for k, (j, l_k, u_k) in enumerate(zip(self._soft_idx, self._soft_lo, self._soft_hi)):
+            for sign, bound in ((+1.0, l_k), (-1.0, u_k)):
+                if math.isinf(bound):
+                    continue
+                sel_x = sp.csr_matrix((np.ones(N), (np.arange(N), np.arange(N) * n + j)),
+                                      shape=(N, nxv))
+                sel_s = sp.csr_matrix((np.full(N, sign), (np.arange(N), np.full(N, k))),
+                                      shape=(N, ns))
+                rows.append(sp.hstack([sel_x, sp.csc_matrix((N, nuv)), sel_s]))
+                b = bound - model.x_op[j]
+                lo.append(np.full(N, b if sign > 0 else -_INF))
+                hi.append(np.full(N, _INF if sign > 0 else b))
+                n_soft_blocks += 1
+        if ns:
+            rows.append(sp.hstack([sp.csc_matrix((ns, nxv + nuv)), sp.eye(ns)]))
+            lo.append(np.zeros(ns))
+            hi.append(np.full(ns, _INF))
+        a_mat = sp.vstack(rows, format="csc")
+        self._l = np.concatenate(lo)
+        self._u = np.concatenate(hi)
+        self._a_mat = a_mat
+        self._p_mat = p_full
+
+        # Linear cost pieces that do not change: the slack penalty.
+        self._q = np.zeros(nz)
+        self._q[nxv + nuv:] = cfg.soft_penalty
+
+        # Shift permutations for the warm start (block i <- block i+1, last block repeated).
+        xs = np.concatenate([np.arange(n) + n * min(i + 1, N - 1) for i in range(N)])
+        us = np.concatenate([np.arange(m) + m * min(j + 1, M - 1) for j in range(M)])
+        self._shift_z = np.concatenate([xs, nxv + us, nxv + nuv + np.arange(ns)])
+        n_rows = a_mat.shape[0]
+        step = np.minimum(np.arange(N) + 1, N - 1)           # row i <- row i+1 in N-blocks
+        ys = [xs, nxv + us]
+        off = nxv + nuv
+        if n_motor:
+            ys.append(off + us)
+            off += n_motor
+        for blk in range(n_soft_blocks):
+            ys.append(off + blk * N + step)
+        off += n_soft_blocks * N
+        ys.append(off + np.arange(ns))
+        self._shift_y = np.concatenate(ys).astype(int)
+        if len(self._shift_y) != n_rows:
+            raise SolverError("internal error: dual shift map has the wrong size")
+
+        self._solver = osqp.OSQP()
+        try:
+            self._solver.setup(P=sp.triu(p_full, format="csc"), q=self._q.copy(), A=a_mat,
+                               l=self._l.copy(), u=self._u.copy(), **cfg.osqp_settings())
+        except Exception as exc:  # osqp raises ValueError / OSQPException on bad data
+            raise SolverError(f"OSQP setup failed: {exc}") from exc
+
+    def _disturbance_term(self, disturbance: np.ndarray | None, kind: str) -> np.ndarray:
+        """The per-step additive term w = Ed d of the prediction model, shape (12,)."""
+        if kind == "output":
+            raise ConfigError("the MPC cannot use an 'output' disturbance model (it is not "
+                              "detectable for this plant); use 'input' or 'acceleration'")
+        nd = disturbance_size(self.model, kind)
+        if disturbance is None or (nd == 0 and np.size(disturbance) == 0):
+            if disturbance is not None or kind != "none":
+                if nd != 0:
+                    raise ConfigError(f"disturbance model {kind!r} needs a disturbance of "
+                                      f"shape ({nd},), got None")
+            return np.zeros(NX)
+        d = np.asarray(disturbance, dtype=float)
+        if d.shape != (nd,) or not np.all(np.isfinite(d)):
+            raise ConfigError(f"disturbance for model {kind!r} must be finite with shape "
+                              f"({nd},), got {d.shape}")
+        if kind not in self._disturbance_cache:
+            self._disturbance_cache[kind] = disturbance_matrices(self.model, kind)[0]
+        return self._disturbance_cache[kind] @ d
+
+    # ------------------------------------------------------------------ runtime
+    def reset(self) -> None:
+        """Forget the previous input, plan, warm start and hold point."""
+        self._u_prev = np.array(self.model.u_op)
+        self._plan_states: np.ndarray | None = None
+        self._plan_inputs: np.ndarray | None = None
+        self._plan_age = 0
+        self._good_z: np.ndarray | None = None
+        self._good_y: np.ndarray | None = None
+        self._hold: np.ndarray | None = None
+        self._solver.warm_start(x=np.zeros(self._nz), y=np.zeros(self._a_mat.shape[0]))
+
+    def update_solver_settings(self, **settings: Any) -> None:
+        """Change OSQP settings at run time (e.g. ``max_iter``, ``time_limit``).
+
+        Raises
+        ------
+        ConfigError
+            Unknown setting or a time limit not below Ts.
+        """
+        if "time_limit" in settings and not 0.0 < float(settings["time_limit"]) < self.config.Ts:
+            raise ConfigError(f"time_limit must be in (0, Ts = {self.config.Ts}) s")
+        try:
+            self._solver.update_settings(**settings)
+        except ValueError as exc:
+            raise ConfigError(f"bad OSQP setting: {exc}") from None
+
+    def _references(self, t: float, x_hat: np.ndarray, reference: Any
+                    ) -> tuple[np.ndarray, bool]:
+        """Tracked-output references r_1..r_N in deviation coordinates, shape (N, ny)."""
+        model, N = self.model, self._N
+        yaw_now = x_hat[PSI]
+        if reference is None:
+            if self._hold is None:
+                self._hold = np.array(x_hat)
+            pos = np.tile(self._hold[0:3], (N, 1))
+            vel = np.zeros((N, 3))
+            yaw = np.full(N, self._hold[PSI])
+        else:
+            self._hold = None
+            times = t + self.config.Ts * np.arange(1, N + 1)
+            s = reference.sample_many(times)
+            pos = np.asarray(s.position, dtype=float)
+            vel = np.asarray(s.velocity, dtype=float)
+            yaw = np.asarray(s.yaw, dtype=float)
+            if pos.shape != (N, 3) or vel.shape != (N, 3) or yaw.shape != (N,):
+                raise ConfigError(f"reference.sample_many returned shapes {pos.shape}, "
+                                  f"{vel.shape}, {yaw.shape}; expected ({N}, 3), ({N}, 3), "
+                                  f"({N},)")
+            if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(vel))
+                    and np.all(np.isfinite(yaw))):
+                raise ConfigError("reference samples must be finite")
+        # Yaw: error wrapped relative to the current yaw, expressed relative to the op yaw.
+        dyaw_now = _wrap(yaw_now - model.x_op[PSI])
+        yaw_dev = dyaw_now + _wrap(yaw - yaw_now)
+        full = np.zeros((N, NX))
+        full[:, 0:3] = pos - model.x_op[0:3]
+        full[:, 3:6] = vel
+        full[:, PSI] = yaw_dev
+        return full[:, list(model.tracked)], reference is None
+
+    def update(self, t: float, x_hat: np.ndarray, reference: Any,
+               disturbance: np.ndarray | None = None,
+               disturbance_model: str = "none") -> MpcResult:
+        """One MPC step.
+
+        Parameters
+        ----------
+        t : float
+            Current time t_k [s]; the reference is previewed at t_k + i Ts, i = 1..N.
+        x_hat : ndarray, shape (12,)
+            State estimate at t_k (absolute, NED/FRD, SI).
+        reference : object with ``sample_many(times) -> TrajectorySamples``, or None
+            None holds hover at the position and yaw of the first step without a reference.
+        disturbance : ndarray, shape (nd,), optional
+            Disturbance estimate (e.g. ``estimator.d_hat``).
+        disturbance_model : {"none", "input", "acceleration"}
+            How ``disturbance`` enters the prediction model.
+
+        Returns
+        -------
+        MpcResult
+
+        Raises
+        ------
+        ConfigError
+            Non-finite/wrong-size x_hat, disturbance or reference samples.
+        """
+        t = float(t)
+        x_hat = np.asarray(x_hat, dtype=float)
+        if x_hat.shape != (NX,) or not np.all(np.isfinite(x_hat)) or not math.isfinite(t):
+            raise ConfigError(f"x_hat must be finite with shape ({NX},) and t finite; got "
+                              f"shape {x_hat.shape}, t = {t}")
+        w = self._disturbance_term(disturbance, disturbance_model)
+        r_dev, no_ref = self._references(t, x_hat, reference)
+        model, cfg = self.model, self.config
+        n, m, N, M, nxv, nuv = self._n, self._m, self._N, self._M, self._nxv, self._nuv
+
+        dx0 = x_hat - model.x_op
+        dx0[PSI] = _wrap(dx0[PSI])
+        du_prev = self._u_prev - model.u_op
+        # Steady-state targets: for the last reference (terminal cost, centre of the input
+        # weight) and for the first one (LQR fallback).
+        targets = self._target_map @ np.vstack([np.tile(-w, (2, 1)).T,
+                                                np.column_stack([r_dev[-1], r_dev[0]])])
+        x_s, u_s = targets[:n, 0], targets[n:, 0]
+
+        # ---- linear cost
+        q = self._q
+        qx = np.zeros((N, n))
+        qx[:, list(model.tracked)] = -2.0 * self._wy2 * r_dev
+        q[:nxv] = qx.ravel()
+        qu = np.zeros((M, m))
+        qu[:] = -2.0 * self._count[:, None] * self._wu2 * u_s
+        qu[0] -= 2.0 * self._wdu2 * du_prev
+        const = (np.sum(self._wy2 * r_dev ** 2) + np.sum(self._count[:, None] * self._wu2 * u_s
+                                                         ** 2) + np.sum(self._wdu2 * du_prev ** 2))
+        if cfg.terminal_cost:
+            xi_s = np.concatenate([x_s, u_s])
+            g = -2.0 * self._p_term @ xi_s
+            qx[-1] += g[:n]
+            q[:nxv] = qx.ravel()
+            qu[-1] += g[n:]
+            const += xi_s @ self._p_term @ xi_s
+        q[nxv:nxv + nuv] = qu.ravel()
+
+        # ---- dynamics right-hand side
+        rhs = np.tile(w, N)
+        rhs[:n] += model.Ad @ dx0
+        l, u = self._l, self._u
+        l[:nxv] = rhs
+        u[:nxv] = rhs
+
+        solver = self._solver
+        solver.update(q=q, l=l, u=u)
+        if self._good_z is not None:
+            solver.warm_start(x=self._good_z[self._shift_z], y=self._good_y[self._shift_y])
+        res = solver.solve(raise_error=False)
+        info = res.info
+        status_val = info.status_val
+        z = None
+        if status_val in (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE):
+            if res.x is not None and np.all(np.isfinite(res.x)) and np.all(np.isfinite(res.y)):
+                z = np.array(res.x)
+
+        if z is not None:
+            states = np.empty((N + 1, n))
+            states[0] = dx0
+            states[1:] = z[:nxv].reshape(N, n)
+            states += model.x_op
+            states[0] = x_hat
+            v = z[nxv:nxv + nuv].reshape(M, m)
+            inputs = v[self._block] + model.u_op
+            if no_ref:
+                status = MpcStatus.NO_REFERENCE
+            elif status_val == osqp.SolverStatus.OSQP_SOLVED:
+                status = MpcStatus.OK
+            else:
+                status = MpcStatus.INACCURATE
+            cost = float(z @ (self._h @ z) + q @ z + const)
+            self._good_z, self._good_y = z, np.array(res.y)
+            self._plan_states, self._plan_inputs, self._plan_age = states, inputs, 0
+            u_cmd = inputs[0]
+            soft = float(z[nxv + nuv:].max()) if self._ns else 0.0
+            fallback = False
+        else:
+            cost, soft, fallback = math.nan, math.nan, True
+            self._plan_age += 1
+            K = cfg.fallback_steps
+            if self._plan_inputs is not None and self._plan_age <= min(K, N - 1):
+                status = MpcStatus.SHIFTED_PLAN
+                a = self._plan_age
+                inputs = np.vstack([self._plan_inputs[a:],
+                                    np.repeat(self._plan_inputs[-1:], a, axis=0)])
+                states = np.vstack([self._plan_states[a:],
+                                    np.repeat(self._plan_states[-1:], a, axis=0)])
+                states[0] = x_hat
+            else:
+                status = MpcStatus.FALLBACK_LQR
+                states, inputs = self._lqr_rollout(dx0, du_prev, targets[:n, 1],
+                                                    targets[n:, 1], w)
+            if self._good_z is None:
+                # Do not let a diverged iterate seed the next solve.
+                solver.warm_start(x=np.zeros(self._nz), y=np.zeros(self._a_mat.shape[0]))
+            u_cmd = inputs[0]
+            if not np.all(np.isfinite(u_cmd)):
+                u_cmd = np.array(model.u_op)
+
+        u_out = np.clip(u_cmd, self._u_lb, self._u_ub)
+        clip_amount = float(np.abs(u_out - u_cmd).max())
+        clipped = bool(np.any(np.abs(u_out - u_cmd) > 1e-3 * self._u_range))
+        self._u_prev = u_out
+        return MpcResult(u=u_out, status=status, solver_status=str(info.status),
+                         iterations=int(info.iter), solve_time=float(info.run_time), cost=cost,
+                         fallback=fallback, clipped=clipped, predicted_states=states,
+                         predicted_inputs=inputs, clip_amount=clip_amount, soft_violation=soft)
+
+    def _lqr_rollout(self, dx0: np.ndarray, du_prev: np.ndarray, x_s: np.ndarray,
+                     u_s: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Discrete LQR (rate-augmented, gain computed once) on the linear model, N steps.
+
+        The first input is what is applied; the roll-out is reported as the "plan".
+        """
+        model, N = self.model, self._N
+        xi_s = np.concatenate([x_s, u_s])
+        xi = np.concatenate([dx0, du_prev])
+        states = np.empty((N + 1, NX))
+        inputs = np.empty((N, NU))
+        for i in range(N):
+            move = -self._lqr_gain @ (xi - xi_s)
+            u_i = np.clip(xi[NX:] + move + model.u_op, self._u_lb, self._u_ub) - model.u_op
+            states[i] = xi[:NX]
+            inputs[i] = u_i
+            xi = np.concatenate([model.Ad @ xi[:NX] + model.Bd @ u_i + w, u_i])
+        states[N] = xi[:NX]
+        states += model.x_op
+        inputs += model.u_op
+        return states, inputs
+
+    @property
+    def lqr_gain(self) -> np.ndarray:
+        """Gain K (4, 16) of the fallback LQR: ``du = -K ([dx; du_prev] - [x_s; u_s])``."""
+        return self._lqr_gain.copy()
+
+    @property
+    def qp_size(self) -> tuple[int, int, int]:
+        """(variables, constraints, nonzeros of A) of the QP."""
+        return self._nz, self._a_mat.shape[0], self._a_mat.nnz
+
+
+__all__ = ["MpcConfig", "MpcController", "MpcResult", "MpcStatus"]

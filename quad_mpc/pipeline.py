@@ -1,0 +1,118 @@
+"""The controller pipeline: Kalman estimator + MPC, one step per measurement.
+
+``mpc_node`` holds exactly one :class:`ControlPipeline`, and the in-process closed loop
+(:mod:`quad_mpc.closed_loop`) uses the same class, so both paths compute the same numbers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+
+from quad_mpc.estimator import EstimatorConfig, KalmanEstimator, PassThroughEstimator
+from quad_mpc.linearization import hover_model
+from quad_mpc.mpc import MpcConfig, MpcController, MpcResult
+from quad_sim.dynamics import hover_input
+from quad_sim.errors import ConfigError
+from quad_sim.params import VehicleParams
+from quad_sim.state import NX
+
+ESTIMATOR_MODES = ("kalman", "passthrough")
+
+
+@dataclass(frozen=True)
+class StepOutput:
+    """One pipeline step: the MPC result and the estimate it was computed from."""
+
+    result: MpcResult
+    x_hat: np.ndarray          # (12,) state estimate at t_k
+    d_hat: np.ndarray          # (nd,) disturbance estimate
+    disturbance_model: str
+
+
+class ControlPipeline:
+    """Estimator + MPC on the nominal vehicle, linearized at hover (yaw 0, origin).
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+        The controller's nominal model of the vehicle.
+    mpc : MpcConfig
+    estimator : EstimatorConfig
+    measured : sequence of int
+        State indices in each measurement (``"passthrough"`` needs all 12).
+    mode : {"kalman", "passthrough"}
+        ``passthrough`` uses the measured full state directly (comparison baseline).
+
+    Notes
+    -----
+    The estimator starts from the first measurement: measured components as measured, the rest
+    zero (at rest), so no initial state has to be configured on the controller side.
+    """
+
+    def __init__(self, vehicle: VehicleParams, mpc: MpcConfig, estimator: EstimatorConfig,
+                 measured: Sequence[int] = (0, 1, 2, 6, 7, 8), mode: str = "kalman") -> None:
+        if mode not in ESTIMATOR_MODES:
+            raise ConfigError(f"estimator mode must be one of {ESTIMATOR_MODES}, got {mode!r}")
+        measured = tuple(int(i) for i in measured)
+        if mode == "passthrough" and measured != tuple(range(NX)):
+            raise ConfigError("passthrough estimation needs the full state measured "
+                              f"(indices 0..11), got {measured}")
+        self.vehicle, self.mpc_config, self.estimator_config = vehicle, mpc, estimator
+        self.measured = measured
+        self.mode = mode
+        self.model = hover_model(vehicle, mpc.Ts, measured=measured if mode == "kalman"
+                                 else (0, 1, 2, 6, 7, 8))
+        self.estimator = (KalmanEstimator(self.model, estimator) if mode == "kalman"
+                          else PassThroughEstimator(self.model))
+        self.controller = MpcController(self.model, mpc, vehicle)
+        self.hover = hover_input(vehicle)
+        self.reset()
+
+    @property
+    def disturbance_model(self) -> str:
+        return getattr(self.estimator, "disturbance_model", "none")
+
+    def reset(self) -> None:
+        """Forget the estimate and the plan (next measurement re-initializes)."""
+        self.initialized = False
+        self.u_prev = self.hover.copy()
+        self.controller.reset()
+
+    def step(self, t: float, y: Sequence[float], reference: Any) -> StepOutput:
+        """Estimate from measurement ``y`` taken at ``t`` and solve the MPC.
+
+        Parameters
+        ----------
+        t : float
+            Time of the measurement [s] (the control instant t_k).
+        y : array_like, shape (len(measured),)
+        reference : trajectory with ``sample_many`` or None (hover at the current position)
+
+        Raises
+        ------
+        ConfigError
+            Malformed or non-finite y (the pipeline's state is left unchanged).
+        """
+        y = np.asarray(y, dtype=float)
+        if y.shape != (len(self.measured),) or not np.all(np.isfinite(y)):
+            raise ConfigError(f"measurement must be {len(self.measured)} finite values, got "
+                              f"shape {y.shape}")
+        if not self.initialized:
+            x0 = np.zeros(NX)
+            x0[list(self.measured)] = y
+            self.estimator.reset(x0)
+            x_hat = x0
+            self.initialized = True
+        else:
+            x_hat = self.estimator.update(self.u_prev, y)
+        d_hat = np.asarray(self.estimator.d_hat, dtype=float)
+        result = self.controller.update(t, x_hat, reference, d_hat, self.disturbance_model)
+        self.u_prev = np.asarray(result.u, dtype=float)
+        return StepOutput(result, np.array(x_hat, dtype=float), d_hat, self.disturbance_model)
+
+    def applied(self, u: Sequence[float]) -> None:
+        """Tell the estimator that ``u`` (e.g. a safe fallback command) was applied instead."""
+        self.u_prev = np.asarray(u, dtype=float)

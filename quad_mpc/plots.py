@@ -1,0 +1,240 @@
+"""PNG figures in the style of the paper (matplotlib, Agg canvas, no pyplot state).
+
+Each function takes plain arrays and an output path, writes one PNG (creating the parent
+folder) and returns the path. Altitude is drawn as -z so "up" is up; per-axis plots keep NED z.
+Inputs are validated like in quad_mpc.metrics (ConfigError on empty, NaN, wrong shapes).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from quad_mpc.metrics import AXES, CHANNELS, as_array, as_time
+from quad_sim.errors import ConfigError
+
+__all__ = ["plot_trajectory_3d", "plot_tracking", "plot_controls", "plot_solve_times",
+           "plot_sweep"]
+
+DPI = 120
+INPUT_LABELS = ("u1 [N]", "u2 [N]", "u3 [N]", "u4 [N m]")
+
+
+def _new_figure(width: float, height: float) -> Figure:
+    fig = Figure(figsize=(width, height), dpi=DPI)
+    FigureCanvasAgg(fig)  # explicit Agg canvas: works headless and never touches pyplot
+    return fig
+
+
+def _save(fig: Figure, path: str | os.PathLike) -> Path:
+    p = Path(path)
+    if p.suffix.lower() != ".png":
+        raise ConfigError(f"plots are written as PNG; the path must end in .png, got {str(p)!r}")
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(p, format="png")
+    return p
+
+
+def plot_trajectory_3d(position: Any, reference: Any | None, path: str | os.PathLike, *,
+                       title: str | None = None,
+                       labels: tuple[str, str] = ("actual", "reference")) -> Path:
+    """3-D path vs reference (paper Figure 5); vertical axis is altitude -z [m].
+
+    Parameters
+    ----------
+    position : array_like, shape (n, 3)
+        Flown NED positions [m].
+    reference : array_like, shape (m, 3) or None
+        Reference NED positions [m] (any number of samples).
+    path : path
+        Output .png file.
+    """
+    pos = as_array("position", position, 2, 3)
+    fig = _new_figure(7.0, 6.0)
+    ax = fig.add_subplot(projection="3d")
+    if reference is not None:
+        ref = as_array("reference", reference, 2, 3)
+        ax.plot(ref[:, 0], ref[:, 1], -ref[:, 2], "--", color="tab:red", lw=1.5,
+                label=labels[1])
+    ax.plot(pos[:, 0], pos[:, 1], -pos[:, 2], color="tab:blue", lw=1.5, label=labels[0])
+    ax.scatter([pos[0, 0]], [pos[0, 1]], [-pos[0, 2]], color="k", marker="o", s=20,
+               label="start")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("altitude -z [m]")
+    ax.legend(loc="upper left")
+    if title:
+        ax.set_title(title)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_tracking(t: Any, position: Any, reference: Any, path: str | os.PathLike, *,
+                  title: str | None = None) -> Path:
+    """Per-axis position vs reference (left) and error position - reference (right) vs time.
+
+    Parameters
+    ----------
+    t : array_like, shape (n,)
+        Times [s], strictly increasing.
+    position, reference : array_like, shape (n, 3)
+        NED positions [m] (z is plotted as NED z, as in the paper's z = -4 m).
+    """
+    tt = as_time(t)
+    pos = as_array("position", position, 2, 3, tt.size)
+    ref = as_array("reference", reference, 2, 3, tt.size)
+    fig = _new_figure(11.0, 7.5)
+    axes = fig.subplots(3, 2, sharex=True)
+    for i, name in enumerate(AXES):
+        a, b = axes[i, 0], axes[i, 1]
+        a.plot(tt, ref[:, i], "--", color="tab:red", label="reference")
+        a.plot(tt, pos[:, i], color="tab:blue", label="actual")
+        a.set_ylabel(f"{name} [m]" + (" (NED, down)" if name == "z" else ""))
+        b.plot(tt, pos[:, i] - ref[:, i], color="tab:green")
+        b.axhline(0.0, color="0.5", lw=0.8)
+        b.set_ylabel(f"error {name} [m]")
+        a.grid(True, alpha=0.3)
+        b.grid(True, alpha=0.3)
+    axes[0, 0].legend(loc="best")
+    axes[2, 0].set_xlabel("t [s]")
+    axes[2, 1].set_xlabel("t [s]")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_controls(t: Any, u: Any, lower: Any, upper: Any, path: str | os.PathLike, *,
+                  title: str | None = None, show_norm: bool = True) -> Path:
+    """Inputs u1..u4 (zero-order hold) with their bounds vs time, plus ||u|| (paper Figure 4).
+
+    Parameters
+    ----------
+    t : array_like, shape (n,)
+        Times [s], strictly increasing.
+    u : array_like, shape (n, 4)
+        Inputs (N, N, N, N m).
+    lower, upper : array_like, shape (4,)
+        Bounds (dashed lines; infinite ones are not drawn).
+    show_norm : bool
+        Add a fifth panel with u_norm = ||u||_2 (see quad_mpc.metrics.control_norm).
+    """
+    tt = as_time(t)
+    uu = as_array("u", u, 2, 4, tt.size)
+    lo = as_array("lower", lower, 1, allow_nonfinite=True)
+    hi = as_array("upper", upper, 1, allow_nonfinite=True)
+    if lo.shape != (4,) or hi.shape != (4,):
+        raise ConfigError(f"lower and upper must have shape (4,), got {lo.shape}, {hi.shape}")
+    rows = 5 if show_norm else 4
+    fig = _new_figure(9.0, 1.9 * rows + 0.6)
+    axes = fig.subplots(rows, 1, sharex=True)
+    for j in range(4):
+        ax = axes[j]
+        ax.step(tt, uu[:, j], where="post", color="tab:blue", label=CHANNELS[j])
+        for b in (lo[j], hi[j]):
+            if np.isfinite(b):
+                ax.axhline(b, ls="--", color="tab:red", lw=1.0)
+        ax.set_ylabel(INPUT_LABELS[j])
+        ax.grid(True, alpha=0.3)
+    if show_norm:
+        axes[4].step(tt, np.linalg.norm(uu, axis=1), where="post", color="tab:purple")
+        axes[4].set_ylabel("u_norm")
+        axes[4].grid(True, alpha=0.3)
+    axes[-1].set_xlabel("t [s]")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_solve_times(solve_times: Any, path: str | os.PathLike, *, budget: float | None = None,
+                     bins: int = 50, title: str | None = None) -> Path:
+    """Histogram of solve times [ms] with the median, p99 and an optional budget line.
+
+    Parameters
+    ----------
+    solve_times : array_like, shape (n,)
+        Solve times [s].
+    budget : float, optional
+        Time budget [s] (e.g. the control period) drawn as a vertical line.
+    bins : int
+        Number of histogram bins.
+    """
+    st = as_array("solve_times", solve_times, 1) * 1e3
+    if not isinstance(bins, (int, np.integer)) or bins < 1:
+        raise ConfigError(f"bins must be a positive integer, got {bins!r}")
+    fig = _new_figure(7.0, 4.5)
+    ax = fig.add_subplot()
+    ax.hist(st, bins=int(bins), color="tab:blue", alpha=0.8)
+    p50, p99 = np.percentile(st, [50, 99])
+    ax.axvline(p50, color="k", ls="-", lw=1.2, label=f"p50 {p50:.3g} ms")
+    ax.axvline(p99, color="tab:orange", ls="--", lw=1.2, label=f"p99 {p99:.3g} ms")
+    if budget is not None:
+        b = float(budget) * 1e3
+        if not np.isfinite(b) or b <= 0.0:
+            raise ConfigError(f"budget must be a positive time [s], got {budget!r}")
+        ax.axvline(b, color="tab:red", ls=":", lw=1.5, label=f"budget {b:.3g} ms")
+    ax.set_xlabel("solve time [ms]")
+    ax.set_ylabel("count")
+    ax.legend(loc="best")
+    ax.grid(True, alpha=0.3)
+    if title:
+        ax.set_title(title)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def _series(name: str, values: Any, n: int) -> np.ndarray:
+    # None marks "n/a" (e.g. never settled) and becomes a gap in the line.
+    vals = [np.nan if v is None else v for v in values] if not isinstance(values, np.ndarray) \
+        else values
+    return as_array(name, vals, 1, n=n, allow_nonfinite=True)
+
+
+def plot_sweep(x: Any, series: Mapping[str, Any], path: str | os.PathLike, *, xlabel: str,
+               ylabel: str = "", title: str | None = None, logx: bool = False) -> Path:
+    """Metric(s) vs a swept parameter (paper Figures 2 and 3).
+
+    Parameters
+    ----------
+    x : array_like, shape (m,)
+        Swept parameter values (e.g. horizon N, disturbance magnitude).
+    series : mapping
+        Either ``{label: y (m,)}`` (one panel, e.g. ``{"x": [...], "y": [...], "z": [...]}``)
+        or ``{panel_ylabel: {label: y (m,)}}`` (one panel per entry, stacked, e.g. settling
+        time and overshoot as in Figure 2). None or NaN entries are drawn as gaps.
+    xlabel, ylabel : str
+        Axis labels (``ylabel`` is used for the single-panel form).
+    logx : bool
+        Logarithmic x axis.
+    """
+    xx = as_array("x", x, 1)
+    if not isinstance(series, Mapping) or not series:
+        raise ConfigError("series must be a non-empty mapping label -> values "
+                          "(or panel -> {label: values})")
+    nested = all(isinstance(v, Mapping) for v in series.values())
+    panels = dict(series) if nested else {ylabel: series}
+    fig = _new_figure(7.0, 3.2 * len(panels) + 0.6)
+    axes = np.atleast_1d(fig.subplots(len(panels), 1, sharex=True))
+    markers = "osd^v<>"
+    for ax, (plabel, lines) in zip(axes, panels.items()):
+        if not isinstance(lines, Mapping) or not lines:
+            raise ConfigError(f"panel {plabel!r} must map labels to value arrays")
+        for k, (label, vals) in enumerate(lines.items()):
+            yv = _series(f"series[{label!r}]", vals, xx.size)
+            ax.plot(xx, yv, marker=markers[k % len(markers)], label=str(label))
+        ax.set_ylabel(str(plabel))
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best")
+        if logx:
+            ax.set_xscale("log")
+    axes[-1].set_xlabel(xlabel)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return _save(fig, path)

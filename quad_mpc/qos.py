@@ -1,0 +1,35 @@
+"""QoS profiles and default topic names of the quad_mpc graph (one place for all nodes).
+
+Lockstep runs must be lossless and deterministic, so data topics are RELIABLE with deep
+history; the reference is TRANSIENT_LOCAL so late joiners (controller, recorder, viewers) still
+get it. /clock is published RELIABLE: rclpy's best-effort clock subscribers accept it, and the
+recorder can record it losslessly.
+"""
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+DATA = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
+                  reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+"""State, measurement, control, status, odometry: reliable, 200 deep."""
+
+LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                     reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""Reference trajectory and its viewer path: the last message is kept for late joiners."""
+
+RECORD = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000,
+                    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+"""What the recorder subscribes with (deep, so bursts in lockstep are not dropped)."""
+
+TOPICS = {
+    "state": "/quad/state",
+    "measurement": "/quad/measurement",
+    "odom": "/quad/odom",
+    "control": "/quad/control",
+    "reference": "/quad/reference",
+    "reference_path": "/quad/reference_path",
+    "setpoint": "/quad/setpoint",
+    "status": "/quad/mpc/status",
+    "predicted_path": "/quad/mpc/predicted_path",
+    "clock": "/clock",
+}
