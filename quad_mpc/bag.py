@@ -1086,13 +1086,10 @@ def _scan_file(scan: _FileScan, limit: int | None = None,
                     messages = [(channel_id, sequence, log_time, publish_time,
                                  cur.take(cur.remaining()))]
                 elif opcode == _OP_SCHEMA:
-                    schema = _schema_record(cur)
-                    if not in_summary:
-                        _add_schema(scan, schema, where)
+                    # (the summary repeats them: a topic without messages is only there)
+                    _add_schema(scan, _schema_record(cur), where)
                 elif opcode == _OP_CHANNEL:
-                    channel = _channel_record(cur)
-                    if not in_summary:
-                        _add_channel(scan, channel, where)
+                    _add_channel(scan, _channel_record(cur), where)
                 elif opcode == _OP_METADATA:
                     record_name = cur.string()
                     scan.metadata.append((record_name, cur.str_map()))

@@ -32,7 +32,7 @@ from quad_sim.errors import ConfigError
 
 __all__ = [
     "TrajectorySample", "TrajectorySamples", "Trajectory", "Circle", "Helix", "ComplexHelix",
-    "Setpoint", "SetpointSequence", "FigureEight", "Lissajous", "Waypoints",
+    "Setpoint", "Hover", "SetpointSequence", "FigureEight", "Lissajous", "Waypoints",
     "SampledTrajectory", "LimitViolation", "make_trajectory", "load_waypoints_file",
     "check_limits", "TRAJECTORY_TYPES",
 ]
@@ -500,6 +500,22 @@ class Setpoint(_Analytic):
         n = tau.size
         pos = np.tile(np.asarray(self.position, dtype=float), (n, 1))
         return (pos, np.zeros((n, 3)), np.zeros((n, 3))) + self._yaw(n)
+
+
+@dataclass(frozen=True)
+class Hover(Setpoint):
+    """Hold one position (default the origin, i.e. the default initial state) and yaw.
+
+    Same as :class:`Setpoint` with another default position.
+
+    Attributes
+    ----------
+    position : tuple of 3 float
+        NED position [m]; default (0, 0, 0).
+    """
+
+    TYPE: ClassVar[str] = "hover"
+    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -1155,7 +1171,7 @@ class SampledTrajectory(Trajectory):
 
 # ============================================================================ factory
 TRAJECTORY_TYPES: dict[str, type[Trajectory]] = {
-    cls.TYPE: cls for cls in (Circle, Helix, ComplexHelix, Setpoint, SetpointSequence,
+    cls.TYPE: cls for cls in (Circle, Helix, ComplexHelix, Setpoint, Hover, SetpointSequence,
                               FigureEight, Lissajous, Waypoints, SampledTrajectory)
 }
 """Spec ``type`` -> class, for :func:`make_trajectory`."""

@@ -47,6 +47,9 @@ _TWO_PI = 2.0 * math.pi
 #: Relative tolerance for "dt is a multiple of dt_internal".
 DT_RTOL = 1e-9
 
+_isfinite = math.isfinite
+_sqrt = math.sqrt
+
 FloatDerivative = Callable[..., tuple[float, ...]]
 
 
@@ -79,7 +82,7 @@ def check_dt(dt: Any, dt_internal: float) -> int:
 
 
 def as_float_list(name: str, value: Any, n: int) -> list[float]:
-    """value as a list of n floats; ConfigError for a wrong type or shape (finiteness unchecked)."""
+    """value as a list of n floats; ConfigError for a wrong type or shape (not finiteness)."""
     try:
         a = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
@@ -390,6 +393,8 @@ class Plant:
         self._const_u = tuple(const_u)
         self._const_w = tuple(const_w)
         self._stepped = False
+        self._sat_cache: tuple[Any, ...] = (None, (), ())
+        self._n_cache: dict[float, int] = {}
         self._last_w: tuple[float, ...] = (0.0,) * NU
         self._last_cmd: tuple[float, ...] = (0.0,) * NU
 
@@ -425,9 +430,9 @@ class Plant:
             the plant's time and motor state are left unchanged.
         """
         s = as_float_list("state x", x, NX)
-        bad = _non_finite(s)
-        if bad:
-            raise ModelValidityError(f"state x has non-finite entries at indices {bad}: {s}")
+        if not all(map(_isfinite, s)):
+            raise ModelValidityError(f"state x has non-finite entries at indices "
+                                     f"{_non_finite(s)}: {s}")
         if not -THETA_LIMIT < s[THETA] < THETA_LIMIT:
             raise ModelValidityError(
                 f"pitch theta = {s[THETA]!r} rad is outside the model's validity region "
@@ -435,39 +440,45 @@ class Plant:
         s[PHI] = wrap_angle(s[PHI])
         s[PSI] = wrap_angle(s[PSI])
         uc = as_float_list("input u", u, NU)
-        if _non_finite(uc):
+        if not all(map(_isfinite, uc)):
             raise ConfigError(f"input u must be finite, got {uc}")
-        n = check_dt(dt, self._h)
-        s = self._integrate(tuple(s), tuple(uc), n)
-        return np.array(s)
+        n = self._n_cache.get(dt) if isinstance(dt, float) else None
+        if n is None:
+            n = check_dt(dt, self._h)
+            if isinstance(dt, float) and len(self._n_cache) < 16:
+                self._n_cache[dt] = n
+        return np.array(self._integrate(tuple(s), tuple(uc), n))
 
     # ------------------------------------------------------------------ integration
+    def _drive(self, w: tuple[float, ...], wr: tuple[float, ...]) -> tuple[float, ...]:
+        """Omega_i^2 and external wrench -> the drive tuple of :func:`make_float_derivative`.
+
+        Same arithmetic as ``mix`` (eqs. 1-4) followed by the rotor moments ``l u2``, ``l u3``,
+        ``u4`` and the rotor angular momentum ``Ir Omega_r`` along +z body.
+        """
+        kf, l = self._params.kf, self._params.arm_length
+        w1, w2, w3, w4 = w
+        fx, fy, fz, tx, ty, tz = wr
+        return (kf * (w1 + w2 + w3 + w4), fx, fy, fz, l * (kf * (w4 - w2)) + tx,
+                l * (kf * (w1 - w3)) + ty, self._params.km * (w1 - w2 + w3 - w4) + tz,
+                self._params.rotor_inertia * (-_sqrt(w1) + _sqrt(w2) - _sqrt(w3) + _sqrt(w4)))
+
     def _integrate(self, s: tuple[float, ...], uc: tuple[float, ...], n: int
                    ) -> tuple[float, ...]:
         prm = self._params
         f, h, t0, k0 = self._f, self._h, self._t0, self._k
-        kf, km, w_max, l, ir = prm.kf, prm.km, prm.omega_max ** 2, prm.arm_length, prm.rotor_inertia
+        kf, km, w_max = prm.kf, prm.km, prm.omega_max ** 2
         lag, e_half, e_full, lag_w = self._lag, self._e_half, self._e_full, self._lag_w
         input_evals, wrench_evals = self._input_evals, self._wrench_evals
-        sqrt = math.sqrt
-
-        def motors(w: tuple[float, ...]) -> tuple[float, ...]:
-            # Omega_i^2 -> (u1, l u2, l u3, u4, Ir Omega_r): what the rotors put on the body.
-            w1, w2, w3, w4 = w
-            u1, u2, u3, u4 = mix(w1, w2, w3, w4, kf, km)
-            return (u1, l * u2, l * u3, u4, ir * (-sqrt(w1) + sqrt(w2) - sqrt(w3) + sqrt(w4)))
-
-        def drive(mo: tuple[float, ...], wr: tuple[float, ...]) -> tuple[float, ...]:
-            # Rotor output + external wrench -> the drive tuple of make_float_derivative.
-            return (mo[0], wr[0], wr[1], wr[2], mo[1] + wr[3], mo[2] + wr[4], mo[3] + wr[5],
-                    mo[4])
-
-        cmd = tuple(a + b for a, b in zip(uc, self._const_u))
+        drive_of, wrench_at = self._drive, self._wrench
+        c1, c2, c3, c4 = self._const_u
+        u1, u2, u3, u4 = uc
+        cmd = (u1 + c1, u2 + c2, u3 + c3, u4 + c4)
         wr_a = wr_b = wr_c = self._const_w
-        last_cmd: tuple[float, ...] | None = None
-        w_target: tuple[float, ...] = ()
-        mo_a = mo_b = mo_c = ()
-        drive_a = drive_b = drive_c = ()
+        # Saturation and drive of the last command are cached across calls (a pure function
+        # of the command, so caching cannot change any result).
+        last_cmd, w_target, drive_c = self._sat_cache
+        drive_a = drive_b = drive_c
         for k in range(k0, k0 + n):
             t = t0 + k * h
             if input_evals:
@@ -475,27 +486,32 @@ class Plant:
                 for ev in input_evals:
                     e1, e2, e3, e4 = ev(t)
                     d1, d2, d3, d4 = d1 + e1, d2 + e2, d3 + e3, d4 + e4
-                c1, c2, c3, c4 = self._const_u
                 cmd = (d1 + c1, d2 + c2, d3 + c3, d4 + c4)
             changed = cmd != last_cmd
             if changed:
-                if not all(map(math.isfinite, cmd)):
+                if not all(map(_isfinite, cmd)):
                     raise ConfigError(f"disturbed input {cmd} is non-finite at t = {t!r} s")
                 w_target = saturated_omega_sq(*cmd, kf, km, w_max)
                 last_cmd = cmd
             if wrench_evals:
-                wr_a, wr_b, wr_c = self._wrench(t), self._wrench(t + 0.5 * h), self._wrench(t + h)
+                wr_a, wr_b, wr_c = wrench_at(t), wrench_at(t + 0.5 * h), wrench_at(t + h)
             if lag:
                 # Exact solution of W' = (W_target - W) / tau over the sub-step (ZOH target).
-                w_a = w_target if lag_w is None else lag_w
-                w_b = tuple(wt + (w0 - wt) * e_half for w0, wt in zip(w_a, w_target))
-                lag_w = tuple(wt + (w0 - wt) * e_full for w0, wt in zip(w_a, w_target))
-                mo_a = mo_c if k > k0 else motors(w_a)   # the previous sub-step's end
-                mo_b, mo_c = motors(w_b), motors(lag_w)
+                t1, t2, t3, t4 = w_target
+                a1, a2, a3, a4 = w_target if lag_w is None else lag_w
+                w_b = (t1 + (a1 - t1) * e_half, t2 + (a2 - t2) * e_half,
+                       t3 + (a3 - t3) * e_half, t4 + (a4 - t4) * e_half)
+                w_c = (t1 + (a1 - t1) * e_full, t2 + (a2 - t2) * e_full,
+                       t3 + (a3 - t3) * e_full, t4 + (a4 - t4) * e_full)
+                # Stage a is the previous sub-step's end (same W, same wrench time).
+                drive_a = drive_c if k > k0 else drive_of((a1, a2, a3, a4), wr_a)
+                drive_b, drive_c = drive_of(w_b, wr_b), drive_of(w_c, wr_c)
+                lag_w = w_c
+            elif wrench_evals:
+                drive_a, drive_b, drive_c = (drive_of(w_target, wr_a), drive_of(w_target, wr_b),
+                                             drive_of(w_target, wr_c))
             elif changed:
-                mo_a = mo_b = mo_c = motors(w_target)
-            if lag or changed or wrench_evals:
-                drive_a, drive_b, drive_c = drive(mo_a, wr_a), drive(mo_b, wr_b), drive(mo_c, wr_c)
+                drive_a = drive_b = drive_c = drive_of(w_target, wr_a)
 
             s = rk4_substep(f, s, h, drive_a, drive_b, drive_c)
 
@@ -507,17 +523,18 @@ class Plant:
             if phi > _PI or phi <= -_PI or psi > _PI or psi <= -_PI:
                 s = (x, y, z, vx, vy, vz, wrap_angle(phi), theta, wrap_angle(psi), p, q, r)
 
-        bad = _non_finite(s)
-        if bad:
+        if not all(map(_isfinite, s)):
             raise ModelValidityError(
-                f"state became non-finite (indices {bad}) between t = {t0 + k0 * h!r} s and "
-                f"{t0 + (k0 + n) * h!r} s: {s}")
+                f"state became non-finite (indices {_non_finite(s)}) between "
+                f"t = {t0 + k0 * h!r} s and {t0 + (k0 + n) * h!r} s: {s}")
         # Commit only after success, so that an error leaves the plant as it was.
         self._k = k0 + n
         self._lag_w = lag_w
         self._last_w = lag_w if lag else w_target
         self._last_cmd = cmd
         self._stepped = True
+        if not (lag or wrench_evals):
+            self._sat_cache = (last_cmd, w_target, drive_c)
         return s
 
 

@@ -1,20 +1,332 @@
-"""`reference_node` (skeleton: filled in by a later issue)."""
+"""``reference_node``: publishes the reference trajectory for the controller and for viewers.
+
+Topics (names from :data:`quad_mpc.qos.TOPICS`):
+
+``/quad/reference`` (quad_msgs/ReferenceTrajectory, :data:`~quad_mpc.qos.LATCHED`)
+    The selected trajectory sampled on a uniform grid (``sample_dt``), published once with
+    TRANSIENT_LOCAL durability -- a controller or recorder that joins later still gets it --
+    and republished (``revision`` + 1) whenever it changes, so the controller samples the whole
+    horizon from data, deterministically, in lockstep.
+``/quad/reference_path`` (nav_msgs/Path, ENU ``map`` frame, latched)
+    The same samples for RViz, decimated to at most :data:`MAX_PATH_POSES` poses.
+``/quad/setpoint`` (geometry_msgs/PoseStamped, ENU, ``setpoint_rate`` Hz on the node clock)
+    The reference at the current node-clock time (the /clock time under ``use_sim_time``),
+    sampled from the published samples, i.e. exactly what the controller sees.
+
+Run-time switching: setting ``trajectory.type``, ``trajectory.params_yaml`` or
+``trajectory.file`` builds the new trajectory first; any configuration error refuses the change
+with the reason and the published trajectory stays as it was. On success the node publishes a
+new revision on the same grid whose samples are the old revision's before the switch time
+``ts`` and the new trajectory from ``ts`` on, with the new trajectory's own time zero at ``ts``
+(it starts from its beginning): sample k at t_k = t0 + k dt is ``old(t_k)`` if t_k < ts else
+``new(t_k - ts)``; ``effective_time`` = ts. ``ts`` is ``switch_time`` if >= 0, else (-1) the
+current node-clock time. Set several parameters together with SetParametersAtomically
+(``AsyncParameterClient.set_parameters_atomically``): the plain SetParameters service and
+``ros2 param set`` apply them one by one, so each must then be valid on its own (and each
+makes its own revision). See docs/trajectories.md, section "reference_node".
+"""
 
 from __future__ import annotations
 
+import math
 import sys
+from typing import Any
 
+import numpy as np
+import yaml
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path
+from quad_msgs.msg import ReferenceTrajectory
+from rcl_interfaces.msg import SetParametersResult
+
+from quad_mpc import conversions as cv
 from quad_mpc.nodes.common import QuadNode, main_for
+from quad_mpc.qos import DATA, LATCHED, TOPICS
+from quad_mpc.trajectories import (TRAJECTORY_TYPES, SampledTrajectory, Trajectory,
+                                   make_trajectory)
+from quad_sim.errors import ConfigError
+
+MAX_PATH_POSES = 2000
+"""Most poses in /quad/reference_path (RViz stays responsive; the grid itself is not cut)."""
+
+MAX_SAMPLES = 1_000_000
+"""Most samples in one ReferenceTrajectory (56 MB on the wire; e.g. 10000 s at 0.01 s)."""
+
+TRAJECTORY_KEYS = ("trajectory.type", "trajectory.params_yaml", "trajectory.file")
+"""Parameters that select the trajectory; changing any of them publishes a new revision."""
 
 
-class Skeleton(QuadNode):
-    def __init__(self) -> None:
-        super().__init__("reference_node")
-        self.get_logger().info("reference_node started (skeleton)")
+# ============================================================================ ROS-free helpers
+def parse_params_yaml(text: str) -> dict[str, Any]:
+    """``trajectory.params_yaml`` -> parameter mapping of the trajectory type.
+
+    Empty text (or ``null``) means all defaults. The mapping must not hold ``type`` (that is
+    ``trajectory.type``).
+
+    Raises
+    ------
+    ConfigError
+        Invalid YAML, not a mapping, or a ``type`` key.
+    """
+    try:
+        data = yaml.safe_load(text) if text.strip() else {}
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"trajectory.params_yaml is not valid YAML/JSON: {exc}") from None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ConfigError("trajectory.params_yaml must be a YAML/JSON mapping such as "
+                          f"'{{radius: 2.0, omega: 0.2}}', got {text!r}")
+    if "type" in data:
+        raise ConfigError("trajectory.params_yaml must not contain 'type'; set the "
+                          "trajectory.type parameter instead")
+    return data
+
+
+def build_spec(kind: str, params_yaml: str, file: str) -> dict[str, Any]:
+    """The :func:`make_trajectory` spec selected by the three ``trajectory.*`` parameters.
+
+    ``file`` (a waypoint YAML path, relative to the working directory) is used by type
+    ``waypoints`` only and ignored by the others; an empty string means unset.
+    """
+    if not kind:
+        raise ConfigError(f"trajectory.type is empty; known types: {sorted(TRAJECTORY_TYPES)}")
+    spec: dict[str, Any] = {"type": kind, **parse_params_yaml(params_yaml)}
+    if kind == "waypoints" and file:
+        if "file" in spec or "waypoints" in spec:
+            raise ConfigError("give the waypoints either as trajectory.file or inside "
+                              "trajectory.params_yaml ('file' or 'waypoints'), not both")
+        spec["file"] = file
+    return spec
+
+
+def published_span(traj: Trajectory, duration: float, default_duration: float) -> float:
+    """Seconds of ``traj`` to publish from its start: ``duration`` if > 0, else the
+    trajectory's own duration, else (infinite) ``default_duration``."""
+    if duration > 0.0:
+        return float(duration)
+    if math.isfinite(traj.duration):
+        return float(traj.duration)
+    return float(default_duration)
+
+
+def _check_size(n: int) -> None:
+    if n > MAX_SAMPLES:
+        raise ConfigError(f"the reference would have {n} samples; at most {MAX_SAMPLES} are "
+                          "allowed (raise sample_dt or lower duration)")
+
+
+def discretize(traj: Trajectory, dt: float, span: float) -> SampledTrajectory:
+    """``traj.discretize(dt, span)`` with the message-size guard."""
+    _check_size(int(math.ceil(span / dt - 1e-9)) + 1)
+    return traj.discretize(dt, span)
+
+
+def splice(old: SampledTrajectory, new: Trajectory, switch_time: float,
+           span: float) -> SampledTrajectory:
+    """The revision after a switch from ``old`` to ``new`` at trajectory time ``switch_time``.
+
+    Same grid as ``old`` (t_k = old.t0 + k old.dt). Rows with t_k < ``switch_time`` are
+    ``old`` sampled at t_k (its stored rows bit for bit; its end hold past its last sample),
+    the other rows are ``new`` sampled at t_k - ``switch_time`` (the new trajectory's time
+    zero is the switch time). The grid ends at the first t_k >= switch_time + new.t0 + span
+    and holds at least one row of ``new``.
+
+    Parameters
+    ----------
+    old : SampledTrajectory
+        The revision being replaced.
+    new : Trajectory
+        The trajectory taking over.
+    switch_time : float
+        Trajectory time of the switch [s].
+    span : float
+        Seconds of ``new`` to cover from its start [s] (see :func:`published_span`).
+
+    Returns
+    -------
+    SampledTrajectory
+        Named like ``new``, velocities given (old rows: stored ones; new rows: analytic).
+    """
+    t0, dt = old.t0, old.dt
+    end = switch_time + new.t0 + span
+    n_end = int(math.ceil((end - t0) / dt - 1e-9)) + 1
+    n_switch = max(0, int(math.ceil((switch_time - t0) / dt)) + 1)   # upper bound, refined
+    n = max(n_end, n_switch + 1, 1)
+    _check_size(n)
+    times = t0 + np.arange(n, dtype=float) * dt       # same arithmetic as SampledTrajectory
+    k = int(np.count_nonzero(times < switch_time))    # times increase: the first k are old
+    a = old.sample_many(times[:k])
+    b = new.sample_many(times[k:] - switch_time)
+    return SampledTrajectory(t0, dt, np.vstack([a.position, b.position]),
+                             np.concatenate([a.yaw, b.yaw]),
+                             np.vstack([a.velocity, b.velocity]), name=new.name)
+
+
+def decimation_indices(n: int, max_points: int = MAX_PATH_POSES) -> np.ndarray:
+    """Row indices 0, s, 2s, ... plus the last row, at most ``max_points`` (>= 2) of them."""
+    if n <= max_points:
+        return np.arange(n)
+    step = int(math.ceil((n - 1) / (max_points - 2)))
+    idx = np.arange(0, n, step)
+    return idx if idx[-1] == n - 1 else np.append(idx, n - 1)
+
+
+def spec_yaml(traj: Trajectory) -> str:
+    """``traj.to_spec()`` as YAML (``make_trajectory(yaml.safe_load(...))`` rebuilds it)."""
+    return yaml.safe_dump(traj.to_spec(), sort_keys=False, default_flow_style=None)
+
+
+# ============================================================================ node
+class ReferenceNode(QuadNode):
+    """Publishes the reference (latched, revisioned), its ENU path and the current setpoint."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("reference_node", **kwargs)
+        d = self.declare
+        types = ", ".join(sorted(TRAJECTORY_TYPES))
+        d("trajectory.type", "circle", f"trajectory type: one of {types}",
+          constraints=f"one of {types}")
+        d("trajectory.params_yaml", "",
+          "YAML/JSON mapping of the type's parameters, e.g. '{radius: 2.0, omega: 0.2}'; "
+          "empty = the type's defaults (the paper's values); see docs/trajectories.md")
+        d("trajectory.file", "",
+          "waypoint YAML file for trajectory.type 'waypoints' (relative to the working "
+          "directory); ignored by the other types")
+        self.sample_dt = d("sample_dt", 0.01, "grid step of the published samples [s]",
+                           read_only=True, low=1e-4, high=1.0)
+        self.duration = d("duration", 0.0,
+                          "seconds of trajectory to publish; 0 = the trajectory's own duration "
+                          "(default_duration if that is infinite)",
+                          read_only=True, low=0.0, high=1e6)
+        self.default_duration = d("default_duration", 120.0,
+                                  "seconds published for unbounded trajectories when "
+                                  "duration is 0", read_only=True, low=1e-3, high=1e6)
+        start_time = d("start_time", 0.0,
+                       "ROS time [s] of trajectory time zero; 0 = the run's start (sim time 0 "
+                       "with use_sim_time, else the node's start time)",
+                       read_only=True, low=0.0, high=1e10)
+        switch_time = d("switch_time", -1.0,
+                        "trajectory time [s] at which a run-time trajectory change takes "
+                        "effect; -1 = immediately (the current node-clock time)",
+                        low=-1.0, high=1e7, constraints="-1 or >= 0")
+        rate = d("setpoint_rate", 20.0, "rate of /quad/setpoint [Hz] on the node clock; 0 = off",
+                 read_only=True, low=0.0, high=1000.0)
+        self.switch_time = self._check_switch_time(switch_time)
+
+        use_sim_time = bool(self.get_parameter("use_sim_time").value)
+        if start_time == 0.0 and not use_sim_time:
+            # Wall-clock run: trajectory time zero 'now', not at the 1970 epoch.
+            self.start_ns = self.get_clock().now().nanoseconds
+        else:
+            self.start_ns = cv.seconds_to_ns(start_time)
+
+        traj = self._build(self._current_spec({}))
+        self.active_traj = traj
+        self.sampled = discretize(traj, self.sample_dt, self._span(traj))
+        self.revision = 0
+        self._pending: tuple[Trajectory, SampledTrajectory, float] | None = None
+
+        self.pub_ref = self.create_publisher(ReferenceTrajectory, TOPICS["reference"], DATA)
+        self.pub_path = self.create_publisher(Path, TOPICS["reference_path"], LATCHED)
+        self.pub_setpoint = self.create_publisher(PoseStamped, TOPICS["setpoint"], 10)
+        self._publish(effective_time=0.0)
+        # Registered after the declarations: declare_parameter also runs these callbacks.
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._after_set_parameters)
+        if rate > 0.0:
+            self.create_timer(1.0 / rate, self._publish_setpoint)
+
+    # ------------------------------------------------------------------ building
+    def _current_spec(self, changes: dict[str, Any]) -> dict[str, Any]:
+        value = {k: changes.get(k, self.get_parameter(k).value) for k in TRAJECTORY_KEYS}
+        return build_spec(value["trajectory.type"], value["trajectory.params_yaml"],
+                          value["trajectory.file"])
+
+    @staticmethod
+    def _build(spec: dict[str, Any]) -> Trajectory:
+        try:
+            return make_trajectory(spec)
+        except ConfigError:
+            raise
+        except (TypeError, ValueError) as exc:   # e.g. a mapping where a number belongs
+            raise ConfigError(f"bad parameters for trajectory type {spec.get('type')!r}: "
+                              f"{exc}") from None
+
+    def _span(self, traj: Trajectory) -> float:
+        return published_span(traj, self.duration, self.default_duration)
+
+    @staticmethod
+    def _check_switch_time(value: float) -> float:
+        if value != -1.0 and not value >= 0.0:
+            raise ConfigError(f"switch_time must be -1 (immediately) or >= 0 s, got {value}")
+        return float(value)
+
+    def trajectory_time(self) -> float:
+        """Current trajectory time [s]: node-clock time minus the start time."""
+        return (self.get_clock().now().nanoseconds - self.start_ns) * 1e-9
+
+    # ------------------------------------------------------------------ parameters
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        """Validate a change; a trajectory change is built here and published after it."""
+        self._pending = None
+        changes = {p.name: p.value for p in params}
+        try:
+            switch_time = self._check_switch_time(changes.get("switch_time", self.switch_time))
+        except ConfigError as exc:
+            return self.refuse(str(exc))
+        if not set(changes) & set(TRAJECTORY_KEYS):
+            return SetParametersResult(successful=True)
+        try:
+            traj = self._build(self._current_spec(changes))
+            ts = switch_time if switch_time >= 0.0 else self.trajectory_time()
+            sampled = splice(self.sampled, traj, ts, self._span(traj))
+        except ConfigError as exc:
+            return self.refuse(f"trajectory change refused, keeping {self.active_traj.name!r} "
+                               f"(revision {self.revision}): {exc}")
+        self._pending = (traj, sampled, ts)
+        return SetParametersResult(successful=True)
+
+    def _after_set_parameters(self, params) -> None:
+        for p in params:
+            if p.name == "switch_time":
+                self.switch_time = float(p.value)
+        if self._pending is None:
+            return
+        traj, sampled, ts = self._pending
+        self._pending = None
+        now = self.trajectory_time()
+        if ts < now:
+            self.get_logger().warning(
+                f"switch time {ts:.3f} s is in the past (now {now:.3f} s): the reference "
+                "between them changes retroactively")
+        self.active_traj, self.sampled = traj, sampled
+        self.revision += 1
+        self._publish(effective_time=ts)
+
+    # ------------------------------------------------------------------ publishing
+    def _publish(self, effective_time: float) -> None:
+        s = self.sampled
+        self.pub_ref.publish(cv.reference_to_msg(
+            s, self.start_ns, revision=self.revision, effective_time=effective_time,
+            name=self.active_traj.name, spec_yaml=spec_yaml(self.active_traj)))
+        idx = decimation_indices(len(s))
+        stamps = [self.start_ns + cv.seconds_to_ns(t) for t in s.times[idx]]
+        self.pub_path.publish(cv.path_enu(s.positions[idx], s.yaws[idx], stamps,
+                                          self.get_clock().now().nanoseconds))
+        self.get_logger().info(
+            f"reference revision {self.revision}: {self.active_traj.name!r}, {len(s)} samples "
+            f"(t {s.t0:g}..{s.t0 + s.duration:g} s, dt {s.dt:g} s), effective from "
+            f"{effective_time:g} s, start time {self.start_ns * 1e-9:.3f} s")
+
+    def _publish_setpoint(self) -> None:
+        now_ns = self.get_clock().now().nanoseconds
+        sample = self.sampled.sample((now_ns - self.start_ns) * 1e-9)
+        self.pub_setpoint.publish(cv.pose_stamped_enu(sample.position, sample.yaw, now_ns))
 
 
 def main(args=None) -> int:
-    return main_for(Skeleton, args)
+    return main_for(ReferenceNode, args)
 
 
 if __name__ == "__main__":

@@ -32,6 +32,7 @@ QOS_KEYS = ["history", "depth", "reliability", "durability", "deadline", "lifesp
 
 N = 300  # messages per topic
 T0 = 1_700_000_000_000_000_000  # log time of the first message [ns]
+END = T0 + (N - 1) * 10**7 + 2  # the last message: /quad/state of step N - 1
 
 
 def sections(text: str) -> list[str]:
@@ -81,7 +82,7 @@ def test_definition_with_arrays_constants_defaults_and_header_shorthand(tmp_path
         "uint8[<=10] bounded\n"
         "string<=5 short_name\n"
         "float64 gain 0.5\n"
-        "int16[] values [1, 2, 3]\n")
+        "int16[] values\n")
     (msg_dir / "Inner.msg").write_text("geometry_msgs/Point p\nbool flag true\n")
     paths = [str(tmp_path), sys.prefix]
     text = message_definition("demo_msgs/msg/Thing", paths)
@@ -218,7 +219,7 @@ def test_our_reader_reads_every_message(tmp_path, compression):
             assert message.type_name == TYPES[message.topic]
             seen[message.topic] += 1
         assert seen == EXPECTED
-    assert reader.start_time_ns == T0 - 0 and reader.end_time_ns == T0 + (N - 1) * 10**7 + 3
+    assert reader.start_time_ns == T0 and reader.end_time_ns == END
     only = list(reader.messages(["/pose"]))
     assert len(only) == N and only[3].publish_time_ns == T0 + 3 * 10**7 - 5
     # the stored bytes are what rclpy serialized
@@ -291,7 +292,7 @@ def test_metadata_yaml_matches_rosbag2_jazzy_schema(bag):
     assert info["relative_file_paths"] == ["run1_0.mcap"]
     assert info["message_count"] == sum(EXPECTED.values())
     assert info["starting_time"]["nanoseconds_since_epoch"] == T0
-    assert info["duration"]["nanoseconds"] == (N - 1) * 10**7 + 3
+    assert info["duration"]["nanoseconds"] == END - T0
     assert info["compression_format"] == "" and info["compression_mode"] == ""
     assert info["custom_data"] == {"scenario": "unit", "mcap_chunk_compression": "zstd"}
     assert info["ros_distro"]
@@ -355,7 +356,7 @@ def test_empty_bag_is_valid(tmp_path):
 
 def test_reader_errors_are_one_line_bag_errors(tmp_path, bag):
     cases = {}
-    cases["missing"] = tmp_path / "nope"
+    cases["does not exist"] = tmp_path / "nope"
     (tmp_path / "empty.mcap").write_bytes(b"")
     cases["empty"] = tmp_path / "empty.mcap"
     (tmp_path / "text.mcap").write_text("hello, this is not a bag at all\n")

@@ -62,11 +62,13 @@ def _simulate(plant, chunk, total=0.75, sensor=None):
 
 
 # ------------------------------------------------------------------ determinism
-@pytest.mark.parametrize("lag", [0.0, 0.03])
-def test_chunking_does_not_change_the_result(lag):
-    reference, _ = _simulate(_plant(lag=lag), 0.25)
+@pytest.mark.parametrize("lag, inputs, external", [
+    (0.0, INPUTS, EXTERNAL), (0.03, INPUTS, EXTERNAL), (0.0, (), ()), (0.03, (), ()),
+    (0.0, INPUTS, ()), (0.0, (), EXTERNAL)])
+def test_chunking_does_not_change_the_result(lag, inputs, external):
+    reference, _ = _simulate(_plant(lag=lag, inputs=inputs, external=external), 0.25)
     for chunk in (0.01, 0.05, 0.001):
-        states, _ = _simulate(_plant(lag=lag), chunk)
+        states, _ = _simulate(_plant(lag=lag, inputs=inputs, external=external), chunk)
         assert np.array_equal(states, reference), chunk
 
 

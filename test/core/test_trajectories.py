@@ -8,7 +8,7 @@ import pytest
 import yaml
 
 from quad_mpc.trajectories import (
-    Circle, ComplexHelix, FigureEight, Helix, Lissajous, SampledTrajectory, Setpoint,
+    Circle, ComplexHelix, FigureEight, Helix, Hover, Lissajous, SampledTrajectory, Setpoint,
     SetpointSequence, TRAJECTORY_TYPES, Trajectory, Waypoints, check_limits, make_trajectory)
 from quad_sim.errors import ConfigError
 
@@ -271,7 +271,8 @@ def test_sampled_round_trip_and_validation():
 
 
 # ---------------------------------------------------------------------------- specs
-@pytest.mark.parametrize("tr", analytic_cases() + [Setpoint(position=(1, 2, -3), yaw=0.3)],
+@pytest.mark.parametrize("tr", analytic_cases() + [Setpoint(position=(1, 2, -3), yaw=0.3),
+                                                    Hover(position=(0, 0, -2), t0=1.0)],
                          ids=lambda tr: tr.name)
 def test_spec_round_trip_through_yaml(tr):
     spec = tr.to_spec()
@@ -283,6 +284,10 @@ def test_spec_round_trip_through_yaml(tr):
 
 
 def test_spec_examples():
+    hover = make_trajectory({"type": "hover"})
+    assert isinstance(hover, Hover)
+    np.testing.assert_array_equal(hover.sample(12.0).position, [0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(hover.sample(12.0).velocity, 0.0)
     c = make_trajectory({"type": "circle", "radius": 2.0, "omega": 0.2, "altitude": 3.0,
                          "center": [1, 1], "duration": None})
     assert c.radius == 2.0 and c.center == (1.0, 1.0) and math.isinf(c.duration)

@@ -1,0 +1,162 @@
+"""Run a scenario through the ROS graph: the four nodes as separate processes, in lockstep.
+
+Used by ``reproduce`` and by the end-to-end tests. The nodes are the installed executables
+(``<prefix>/lib/quad_mpc/<exe>``, what ``ros2 run`` starts), configured with a generated ROS
+params file derived from the :class:`~quad_mpc.scenario.Scenario`, so the ROS run and the
+in-process run (:mod:`quad_mpc.closed_loop`) are built from the same values.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import yaml
+
+from quad_mpc.dds import configure_dds
+from quad_mpc.scenario import Scenario, _plain
+from quad_sim.errors import QuadError
+
+NODES = ("reference_node", "recorder_node", "mpc_node", "sim_node")
+
+
+def executable(name: str) -> str:
+    """``<prefix>/lib/quad_mpc/<name>`` resolved through the ament index, like ``ros2 run``."""
+    from ament_index_python.packages import get_package_prefix
+
+    return str(Path(get_package_prefix("quad_mpc")) / "lib" / "quad_mpc" / name)
+
+
+def node_parameters(scenario: Scenario, bag_dir: Path) -> dict[str, dict]:
+    """ROS parameters of every node for ``scenario`` (one ``ros__parameters`` dict each)."""
+    from quad_mpc.nodes.mpc_node import _to_param   # the node's own value conversion
+
+    cfg = scenario.mpc_config()
+    vehicle = {f"vehicle.{k}": ([float(x) for x in v] if isinstance(v, list) else float(v))
+               for k, v in scenario.vehicle.to_dict().items()}
+    duration = scenario.n_steps * cfg.Ts
+    ref_duration = scenario.duration + (cfg.N + 2) * cfg.Ts   # as Scenario.build_reference
+    traj = dict(scenario.trajectory)
+    sim = {
+        "mode": "lockstep", "control_period": float(cfg.Ts),
+        "output_period": float(scenario.output_dt), "duration": float(duration),
+        "lockstep_timeout": 10.0, "on_timeout": "stop", "min_state_subscribers": 1,
+        "start_delay": 1.0, "seed": int(scenario.seed), **vehicle,
+        **{f"mismatch.{k}": float(scenario.mismatch.get(k, 1.0))
+           for k in ("mass", "inertia", "kf", "km", "drag")},
+        "plant.dt_internal": float(scenario.dt_internal),
+        "plant.initial_state": [float(v) for v in scenario.initial_state],
+        "plant.input_disturbances": json.dumps(_plain(list(scenario.input_disturbances))),
+        "plant.external": json.dumps(_plain(list(scenario.external))),
+        "sensor.indices": [int(i) for i in scenario.sensor_indices],
+        "sensor.noise_std": ([0.0] if scenario.sensor_noise_std is None
+                             else [float(v) for v in scenario.sensor_noise_std]),
+    }
+    mpc = {"mode": "lockstep", "measured_indices": [int(i) for i in scenario.sensor_indices],
+           "wait_for_reference": True, **vehicle,
+           **{f"mpc.{k}": _to_param(v) for k, v in cfg.to_dict().items()},
+           **{f"estimator.{k}": _to_param(v)
+              for k, v in scenario.estimator_config().to_dict().items()}}
+    ref = {"trajectory.type": str(traj.pop("type")),
+           "trajectory.params_yaml": json.dumps(_plain(traj)),
+           "sample_dt": float(scenario.reference_dt), "duration": float(ref_duration),
+           "start_time": 0.0}
+    rec = {"output_dir": str(bag_dir), "compression": "zstd"}
+    params = {"sim_node": sim, "mpc_node": mpc, "reference_node": ref, "recorder_node": rec}
+    rec["run_config"] = json.dumps(_plain({"scenario": scenario.to_mapping(), **{
+        k: v for k, v in params.items() if k != "recorder_node"}}))
+    return params
+
+
+@dataclass
+class RosRun:
+    """Outcome of one scenario through the ROS graph."""
+
+    scenario: Scenario
+    bag_dir: Path
+    wall_time: float
+    exit_codes: dict
+    logs: Path
+
+    @property
+    def ok(self) -> bool:
+        return all(code == 0 for code in self.exit_codes.values())
+
+
+def run_ros(scenario: Scenario, bag_dir: Path, timeout: float = 600.0,
+            progress: Callable[[float], None] | None = None) -> RosRun:
+    """Fly ``scenario`` through separate node processes; the bag goes to ``bag_dir``.
+
+    Raises
+    ------
+    QuadError
+        A node failed to start or the run did not finish within ``timeout`` wall seconds.
+    """
+    configure_dds()
+    bag_dir = Path(bag_dir)
+    if bag_dir.exists():
+        import shutil
+
+        shutil.rmtree(bag_dir)
+    logs = bag_dir.parent / f"{bag_dir.name}_logs"
+    logs.mkdir(parents=True, exist_ok=True)
+    params = node_parameters(scenario, bag_dir)
+    procs: dict[str, subprocess.Popen] = {}
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    start = time.monotonic()
+    try:
+        for name in NODES:
+            pfile = logs / f"{name}.params.yaml"
+            pfile.write_text(yaml.safe_dump({"/**": {"ros__parameters": params[name]}}))
+            out = open(logs / f"{name}.log", "w")
+            procs[name] = subprocess.Popen(
+                [executable(name), "--ros-args", "--params-file", str(pfile)],
+                stdout=out, stderr=subprocess.STDOUT, env=env, start_new_session=True)
+        sim = procs["sim_node"]
+        while sim.poll() is None:
+            if time.monotonic() - start > timeout:
+                raise QuadError(f"{scenario.name}: run did not finish within {timeout} s")
+            for name, p in procs.items():
+                if p.poll() is not None and name != "sim_node":
+                    raise QuadError(f"{scenario.name}: {name} exited early with code "
+                                    f"{p.returncode} (see {logs / (name + '.log')})")
+            if progress is not None:
+                progress(time.monotonic() - start)
+            time.sleep(0.1)
+    finally:
+        codes = {}
+        # Controller and reference first (the controller's final safe command is recorded),
+        # the recorder last so it closes the bag with everything in it.
+        for name in ("mpc_node", "reference_node", "recorder_node", "sim_node"):
+            p = procs.get(name)
+            if p is None:
+                continue
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+                try:
+                    p.wait(10)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    p.wait(5)
+            codes[name] = p.returncode
+    return RosRun(scenario, bag_dir, time.monotonic() - start, codes, logs)
+
+
+def progress_printer(scenario: Scenario, stream=sys.stderr) -> Callable[[float], None]:
+    """A progress callback printing scenario, wall time and (at the end) the real-time factor."""
+    last = [0.0]
+
+    def show(elapsed: float) -> None:
+        if elapsed - last[0] >= 1.0 and stream.isatty():
+            last[0] = elapsed
+            stream.write(f"\r  {scenario.name}: {elapsed:5.1f} s wall")
+            stream.flush()
+
+    return show
