@@ -41,7 +41,7 @@ from rcl_interfaces.msg import SetParametersResult
 
 from quad_mpc import conversions as cv
 from quad_mpc.nodes.common import QuadNode, main_for
-from quad_mpc.qos import DATA, LATCHED, TOPICS
+from quad_mpc.qos import LATCHED, TOPICS
 from quad_mpc.trajectories import (TRAJECTORY_TYPES, SampledTrajectory, Trajectory,
                                    make_trajectory)
 from quad_sim.errors import ConfigError
@@ -227,7 +227,7 @@ class ReferenceNode(QuadNode):
         self.revision = 0
         self._pending: tuple[Trajectory, SampledTrajectory, float] | None = None
 
-        self.pub_ref = self.create_publisher(ReferenceTrajectory, TOPICS["reference"], DATA)
+        self.pub_ref = self.create_publisher(ReferenceTrajectory, TOPICS["reference"], LATCHED)
         self.pub_path = self.create_publisher(Path, TOPICS["reference_path"], LATCHED)
         self.pub_setpoint = self.create_publisher(PoseStamped, TOPICS["setpoint"], 10)
         self._publish(effective_time=0.0)
