@@ -1,0 +1,163 @@
+"""``analyze``: figures of a recorded run from its bag (ROS-free).
+
+Usage::
+
+    analyze BAG [--json] [--json-out FILE] [--plots DIR] [--start S] [--end S]
+
+Prints tables of tracking RMSE (per axis, normalized both ways), step response, control effort
+and constraint usage and solver statistics (see docs/bags.md). ``--json`` prints the JSON report
+instead; ``--json-out`` also writes it to a file; ``--plots`` writes PNG figures.
+
+Exit codes: 0 success (also for a damaged bag analysed up to where it is readable: a warning
+on stderr says so), 1 an output could not be written or an unexpected error, 2 unusable input
+(missing file, not MCAP, no /quad/state or /quad/reference, bad options), 130 interrupted.
+Errors are one line on stderr, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+from pathlib import Path
+from typing import Sequence
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2 (argparse's default code)
+        self.print_usage(sys.stderr)
+        raise _UsageError(message)
+
+
+class _UsageError(Exception):
+    pass
+
+
+def _seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number of seconds: {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be finite: {text!r}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="analyze", description="Tracking, control and solver figures of a "
+                     "recorded quad_mpc run (rosbag2 MCAP bag).")
+    parser.add_argument("bag", help="bag directory or .mcap file")
+    parser.add_argument("--json", action="store_true", help="print the JSON report on stdout")
+    parser.add_argument("--json-out", metavar="FILE", help="also write the JSON report here")
+    parser.add_argument("--plots", metavar="DIR", help="write PNG figures into this directory")
+    parser.add_argument("--start", type=_seconds, metavar="S",
+                        help="window start [s] (header.stamp time base)")
+    parser.add_argument("--end", type=_seconds, metavar="S",
+                        help="window end [s] (header.stamp time base)")
+    return parser
+
+
+def write_plots(result, directory: str | os.PathLike[str]) -> list[Path]:
+    """The figures of a result: 3-D path, per-axis tracking, controls, solve times."""
+    from quad_mpc import plots
+
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    written = [plots.plot_trajectory_3d(result.position, result.reference,
+                                        out / "trajectory_3d.png"),
+               plots.plot_tracking(result.t, result.position, result.reference,
+                                   out / "tracking.png")]
+    if result.control_t.size:
+        written.append(plots.plot_controls(result.control_t, result.control_u, result.lower,
+                                           result.upper, out / "controls.png"))
+    if result.solve_times.size:
+        budget = None
+        period = result.data["run_config"].get("control_period")
+        try:
+            budget = float(period) if period is not None else None
+            if budget is not None and not (math.isfinite(budget) and budget > 0):
+                budget = None
+        except ValueError:
+            budget = None
+        written.append(plots.plot_solve_times(result.solve_times, out / "solve_times.png",
+                                              budget=budget))
+    return written
+
+
+def _err(text: str) -> None:
+    print(f"analyze: {' '.join(str(text).split())}", file=sys.stderr)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``analyze``; returns the exit code."""
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:
+        return EXIT_INTERRUPTED
+    except BrokenPipeError:  # e.g. `analyze BAG | head`
+        try:
+            sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - silence the final flush
+        except OSError:
+            pass
+        return EXIT_FAILED
+
+
+def _main(argv: Sequence[str] | None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+    except _UsageError as exc:
+        _err(exc)
+        return EXIT_BAD_INPUT
+    except SystemExit as exc:  # --help
+        return int(exc.code or 0)
+
+    from quad_mpc.analysis import compute, format_report
+    from quad_sim.errors import BagError, QuadError
+
+    try:
+        result = compute(args.bag, start=args.start, end=args.end)
+    except (BagError, QuadError) as exc:
+        _err(exc)
+        return EXIT_BAD_INPUT
+    except MemoryError:
+        _err(f"out of memory analysing {args.bag}")
+        return EXIT_FAILED
+    except Exception as exc:  # noqa: BLE001 - promise: no traceback; say what broke
+        _err(f"internal error analysing {args.bag}: {type(exc).__name__}: {exc}")
+        return EXIT_FAILED
+
+    for warning in result.warnings:
+        _err(f"warning: {warning}")
+    report = result.to_json()
+    status = EXIT_OK
+    if args.json:
+        print(json.dumps(report, indent=2))
+    else:
+        print(format_report(result))
+    if args.json_out:
+        try:
+            Path(args.json_out).write_text(json.dumps(report, indent=2) + "\n",
+                                           encoding="utf-8")
+        except OSError as exc:
+            _err(f"cannot write {args.json_out}: {exc.strerror or exc}")
+            status = EXIT_FAILED
+    if args.plots:
+        try:
+            for path in write_plots(result, args.plots):
+                if not args.json:
+                    print(f"wrote {path}")
+        except OSError as exc:
+            _err(f"cannot write plots to {args.plots}: {exc.strerror or exc}")
+            status = EXIT_FAILED
+        except Exception as exc:  # noqa: BLE001 - plotting must not end in a traceback
+            _err(f"plotting failed: {type(exc).__name__}: {exc}")
+            status = EXIT_FAILED
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())
