@@ -371,6 +371,14 @@ class MpcController:
         ad, bd, ct = model.Ad, model.Bd, model.C_track
         kkt = np.block([[ad - np.eye(n), bd], [ct, np.zeros((ny, m))]])
         self._target_map = np.linalg.pinv(kkt)
+        # Feed-forward: (phi, theta, du1) giving the reference acceleration at the reference
+        # velocity through rows vx, vy, vz of the continuous model (invertible at hover).
+        a_c, b_c = model.A, model.B
+        self._a_vv = np.array(a_c[3:6, 3:6])
+        self._ff_map = np.linalg.pinv(np.column_stack([a_c[3:6, 6], a_c[3:6, 7], b_c[3:6, 0]]))
+        # (M, N) 0/1 matrix: which prediction steps use which blocked move.
+        self._block_sum = np.zeros((M, N))
+        self._block_sum[self._block, np.arange(N)] = 1.0
 
         self._lqr_gain, self._p_term = self._riccati()
         self._disturbance_cache: dict[str, np.ndarray] = {}
@@ -556,8 +564,16 @@ class MpcController:
             raise ConfigError(f"bad OSQP setting: {exc}") from None
 
     def _references(self, t: float, x_hat: np.ndarray, reference: Any
-                    ) -> tuple[np.ndarray, bool]:
-        """Tracked-output references r_1..r_N in deviation coordinates, shape (N, ny)."""
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """References at t + i Ts, i = 1..N.
+
+        Returns
+        -------
+        r_dev : ndarray, shape (N, ny)
+            Tracked outputs in deviation coordinates.
+        vel, acc : ndarray, shape (N, 3)
+            Reference velocity [m/s] and acceleration [m/s^2] (zero when holding).
+        """
         model, N = self.model, self._N
         yaw_now = x_hat[PSI]
         if reference is None:
@@ -565,6 +581,7 @@ class MpcController:
                 self._hold = np.array(x_hat)
             pos = np.tile(self._hold[0:3], (N, 1))
             vel = np.zeros((N, 3))
+            acc = np.zeros((N, 3))
             yaw = np.full(N, self._hold[PSI])
         else:
             self._hold = None
@@ -572,13 +589,15 @@ class MpcController:
             s = reference.sample_many(times)
             pos = np.asarray(s.position, dtype=float)
             vel = np.asarray(s.velocity, dtype=float)
+            acc = np.asarray(s.acceleration, dtype=float)
             yaw = np.asarray(s.yaw, dtype=float)
-            if pos.shape != (N, 3) or vel.shape != (N, 3) or yaw.shape != (N,):
+            if (pos.shape != (N, 3) or vel.shape != (N, 3) or acc.shape != (N, 3)
+                    or yaw.shape != (N,)):
                 raise ConfigError(f"reference.sample_many returned shapes {pos.shape}, "
-                                  f"{vel.shape}, {yaw.shape}; expected ({N}, 3), ({N}, 3), "
-                                  f"({N},)")
+                                  f"{vel.shape}, {acc.shape}, {yaw.shape}; expected ({N}, 3) "
+                                  f"for position, velocity, acceleration and ({N},) for yaw")
             if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(vel))
-                    and np.all(np.isfinite(yaw))):
+                    and np.all(np.isfinite(acc)) and np.all(np.isfinite(yaw))):
                 raise ConfigError("reference samples must be finite")
         # Yaw: error wrapped relative to the current yaw, expressed relative to the op yaw.
         dyaw_now = _wrap(yaw_now - model.x_op[PSI])
@@ -587,7 +606,7 @@ class MpcController:
         full[:, 0:3] = pos - model.x_op[0:3]
         full[:, 3:6] = vel
         full[:, PSI] = yaw_dev
-        return full[:, list(model.tracked)], reference is None
+        return full[:, list(model.tracked)], vel, acc
 
     def update(self, t: float, x_hat: np.ndarray, reference: Any,
                disturbance: np.ndarray | None = None,
@@ -622,36 +641,40 @@ class MpcController:
             raise ConfigError(f"x_hat must be finite with shape ({NX},) and t finite; got "
                               f"shape {x_hat.shape}, t = {t}")
         w = self._disturbance_term(disturbance, disturbance_model)
-        r_dev, no_ref = self._references(t, x_hat, reference)
+        no_ref = reference is None
+        r_dev, vel, acc = self._references(t, x_hat, reference)
         model, cfg = self.model, self.config
         n, m, N, M, nxv, nuv = self._n, self._m, self._N, self._M, self._nxv, self._nuv
 
         dx0 = x_hat - model.x_op
         dx0[PSI] = _wrap(dx0[PSI])
         du_prev = self._u_prev - model.u_op
-        # Steady-state targets: for the last reference (terminal cost, centre of the input
-        # weight) and for the first one (LQR fallback).
-        targets = self._target_map @ np.vstack([np.tile(-w, (2, 1)).T,
-                                                np.column_stack([r_dev[-1], r_dev[0]])])
-        x_s, u_s = targets[:n, 0], targets[n:, 0]
+        # Targets: the steady state (x_s, u_s) that holds the tracked reference against the
+        # disturbance, plus the feed-forward (roll, pitch, thrust) that the reference's
+        # velocity and acceleration need in the linear model. Used as the centre of the input
+        # weight (every step), of the terminal cost (step N) and of the LQR fallback (step 1).
+        steady = self._target_map @ np.vstack([np.tile(-w, (2, 1)).T,
+                                               np.column_stack([r_dev[-1], r_dev[0]])])
+        ff = (acc - vel @ self._a_vv.T) @ self._ff_map.T          # (N, 3): phi, theta, du1
+        u_ref = np.tile(steady[n:, 0], (N, 1))
+        u_ref[:, 0] += ff[:, 2]
+        xi_end = self._full_target(steady[:, 0], vel[-1], ff[-1])
+        xi_first = self._full_target(steady[:, 1], vel[0], ff[0])
 
         # ---- linear cost
         q = self._q
         qx = np.zeros((N, n))
         qx[:, list(model.tracked)] = -2.0 * self._wy2 * r_dev
-        q[:nxv] = qx.ravel()
-        qu = np.zeros((M, m))
-        qu[:] = -2.0 * self._count[:, None] * self._wu2 * u_s
+        qu = -2.0 * self._wu2 * (self._block_sum @ u_ref)
         qu[0] -= 2.0 * self._wdu2 * du_prev
-        const = (np.sum(self._wy2 * r_dev ** 2) + np.sum(self._count[:, None] * self._wu2 * u_s
-                                                         ** 2) + np.sum(self._wdu2 * du_prev ** 2))
+        const = (np.sum(self._wy2 * r_dev ** 2) + np.sum(self._wu2 * u_ref ** 2)
+                 + np.sum(self._wdu2 * du_prev ** 2))
         if cfg.terminal_cost:
-            xi_s = np.concatenate([x_s, u_s])
-            g = -2.0 * self._p_term @ xi_s
+            g = -2.0 * self._p_term @ xi_end
             qx[-1] += g[:n]
-            q[:nxv] = qx.ravel()
             qu[-1] += g[n:]
-            const += xi_s @ self._p_term @ xi_s
+            const += xi_end @ self._p_term @ xi_end
+        q[:nxv] = qx.ravel()
         q[nxv:nxv + nuv] = qu.ravel()
 
         # ---- dynamics right-hand side
@@ -707,8 +730,7 @@ class MpcController:
                 states[0] = x_hat
             else:
                 status = MpcStatus.FALLBACK_LQR
-                states, inputs = self._lqr_rollout(dx0, du_prev, targets[:n, 1],
-                                                    targets[n:, 1], w)
+                states, inputs = self._lqr_rollout(dx0, du_prev, xi_first, w)
             if self._good_z is None:
                 # Do not let a diverged iterate seed the next solve.
                 solver.warm_start(x=np.zeros(self._nz), y=np.zeros(self._a_mat.shape[0]))
@@ -725,14 +747,21 @@ class MpcController:
                          fallback=fallback, clipped=clipped, predicted_states=states,
                          predicted_inputs=inputs, clip_amount=clip_amount, soft_violation=soft)
 
-    def _lqr_rollout(self, dx0: np.ndarray, du_prev: np.ndarray, x_s: np.ndarray,
-                     u_s: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _full_target(self, steady: np.ndarray, vel: np.ndarray, ff: np.ndarray) -> np.ndarray:
+        """xi target [x (12); u (4)] (deviations): steady state + reference velocity + ff."""
+        xi = np.array(steady)
+        xi[3:6] += vel
+        xi[6:8] += ff[:2]
+        xi[NX] += ff[2]
+        return xi
+
+    def _lqr_rollout(self, dx0: np.ndarray, du_prev: np.ndarray, xi_s: np.ndarray,
+                     w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Discrete LQR (rate-augmented, gain computed once) on the linear model, N steps.
 
         The first input is what is applied; the roll-out is reported as the "plan".
         """
         model, N = self.model, self._N
-        xi_s = np.concatenate([x_s, u_s])
         xi = np.concatenate([dx0, du_prev])
         states = np.empty((N + 1, NX))
         inputs = np.empty((N, NU))

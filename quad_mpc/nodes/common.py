@@ -111,11 +111,11 @@ def main_for(factory: Callable[[], QuadNode], args: Sequence[str] | None = None)
 
     signal.signal(signal.SIGINT, _on_signal)
     signal.signal(signal.SIGTERM, _on_signal)
-    rclpy.init(args=list(sys.argv if args is None else args),
-               signal_handler_options=SignalHandlerOptions.NO)
     node: QuadNode | None = None
     code = 0
     try:
+        rclpy.init(args=list(sys.argv if args is None else args),
+                   signal_handler_options=SignalHandlerOptions.NO)
         node = factory()
         executor = make_executor()
         executor.add_node(node)
