@@ -39,7 +39,8 @@ from quad_mpc import metrics
 from quad_mpc.bag import BagReader
 from quad_sim.errors import BagError, ConfigError, QuadError
 
-__all__ = ["AnalysisResult", "compute", "JSON_SCHEMA", "STEP_MIN", "TOPICS"]
+__all__ = ["AnalysisResult", "compute", "format_report", "reference_at", "JSON_SCHEMA",
+           "STEP_MIN", "TOPICS"]
 
 #: Identifies the layout of :meth:`AnalysisResult.to_json` (bumped on incompatible changes).
 JSON_SCHEMA = "quad_mpc.analysis/1"
@@ -217,6 +218,29 @@ def _reference_revisions(messages: list[Any], warnings: list[str]) -> list[_Revi
     return revisions
 
 
+def reference_at(stamps_ns: Any, trajectory: Any, start_time_ns: int = 0) -> np.ndarray:
+    """Reference positions at ROS-time stamps, exactly as :func:`compute` evaluates them.
+
+    Parameters
+    ----------
+    stamps_ns : array_like of int, shape (n,)
+        ROS times [ns] (e.g. the ``header.stamp`` of each state).
+    trajectory : Trajectory
+        E.g. the :class:`~quad_mpc.trajectories.SampledTrajectory` of a reference message.
+    start_time_ns : int
+        ROS time of trajectory time 0 (the message's ``start_time``) [ns].
+
+    Returns
+    -------
+    ndarray, shape (n, 3)
+        NED positions at trajectory times ``(stamps_ns - start_time_ns) * 1e-9`` [m] (integer
+        nanoseconds subtracted first). The in-process path calls this too, so that both give
+        bit-identical figures.
+    """
+    stamps = np.asarray(stamps_ns, dtype=np.int64)
+    return trajectory.sample_many((stamps - np.int64(start_time_ns)) * 1e-9).position
+
+
 def _evaluate_reference(t_ns: np.ndarray, revisions: list[_Revision]
                         ) -> tuple[np.ndarray, np.ndarray]:
     """Reference position at each stamp and the index of the revision used (-1: none)."""
@@ -228,8 +252,8 @@ def _evaluate_reference(t_ns: np.ndarray, revisions: list[_Revision]
     reference = np.full((t_ns.size, 3), np.nan)
     for i in np.unique(active[active >= 0]):
         sel = active == i
-        tau = (t_ns[sel] - revisions[i].start_ns) * 1e-9
-        reference[sel] = revisions[i].trajectory.sample_many(tau).position
+        reference[sel] = reference_at(t_ns[sel], revisions[i].trajectory,
+                                      revisions[i].start_ns)
     return reference, active
 
 
@@ -268,7 +292,7 @@ def compute(bag: str | os.PathLike[str] | BagReader, start: float | None = None,
     if reader.truncated:
         warnings.insert(0, "bag is damaged or incomplete: analysed up to where it is readable")
     topics = reader.topics
-    for key, (topic, type_name) in TOPICS.items():
+    for topic, type_name in TOPICS.values():
         have = topics.get(topic)
         if have is not None and have != type_name:
             raise BagError(f"{reader.path}: {topic} has type {have}, expected {type_name}")
@@ -384,7 +408,8 @@ def compute(bag: str | os.PathLike[str] | BagReader, start: float | None = None,
     if statuses:
         s_ns = np.array([_stamp_ns(m.header.stamp) for m in statuses], dtype=np.int64)
         s_t = s_ns * 1e-9
-        chosen = [m for m, keep in zip(statuses, _window_mask(s_t, start, end)) if keep]
+        in_status_window = _window_mask(s_t, start, end)
+        chosen = [m for m, keep in zip(statuses, in_status_window, strict=True) if keep]
         times = np.array([float(m.solve_time) for m in chosen], dtype=float)
         good = np.isfinite(times) & (times >= 0.0)
         if not np.all(good):
@@ -504,7 +529,7 @@ def format_report(result: AnalysisResult) -> str:
         lines.append(f"controls ({c['samples']} samples, bounds from {c['bounds']['source']})")
         lines.append(f"{'input':<8}{'effort':>11}{'rms':>10}{'max |u|':>10}{'at upper %':>12}"
                      f"{'at lower %':>12}{'outside %':>11}")
-        for j, ch in enumerate(("u1", "u2", "u3", "u4")):
+        for ch in ("u1", "u2", "u3", "u4"):
             m = c[ch]
             lines.append(f"{ch:<8}{_fmt(m['effort']):>11}{_fmt(m['rms']):>10}"
                          f"{_fmt(m['max_abs']):>10}{_fmt(m['at_upper_fraction'], 100):>12}"

@@ -1129,6 +1129,9 @@ def _scan_file(scan: _FileScan, limit: int | None = None,
                     summary_crc = cur.u32()
                     if summary_crc != 0:
                         begin = footer_summary_start if footer_summary_start else pos
+                        if not len(MCAP_MAGIC) <= begin <= pos:
+                            raise _Corrupt(f"footer points to a summary at byte {begin}, "
+                                           f"outside the file's data [8, {pos}]")
                         if summary_start is not None and begin != summary_start:
                             raise _Corrupt(f"footer points to a summary at byte {begin}, but "
                                            f"the data section ends at byte {summary_start}")
@@ -1475,3 +1478,43 @@ def recover(src: str | os.PathLike[str], dst: str | os.PathLike[str],
         counts = writer.counts
     return {"source": str(src), "destination": str(dst), "messages": copied,
             "counts": counts, "truncated": reader.truncated, "warnings": list(reader.warnings)}
+
+
+# --------------------------------------------------------------------------------------------
+# Command line: python -m quad_mpc.bag {info,recover}
+# --------------------------------------------------------------------------------------------
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m quad_mpc.bag info BAG`` | ``recover SRC DST``; returns the exit code.
+
+    Exit codes: 0 done (``info`` of a damaged bag too: it says so), 2 unusable input.
+    """
+    import argparse
+    import json
+
+    parser = argparse.ArgumentParser(prog="python -m quad_mpc.bag",
+                                     description="Inspect or recover a rosbag2 MCAP bag.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    info = sub.add_parser("info", help="topics, counts, metadata records, damage (JSON)")
+    info.add_argument("bag")
+    rec = sub.add_parser("recover", help="rewrite the readable part of a damaged bag")
+    rec.add_argument("src")
+    rec.add_argument("dst", help="new bag directory")
+    rec.add_argument("--compression", choices=_COMPRESSIONS, default="zstd")
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "info":
+            result = BagReader(args.bag).summary()
+        else:
+            result = recover(args.src, args.dst, compression=args.compression)
+    except (BagError, ConfigError) as exc:
+        print(f"quad_mpc.bag: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    print(json.dumps(result, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

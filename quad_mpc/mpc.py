@@ -136,6 +136,10 @@ class MpcConfig:
         OSQP checks convergence every this many iterations.
     adaptive_rho : bool
         OSQP adaptive step size (may refactor during a solve).
+    rho : float
+        OSQP initial ADMM step size.
+    scaling : int
+        OSQP Ruiz equilibration iterations (0 = off).
     fallback_steps : int
         K: after a failed solve, apply the previous plan for up to K steps, then the LQR.
     """
@@ -157,6 +161,8 @@ class MpcConfig:
     polishing: bool = False
     check_termination: int = 10
     adaptive_rho: bool = True
+    rho: float = 0.1
+    scaling: int = 10
     fallback_steps: int = 5
 
     def __post_init__(self) -> None:
@@ -204,12 +210,13 @@ class MpcConfig:
         for name in ("terminal_cost", "motor_constraints", "polishing", "adaptive_rho"):
             put(name, flag(name))
         put("soft_limits", _soft_limits(self.soft_limits))
-        for name in ("soft_penalty", "eps_abs", "eps_rel", "time_limit"):
+        for name in ("soft_penalty", "eps_abs", "eps_rel", "time_limit", "rho"):
             put(name, positive(name))
         if self.time_limit >= self.Ts:
             raise ConfigError(f"time_limit = {self.time_limit} s must be < Ts = {self.Ts} s")
         put("max_iter", integer("max_iter", 1))
         put("check_termination", integer("check_termination", 1))
+        put("scaling", integer("scaling", 0))
         put("fallback_steps", integer("fallback_steps", 0))
 
     @classmethod
@@ -243,7 +250,7 @@ class MpcConfig:
         return dict(eps_abs=self.eps_abs, eps_rel=self.eps_rel, max_iter=self.max_iter,
                     time_limit=self.time_limit, polishing=self.polishing,
                     check_termination=self.check_termination, adaptive_rho=self.adaptive_rho,
-                    warm_starting=True, verbose=False)
+                    rho=self.rho, scaling=self.scaling, warm_starting=True, verbose=False)
 
 
 # ---------------------------------------------------------------------------- result
@@ -376,6 +383,21 @@ class MpcController:
         a_c, b_c = model.A, model.B
         self._a_vv = np.array(a_c[3:6, 3:6])
         self._ff_map = np.linalg.pinv(np.column_stack([a_c[3:6, 6], a_c[3:6, 7], b_c[3:6, 0]]))
+        # Where each tracked output's reference comes from (position, velocity or yaw; the
+        # reference of any other tracked state is its operating value, i.e. deviation 0).
+        tracked = list(model.tracked)
+        self._ref_pos = (np.array([k for k, i in enumerate(tracked) if i < 3], dtype=int),
+                         np.array([i for i in tracked if i < 3], dtype=int))
+        self._ref_vel = (np.array([k for k, i in enumerate(tracked) if 3 <= i < 6], dtype=int),
+                         np.array([i - 3 for i in tracked if 3 <= i < 6], dtype=int))
+        self._ref_yaw = tracked.index(PSI) if PSI in tracked else None
+        self._tracked_idx = np.array(tracked, dtype=int)
+        self._preview = config.Ts * np.arange(1, N + 1)
+        self._zeros_n3 = np.zeros((N, 3))
+        self._zeros_n3.setflags(write=False)
+        self._target_w = -self._target_map[:, :n]           # multiplies w
+        self._target_r = self._target_map[:, n:]            # multiplies r
+        self._use_wu = bool(np.any(self._wu2 > 0.0))
         # (M, N) 0/1 matrix: which prediction steps use which blocked move.
         self._block_sum = np.zeros((M, N))
         self._block_sum[self._block, np.arange(N)] = 1.0
@@ -546,7 +568,16 @@ class MpcController:
         self._good_z: np.ndarray | None = None
         self._good_y: np.ndarray | None = None
         self._hold: np.ndarray | None = None
-        self._solver.warm_start(x=np.zeros(self._nz), y=np.zeros(self._a_mat.shape[0]))
+        self._cold_start()
+
+    def _cold_start(self) -> None:
+        """Warm start from zero, except the multipliers of s >= 0, which start at their value
+        when no soft limit is active (-rho): ADMM would otherwise need hundreds of iterations
+        to grow them from 0 to the large exact-penalty weight."""
+        y = np.zeros(self._a_mat.shape[0])
+        if self._ns:
+            y[-self._ns:] = -self.config.soft_penalty
+        self._solver.warm_start(x=np.zeros(self._nz), y=y)
 
     def update_solver_settings(self, **settings: Any) -> None:
         """Change OSQP settings at run time (e.g. ``max_iter``, ``time_limit``).
@@ -575,18 +606,15 @@ class MpcController:
             Reference velocity [m/s] and acceleration [m/s^2] (zero when holding).
         """
         model, N = self.model, self._N
-        yaw_now = x_hat[PSI]
         if reference is None:
             if self._hold is None:
                 self._hold = np.array(x_hat)
-            pos = np.tile(self._hold[0:3], (N, 1))
-            vel = np.zeros((N, 3))
-            acc = np.zeros((N, 3))
+            pos = np.broadcast_to(self._hold[0:3], (N, 3))
+            vel = acc = self._zeros_n3
             yaw = np.full(N, self._hold[PSI])
         else:
             self._hold = None
-            times = t + self.config.Ts * np.arange(1, N + 1)
-            s = reference.sample_many(times)
+            s = reference.sample_many(t + self._preview)
             pos = np.asarray(s.position, dtype=float)
             vel = np.asarray(s.velocity, dtype=float)
             acc = np.asarray(s.acceleration, dtype=float)
@@ -596,17 +624,23 @@ class MpcController:
                 raise ConfigError(f"reference.sample_many returned shapes {pos.shape}, "
                                   f"{vel.shape}, {acc.shape}, {yaw.shape}; expected ({N}, 3) "
                                   f"for position, velocity, acceleration and ({N},) for yaw")
-            if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(vel))
-                    and np.all(np.isfinite(acc)) and np.all(np.isfinite(yaw))):
-                raise ConfigError("reference samples must be finite")
-        # Yaw: error wrapped relative to the current yaw, expressed relative to the op yaw.
-        dyaw_now = _wrap(yaw_now - model.x_op[PSI])
-        yaw_dev = dyaw_now + _wrap(yaw - yaw_now)
-        full = np.zeros((N, NX))
-        full[:, 0:3] = pos - model.x_op[0:3]
-        full[:, 3:6] = vel
-        full[:, PSI] = yaw_dev
-        return full[:, list(model.tracked)], vel, acc
+            # One finiteness test for all four (a sum of finite numbers can only overflow).
+            if not math.isfinite(pos.sum() + vel.sum() + acc.sum() + yaw.sum()):
+                for name, arr in (("position", pos), ("velocity", vel),
+                                  ("acceleration", acc), ("yaw", yaw)):
+                    if not np.isfinite(arr).all():
+                        raise ConfigError(f"reference {name} samples must be finite")
+        r_dev = np.zeros((N, self._ny))
+        if self._ref_pos[0].size:
+            r_dev[:, self._ref_pos[0]] = pos[:, self._ref_pos[1]] - model.x_op[self._ref_pos[1]]
+        if self._ref_vel[0].size:
+            r_dev[:, self._ref_vel[0]] = vel[:, self._ref_vel[1]]
+        if self._ref_yaw is not None:
+            # Yaw error wrapped relative to the current yaw, expressed relative to the op yaw.
+            yaw_now = x_hat[PSI]
+            r_dev[:, self._ref_yaw] = (_wrap(yaw_now - model.x_op[PSI])
+                                       + _wrap(yaw - yaw_now))
+        return r_dev, vel, acc
 
     def update(self, t: float, x_hat: np.ndarray, reference: Any,
                disturbance: np.ndarray | None = None,
@@ -637,14 +671,14 @@ class MpcController:
         """
         t = float(t)
         x_hat = np.asarray(x_hat, dtype=float)
-        if x_hat.shape != (NX,) or not np.all(np.isfinite(x_hat)) or not math.isfinite(t):
+        if x_hat.shape != (NX,) or not math.isfinite(x_hat.sum()) or not math.isfinite(t):
             raise ConfigError(f"x_hat must be finite with shape ({NX},) and t finite; got "
                               f"shape {x_hat.shape}, t = {t}")
         w = self._disturbance_term(disturbance, disturbance_model)
         no_ref = reference is None
         r_dev, vel, acc = self._references(t, x_hat, reference)
         model, cfg = self.model, self.config
-        n, m, N, M, nxv, nuv = self._n, self._m, self._N, self._M, self._nxv, self._nuv
+        n, N, M, nxv, nuv = self._n, self._N, self._M, self._nxv, self._nuv
 
         dx0 = x_hat - model.x_op
         dx0[PSI] = _wrap(dx0[PSI])
@@ -653,36 +687,40 @@ class MpcController:
         # disturbance, plus the feed-forward (roll, pitch, thrust) that the reference's
         # velocity and acceleration need in the linear model. Used as the centre of the input
         # weight (every step), of the terminal cost (step N) and of the LQR fallback (step 1).
-        steady = self._target_map @ np.vstack([np.tile(-w, (2, 1)).T,
-                                               np.column_stack([r_dev[-1], r_dev[0]])])
-        ff = (acc - vel @ self._a_vv.T) @ self._ff_map.T          # (N, 3): phi, theta, du1
-        u_ref = np.tile(steady[n:, 0], (N, 1))
-        u_ref[:, 0] += ff[:, 2]
+        steady = self._target_r @ r_dev[[-1, 0]].T            # (16, 2): steps N and 1
+        steady += (self._target_w @ w)[:, None]
+        ff = (acc - vel @ self._a_vv.T) @ self._ff_map.T       # (N, 3): phi, theta, du1
         xi_end = self._full_target(steady[:, 0], vel[-1], ff[-1])
-        xi_first = self._full_target(steady[:, 1], vel[0], ff[0])
+        self._xi_first = (steady[:, 1], vel[0], ff[0])
 
-        # ---- linear cost
+        # ---- linear cost: J = z^T H z + q^T z + const
         q = self._q
-        qx = np.zeros((N, n))
-        qx[:, list(model.tracked)] = -2.0 * self._wy2 * r_dev
-        qu = -2.0 * self._wu2 * (self._block_sum @ u_ref)
+        qx = q[:nxv].reshape(N, n)
+        qx[:] = 0.0
+        qx[:, self._tracked_idx] = -2.0 * self._wy2 * r_dev
+        qu = q[nxv:nxv + nuv].reshape(M, NU)
+        const = float(np.sum(self._wy2 * r_dev ** 2) + np.sum(self._wdu2 * du_prev ** 2))
+        if self._use_wu:
+            u_ref = np.empty((N, NU))
+            u_ref[:] = steady[n:, 0]
+            u_ref[:, 0] += ff[:, 2]
+            qu[:] = -2.0 * self._wu2 * (self._block_sum @ u_ref)
+            const += float(np.sum(self._wu2 * u_ref ** 2))
+        else:
+            qu[:] = 0.0
         qu[0] -= 2.0 * self._wdu2 * du_prev
-        const = (np.sum(self._wy2 * r_dev ** 2) + np.sum(self._wu2 * u_ref ** 2)
-                 + np.sum(self._wdu2 * du_prev ** 2))
         if cfg.terminal_cost:
-            g = -2.0 * self._p_term @ xi_end
+            g = -2.0 * (self._p_term @ xi_end)
             qx[-1] += g[:n]
             qu[-1] += g[n:]
-            const += xi_end @ self._p_term @ xi_end
-        q[:nxv] = qx.ravel()
-        q[nxv:nxv + nuv] = qu.ravel()
+            const += float(xi_end @ self._p_term @ xi_end)
 
-        # ---- dynamics right-hand side
-        rhs = np.tile(w, N)
-        rhs[:n] += model.Ad @ dx0
+        # ---- dynamics right-hand side (l = u): Ad x_0 + w, then w
         l, u = self._l, self._u
-        l[:nxv] = rhs
-        u[:nxv] = rhs
+        rhs = l[:nxv].reshape(N, n)
+        rhs[:] = w
+        rhs[0] += model.Ad @ dx0
+        u[:nxv] = l[:nxv]
 
         solver = self._solver
         solver.update(q=q, l=l, u=u)
@@ -693,7 +731,8 @@ class MpcController:
         status_val = info.status_val
         z = None
         if status_val in (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE):
-            if res.x is not None and np.all(np.isfinite(res.x)) and np.all(np.isfinite(res.y)):
+            if (res.x is not None and math.isfinite(res.x.sum())
+                    and math.isfinite(res.y.sum())):
                 z = np.array(res.x)
 
         if z is not None:
@@ -702,7 +741,7 @@ class MpcController:
             states[1:] = z[:nxv].reshape(N, n)
             states += model.x_op
             states[0] = x_hat
-            v = z[nxv:nxv + nuv].reshape(M, m)
+            v = z[nxv:nxv + nuv].reshape(M, NU)
             inputs = v[self._block] + model.u_op
             if no_ref:
                 status = MpcStatus.NO_REFERENCE
@@ -730,10 +769,11 @@ class MpcController:
                 states[0] = x_hat
             else:
                 status = MpcStatus.FALLBACK_LQR
-                states, inputs = self._lqr_rollout(dx0, du_prev, xi_first, w)
+                states, inputs = self._lqr_rollout(dx0, du_prev,
+                                                   self._full_target(*self._xi_first), w)
             if self._good_z is None:
                 # Do not let a diverged iterate seed the next solve.
-                solver.warm_start(x=np.zeros(self._nz), y=np.zeros(self._a_mat.shape[0]))
+                self._cold_start()
             u_cmd = inputs[0]
             if not np.all(np.isfinite(u_cmd)):
                 u_cmd = np.array(model.u_op)

@@ -70,8 +70,12 @@ def node_parameters(scenario: Scenario, bag_dir: Path) -> dict[str, dict]:
            "start_time": 0.0}
     rec = {"output_dir": str(bag_dir), "compression": "zstd"}
     params = {"sim_node": sim, "mpc_node": mpc, "reference_node": ref, "recorder_node": rec}
-    rec["run_config"] = json.dumps(_plain({"scenario": scenario.to_mapping(), **{
-        k: v for k, v in params.items() if k != "recorder_node"}}))
+    lower, upper = scenario.vehicle.input_bounds()
+    rec["run_config"] = json.dumps(_plain({
+        "scenario": scenario.to_mapping(), "seed": scenario.seed,
+        "vehicle": scenario.vehicle.to_dict(), "control_period": float(cfg.Ts),
+        "input_bounds_lower": lower.tolist(), "input_bounds_upper": upper.tolist(),
+        **{k: v for k, v in params.items() if k != "recorder_node"}}))
     return params
 
 

@@ -1,20 +1,453 @@
-"""`recorder_node` (skeleton: filled in by a later issue)."""
+"""``recorder_node``: records the quad_mpc graph into a rosbag2-compatible MCAP bag.
+
+Every topic of the ``topics`` parameter (default: all of :data:`quad_mpc.qos.TOPICS`) is
+subscribed with a RAW subscription: the callback receives the CDR bytes and hands them to
+:class:`quad_mpc.bag.BagWriter` without deserializing. The project's topics have known types;
+any other topic's type is looked up in the ROS graph every ``discovery_period`` seconds until a
+publisher appears. ``/quad/reference`` and ``/quad/reference_path`` are subscribed
+TRANSIENT_LOCAL (:data:`~quad_mpc.qos.LATCHED`), so a recorder started late still gets them;
+the other project topics use :data:`~quad_mpc.qos.RECORD` (reliable, 5000 deep); discovered
+topics adapt to their publishers (best effort / transient local if all publishers are).
+
+Times (rosbag2 semantics): ``log_time`` and ``publish_time`` are both the reception time, on the
+system clock in nanoseconds since the epoch, taken when the message reaches the callback. The
+messages' own ``header.stamp`` (simulation time) is untouched inside the CDR bytes.
+
+A topic is added to the bag (MCAP schema + channel) when its first message arrives; its
+``offered_qos_profiles`` are those of the publishers discovered then (reliability and
+durability as offered; history/depth, which DDS does not advertise, from the project's profile
+of that topic, else keep_last 10).
+
+The bag goes to ``output_dir`` (default ``bags/<run_name>``, ``run_name`` default
+``run_YYYYmmdd_HHMMSS``, local time), one chunk is written at least every ``flush_period``
+seconds so a SIGKILL loses at most that much. The MCAP metadata record ``run_config`` holds the
+``run_config`` parameter (a YAML/JSON mapping from the orchestrator: every top-level key becomes
+one entry whose value is that key's value as JSON text) plus ``package_version``,
+``git_revision`` and ``recorder_node`` (this node's own parameters). ``scenario_file``, if set,
+is attached to the MCAP file.
+
+On SIGINT/SIGTERM (or when ``stop_after_idle`` seconds passed without a message after the first
+one) the node takes what is still queued (at most ``drain_timeout`` s), closes the bag complete
+(summary, footer, metadata.yaml) and logs the message count per topic together with the drop
+checks: missing messages inferred from gaps in the ``header.stamp`` sequence of regularly
+stamped topics, and a warning when so many messages were taken between two 50 ms watchdog ticks
+that a subscription queue (depth 5000) may have overflowed.
+"""
 
 from __future__ import annotations
 
+import datetime
+import importlib
+import json
+import os
+import struct
+import subprocess
 import sys
+import time
+from pathlib import Path
+from typing import Any
 
+import yaml
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from quad_mpc.bag import BagWriter, qos_profile_yaml
 from quad_mpc.nodes.common import QuadNode, main_for
+from quad_mpc.qos import DATA, LATCHED, RECORD, TOPICS
+from quad_sim.errors import ConfigError
+
+#: Message type of every project topic (the others are discovered from the graph).
+KNOWN_TYPES = {
+    TOPICS["state"]: "quad_msgs/msg/QuadState",
+    TOPICS["measurement"]: "quad_msgs/msg/Measurement",
+    TOPICS["odom"]: "nav_msgs/msg/Odometry",
+    TOPICS["control"]: "quad_msgs/msg/ControlInput",
+    TOPICS["reference"]: "quad_msgs/msg/ReferenceTrajectory",
+    TOPICS["reference_path"]: "nav_msgs/msg/Path",
+    TOPICS["setpoint"]: "geometry_msgs/msg/PoseStamped",
+    TOPICS["status"]: "quad_msgs/msg/MpcStatus",
+    TOPICS["predicted_path"]: "nav_msgs/msg/Path",
+    TOPICS["clock"]: "rosgraph_msgs/msg/Clock",
+}
+
+#: Project topics published TRANSIENT_LOCAL (recorded with qos.LATCHED).
+LATCHED_TOPICS = frozenset({TOPICS["reference"], TOPICS["reference_path"]})
+
+#: Watchdog period [s]: idle detection and the queue-overflow estimate.
+WATCH_PERIOD = 0.05
+
+#: Distinct header.stamp differences tracked per topic before it counts as irregular.
+MAX_STAMP_DIFFS = 32
+
+COMPRESSIONS = ("zstd", "lz4", "none")
 
 
-class Skeleton(QuadNode):
+def message_class(type_name: str) -> type:
+    """``"pkg/msg/Type"`` -> the generated Python class ``pkg.msg.Type``.
+
+    Raises
+    ------
+    ConfigError
+        Malformed name, or the package/type is not installed.
+    """
+    parts = type_name.split("/")
+    if len(parts) == 2:
+        parts = [parts[0], "msg", parts[1]]
+    if len(parts) != 3 or not all(parts):
+        raise ConfigError(f"message type {type_name!r} is not of the form 'pkg/msg/Type'")
+    try:
+        return getattr(importlib.import_module(f"{parts[0]}.{parts[1]}"), parts[2])
+    except (ImportError, AttributeError) as exc:
+        raise ConfigError(f"message type {type_name} is not available in this environment "
+                          f"(is its package built and sourced?): {exc}") from None
+
+
+def stamp_offset(cls: type) -> bool:
+    """True if the message starts with a std_msgs/Header or builtin_interfaces/Time, i.e. its
+    CDR bytes 4..12 are (sec, nanosec) of a stamp."""
+    try:
+        fields = list(cls.get_fields_and_field_types().values())
+    except AttributeError:
+        return False
+    return bool(fields) and fields[0] in ("std_msgs/Header", "builtin_interfaces/Time")
+
+
+def git_revision() -> str:
+    """``git rev-parse HEAD`` of the source tree this package runs from, else ``"unknown"``."""
+    package_dir = Path(__file__).resolve().parents[1]
+    try:
+        out = subprocess.run(["git", "rev-parse", "--show-toplevel", "HEAD"],
+                             cwd=package_dir, capture_output=True, text=True, timeout=5.0)
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    lines = out.stdout.split()
+    if out.returncode != 0 or len(lines) != 2 or len(lines[1]) != 40:
+        return "unknown"
+    # Only if that repository is ours (not, say, an unrelated repo around a venv).
+    if not (Path(lines[0]) / "quad_mpc" / "__init__.py").resolve().parent == package_dir:
+        return "unknown"
+    return lines[1]
+
+
+def package_version() -> str:
+    """Installed version of quad_mpc (``"dev"`` in a source checkout without metadata)."""
+    try:
+        from importlib.metadata import version
+
+        return version("quad_mpc")
+    except Exception:  # noqa: BLE001 - not installed as a distribution
+        return "dev"
+
+
+def parse_run_config(text: str) -> dict[str, Any]:
+    """The ``run_config`` parameter (YAML or JSON mapping; empty = none) as a dict."""
+    if not text.strip():
+        return {}
+    try:
+        value = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"run_config is not valid YAML/JSON: {exc}") from None
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise ConfigError(f"run_config must be a mapping (YAML or JSON object), got "
+                          f"{type(value).__name__}")
+    return {str(k): v for k, v in value.items()}
+
+
+def run_config_record(config: dict[str, Any], extra: dict[str, Any]) -> dict[str, str]:
+    """The MCAP metadata record: every top-level key -> its value as JSON text."""
+    merged = dict(config)
+    merged.update(extra)
+    try:
+        return {key: json.dumps(value, default=str) for key, value in merged.items()}
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"run_config cannot be stored as JSON: {exc}") from None
+
+
+def _policy(value: Any, allowed: tuple[str, ...], default: str) -> str:
+    try:
+        key = value.short_key
+    except AttributeError:
+        return default
+    return key if key in allowed else default
+
+
+class _TopicStats:
+    """Per-topic counters (updated in the subscription callback, read at stop)."""
+
+    __slots__ = ("name", "type_name", "registered", "count", "has_stamp", "last_stamp",
+                 "diffs", "irregular", "backwards", "tick_count", "peak_tick")
+
+    def __init__(self, name: str, type_name: str, has_stamp: bool) -> None:
+        self.name, self.type_name, self.has_stamp = name, type_name, has_stamp
+        self.registered = False
+        self.count = 0
+        self.last_stamp: int | None = None
+        self.diffs: dict[int, int] = {}
+        self.irregular = False
+        self.backwards = 0
+        self.tick_count = 0
+        self.peak_tick = 0
+
+    def note_stamp(self, data: bytes) -> None:
+        if len(data) < 12:
+            return
+        fmt = "<iI" if data[1] == 1 else ">iI"   # CDR encapsulation: 0x0001 = little endian
+        sec, nsec = struct.unpack_from(fmt, data, 4)
+        stamp = sec * 1_000_000_000 + nsec
+        last, self.last_stamp = self.last_stamp, stamp
+        if last is None:
+            return
+        diff = stamp - last
+        if diff <= 0:
+            self.backwards += 1
+        elif not self.irregular:
+            self.diffs[diff] = self.diffs.get(diff, 0) + 1
+            if len(self.diffs) > MAX_STAMP_DIFFS:
+                self.irregular, self.diffs = True, {}
+
+    def missing(self) -> tuple[int, int] | None:
+        """(messages missing, period [ns]) inferred from stamp gaps; None if not regular."""
+        if self.irregular or not self.diffs:
+            return None
+        period, n_period = max(self.diffs.items(), key=lambda kv: kv[1])
+        total = sum(self.diffs.values())
+        if total < 10 or n_period < 0.8 * total:
+            return None
+        missing = 0
+        for diff, n in self.diffs.items():
+            k = round(diff / period)
+            if k < 1 or abs(diff - k * period) > 0.01 * period:
+                return None           # not a multiple of the period: an irregular topic
+            missing += (k - 1) * n
+        return missing, period
+
+
+class RecorderNode(QuadNode):
+    """Raw subscriptions -> :class:`BagWriter`; see the module docstring."""
+
     def __init__(self) -> None:
         super().__init__("recorder_node")
-        self.get_logger().info("recorder_node started (skeleton)")
+        d = self.declare
+        topics = d("topics", list(TOPICS.values()), "topics to record (names are resolved "
+                   "with the node's namespace and remappings)", read_only=True)
+        run_name = d("run_name", "", "bag name under bags/ when output_dir is empty; "
+                     "default run_YYYYmmdd_HHMMSS", read_only=True)
+        output_dir = d("output_dir", "", "bag directory to create (must not exist or be "
+                       "empty); default bags/<run_name>", read_only=True)
+        compression = d("compression", "zstd", "MCAP chunk compression: zstd | lz4 | none",
+                        read_only=True, constraints="zstd, lz4 or none")
+        self.flush_period = d("flush_period", 1.0, "write the open chunk at least this often "
+                              "[s] (bounds what a SIGKILL loses)", read_only=True,
+                              low=0.01, high=3600.0)
+        chunk_size = d("chunk_size", 1 << 20, "uncompressed chunk size [bytes]",
+                       read_only=True, low=1024, high=1 << 30)
+        run_config = d("run_config", "", "YAML/JSON mapping describing the run (all nodes' "
+                       "parameters, scenario, seed), stored as MCAP metadata 'run_config'",
+                       read_only=True)
+        scenario_file = d("scenario_file", "", "file attached to the bag (optional)",
+                          read_only=True)
+        self.stop_after_idle = d("stop_after_idle", 0.0, "stop by itself after this many "
+                                 "seconds without a message, once one arrived [s]; 0 = off",
+                                 read_only=True, low=0.0, high=1e6)
+        discovery = d("discovery_period", 0.5, "how often topics of unknown type are looked "
+                      "up in the graph [s]", read_only=True, low=0.01, high=60.0)
+        self.drain_timeout = d("drain_timeout", 1.0, "on stop: at most this long [s] to take "
+                               "messages still queued", read_only=True, low=0.0, high=10.0)
+        if compression not in COMPRESSIONS:
+            raise ConfigError(f"compression must be one of {COMPRESSIONS}, got "
+                              f"{compression!r}")
+        config = parse_run_config(run_config)
+        attachment = None
+        if scenario_file:
+            try:
+                attachment = (Path(scenario_file).name, Path(scenario_file).read_bytes())
+            except OSError as exc:
+                raise ConfigError(f"scenario_file {scenario_file!r} cannot be read: "
+                                  f"{exc.strerror or exc}") from None
+        if not output_dir:
+            name = run_name or datetime.datetime.now().strftime("run_%Y%m%d_%H%M%S")
+            output_dir = str(Path("bags") / name)
+        own = {"topics": list(topics), "output_dir": output_dir, "compression": compression,
+               "flush_period": self.flush_period, "chunk_size": chunk_size,
+               "scenario_file": scenario_file, "stop_after_idle": self.stop_after_idle}
+
+        self.writer = BagWriter(output_dir, compression=compression, chunk_size=chunk_size)
+        self.writer.add_metadata("run_config", run_config_record(config, {
+            "package_version": package_version(), "git_revision": git_revision(),
+            "recorder_node": own}))
+        if attachment is not None:
+            media = ("application/yaml" if attachment[0].endswith((".yaml", ".yml"))
+                     else "application/octet-stream")
+            self.writer.add_attachment(attachment[0], attachment[1], media)
+
+        self.stats: dict[str, _TopicStats] = {}
+        self.pending: list[str] = []          # topics whose type is not known yet
+        self.subscriptions_raw: list[Any] = []
+        self.first_rx: float | None = None
+        self.last_rx = 0.0
+        self.stopped = False
+        for topic in dict.fromkeys(topics):
+            full = self.resolve_topic_name(topic)
+            if full in self.stats or full in self.pending:
+                continue
+            if full in KNOWN_TYPES:
+                qos = LATCHED if full in LATCHED_TOPICS else RECORD
+                self._subscribe(full, KNOWN_TYPES[full], qos)
+            else:
+                self.pending.append(full)
+        self.discovery_timer = None
+        if self.pending:
+            self.discovery_timer = self.create_timer(discovery, self._discover)
+            self._discover()
+        self.create_timer(self.flush_period, self.writer.flush)
+        self.create_timer(WATCH_PERIOD, self._watch)
+        self.get_logger().info(
+            f"recording {len(self.stats) + len(self.pending)} topics to {self.writer.path} "
+            f"({compression}, flush every {self.flush_period} s)"
+            + (f"; waiting for the types of {self.pending}" if self.pending else ""))
+
+    # ------------------------------------------------------------------ subscriptions
+    def _subscribe(self, topic: str, type_name: str, qos: QoSProfile) -> None:
+        cls = message_class(type_name)
+        stats = _TopicStats(topic, type_name, stamp_offset(cls))
+        self.stats[topic] = stats
+        writer = self.writer
+
+        def on_message(data: bytes) -> None:
+            now = time.time_ns()
+            if not stats.registered:
+                writer.add_topic(topic, type_name, self._offered_qos(topic))
+                stats.registered = True
+            writer.write(topic, data, now)
+            stats.count += 1
+            stats.tick_count += 1
+            if stats.has_stamp:
+                stats.note_stamp(data)
+            self.last_rx = time.monotonic()
+            if self.first_rx is None:
+                self.first_rx = self.last_rx
+
+        sub = self.create_subscription(cls, topic, on_message, qos, raw=True)
+        self.subscriptions_raw.append((sub, on_message))
+
+    def _offered_qos(self, topic: str) -> str:
+        """offered_qos_profiles of the topic's publishers, as rosbag2 records them."""
+        known = DATA if topic in KNOWN_TYPES else None
+        if topic in LATCHED_TOPICS:
+            known = LATCHED
+        profiles: list[Any] = []
+        try:
+            infos = self.get_publishers_info_by_topic(topic)
+        except Exception:  # noqa: BLE001 - graph query failed: record without QoS
+            infos = []
+        for info in infos:
+            q = info.qos_profile
+            history = _policy(q.history, ("keep_last", "keep_all"), "keep_last")
+            depth = int(q.depth) if q.depth > 0 else (known.depth if known else 10)
+            profiles.extend(yaml.safe_load(qos_profile_yaml(
+                _policy(q.reliability, ("reliable", "best_effort"), "reliable"),
+                _policy(q.durability, ("volatile", "transient_local"), "volatile"),
+                history, depth)))
+        if not profiles and known is not None:
+            profiles = yaml.safe_load(qos_profile_yaml(
+                "reliable", "transient_local" if known is LATCHED else "volatile",
+                "keep_last", known.depth))
+        return yaml.safe_dump(profiles, sort_keys=False) if profiles else ""
+
+    def _discover(self) -> None:
+        if not self.pending:
+            return
+        graph = dict(self.get_topic_names_and_types())
+        for topic in list(self.pending):
+            types = graph.get(topic)
+            if not types:
+                continue
+            if len(types) > 1:
+                self.get_logger().warning(f"{topic} has several types {types}; recording "
+                                          f"{types[0]}")
+            self.pending.remove(topic)
+            try:
+                self._subscribe(topic, types[0], self._adapted_qos(topic))
+            except ConfigError as exc:
+                self.get_logger().error(f"not recording {topic}: {exc}")
+                continue
+            self.get_logger().info(f"recording {topic} ({types[0]})")
+        if not self.pending and self.discovery_timer is not None:
+            self.discovery_timer.cancel()
+
+    def _adapted_qos(self, topic: str) -> QoSProfile:
+        """Subscription QoS matching every publisher (as rosbag2 adapts it)."""
+        infos = self.get_publishers_info_by_topic(topic)
+        best_effort = any(i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
+                          for i in infos)
+        latched = bool(infos) and all(
+            i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
+        return QoSProfile(
+            depth=RECORD.depth, history=RECORD.history,
+            reliability=ReliabilityPolicy.BEST_EFFORT if best_effort
+            else ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
+            else DurabilityPolicy.VOLATILE)
+
+    # ------------------------------------------------------------------ timers
+    def _watch(self) -> None:
+        for stats in self.stats.values():
+            stats.peak_tick = max(stats.peak_tick, stats.tick_count)
+            stats.tick_count = 0
+        if (self.stop_after_idle > 0.0 and self.first_rx is not None
+                and time.monotonic() - self.last_rx > self.stop_after_idle):
+            self.get_logger().info(f"no message for {self.stop_after_idle} s: stopping")
+            self.finished = True
+
+    # ------------------------------------------------------------------ stop
+    def _drain(self) -> int:
+        """Take what the subscriptions still hold (the executor no longer spins)."""
+        deadline = time.monotonic() + self.drain_timeout
+        taken = 0
+        busy = True
+        while busy and time.monotonic() < deadline:
+            busy = False
+            for sub, callback in self.subscriptions_raw:
+                try:
+                    with sub.handle:
+                        item = sub.handle.take_message(sub.msg_type, sub.raw)
+                except Exception:  # noqa: BLE001 - an invalid handle: nothing to take
+                    item = None
+                if item is not None:
+                    callback(item[0])
+                    taken += 1
+                    busy = True
+        return taken
+
+    def on_stop(self) -> None:
+        if self.stopped:
+            return
+        self.stopped = True
+        log = self.get_logger()
+        drained = self._drain() if not self.writer.closed else 0
+        self.writer.close()
+        counts = self.writer.counts
+        total = sum(counts.values())
+        lines = [f"  {topic}: {n}" for topic, n in counts.items()]
+        silent = [t for t, s in self.stats.items() if s.count == 0] + self.pending
+        log.info(f"bag closed: {self.writer.directory} ({total} messages, {drained} taken "
+                 "after the stop signal)\n" + "\n".join(lines)
+                 + (f"\n  no message on: {', '.join(silent)}" if silent else ""))
+        for stats in self.stats.values():
+            stats.peak_tick = max(stats.peak_tick, stats.tick_count)
+            gaps = stats.missing()
+            if gaps is not None and gaps[0]:
+                log.warning(f"{stats.name}: {gaps[0]} message(s) missing: gaps in the "
+                            f"header.stamp sequence (period {gaps[1] * 1e-9:.6g} s)")
+            if stats.peak_tick >= RECORD.depth // 2:
+                log.warning(f"{stats.name}: {stats.peak_tick} messages were taken within one "
+                            f"{WATCH_PERIOD} s watchdog period: the subscription queue (depth "
+                            f"{RECORD.depth}) may have overflowed")
 
 
 def main(args=None) -> int:
-    return main_for(Skeleton, args)
+    return main_for(RecorderNode, args)
 
 
 if __name__ == "__main__":

@@ -43,14 +43,14 @@ def write_run(path: Path, state_ns: np.ndarray, positions: np.ndarray, reference
     enc = {key: message_encoder(type_name, PATHS)
            for key, (_topic, type_name) in analysis.TOPICS.items()}
     with BagWriter(path, search_paths=PATHS, chunk_size=8192) as writer:
-        for key, (topic, type_name) in analysis.TOPICS.items():
+        for topic, type_name in analysis.TOPICS.values():
             writer.add_topic(topic, type_name)
         if run_config is not None:
             writer.add_metadata("run_config", run_config)
         log = 1_000 * NS  # wall clock of the recording, unrelated to the stamps
         for ref in references:
             writer.write("/quad/reference", enc["reference"](ref), log)
-        for ns, p in zip(state_ns, positions):
+        for ns, p in zip(state_ns, positions, strict=True):
             writer.write("/quad/state", enc["state"](
                 {"header": {"stamp": stamp(int(ns)), "frame_id": "world_ned"},
                  "position": {"x": p[0], "y": p[1], "z": p[2]}}), log + int(ns))
@@ -160,6 +160,7 @@ def test_identical_to_the_in_process_computation(offset_bag):
     expected = metrics.tracking_metrics(t[sel], positions[sel], ref[sel])
     assert result.to_json()["tracking"] == expected
     assert np.array_equal(result.reference, ref[sel])
+    assert np.array_equal(analysis.reference_at(STATE_NS, traj, 0), ref)
     assert result.to_json()["window"]["samples"] == int(np.count_nonzero(sel))
 
 

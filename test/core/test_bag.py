@@ -1,4 +1,4 @@
-"""quad_mpc.bag: definitions, writing, reading back with our reader, mcap, mcap_ros2 and rosbags."""
+"""quad_mpc.bag: definitions; write a bag, read it back with ours, mcap, mcap_ros2, rosbags."""
 
 from __future__ import annotations
 
@@ -42,7 +42,7 @@ def sections(text: str) -> list[str]:
 
 # ------------------------------------------------------------------------------ definitions
 def test_odometry_definition_has_every_nested_type_once_in_rosbag2_order():
-    text = message_definition("nav_msgs/msg/Odometry")
+    text = message_definition("nav_msgs/msg/Odometry", [sys.prefix])
     root = (Path(sys.prefix) / "share/nav_msgs/msg/Odometry.msg").read_text()
     assert text.startswith(root)
     # Depth-first over alphabetically sorted field types, each type once (rosbag2's order).
@@ -53,8 +53,8 @@ def test_odometry_definition_has_every_nested_type_once_in_rosbag2_order():
     assert text.count("\n" + DEFINITION_SEPARATOR + "MSG: ") == 9
     vector3 = (Path(sys.prefix) / "share/geometry_msgs/msg/Vector3.msg").read_text()
     assert "MSG: geometry_msgs/Vector3\n" + vector3 in text
-    assert message_definition("nav_msgs/msg/Odometry") is text  # cached
-    assert message_definition("nav_msgs/Odometry") == text
+    assert message_definition("nav_msgs/msg/Odometry", [sys.prefix]) is text  # cached
+    assert message_definition("nav_msgs/Odometry", [sys.prefix]) == text
 
 
 def test_quad_msgs_definitions_from_the_source_tree():
@@ -226,6 +226,7 @@ def test_our_reader_reads_every_message(tmp_path, compression):
     assert deserialize_message(only[3].data, PoseStamped) == pose(3)
 
 
+@pytest.mark.filterwarnings("ignore::DeprecationWarning")  # mcap_ros2.reader
 def test_raw_mcap_reader_validates_crcs_and_decodes(bag):
     from mcap.reader import make_reader
     from mcap.stream_reader import StreamReader
@@ -241,7 +242,7 @@ def test_raw_mcap_reader_validates_crcs_and_decodes(bag):
         schemas = {s.name: s for s in summary.schemas.values()}
         assert schemas["nav_msgs/msg/Odometry"].encoding == "ros2msg"
         assert schemas["nav_msgs/msg/Odometry"].data.decode() == message_definition(
-            "nav_msgs/msg/Odometry")
+            "nav_msgs/msg/Odometry", PATHS)
         for channel in summary.channels.values():
             assert channel.message_encoding == "cdr"
             assert set(channel.metadata) == {"offered_qos_profiles", "topic_type_hash"}

@@ -206,6 +206,8 @@ def test_absurd_lengths_neither_allocate_nor_hang(clean, tmp_path):
         "metadata name length": patched(clean, metadata + 9, "<I", 2**32 - 16),
         "metadata map length": patched(clean, metadata + 9 + 4 + len("run_config"), "<I",
                                        2**31),
+        # the footer (last record, 9 + 20 bytes before the closing magic) -> summary offset
+        "footer summary start 2^63": patched(clean, len(clean) - 8 - 29 + 9, "<Q", 2**63),
     }
     # a chunk without CRC whose inner message claims 2^60 bytes
     inner = struct.pack("<BQ", 0x05, 2**60) + b"\x01\x00" + bytes(20)
@@ -226,6 +228,8 @@ def test_absurd_lengths_neither_allocate_nor_hang(clean, tmp_path):
         assert reader is not None and reader.truncated, name
         assert any("corrupted" in w or "remain" in w for w in reader.warnings), (name,
                                                                                  reader.warnings)
+        if name.startswith("footer"):  # only the summary is damaged: every message is there
+            assert reader.counts["/quad/state"] == STEPS
         check_analyze(path)
 
 
@@ -324,3 +328,9 @@ def test_recover_rewrites_a_complete_bag(tmp_path):
 
     with pytest.raises(BagError):
         recover(tmp_path / "nothing-here", tmp_path / "fixed2")
+    # the same from the command line
+    from quad_mpc import bag
+
+    assert bag.main(["recover", str(tmp_path / "crashed"), str(tmp_path / "fixed3")]) == 0
+    assert BagReader(tmp_path / "fixed3").counts == flushed
+    assert bag.main(["info", str(tmp_path / "nothing-here")]) == 2
