@@ -67,7 +67,7 @@ def node_parameters(scenario: Scenario, bag_dir: Path) -> dict[str, dict]:
     ref = {"trajectory.type": str(traj.pop("type")),
            "trajectory.params_yaml": json.dumps(_plain(traj)),
            "sample_dt": float(scenario.reference_dt), "duration": float(ref_duration),
-           "start_time": 0.0}
+           "start_time": 0.0, "use_sim_time": True}
     rec = {"output_dir": str(bag_dir), "compression": "zstd"}
     params = {"sim_node": sim, "mpc_node": mpc, "reference_node": ref, "recorder_node": rec}
     lower, upper = scenario.vehicle.input_bounds()
