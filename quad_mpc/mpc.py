@@ -2,11 +2,11 @@
 
 Decision vector (deviations from the operating point of the :class:`LinearModel`)::
 
-    z = [ x_1 .. x_N  (12 N) | v_0 .. v_{M-1}  (4 M) | s  (n_soft) ]
+    z = [ x_1 .. x_N  (12 N) | v_0 .. v_{M-1}  (4 M) | s  (n_limits N) ]
 
 with the blocked input ``u_i = v_{min(i, M-1)}`` (control horizon M: the inputs after the M-th
-move are held, as in the MATLAB MPC toolbox the paper used) and one slack per soft-limited
-state, shared over the horizon. The cost (weights are squared, MATLAB style, eq. 25)::
+move are held, as in the MATLAB MPC toolbox the paper used) and one slack per soft limit and
+prediction step. The cost (weights are squared, MATLAB style, eq. 25)::
 
     J = sum_{i=1..N}   |Wy (C_track x_i - r_i)|^2
       + sum_{i=0..N-1} |Wu (u_i - u_s)|^2 + sum_{i=0..M-1} |Wdu (v_i - v_{i-1})|^2
@@ -20,7 +20,7 @@ solution of the rate-augmented system ``xi = [x; u_prev]``. Constraint rows::
     x_{i+1} - Ad x_i - Bd v_b(i) = (Ad x_0 if i == 0) + Ed d     dynamics (l = u)
     u_lb - u_op <= v_j <= u_ub - u_op                            eqs. 28-30
     0 <= Minv (u_op + v_j) / W^2 <= 1                            optional motor limits
-    lo - s <= x_i[j] ,  x_i[j] <= hi + s ,  s >= 0               soft limits, eqs. 31-37
+    lo - s_ik <= x_i[j] ,  x_i[j] <= hi + s_ik ,  s_ik >= 0      soft limits, eqs. 31-37
 
 Per step only q, l and u change; the solver is warm-started from the shifted previous solution.
 Every solve's status is checked; see :class:`MpcStatus` for the fallback ladder.
@@ -123,7 +123,8 @@ class MpcConfig:
     soft_limits : mapping state name -> [lower, upper]
         Soft state limits (NED/FRD, SI; null = unbounded side), e.g. ``{"phi": [-0.5, 0.5]}``.
     soft_penalty : float
-        L1 penalty rho per unit of the largest violation of each limit (exact when large).
+        L1 penalty rho per unit of violation of each limit at each prediction step (exact, i.e.
+        no violation when the limits can be met, once rho exceeds the constraint multipliers).
     eps_abs, eps_rel : float
         OSQP tolerances.
     max_iter : int
@@ -371,7 +372,8 @@ class MpcController:
                                   dtype=int)
         self._soft_lo = np.array([lo for _, lo, _ in config.soft_limits])
         self._soft_hi = np.array([hi for _, _, hi in config.soft_limits])
-        ns = len(self._soft_idx)
+        self._nlim = len(self._soft_idx)
+        ns = self._nlim * N                 # one slack per soft limit and prediction step
         self._ns = ns
 
         # Steady-state target: [[Ad - I, Bd], [C, 0]] [x_s; u_s] = [-w; r] (least squares).
@@ -404,6 +406,8 @@ class MpcController:
 
         self._lqr_gain, self._p_term = self._riccati()
         self._disturbance_cache: dict[str, np.ndarray] = {}
+        self._zero_w = np.zeros(NX)
+        self._zero_w.setflags(write=False)
         self._build_qp()
         self.reset()
 
@@ -482,8 +486,9 @@ class MpcController:
             lo.append(np.tile(-base, M))
             hi.append(np.tile(1.0 - base, M))
             n_motor = nuv
-        # Soft limits, one block of N rows per (limit k, side):
-        #   lower side  x_i[j] + s_k >= lo_k,   upper side  x_i[j] - s_k <= hi_k  (deviations).
+        # Soft limits, one slack s_ik >= 0 per limit k and step i (slack index k N + i) and one
+        # block of N rows per (limit, side):
+        #   lower side  x_i[j] + s_ik >= lo_k,   upper side  x_i[j] - s_ik <= hi_k  (deviations).
         n_soft_blocks = 0
         for k, (j, l_k, u_k) in enumerate(zip(self._soft_idx, self._soft_lo, self._soft_hi)):
             for sign, bound in ((+1.0, l_k), (-1.0, u_k)):
@@ -491,7 +496,7 @@ class MpcController:
                     continue
                 sel_x = sp.csr_matrix((np.ones(N), (np.arange(N), np.arange(N) * n + j)),
                                       shape=(N, nxv))
-                sel_s = sp.csr_matrix((np.full(N, sign), (np.arange(N), np.full(N, k))),
+                sel_s = sp.csr_matrix((np.full(N, sign), (np.arange(N), k * N + np.arange(N))),
                                       shape=(N, ns))
                 rows.append(sp.hstack([sel_x, sp.csc_matrix((N, nuv)), sel_s]))
                 b = bound - model.x_op[j]
@@ -515,9 +520,10 @@ class MpcController:
         # Shift permutations for the warm start (block i <- block i+1, last block repeated).
         xs = np.concatenate([np.arange(n) + n * min(i + 1, N - 1) for i in range(N)])
         us = np.concatenate([np.arange(m) + m * min(j + 1, M - 1) for j in range(M)])
-        self._shift_z = np.concatenate([xs, nxv + us, nxv + nuv + np.arange(ns)])
+        step = np.minimum(np.arange(N) + 1, N - 1)           # i <- i+1 within N-blocks
+        ss = np.concatenate([k * N + step for k in range(self._nlim)] or [np.zeros(0, int)])
+        self._shift_z = np.concatenate([xs, nxv + us, nxv + nuv + ss]).astype(int)
         n_rows = a_mat.shape[0]
-        step = np.minimum(np.arange(N) + 1, N - 1)           # row i <- row i+1 in N-blocks
         ys = [xs, nxv + us]
         off = nxv + nuv
         if n_motor:
@@ -526,7 +532,7 @@ class MpcController:
         for blk in range(n_soft_blocks):
             ys.append(off + blk * N + step)
         off += n_soft_blocks * N
-        ys.append(off + np.arange(ns))
+        ys.append(off + ss)
         self._shift_y = np.concatenate(ys).astype(int)
         if len(self._shift_y) != n_rows:
             raise SolverError("internal error: dual shift map has the wrong size")
@@ -543,20 +549,23 @@ class MpcController:
         if kind == "output":
             raise ConfigError("the MPC cannot use an 'output' disturbance model (it is not "
                               "detectable for this plant); use 'input' or 'acceleration'")
-        nd = disturbance_size(self.model, kind)
-        if disturbance is None or (nd == 0 and np.size(disturbance) == 0):
-            if disturbance is not None or kind != "none":
-                if nd != 0:
-                    raise ConfigError(f"disturbance model {kind!r} needs a disturbance of "
-                                      f"shape ({nd},), got None")
-            return np.zeros(NX)
+        nd = disturbance_size(self.model, kind)       # ConfigError for an unknown model
+        if nd == 0:
+            if disturbance is not None and np.size(disturbance) != 0:
+                raise ConfigError(f"disturbance model 'none' takes no disturbance, got "
+                                  f"{np.size(disturbance)} values")
+            return self._zero_w
+        if disturbance is None:
+            raise ConfigError(f"disturbance model {kind!r} needs a disturbance of shape "
+                              f"({nd},), got None")
         d = np.asarray(disturbance, dtype=float)
         if d.shape != (nd,) or not np.all(np.isfinite(d)):
             raise ConfigError(f"disturbance for model {kind!r} must be finite with shape "
-                              f"({nd},), got {d.shape}")
-        if kind not in self._disturbance_cache:
-            self._disturbance_cache[kind] = disturbance_matrices(self.model, kind)[0]
-        return self._disturbance_cache[kind] @ d
+                              f"({nd},), got shape {d.shape}")
+        ed = self._disturbance_cache.get(kind)
+        if ed is None:
+            ed = self._disturbance_cache[kind] = disturbance_matrices(self.model, kind)[0]
+        return ed @ d
 
     # ------------------------------------------------------------------ runtime
     def reset(self) -> None:

@@ -47,13 +47,14 @@ if [ -f install/setup.bash ] && [ "$(cat install/.quad_mpc_build 2>/dev/null)" =
   log "build up to date (install/)"
 else
   log "colcon build (quad_msgs, quad_mpc)"
+  mkdir -p log
   start=$(date +%s)
   # colcon does not descend into a directory that is itself a package: name quad_msgs explicitly.
   "$VENV/bin/colcon" --log-base log build --base-paths . quad_msgs --symlink-install \
       --event-handlers console_cohesion- status- \
       --cmake-args -DBUILD_TESTING=OFF -DPython3_EXECUTABLE="$VENV/bin/python" \
       > log/colcon-build.txt 2>&1 || {
-        mkdir -p log; tail -n 60 log/colcon-build.txt >&2; log "colcon build failed (log/colcon-build.txt)"; exit 1; }
+        tail -n 60 log/colcon-build.txt >&2; log "colcon build failed (log/colcon-build.txt)"; exit 1; }
   echo "$build_hash" > install/.quad_mpc_build
   log "built in $(( $(date +%s) - start )) s"
 fi
