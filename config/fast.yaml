@@ -1,8 +1,33 @@
-# The project's default configuration: faster control, full control horizon.
+# The project's default configuration (= MpcConfig() / EstimatorConfig() defaults): 50 Hz,
+# full control horizon, DARE terminal cost (needed: the 0.6 s horizon alone is unstable),
+# reference feed-forward, soft tilt limits. Tracks the paper's trajectories better than
+# config/paper.yaml on every axis. Why and what it achieves: docs/controller.md.
 mpc:
-  Ts: 0.02
-  N: 30
-  M: 30
-  time_limit: 0.015
+  Ts: 0.02                                  # sampling period [s]
+  N: 30                                     # prediction horizon [steps] (0.6 s)
+  M: 30                                     # control horizon [steps]
+  output_weights: [1.0, 1.0, 1.0, 1.0]      # Wy on x, y, z [1/m] and yaw [1/rad]
+  input_weights: [0.1, 3.0, 3.0, 0.0]       # Wu on u - u_steady: damps z and tilt torque
+  input_rate_weights: [1.0, 30.0, 30.0, 10.0]  # Wdu on each move: limits tilt to ~0.3 rad
+  terminal_cost: true                       # infinite-horizon (DARE) cost-to-go at x_N
+  motor_constraints: false
+  soft_limits:                              # keep the linear model valid
+    phi: [-0.5, 0.5]
+    theta: [-0.5, 0.5]
+  soft_penalty: 100.0                       # L1 penalty per rad of violation per step
+  eps_abs: 1.0e-4
+  eps_rel: 1.0e-4
+  max_iter: 4000
+  time_limit: 0.01                          # [s], < Ts
+  polishing: false
+  check_termination: 10
+  adaptive_rho: true
+  rho: 0.1
+  scaling: 1
+  fallback_steps: 5
 estimator:
   disturbance_model: input
+  process_noise: [1.0e-6, 1.0e-6, 1.0e-6, 1.0e-4, 1.0e-4, 1.0e-4,
+                  1.0e-6, 1.0e-6, 1.0e-6, 1.0e-3, 1.0e-3, 1.0e-3]
+  disturbance_noise: 1.0e-2
+  measurement_noise: [1.0e-4, 1.0e-4, 1.0e-4, 1.0e-5, 1.0e-5, 1.0e-5]

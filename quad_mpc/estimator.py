@@ -87,7 +87,7 @@ class EstimatorConfig:
     disturbance_model: str = "input"
     process_noise: Any = (1e-6, 1e-6, 1e-6, 1e-4, 1e-4, 1e-4,
                           1e-6, 1e-6, 1e-6, 1e-3, 1e-3, 1e-3)
-    disturbance_noise: Any = 1e-4
+    disturbance_noise: Any = 1e-2
     measurement_noise: Any = (1e-4, 1e-4, 1e-4, 1e-5, 1e-5, 1e-5)
 
     def __post_init__(self) -> None:
@@ -256,6 +256,14 @@ class KalmanEstimator:
         self._z = np.zeros(n)
 
     # ------------------------------------------------------------------ state
+    @property
+    def augmented_model(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(A, B, C) of the augmented filter model, shapes (n, n), (n, 4), (ny, n), n = 12 + nd.
+
+        Deviation coordinates: z = [x - x_op; d], input u - u_op, output y - C_meas x_op.
+        """
+        return self._a.copy(), self._b.copy(), self._c.copy()
+
     @property
     def x_hat(self) -> np.ndarray:
         """Current state estimate, shape (12,) (a copy)."""

@@ -127,7 +127,7 @@ def jacobians(x_op: Sequence[float], u_op: Sequence[float],
     signs = np.array([-1.0, 1.0, -1.0, 1.0])
     domega_r_du = (signs / (2.0 * w)) @ mixer_inverse_matrix(params)
 
-    m, l = params.mass, params.arm_length
+    m, arm = params.mass, params.arm_length
     ix, iy, iz = params.inertia
     ktx, kty, ktz = params.kt
     krx, kry, krz = params.kr
@@ -183,12 +183,12 @@ def jacobians(x_op: Sequence[float], u_op: Sequence[float],
     a[P, Q] = ((iy - iz) * r - ir * omega_r) / ix
     a[P, R] = (iy - iz) * q / ix
     b[P, :] = -ir * q * domega_r_du / ix
-    b[P, 1] += l / ix
+    b[P, 1] += arm / ix
     a[Q, P] = ((iz - ix) * r + ir * omega_r) / iy
     a[Q, Q] = -kry / iy
     a[Q, R] = (iz - ix) * p / iy
     b[Q, :] = ir * p * domega_r_du / iy
-    b[Q, 2] += l / iy
+    b[Q, 2] += arm / iy
     a[R, P] = (ix - iy) * q / iz
     a[R, Q] = (ix - iy) * p / iz
     a[R, R] = -krz / iz
@@ -401,7 +401,7 @@ def disturbance_matrices(model: LinearModel, kind: str) -> tuple[np.ndarray, np.
 
 
 def disturbance_size(model: LinearModel, kind: str) -> int:
-    """Number of disturbance states nd of a disturbance model (see :func:`disturbance_matrices`)."""
+    """Number of disturbance states nd of a model (see :func:`disturbance_matrices`)."""
     sizes = {"none": 0, "input": NU, "acceleration": 6, "output": len(model.measured)}
     if kind not in sizes:
         raise ConfigError(f"unknown disturbance model {kind!r}; allowed: "

@@ -31,9 +31,8 @@ from __future__ import annotations
 import dataclasses
 import enum
 import math
-import time
 from dataclasses import dataclass, field
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping
 
 import numpy as np
 import osqp
@@ -101,6 +100,9 @@ def _soft_limits(value: Any) -> tuple[tuple[str, float, float], ...]:
 class MpcConfig:
     """Settings of :class:`MpcController` (validated; build from YAML with ``from_mapping``).
 
+    The defaults are the project's fast configuration (``config/fast.yaml``); the paper's is in
+    ``config/paper.yaml``. See ``docs/controller.md`` for why each value was chosen.
+
     Attributes
     ----------
     Ts : float
@@ -149,21 +151,22 @@ class MpcConfig:
     N: int = 30
     M: int = 30
     output_weights: Any = (1.0, 1.0, 1.0, 1.0)
-    input_weights: Any = (0.0, 0.0, 0.0, 0.0)
-    input_rate_weights: Any = (0.1, 0.1, 0.1, 0.1)
-    terminal_cost: bool = False
+    input_weights: Any = (0.1, 3.0, 3.0, 0.0)
+    input_rate_weights: Any = (1.0, 30.0, 30.0, 10.0)
+    terminal_cost: bool = True
     motor_constraints: bool = False
-    soft_limits: Any = field(default_factory=dict)
-    soft_penalty: float = 1e3
-    eps_abs: float = 1e-5
-    eps_rel: float = 1e-5
+    soft_limits: Any = field(default_factory=lambda: {"phi": (-0.5, 0.5),
+                                                      "theta": (-0.5, 0.5)})
+    soft_penalty: float = 100.0
+    eps_abs: float = 1e-4
+    eps_rel: float = 1e-4
     max_iter: int = 4000
     time_limit: float = 0.01
     polishing: bool = False
     check_termination: int = 10
     adaptive_rho: bool = True
     rho: float = 0.1
-    scaling: int = 10
+    scaling: int = 1
     fallback_steps: int = 5
 
     def __post_init__(self) -> None:
@@ -735,6 +738,20 @@ class MpcController:
         solver.update(q=q, l=l, u=u)
         if self._good_z is not None:
             solver.warm_start(x=self._good_z[self._shift_z], y=self._good_y[self._shift_y])
+        elif M == N:
+            # No previous solution: start the primal from the LQR roll-out, a much better
+            # guess than zero after a reference jump (measured: 40 instead of 70 iterations
+            # for the fast config's first step to (3, 2, -5); with move blocking the LQR
+            # moves are a poor plan, so zero is kept there).
+            states0, inputs0 = self._lqr_rollout(dx0, du_prev,
+                                                 self._full_target(*self._xi_first), w)
+            z0 = np.zeros(self._nz)
+            z0[:nxv] = (states0[1:] - model.x_op).ravel()
+            z0[nxv:nxv + nuv] = (inputs0[:M] - model.u_op).ravel()
+            y0 = np.zeros(self._a_mat.shape[0])
+            if self._ns:
+                y0[-self._ns:] = -cfg.soft_penalty
+            solver.warm_start(x=z0, y=y0)
         res = solver.solve(raise_error=False)
         info = res.info
         status_val = info.status_val

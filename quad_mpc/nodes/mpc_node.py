@@ -312,11 +312,13 @@ class MpcNode(QuadNode):
                 "rejected_inputs_total": self.counters["rejected"]}
 
     def _publish_safe(self, stamp: int, mode: int, frame_id: str = "base_frd") -> None:
-        """Level attitude, hover thrust: the documented safe command."""
+        """Level attitude, hover thrust: the documented safe command (and its status)."""
         msg = cv.control_to_msg(self.safe_u, stamp, stamp + self.ts_ns)
         msg.header.frame_id = frame_id
         self.pub_u.publish(msg)
         self.pipeline.applied(self.safe_u)
+        if frame_id == "safe_stop":
+            return   # shutting down: the command is marked, no step status
         self.counters["fallbacks"] += 1
         self.pub_status.publish(cv.status_to_msg(
             stamp, mode=int(mode), mode_text=MODE_TEXT[mode], fallback=True,

@@ -1,0 +1,52 @@
+"""Real-time factor of the lockstep ROS loop vs the in-process loop (printed, not asserted).
+
+    scripts/run.sh python bench/bench_lockstep.py [--duration 20]
+
+For the fast configuration (control at 50 Hz) and the paper's (4 Hz), plant RK4 at 1 kHz, the
+recorder on: the RTF of the run itself (simulated time / wall time from the sim's "starting the
+run" to "run ended" log lines, i.e. without process start-up), the RTF including start-up, and the
+in-process loop's RTF on one core.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import tempfile
+from datetime import datetime
+from pathlib import Path
+
+from quad_mpc import closed_loop, orchestrate
+from quad_mpc.scenario import Scenario
+from quad_mpc.tools import reproduce
+
+_STAMP = re.compile(r"\[INFO\] \[(\d+\.\d+)\] \[sim_node\]: (controller connected|run ended)")
+
+
+def _run_window(log: Path) -> float:
+    times = [float(m.group(1)) for m in _STAMP.finditer(log.read_text())]
+    return times[-1] - times[0] if len(times) >= 2 else float("nan")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--duration", type=float, default=20.0)
+    args = parser.parse_args()
+    print(f"lockstep benchmark, circle, {args.duration:.0f} s simulated, "
+          f"{datetime.now():%Y-%m-%d %H:%M}")
+    print(f"{'config':8s} {'control':>8s} {'ROS RTF (run)':>14s} {'ROS RTF (total)':>16s} "
+          f"{'in-process RTF':>15s}")
+    for preset in ("fast", "paper"):
+        s = reproduce._variant(Scenario.load("circle"), f"bench_{preset}", preset, 0.1,
+                               duration=args.duration)
+        with tempfile.TemporaryDirectory() as tmp:
+            run = orchestrate.run_ros(s, Path(tmp) / "bag")
+            window = _run_window(run.logs / "sim_node.log")
+        sim = s.n_steps * s.control_period
+        ip = closed_loop.run(s)
+        print(f"{preset:8s} {1 / s.control_period:6.0f} Hz {sim / window:13.1f}x "
+              f"{sim / run.wall_time:15.1f}x {sim / ip.wall_time:14.1f}x")
+
+
+if __name__ == "__main__":
+    main()
