@@ -14,6 +14,8 @@ mpc:
   soft_limits:                              # keep the linear model valid
     phi: [-0.5, 0.5]
     theta: [-0.5, 0.5]
+  max_reference_distance: 5.0               # [m] reference governor: far steps are flown
+                                            # by chasing a point <= 5 m ahead
   soft_penalty: 100.0                       # L1 penalty per rad of violation per step
   eps_abs: 1.0e-4
   eps_rel: 1.0e-4

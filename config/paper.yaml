@@ -15,6 +15,7 @@ mpc:
   soft_limits:                              # the paper's angle limits (section 3.4), soft
     phi: [-3.141592653589793, 3.141592653589793]
     theta: [-1.5707963267948966, 1.5707963267948966]
+  max_reference_distance: 0.0               # reference governor off (not in the paper)
   soft_penalty: 100.0                       # L1 penalty per rad of violation per step
   eps_abs: 1.0e-4
   eps_rel: 1.0e-4

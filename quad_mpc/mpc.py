@@ -124,6 +124,11 @@ class MpcConfig:
         (beyond the paper's box bounds on u, which are always applied).
     soft_limits : mapping state name -> [lower, upper]
         Soft state limits (NED/FRD, SI; null = unbounded side), e.g. ``{"phi": [-0.5, 0.5]}``.
+    max_reference_distance : float
+        Reference governor [m]: each previewed reference position farther than this from the
+        current estimate is moved onto the sphere of this radius around it (0 = off). Keeps a
+        far step inside the region where the linear model and the short horizon are valid;
+        inactive while tracking (errors are then far smaller).
     soft_penalty : float
         L1 penalty rho per unit of violation of each limit at each prediction step (exact, i.e.
         no violation when the limits can be met, once rho exceeds the constraint multipliers).
@@ -157,6 +162,7 @@ class MpcConfig:
     motor_constraints: bool = False
     soft_limits: Any = field(default_factory=lambda: {"phi": (-0.5, 0.5),
                                                       "theta": (-0.5, 0.5)})
+    max_reference_distance: float = 5.0
     soft_penalty: float = 100.0
     eps_abs: float = 1e-4
     eps_rel: float = 1e-4
@@ -214,6 +220,15 @@ class MpcConfig:
         for name in ("terminal_cost", "motor_constraints", "polishing", "adaptive_rho"):
             put(name, flag(name))
         put("soft_limits", _soft_limits(self.soft_limits))
+        try:
+            dist = float(self.max_reference_distance)
+        except (TypeError, ValueError):
+            raise ConfigError("max_reference_distance must be a number [m] (0 = off), got "
+                              f"{self.max_reference_distance!r}") from None
+        if not (math.isfinite(dist) and dist >= 0.0):
+            raise ConfigError(f"max_reference_distance must be finite and >= 0 m (0 = off), "
+                              f"got {self.max_reference_distance!r}")
+        put("max_reference_distance", dist)
         for name in ("soft_penalty", "eps_abs", "eps_rel", "time_limit", "rho"):
             put(name, positive(name))
         if self.time_limit >= self.Ts:
@@ -482,7 +497,11 @@ class MpcController:
         n_motor = 0
         if cfg.motor_constraints:
             w2 = self.params.omega_max ** 2
-            minv = mixer_inverse_matrix(self.params) / w2     # rows scaled to "fraction of max"
+            # Rows in fractions of omega_max^2. OSQP's termination test is absolute per row
+            # (eps_abs + eps_rel * largest vector norm, ~1e-2 for a 100 m plan), so rotors
+            # may exceed the limit by that much; the plant saturates them anyway. Rows in
+            # percent are 100x tighter but took 10x the iterations (measured).
+            minv = mixer_inverse_matrix(self.params) / w2
             rows.append(sp.hstack([sp.csc_matrix((nuv, nxv)), sp.kron(sp.eye(M), minv),
                                    sp.csc_matrix((nuv, ns))]))
             base = minv @ model.u_op
@@ -493,6 +512,9 @@ class MpcController:
         # block of N rows per (limit, side):
         #   lower side  x_i[j] + s_ik >= lo_k,   upper side  x_i[j] - s_ik <= hi_k  (deviations).
         n_soft_blocks = 0
+        row0 = sum(r.shape[0] for r in rows)
+        # Limits on x, y, z depend on the moving origin (see update): (rows, state, bound).
+        self._position_soft_rows: list[tuple[slice, bool, int, float]] = []
         for k, (j, l_k, u_k) in enumerate(zip(self._soft_idx, self._soft_lo, self._soft_hi)):
             for sign, bound in ((+1.0, l_k), (-1.0, u_k)):
                 if math.isinf(bound):
@@ -505,6 +527,9 @@ class MpcController:
                 b = bound - model.x_op[j]
                 lo.append(np.full(N, b if sign > 0 else -_INF))
                 hi.append(np.full(N, _INF if sign > 0 else b))
+                if j < 3:
+                    rs = slice(row0 + n_soft_blocks * N, row0 + (n_soft_blocks + 1) * N)
+                    self._position_soft_rows.append((rs, sign > 0, int(j), float(bound)))
                 n_soft_blocks += 1
         if ns:
             rows.append(sp.hstack([sp.csc_matrix((ns, nxv + nuv)), sp.eye(ns)]))
@@ -526,6 +551,7 @@ class MpcController:
         step = np.minimum(np.arange(N) + 1, N - 1)           # i <- i+1 within N-blocks
         ss = np.concatenate([k * N + step for k in range(self._nlim)] or [np.zeros(0, int)])
         self._shift_z = np.concatenate([xs, nxv + us, nxv + nuv + ss]).astype(int)
+        self._z_pos = (np.arange(N)[:, None] * n + np.arange(3)).ravel()
         n_rows = a_mat.shape[0]
         ys = [xs, nxv + us]
         off = nxv + nuv
@@ -606,14 +632,14 @@ class MpcController:
         except ValueError as exc:
             raise ConfigError(f"bad OSQP setting: {exc}") from None
 
-    def _references(self, t: float, x_hat: np.ndarray, reference: Any
+    def _references(self, t: float, x_hat: np.ndarray, reference: Any, origin: np.ndarray
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """References at t + i Ts, i = 1..N.
 
         Returns
         -------
         r_dev : ndarray, shape (N, ny)
-            Tracked outputs in deviation coordinates.
+            Tracked outputs in deviation coordinates (relative to ``origin``, shape (12,)).
         vel, acc : ndarray, shape (N, 3)
             Reference velocity [m/s] and acceleration [m/s^2] (zero when holding).
         """
@@ -642,9 +668,18 @@ class MpcController:
                                   ("acceleration", acc), ("yaw", yaw)):
                     if not np.isfinite(arr).all():
                         raise ConfigError(f"reference {name} samples must be finite")
+        dmax = self.config.max_reference_distance
+        if dmax > 0.0:
+            # Reference governor: pull far reference points onto the sphere of radius dmax.
+            delta = pos - x_hat[0:3]
+            dist = np.sqrt(np.einsum("ij,ij->i", delta, delta))
+            far = dist > dmax
+            if far.any():
+                pos = np.array(pos)
+                pos[far] = x_hat[0:3] + delta[far] * (dmax / dist[far])[:, None]
         r_dev = np.zeros((N, self._ny))
         if self._ref_pos[0].size:
-            r_dev[:, self._ref_pos[0]] = pos[:, self._ref_pos[1]] - model.x_op[self._ref_pos[1]]
+            r_dev[:, self._ref_pos[0]] = pos[:, self._ref_pos[1]] - origin[self._ref_pos[1]]
         if self._ref_vel[0].size:
             r_dev[:, self._ref_vel[0]] = vel[:, self._ref_vel[1]]
         if self._ref_yaw is not None:
@@ -687,12 +722,17 @@ class MpcController:
             raise ConfigError(f"x_hat must be finite with shape ({NX},) and t finite; got "
                               f"shape {x_hat.shape}, t = {t}")
         w = self._disturbance_term(disturbance, disturbance_model)
-        no_ref = reference is None
-        r_dev, vel, acc = self._references(t, x_hat, reference)
         model, cfg = self.model, self.config
         n, N, M, nxv, nuv = self._n, self._N, self._M, self._nxv, self._nuv
+        # Deviation coordinates are taken about the operating point moved to the current
+        # position (exact: the dynamics do not depend on position). The QP's variables thus
+        # stay small wherever the vehicle is, and so do OSQP's relative tolerances.
+        origin = np.array(model.x_op)
+        origin[0:3] = x_hat[0:3]
+        no_ref = reference is None
+        r_dev, vel, acc = self._references(t, x_hat, reference, origin)
 
-        dx0 = x_hat - model.x_op
+        dx0 = x_hat - origin
         dx0[PSI] = _wrap(dx0[PSI])
         du_prev = self._u_prev - model.u_op
         # Targets: the steady state (x_s, u_s) that holds the tracked reference against the
@@ -733,20 +773,24 @@ class MpcController:
         rhs[:] = w
         rhs[0] += model.Ad @ dx0
         u[:nxv] = l[:nxv]
+        for rows, lower, j, bound in self._position_soft_rows:
+            (l if lower else u)[rows] = bound - origin[j]
 
         solver = self._solver
         solver.update(q=q, l=l, u=u)
         if self._good_z is not None:
-            solver.warm_start(x=self._good_z[self._shift_z], y=self._good_y[self._shift_y])
+            z_ws = self._good_z[self._shift_z]
+            z_ws[self._z_pos] -= np.tile(origin[0:3] - self._good_origin, N)
+            solver.warm_start(x=z_ws, y=self._good_y[self._shift_y])
         elif M == N:
             # No previous solution: start the primal from the LQR roll-out, a much better
             # guess than zero after a reference jump (measured: 40 instead of 70 iterations
             # for the fast config's first step to (3, 2, -5); with move blocking the LQR
             # moves are a poor plan, so zero is kept there).
-            states0, inputs0 = self._lqr_rollout(dx0, du_prev,
-                                                 self._full_target(*self._xi_first), w)
+            states0, inputs0, _ = self._lqr_rollout(
+                dx0, du_prev, self._full_target(*self._xi_first), w, origin)
             z0 = np.zeros(self._nz)
-            z0[:nxv] = (states0[1:] - model.x_op).ravel()
+            z0[:nxv] = (states0[1:] - origin).ravel()
             z0[nxv:nxv + nuv] = (inputs0[:M] - model.u_op).ravel()
             y0 = np.zeros(self._a_mat.shape[0])
             if self._ns:
@@ -765,7 +809,7 @@ class MpcController:
             states = np.empty((N + 1, n))
             states[0] = dx0
             states[1:] = z[:nxv].reshape(N, n)
-            states += model.x_op
+            states += origin
             states[0] = x_hat
             v = z[nxv:nxv + nuv].reshape(M, NU)
             inputs = v[self._block] + model.u_op
@@ -776,7 +820,7 @@ class MpcController:
             else:
                 status = MpcStatus.INACCURATE
             cost = float(z @ (self._h @ z) + q @ z + const)
-            self._good_z, self._good_y = z, np.array(res.y)
+            self._good_z, self._good_y, self._good_origin = z, np.array(res.y), origin[0:3]
             self._plan_states, self._plan_inputs, self._plan_age = states, inputs, 0
             u_cmd = inputs[0]
             soft = float(z[nxv + nuv:].max()) if self._ns else 0.0
@@ -795,12 +839,13 @@ class MpcController:
                 states[0] = x_hat
             else:
                 status = MpcStatus.FALLBACK_LQR
-                states, inputs = self._lqr_rollout(dx0, du_prev,
-                                                   self._full_target(*self._xi_first), w)
+                states, inputs, lqr_u0 = self._lqr_rollout(
+                    dx0, du_prev, self._full_target(*self._xi_first), w, origin)
             if self._good_z is None:
                 # Do not let a diverged iterate seed the next solve.
                 self._cold_start()
-            u_cmd = inputs[0]
+            states[0] = x_hat
+            u_cmd = lqr_u0 if status == MpcStatus.FALLBACK_LQR else inputs[0]
             if not np.all(np.isfinite(u_cmd)):
                 u_cmd = np.array(model.u_op)
 
@@ -822,25 +867,37 @@ class MpcController:
         return xi
 
     def _lqr_rollout(self, dx0: np.ndarray, du_prev: np.ndarray, xi_s: np.ndarray,
-                     w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                     w: np.ndarray, origin: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Discrete LQR (rate-augmented, gain computed once) on the linear model, N steps.
 
-        The first input is what is applied; the roll-out is reported as the "plan".
+        Returns
+        -------
+        states : ndarray, shape (N+1, 12)
+            Predicted states (absolute) with the clipped LQR inputs.
+        inputs : ndarray, shape (N, 4)
+            The clipped LQR inputs (absolute).
+        u0 : ndarray, shape (4,)
+            The unclipped first LQR input (the final clip of :meth:`update` reports it).
         """
         model, N = self.model, self._N
         xi = np.concatenate([dx0, du_prev])
         states = np.empty((N + 1, NX))
         inputs = np.empty((N, NU))
+        lo, hi = self._u_lb - model.u_op, self._u_ub - model.u_op
+        u0 = None
         for i in range(N):
-            move = -self._lqr_gain @ (xi - xi_s)
-            u_i = np.clip(xi[NX:] + move + model.u_op, self._u_lb, self._u_ub) - model.u_op
+            u_i = xi[NX:] - self._lqr_gain @ (xi - xi_s)
+            if u0 is None:
+                u0 = u_i + model.u_op
+            u_i = np.clip(u_i, lo, hi)
             states[i] = xi[:NX]
             inputs[i] = u_i
             xi = np.concatenate([model.Ad @ xi[:NX] + model.Bd @ u_i + w, u_i])
         states[N] = xi[:NX]
-        states += model.x_op
+        states += origin
         inputs += model.u_op
-        return states, inputs
+        return states, inputs, u0
 
     @property
     def lqr_gain(self) -> np.ndarray:

@@ -75,8 +75,8 @@ LATCHED_TOPICS = frozenset({TOPICS["reference"], TOPICS["reference_path"]})
 #: Watchdog period [s]: idle detection and the queue-overflow estimate.
 WATCH_PERIOD = 0.05
 
-#: Distinct header.stamp differences tracked per topic before it counts as irregular.
-MAX_STAMP_DIFFS = 32
+#: Stamp differences used to find a topic's period before gaps are counted.
+PERIOD_SAMPLES = 64
 
 COMPRESSIONS = ("zstd", "lz4", "none")
 
@@ -173,24 +173,32 @@ def _policy(value: Any, allowed: tuple[str, ...], default: str) -> str:
 
 
 class _TopicStats:
-    """Per-topic counters (updated in the subscription callback, read at stop)."""
+    """Per-topic counters (updated in the subscription callback, read at stop).
+
+    Stamp gaps: the period is the most frequent of the first :data:`PERIOD_SAMPLES` positive
+    header.stamp differences (if at least half of them); afterwards every difference of k
+    periods counts k - 1 missing messages. A topic whose differences are off that grid (more
+    than 5 %) is irregular and not judged.
+    """
 
     __slots__ = ("name", "type_name", "registered", "count", "has_stamp", "last_stamp",
-                 "diffs", "irregular", "backwards", "tick_count", "peak_tick")
+                 "early", "period", "irregular", "missing", "on_grid", "off_grid",
+                 "backwards", "tick_count", "peak_tick")
 
     def __init__(self, name: str, type_name: str, has_stamp: bool) -> None:
         self.name, self.type_name, self.has_stamp = name, type_name, has_stamp
         self.registered = False
         self.count = 0
         self.last_stamp: int | None = None
-        self.diffs: dict[int, int] = {}
+        self.early: list[int] = []          # the first positive differences [ns]
+        self.period = 0                     # [ns]; 0 = not known yet
         self.irregular = False
-        self.backwards = 0
+        self.missing = self.on_grid = self.off_grid = self.backwards = 0
         self.tick_count = 0
         self.peak_tick = 0
 
     def note_stamp(self, data: bytes) -> None:
-        if len(data) < 12:
+        if len(data) < 12 or self.irregular:
             return
         fmt = "<iI" if data[1] == 1 else ">iI"   # CDR encapsulation: 0x0001 = little endian
         sec, nsec = struct.unpack_from(fmt, data, 4)
@@ -201,26 +209,43 @@ class _TopicStats:
         diff = stamp - last
         if diff <= 0:
             self.backwards += 1
-        elif not self.irregular:
-            self.diffs[diff] = self.diffs.get(diff, 0) + 1
-            if len(self.diffs) > MAX_STAMP_DIFFS:
-                self.irregular, self.diffs = True, {}
+        elif self.period:
+            self._count(diff)
+        else:
+            self.early.append(diff)
+            if len(self.early) >= PERIOD_SAMPLES:
+                self._find_period()
 
-    def missing(self) -> tuple[int, int] | None:
-        """(messages missing, period [ns]) inferred from stamp gaps; None if not regular."""
-        if self.irregular or not self.diffs:
+    def _find_period(self) -> None:
+        counts: dict[int, int] = {}
+        for diff in self.early:
+            counts[diff] = counts.get(diff, 0) + 1
+        period, n = max(counts.items(), key=lambda kv: (kv[1], -kv[0]))
+        if n < len(self.early) / 2:
+            self.irregular = True
+        else:
+            self.period = period
+            for diff in self.early:
+                self._count(diff)
+        self.early = []
+
+    def _count(self, diff: int) -> None:
+        k = round(diff / self.period)
+        if k >= 1 and abs(diff - k * self.period) <= 0.01 * self.period:
+            self.on_grid += 1
+            self.missing += k - 1
+        else:
+            self.off_grid += 1
+
+    def gaps(self) -> tuple[int, int] | None:
+        """(messages missing, period [ns]) from the stamp gaps; None if not judged."""
+        if not self.period and not self.irregular and len(self.early) >= 10:
+            self._find_period()
+        if self.irregular or not self.period:
             return None
-        period, n_period = max(self.diffs.items(), key=lambda kv: kv[1])
-        total = sum(self.diffs.values())
-        if total < 10 or n_period < 0.8 * total:
+        if self.off_grid > 0.05 * (self.on_grid + self.off_grid):
             return None
-        missing = 0
-        for diff, n in self.diffs.items():
-            k = round(diff / period)
-            if k < 1 or abs(diff - k * period) > 0.01 * period:
-                return None           # not a multiple of the period: an irregular topic
-            missing += (k - 1) * n
-        return missing, period
+        return self.missing, self.period
 
 
 class RecorderNode(QuadNode):
@@ -436,7 +461,7 @@ class RecorderNode(QuadNode):
                  + (f"\n  no message on: {', '.join(silent)}" if silent else ""))
         for stats in self.stats.values():
             stats.peak_tick = max(stats.peak_tick, stats.tick_count)
-            gaps = stats.missing()
+            gaps = stats.gaps()
             if gaps is not None and gaps[0]:
                 log.warning(f"{stats.name}: {gaps[0]} message(s) missing: gaps in the "
                             f"header.stamp sequence (period {gaps[1] * 1e-9:.6g} s)")

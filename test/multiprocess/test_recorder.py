@@ -1,0 +1,279 @@
+"""recorder_node as a separate process: a real multi-process run recorded losslessly and read
+back by three independent readers, clean close on SIGINT/SIGTERM, a SIGKILL leaves a readable
+bag, topics of unknown type are discovered, drops are detected from stamp gaps."""
+
+from __future__ import annotations
+
+import json
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from rclpy.duration import Duration
+from rclpy.node import Node
+from std_msgs.msg import String
+
+from quad_mpc import conversions as cv
+from quad_mpc.bag import BagReader, recover
+from quad_mpc.qos import DATA
+from quad_msgs.msg import QuadState
+from ros_utils import Proc, ros_context
+
+pytestmark = pytest.mark.multiprocess
+
+DURATION = 2.0
+N_STATES = round(DURATION / 0.01) + 1      # output grid 10 ms, t = 0 .. 2.0 s
+N_MEASUREMENTS = round(DURATION / 0.02)    # control instants 0 .. 1.98 s
+SCENARIO = "name: recorder_test\ntrajectory: {type: hover}\nseed: 7\n"
+
+
+def params_file(directory: Path, name: str, params: dict) -> str:
+    path = directory / f"{name}.params.yaml"
+    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": params}}))
+    return str(path)
+
+
+def recorder(directory: Path, **params) -> Proc:
+    return Proc("recorder_node", ["--ros-args", "--params-file",
+                                  params_file(directory, "recorder", params)])
+
+
+def stop_timed(proc: Proc, sig: int) -> tuple[int, float]:
+    t0 = time.monotonic()
+    code = proc.stop(sig, timeout=10)
+    return code, time.monotonic() - t0
+
+
+# ------------------------------------------------------------------------ a real run
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    """recorder_node + mpc_node + sim_node (2 s lockstep run), stopped like an orchestrator."""
+    d = tmp_path_factory.mktemp("recorded_run")
+    (d / "scenario.yaml").write_text(SCENARIO)
+    mpc_params = {"wait_for_reference": False}
+    run_config = {"scenario": {"name": "recorder_test"}, "seed": 7, "mpc_node": mpc_params,
+                  "sim_node": {"duration": DURATION}}
+    rec = recorder(d, output_dir=str(d / "bag"), run_config=json.dumps(run_config),
+                   scenario_file=str(d / "scenario.yaml"))
+    procs = [rec]
+    try:
+        procs.append(Proc("mpc_node", ["--ros-args", "--params-file",
+                                       params_file(d, "mpc", mpc_params)]))
+        sim = Proc("sim_node", ["--ros-args", "-p", f"duration:={DURATION}",
+                                "-p", "min_state_subscribers:=1", "-p", "start_delay:=0.5"])
+        procs.append(sim)
+        codes = {"sim_node": sim.wait(60)}
+        codes["mpc_node"] = procs[1].stop(signal.SIGINT)
+        codes["recorder_node"], stop_time = stop_timed(rec, signal.SIGINT)
+        logs = {p.name: "\n".join(p.output()) for p in procs}
+    finally:
+        for p in procs:
+            p.__exit__(None, None, None)
+    return {"bag": d / "bag", "scenario": d / "scenario.yaml", "codes": codes,
+            "stop_time": stop_time, "logs": logs, "run_config": run_config}
+
+
+def test_every_node_exits_cleanly_and_the_recorder_within_2s(run):
+    assert run["codes"] == {"sim_node": 0, "mpc_node": 0, "recorder_node": 0}, run["logs"]
+    assert run["stop_time"] < 2.5, run["stop_time"]
+    for log in run["logs"].values():
+        assert "Traceback" not in log
+
+
+def test_nothing_lost_and_our_reader_decodes_everything(run):
+    reader = BagReader(run["bag"])
+    assert not reader.truncated and reader.warnings == []
+    counts = reader.counts
+    assert counts["/quad/state"] == N_STATES == 201
+    assert counts["/quad/measurement"] == N_MEASUREMENTS == 100
+    assert counts["/clock"] == N_STATES and counts["/quad/odom"] == N_STATES
+    # one answer per measurement plus the controller's final safe command
+    assert counts["/quad/control"] == N_MEASUREMENTS + 1
+    assert counts["/quad/mpc/status"] == N_MEASUREMENTS
+    stamps = {topic: [] for topic in counts}
+    last_log = 0
+    for message in reader.messages():
+        msg = message.decoded
+        stamp = msg.clock if message.topic == "/clock" else msg.header.stamp
+        stamps[message.topic].append(stamp.sec * 10**9 + stamp.nanosec)
+        assert message.publish_time_ns == message.log_time_ns >= last_log
+        last_log = message.log_time_ns
+    np.testing.assert_array_equal(stamps["/quad/state"], np.arange(N_STATES) * 10**7)
+    np.testing.assert_array_equal(stamps["/quad/measurement"],
+                                  np.arange(N_MEASUREMENTS) * 2 * 10**7)
+    assert reader.topics["/quad/state"] == "quad_msgs/msg/QuadState"
+    assert reader.topics["/clock"] == "rosgraph_msgs/msg/Clock"
+
+
+def test_rosbags_decodes_everything_with_the_bags_own_definitions(run):
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    store = get_typestore(Stores.EMPTY)
+    with Reader(run["bag"]) as reader:
+        for connection in reader.connections:
+            store.register(get_types_from_msg(connection.msgdef.data, connection.msgtype))
+        seen: dict[str, int] = {}
+        for connection, _t, raw in reader.messages():
+            msg = store.deserialize_cdr(raw, connection.msgtype)
+            assert msg is not None
+            seen[connection.topic] = seen.get(connection.topic, 0) + 1
+        assert seen == BagReader(run["bag"]).counts
+        assert {c.topic: c.msgcount for c in reader.connections} == seen
+        qos = {c.topic: c.ext.offered_qos_profiles for c in reader.connections}
+    assert qos["/quad/control"][0].depth == DATA.depth
+
+
+def test_mcap_reader_decodes_everything(run):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    (mcap_file,) = run["bag"].glob("*.mcap")
+    with open(mcap_file, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        n = sum(1 for _ in reader.iter_decoded_messages())
+        summary = reader.get_summary()
+    assert n == BagReader(run["bag"]).message_count
+    assert summary.statistics.message_count == n
+
+
+def test_metadata_yaml_run_config_and_attachment(run):
+    info = yaml.safe_load((run["bag"] / "metadata.yaml").read_text())
+    info = info["rosbag2_bagfile_information"]
+    counts = {t["topic_metadata"]["name"]: t["message_count"]
+              for t in info["topics_with_message_count"]}
+    assert counts == BagReader(run["bag"]).counts
+    assert info["message_count"] == sum(counts.values())
+    reader = BagReader(run["bag"])
+    record = reader.metadata["run_config"]
+    for key, value in run["run_config"].items():
+        assert json.loads(record[key]) == value
+    revision = json.loads(record["git_revision"])
+    assert revision == "unknown" or len(revision) == 40
+    assert json.loads(record["package_version"])
+    assert json.loads(record["recorder_node"])["compression"] == "zstd"
+    (attachment,) = reader.attachments
+    assert attachment.name == "scenario.yaml"
+    assert attachment.data == run["scenario"].read_bytes()
+
+
+def test_recorder_logs_counts_and_no_drop_warning(run):
+    log = run["logs"]["recorder_node"]
+    assert f"/quad/state: {N_STATES}" in log and f"/quad/measurement: {N_MEASUREMENTS}" in log
+    assert "missing" not in log and "overflow" not in log
+
+
+# ------------------------------------------------------------------------ other endings
+def _publisher(ctx):
+    node = Node("test_recorder_pub", context=ctx)
+    return node, node.create_publisher(QuadState, "/quad/state", DATA)
+
+
+def _wait_for(predicate, timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.02)
+    return predicate()
+
+
+def test_sigterm_closes_the_bag_discovers_types_and_reports_stamp_gaps(tmp_path):
+    """A topic of unknown type is found in the graph; a skipped stamp is reported."""
+    bag = tmp_path / "bag"
+    stamps = [k * 10**7 for k in range(60) if k != 30]      # one state "lost" at k = 30
+    with recorder(tmp_path, output_dir=str(bag), topics=["/quad/state", "/test/chatter"],
+                  discovery_period=0.1) as rec, ros_context() as ctx:
+        node, pub = _publisher(ctx)
+        chatter = node.create_publisher(String, "/test/chatter", DATA)
+        assert _wait_for(lambda: pub.get_subscription_count() and
+                         chatter.get_subscription_count(), 20.0), rec.output()
+        for i, stamp in enumerate(stamps):
+            pub.publish(cv.state_to_msg(np.full(12, i * 0.1), stamp))
+            if i % 6 == 0:
+                chatter.publish(String(data=f"m{i}"))
+        assert pub.wait_for_all_acked(Duration(seconds=5.0))
+        assert chatter.wait_for_all_acked(Duration(seconds=5.0))
+        code, elapsed = stop_timed(rec, signal.SIGTERM)
+        out, err = rec.output()
+        node.destroy_node()
+    assert code == 0 and elapsed < 2.5, err
+    assert "Traceback" not in out + err
+    reader = BagReader(bag)
+    assert not reader.truncated
+    assert reader.topics == {"/quad/state": "quad_msgs/msg/QuadState",
+                             "/test/chatter": "std_msgs/msg/String"}
+    assert reader.counts == {"/quad/state": len(stamps), "/test/chatter": 10}
+    got = [cv.time_to_ns(m.decoded.header.stamp) for m in reader.messages("/quad/state")]
+    assert got == stamps
+    assert [m.decoded.data for m in reader.messages("/test/chatter")] == [
+        f"m{i}" for i in range(0, len(stamps), 6)]
+    assert "/quad/state: 1 message(s) missing" in out + err
+    assert (bag / "metadata.yaml").is_file()
+
+
+def test_sigkill_leaves_a_bag_readable_up_to_the_last_flushed_chunk(tmp_path):
+    bag = tmp_path / "bag"
+    n = 80
+    with recorder(tmp_path, output_dir=str(bag), topics=["/quad/state"], flush_period=0.1,
+                  run_config="seed: 3") as rec, ros_context() as ctx:
+        node, pub = _publisher(ctx)
+        assert _wait_for(lambda: pub.get_subscription_count(), 20.0), rec.output()
+        for k in range(n):
+            pub.publish(cv.state_to_msg(np.zeros(12), k * 10**7))
+        assert pub.wait_for_all_acked(Duration(seconds=5.0))
+        time.sleep(0.6)     # several flush periods: every message is in a written chunk
+        code = rec.stop(signal.SIGKILL)
+        node.destroy_node()
+    assert code == -signal.SIGKILL
+    assert not (bag / "metadata.yaml").exists()
+    reader = BagReader(bag)
+    assert reader.truncated                        # no summary/footer: killed mid-file
+    assert reader.counts == {"/quad/state": n}     # ... but every flushed chunk is there
+    assert json.loads(reader.metadata["run_config"]["seed"]) == 3
+    summary = recover(bag, tmp_path / "recovered")
+    assert summary["messages"] == n
+    fixed = BagReader(tmp_path / "recovered")
+    assert not fixed.truncated and fixed.counts == {"/quad/state": n}
+
+
+def test_stop_after_idle_ends_the_recording_by_itself(tmp_path):
+    bag = tmp_path / "bag"
+    with recorder(tmp_path, output_dir=str(bag), topics=["/quad/state"],
+                  stop_after_idle=0.5) as rec, ros_context() as ctx:
+        node, pub = _publisher(ctx)
+        assert _wait_for(lambda: pub.get_subscription_count(), 20.0), rec.output()
+        time.sleep(0.8)                     # idle before the first message does not count
+        assert rec.popen.poll() is None
+        for k in range(10):
+            pub.publish(cv.state_to_msg(np.zeros(12), k * 10**7))
+        code = rec.wait(15)
+        out, err = rec.output()
+        node.destroy_node()
+    assert code == 0, err
+    assert "no message for 0.5 s: stopping" in out + err
+    reader = BagReader(bag)
+    assert not reader.truncated and reader.counts == {"/quad/state": 10}
+
+
+def test_bad_parameters_fail_with_one_line(tmp_path):
+    (tmp_path / "taken").mkdir()
+    (tmp_path / "taken" / "file").write_text("x")
+    cases = [({"output_dir": str(tmp_path / "taken")}, "already exists"),
+             ({"output_dir": str(tmp_path / "b1"), "compression": "gzip"}, "compression"),
+             ({"output_dir": str(tmp_path / "b2"), "run_config": "[1, 2]"},
+              "run_config must be a mapping")]
+    procs = []
+    for i, (params, _) in enumerate(cases):   # in parallel: each start costs ~1 s
+        sub = tmp_path / f"case{i}"
+        sub.mkdir()
+        procs.append(recorder(sub, **params))
+    for proc, (params, needle) in zip(procs, cases):
+        with proc:
+            code = proc.wait(30)
+            out, err = proc.output()
+        assert code == 1 and needle in err, (params, out, err)
+        assert "Traceback" not in out + err
