@@ -32,7 +32,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--duration", type=float, default=20.0)
     args = parser.parse_args()
-    print(f"lockstep benchmark, circle, {args.duration:.0f} s simulated, "
+    import os
+    executor = os.environ.get("QUAD_MPC_EXECUTOR", "events")
+    print(f"lockstep benchmark, circle, {args.duration:.0f} s simulated, executor {executor}, "
           f"{datetime.now():%Y-%m-%d %H:%M}")
     print(f"{'config':8s} {'control':>8s} {'ROS RTF (run)':>14s} {'ROS RTF (total)':>16s} "
           f"{'in-process RTF':>15s}")

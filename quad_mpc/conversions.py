@@ -231,7 +231,17 @@ def path_enu(positions_ned: np.ndarray, yaws_ned: Sequence[float] | None,
     msg = Path()
     msg.header.stamp = ns_to_time(frame_stamp_ns)
     msg.header.frame_id = WORLD_ENU
-    pos = np.asarray(positions_ned, dtype=float).reshape(-1, 3)
+    pos = frames.ned_to_enu(np.asarray(positions_ned, dtype=float).reshape(-1, 3)).tolist()
     yaws = np.zeros(len(pos)) if yaws_ned is None else np.asarray(yaws_ned, dtype=float)
-    msg.poses = [pose_stamped_enu(p, y, s) for p, y, s in zip(pos, yaws, stamps_ns)]
+    quats = frames.yaw_ned_to_enu_quaternions(yaws).tolist()
+    poses = []
+    for p, q, s in zip(pos, quats, stamps_ns):
+        pose = PoseStamped()
+        pose.header.stamp = ns_to_time(s)
+        pose.header.frame_id = WORLD_ENU
+        pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = p
+        o = pose.pose.orientation
+        o.x, o.y, o.z, o.w = q
+        poses.append(pose)
+    msg.poses = poses
     return msg

@@ -96,6 +96,19 @@ def euler_from_enu_quaternion(quat: Sequence[float]) -> tuple[float, float, floa
     return phi, theta, psi
 
 
+def yaw_ned_to_enu_quaternions(yaws: Sequence[float]) -> np.ndarray:
+    """Level attitudes with NED yaws -> ENU/FLU quaternions (x, y, z, w), shape (n, 4).
+
+    For roll = pitch = 0 the ENU/FLU attitude is a pure yaw of pi/2 - psi about up; this is the
+    vectorized special case of :func:`attitude_ned_to_enu` (used for paths).
+    """
+    half = 0.5 * (0.5 * math.pi - np.asarray(yaws, dtype=float))
+    q = np.zeros((half.size, 4))
+    q[:, 2], q[:, 3] = np.sin(half), np.cos(half)
+    q[q[:, 3] < 0.0] *= -1.0
+    return q
+
+
 def state_to_enu(x: Sequence[float]) -> dict[str, np.ndarray]:
     """Everything a ``nav_msgs/Odometry`` (ENU world, FLU child frame) needs from a NED state.
 

@@ -48,6 +48,7 @@ def node_parameters(scenario: Scenario, bag_dir: Path) -> dict[str, dict]:
         "mode": "lockstep", "control_period": float(cfg.Ts),
         "output_period": float(scenario.output_dt), "duration": float(duration),
         "lockstep_timeout": 10.0, "on_timeout": "stop", "min_state_subscribers": 1,
+        "min_measurement_subscribers": 2,
         "start_delay": 1.0, "seed": int(scenario.seed), **vehicle,
         **{f"mismatch.{k}": float(scenario.mismatch.get(k, 1.0))
            for k in ("mass", "inertia", "kf", "km", "drag")},

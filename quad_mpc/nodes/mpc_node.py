@@ -115,6 +115,10 @@ class MpcNode(QuadNode):
                              "realtime: how long past its end a reference may be used [s]",
                              low=0.0, high=3600.0)
         self.publish_path = d("publish_predicted_path", True, "publish the predicted path")
+        self.path_period_ns = cv.seconds_to_ns(d(
+            "predicted_path_period", 0.1, "min simulated time between predicted paths [s] "
+            "(viewers need ~10 Hz; building a Path costs ~1 ms)", low=0.0, high=60.0))
+        self.last_path_ns = None
         vehicle = self.declare_dataclass("vehicle.", VehicleParams(), VEHICLE_DOCS)
         self.vehicle = VehicleParams.from_mapping(vehicle)
         self.mpc_defaults = MpcConfig().to_dict()
@@ -292,7 +296,9 @@ class MpcNode(QuadNode):
                                       f"({self.counters['solver_failures']} failures so far)",
                                       throttle_duration_sec=1.0)
         self._publish_status(stamp, mode, res, out, time.perf_counter() - started)
-        if self.publish_path:
+        if self.publish_path and (self.last_path_ns is None or stamp < self.last_path_ns
+                                  or stamp - self.last_path_ns >= self.path_period_ns):
+            self.last_path_ns = stamp
             pred = np.asarray(res.predicted_states)
             stamps = [stamp + i * self.ts_ns for i in range(len(pred))]
             self.pub_path.publish(cv.path_enu(pred[:, 0:3], pred[:, 8], stamps, stamp))

@@ -95,6 +95,10 @@ class SimNode(QuadNode):
         self.min_subs = d("min_state_subscribers", 0,
                           "start only when /quad/state has this many subscribers (recorder)",
                           read_only=True, low=0, high=100)
+        self.min_meas_subs = d("min_measurement_subscribers", 1,
+                               "lockstep: start only when /quad/measurement has this many "
+                               "subscribers (controller, recorder)", read_only=True, low=1,
+                               high=100)
         self.start_delay = d("start_delay", 0.0, "wall seconds to wait once ready",
                              read_only=True, low=0.0, high=60.0)
         self.publish_odom = d("publish_odom", True, "mirror the state as ENU nav_msgs/Odometry")
@@ -229,7 +233,10 @@ class SimNode(QuadNode):
     def _maybe_start(self) -> None:
         ready = self.pub_state.get_subscription_count() >= self.min_subs
         if self.mode == "lockstep":
-            ready = ready and self.pub_meas.get_subscription_count() > 0
+            # The controller itself must be there: a recorder alone also subscribes to the
+            # measurement, and starting without the controller would lose t = 0.
+            ready = (ready and self.pub_meas.get_subscription_count() >= self.min_meas_subs
+                     and self.count_publishers(TOPICS["control"]) > 0)
         if not ready:
             self.ready_since = None
             return

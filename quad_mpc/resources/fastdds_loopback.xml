@@ -29,5 +29,13 @@
         <useBuiltinTransports>false</useBuiltinTransports>
       </rtps>
     </participant>
+    <!-- Reliable writers announce their state every 100 ms instead of Fast DDS's default 3 s,
+         so "wait until every subscriber acknowledged" (end of a run, clean shutdown) returns
+         within about 0.1 s rather than running into its timeout. -->
+    <data_writer profile_name="quad_mpc_writer" is_default_profile="true">
+      <times>
+        <heartbeatPeriod><sec>0</sec><nanosec>100000000</nanosec></heartbeatPeriod>
+      </times>
+    </data_writer>
   </profiles>
 </dds>

@@ -53,3 +53,10 @@ def test_state_to_enu_velocity_in_body_frame():
     # Facing east, north is to the left: +y in FLU.
     np.testing.assert_allclose(out["velocity_body"], [0.0, 1.0, 0.5], atol=1e-15)
     np.testing.assert_allclose(out["angular_velocity"], [0.1, -0.2, -0.3])
+
+
+def test_vectorized_yaw_quaternions_match_general_conversion():
+    yaws = np.linspace(-3.1, 3.1, 25)
+    fast = frames.yaw_ned_to_enu_quaternions(yaws)
+    for y, q in zip(yaws, fast):
+        np.testing.assert_allclose(q, frames.attitude_ned_to_enu(0.0, 0.0, y), atol=1e-12)
