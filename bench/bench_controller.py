@@ -1,15 +1,22 @@
 """Benchmark: one controller step (Kalman update + QP update + OSQP solve + extraction).
 
 For each configuration the closed loop (nonlinear plant, paper's constant input disturbance)
-runs a scenario; every step's ``estimator.update`` + ``controller.update`` wall time is
-measured with ``time.perf_counter``. At the same states the same MPC formulated with CVXPY
-(parameters, OSQP backend, same tolerances, warm start) is solved as the baseline, and the
-difference between the two first moves is reported.
+runs a scenario; every step's ``estimator.update`` + ``controller.update`` time is measured
+with ``time.perf_counter`` (wall) and ``time.thread_time`` (CPU; it excludes the time the thread
+was preempted, so it shows how much of a wall-time tail is other load). At the same states the
+same MPC formulated with CVXPY (parameters, OSQP backend, same tolerances, warm start) is solved
+as the baseline, and the difference between the two first moves is reported.
+
+With ``--tracking`` it instead prints the closed-loop figures quoted in docs/controller.md
+(normalized RMSE on the paper's trajectories, step response, offset-free check, soft limits,
+large steps); ``--design`` prints the measurements behind the tuning choices.
 
 Run from the repository root::
 
-    /tmp/v0/bin/python bench/bench_controller.py            # all cases, with CVXPY
+    /tmp/v0/bin/python bench/bench_controller.py            # timing, all cases, with CVXPY
     /tmp/v0/bin/python bench/bench_controller.py --no-cvxpy --scenario step
+    /tmp/v0/bin/python bench/bench_controller.py --tracking # closed-loop quality figures
+    /tmp/v0/bin/python bench/bench_controller.py --design   # why the weights/settings
 
 Numbers depend on the machine and its load; docs/controller.md lists what was measured.
 """
@@ -18,9 +25,11 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import importlib.util
 import math
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -33,8 +42,10 @@ sys.path.insert(0, str(ROOT))
 from quad_mpc.estimator import EstimatorConfig, KalmanEstimator  # noqa: E402
 from quad_mpc.linearization import (disturbance_matrices, hover_model,  # noqa: E402
                                     mixer_inverse_matrix)
-from quad_mpc.mpc import MpcConfig, MpcController  # noqa: E402
-from quad_mpc.trajectories import Circle, Setpoint  # noqa: E402
+from quad_mpc.metrics import step_metrics, tracking_metrics  # noqa: E402
+from quad_mpc.mpc import MpcConfig, MpcController, MpcStatus  # noqa: E402
+from quad_mpc.trajectories import Circle, ComplexHelix, Helix, Setpoint  # noqa: E402
+from quad_sim.errors import ModelValidityError  # noqa: E402
 from quad_sim.params import VehicleParams  # noqa: E402
 from quad_sim.plant import Plant  # noqa: E402
 from quad_sim.sensor import Sensor  # noqa: E402
@@ -50,7 +61,8 @@ def _wrap(a):
 class CvxpyMpc:
     """The same MPC as :class:`quad_mpc.mpc.MpcController`, written with CVXPY parameters.
 
-    Same decision variables, cost, constraints, targets, governor and re-centring; solved by
+    Same decision variables, cost (including the velocity term), constraints, targets, governor
+    and re-centring; solved by
     OSQP through CVXPY with the same tolerances and warm start. No fallback ladder (a failed
     solve raises) -- it is a timing and correctness baseline only.
     """
@@ -75,43 +87,56 @@ class CvxpyMpc:
                                                   model.B[3:6, 0]]))
         self.tracked = list(model.tracked)
         self.u_prev = np.array(model.u_op)
+        self.failures = 0
+        self.solver_time = 0.0
 
-        self.x0 = cp.Parameter(n)
-        self.w = cp.Parameter(n)
+        sel = np.zeros((N, M))                         # blocked input of each step
+        sel[np.arange(N), self.block] = 1.0
+        self.x0 = cp.Parameter((1, n))
+        self.w = cp.Parameter((1, n))
         self.r = cp.Parameter((N, ny))
-        self.du_prev = cp.Parameter(m)
+        self.du_prev = cp.Parameter((1, m))
         X = cp.Variable((N, n))
         V = cp.Variable((M, m))
         self.X, self.V = X, V
-        cons = [X[0] == ad @ self.x0 + bd @ V[0] + self.w]
+        cons = [X[0:1] == self.x0 @ ad.T + V[0:1] @ bd.T + self.w]
         if N > 1:
-            cons.append(X[1:] == X[:-1] @ ad.T + V[self.block[1:]] @ bd.T
-                        + np.ones((N - 1, 1)) @ cp.reshape(self.w, (1, n), order="C"))
+            cons.append(X[1:] == X[:-1] @ ad.T + sel[1:] @ V @ bd.T
+                        + np.ones((N - 1, 1)) @ self.w)
         cons += [V >= lb - model.u_op, V <= ub - model.u_op]
         if cfg.motor_constraints:
             minv = mixer_inverse_matrix(params) / params.omega_max ** 2
             base = minv @ model.u_op
             cons += [V @ minv.T >= -base, V @ minv.T <= 1.0 - base]
         cost = cp.sum_squares(cp.multiply(X @ ct.T - self.r, np.tile(wy, (N, 1))))
+        wv = np.array(cfg.velocity_weights)
+        if np.any(wv > 0):
+            self.v_ref = cp.Parameter((N, 3))
+            cost += cp.sum_squares(cp.multiply(X[:, 3:6] - self.v_ref, np.tile(wv, (N, 1))))
+        else:
+            self.v_ref = None
         if np.any(wu > 0):
             self.u_ref = cp.Parameter((N, m))
-            cost += cp.sum_squares(cp.multiply(V[self.block] - self.u_ref, np.tile(wu, (N, 1))))
+            cost += cp.sum_squares(cp.multiply(sel @ V - self.u_ref, np.tile(wu, (N, 1))))
         else:
             self.u_ref = None
-        cost += cp.sum_squares(cp.multiply(V[0] - self.du_prev, wdu))
+        cost += cp.sum_squares(cp.multiply(V[0:1] - self.du_prev, wdu[None, :]))
         if M > 1:
             cost += cp.sum_squares(cp.multiply(V[1:] - V[:-1], np.tile(wdu, (M - 1, 1))))
         if cfg.terminal_cost:
             a = np.block([[ad, bd], [np.zeros((m, n)), np.eye(m)]])
             b = np.vstack([bd, np.eye(m)])
-            q = scipy.linalg.block_diag(ct.T @ np.diag(wy ** 2) @ ct, np.diag(wu ** 2))
+            q_x = ct.T @ np.diag(wy ** 2) @ ct
+            q_x[3:6, 3:6] += np.diag(wv ** 2)
+            q = scipy.linalg.block_diag(q_x, np.diag(wu ** 2))
             rr = np.diag(np.maximum(wdu ** 2, 1e-8))
             p = scipy.linalg.solve_discrete_are(a, b, q, rr)
             t = p - q
             evals, evecs = np.linalg.eigh(0.5 * (t + t.T))
             root = (evecs * np.sqrt(np.clip(evals, 0.0, None))).T
             self.xi_end = cp.Parameter(n + m)
-            cost += cp.sum_squares(root @ (cp.hstack([X[N - 1], V[M - 1]]) - self.xi_end))
+            cost += cp.sum_squares(root[:, :n] @ X[N - 1] + root[:, n:] @ V[M - 1]
+                                   - root @ self.xi_end)
         else:
             self.xi_end = None
         self.soft = []
@@ -130,7 +155,7 @@ class CvxpyMpc:
         self.problem = cp.Problem(cp.Minimize(cost), cons)
         self.solver_args = dict(solver=cp.OSQP, warm_start=True, eps_abs=cfg.eps_abs,
                                 eps_rel=cfg.eps_rel, max_iter=cfg.max_iter, polish=cfg.polishing,
-                                time_limit=cfg.time_limit, check_termination=cfg.check_termination,
+                                time_limit=10.0, check_termination=cfg.check_termination,
                                 adaptive_rho=cfg.adaptive_rho, rho=cfg.rho, scaling=cfg.scaling,
                                 verbose=False)
 
@@ -157,8 +182,10 @@ class CvxpyMpc:
         dx0[PSI] = _wrap(dx0[PSI])
         steady = self.t_r @ r[-1] + self.t_w @ w
         ff = (acc - vel @ self.a_vv.T) @ self.ff.T
-        self.x0.value, self.w.value, self.r.value = dx0, w, r
-        self.du_prev.value = self.u_prev - model.u_op
+        self.x0.value, self.w.value, self.r.value = dx0[None, :], w[None, :], r
+        self.du_prev.value = (self.u_prev - model.u_op)[None, :]
+        if self.v_ref is not None:
+            self.v_ref.value = vel
         if self.u_ref is not None:
             u_ref = np.tile(steady[n:], (N, 1))
             u_ref[:, 0] += ff[:, 2]
@@ -170,8 +197,10 @@ class CvxpyMpc:
             xi[n] += ff[-1, 2]
             self.xi_end.value = xi
         self.problem.solve(**self.solver_args)
+        self.solver_time = self.problem.solver_stats.solve_time or 0.0
         if self.problem.status not in ("optimal", "optimal_inaccurate"):
-            raise RuntimeError(f"CVXPY/OSQP status {self.problem.status}")
+            self.failures += 1
+            return self.u_prev
         u = np.clip(self.V.value[0] + model.u_op, self.lb, self.ub)
         self.u_prev = u
         return u
@@ -180,6 +209,17 @@ class CvxpyMpc:
 def load(name: str) -> tuple[MpcConfig, EstimatorConfig]:
     data = yaml.safe_load((ROOT / "config" / f"{name}.yaml").read_text())
     return MpcConfig.from_mapping(data["mpc"]), EstimatorConfig.from_mapping(data["estimator"])
+
+
+def have_cvxpy() -> bool:
+    if importlib.util.find_spec("cvxpy") is None:
+        return False
+    # CVXPY falls back to its SciPy canonicalization backend for this problem and says so once
+    # per problem; that only affects the one-off canonicalization, not the per-step solve.
+    warnings.filterwarnings("ignore", message=".*CPP backend.*", category=UserWarning)
+    warnings.filterwarnings("ignore", message=".*Solution may be inaccurate.*",
+                            category=UserWarning)
+    return True
 
 
 def run_case(label, mpc_cfg, est_cfg, scenario, duration, with_cvxpy):
@@ -199,39 +239,256 @@ def run_case(label, mpc_cfg, est_cfg, scenario, duration, with_cvxpy):
     est.reset(x)
     u_prev = model.u_op.copy()
     steps = int(round(duration / mpc_cfg.Ts))
-    wall, osqp_time, iters, base_wall, du = [], [], [], [], []
+    wall, cpu, osqp_time, iters, base_wall, base_solver, du = [], [], [], [], [], [], []
+    not_ok = 0
     for k in range(steps):
         t = k * mpc_cfg.Ts
         y = sensor.measure(x, t)
+        c0 = time.thread_time()
         t0 = time.perf_counter()
         x_hat = est.update(u_prev, y)
         res = ctrl.update(t, x_hat, ref, est.d_hat, est.disturbance_model)
         wall.append(time.perf_counter() - t0)
+        cpu.append(time.thread_time() - c0)
         osqp_time.append(res.solve_time)
         iters.append(res.iterations)
+        not_ok += res.status not in (MpcStatus.OK, MpcStatus.INACCURATE)
         if base is not None:
             t1 = time.perf_counter()
             u_base = base.update(t, x_hat, ref, est.d_hat, est.disturbance_model)
             base_wall.append(time.perf_counter() - t1)
+            base_solver.append(base.solver_time)
             du.append(np.abs(u_base - res.u).max())
             base.u_prev = res.u          # both continue from the input actually applied
         u_prev = res.u
         x = plant.step(x, res.u, mpc_cfg.Ts)
     skip = 2                              # first solves include one-off work (factorisation)
-    wall, osqp_time, iters = (np.array(a[skip:]) for a in (wall, osqp_time, iters))
-    q = lambda a: (np.percentile(a, 50) * 1e3, np.percentile(a, 99) * 1e3, a.max() * 1e3)
+    wall, cpu, osqp_time, iters = (np.array(a[skip:]) for a in (wall, cpu, osqp_time, iters))
+
+    def q(a):
+        return np.percentile(a, 50) * 1e3, np.percentile(a, 99) * 1e3, a.max() * 1e3
+
     p50, p99, mx = q(wall)
     line = (f"{label:<22} {steps:>5} steps | step p50 {p50:6.3f}  p99 {p99:6.3f}  max {mx:6.2f} ms"
+            f" (CPU p99 {np.percentile(cpu, 99) * 1e3:6.3f})"
             f" | OSQP p50 {np.percentile(osqp_time, 50) * 1e3:6.3f} ms | iter p50 "
             f"{np.percentile(iters, 50):4.0f} p99 {np.percentile(iters, 99):5.0f} max "
-            f"{iters.max():5.0f}")
+            f"{iters.max():5.0f} | fallbacks {not_ok}")
     if base is not None:
         bw = np.array(base_wall[skip:])
         b50, b99, bmx = q(bw)
         line += (f"\n{'':<22} {'CVXPY':>11} | step p50 {b50:6.3f}  p99 {b99:6.3f}  max {bmx:6.2f}"
-                 f" ms | speed-up p50 {b50 / p50:5.1f}x  p99 {b99 / p99:5.1f}x | max |du| "
-                 f"{max(du[skip:]):.2e}")
+                 f" ms {'':19}| OSQP p50 {np.percentile(base_solver[skip:], 50) * 1e3:6.3f} ms | "
+                 f"speed-up p50 {b50 / p50:4.1f}x p99 {b99 / p99:4.1f}x | max |du| "
+                 f"{max(du[skip:]):.1e} | failed {base.failures}")
     print(line, flush=True)
+
+
+def closed_loop(mpc_cfg, est_cfg, ref, duration, x0, disturbance=True):
+    """Plain closed loop (same order as the tests); returns t, x, statuses, iterations."""
+    model = hover_model(PARAMS, mpc_cfg.Ts)
+    est = KalmanEstimator(model, est_cfg)
+    ctrl = MpcController(model, mpc_cfg, PARAMS)
+    dist = [{"kind": "constant", "value": [0.1, 0.1, 0.1, 0.1]}] if disturbance else []
+    plant = Plant(PARAMS, dt_internal=min(1e-3, mpc_cfg.Ts / 10), input_disturbances=dist)
+    sensor = Sensor()
+    x = np.array(x0, dtype=float)
+    est.reset(x)
+    u = model.u_op.copy()
+    ts, xs, st, it = [], [], [], []
+    for k in range(int(round(duration / mpc_cfg.Ts))):
+        t = k * mpc_cfg.Ts
+        x_hat = est.update(u, sensor.measure(x, t))
+        res = ctrl.update(t, x_hat, ref, est.d_hat, est.disturbance_model)
+        u = res.u
+        ts.append(t)
+        xs.append(x)
+        st.append(res.status)
+        it.append(res.iterations)
+        x = plant.step(x, u, mpc_cfg.Ts)
+    return np.array(ts), np.array(xs), st, np.array(it)
+
+
+def tracking_report() -> None:
+    configs = {"paper": load("paper"), "fast": load("fast")}
+    # Solver speed is not what is measured here: a generous time limit keeps machine load
+    # from changing the outcome.
+    configs = {k: (dataclasses.replace(m, time_limit=0.9 * m.Ts), e)
+               for k, (m, e) in configs.items()}
+    trajectories = [("circle", Circle(), [0.0, 1.0, -4.0]),
+                    ("helix", Helix(), [0.0, 1.0, 0.0]),
+                    ("complex helix", ComplexHelix(), [0.0, 0.0, 0.0])]
+    print("Normalized RMSE [%] per axis (RMSE / range of the reference; / RMS of the reference"
+          " for a constant axis), one period, start hovering at the reference's t = 0 point:")
+    header = (f"{'trajectory':<14} {'config':<6} {'with disturbance [0.1]*4':>24}   "
+              f"{'without disturbance':>24}")
+    rows_pct, rows_mm = [], []
+    for name, ref, p0 in trajectories:
+        duration = 2.0 * math.pi / ref.omega
+        for cname, (m, e) in configs.items():
+            pct, mm = [], []
+            for dist in (True, False):
+                t, x, st, _ = closed_loop(m, e, ref, duration, p0 + [0.0] * 9, dist)
+                met = tracking_metrics(t, x[:, :3], ref.sample_many(t).position)
+                vals = [met[a]["nrmse_range_pct"] if met[a]["nrmse_range_pct"] is not None
+                        else met[a]["nrmse_rms_pct"] for a in ("x", "y", "z")]
+                bad = sum(s not in (MpcStatus.OK, MpcStatus.INACCURATE) for s in st)
+                note = f" ({bad} fb)" if bad else ""
+                pct.append(" ".join(f"{v:7.4f}" for v in vals) + note)
+                mm.append(" ".join(f"{met[a]['rmse'] * 1e3:7.4f}" for a in ("x", "y", "z"))
+                          + note)
+            rows_pct.append(f"{name:<14} {cname:<6}   {pct[0]:>24}   {pct[1]:>24}")
+            rows_mm.append(f"{name:<14} {cname:<6}   {mm[0]:>24}   {mm[1]:>24}")
+    print(header)
+    print("\n".join(rows_pct))
+    print("RMSE [mm] per axis, same runs:")
+    print(header)
+    print("\n".join(rows_mm))
+
+    print("\nStep (0,0,0) -> (3, 2, -5) with the paper's disturbance: overshoot [%], 2 % "
+          "settling time [s], max tilt [rad]")
+    target = (3.0, 2.0, -5.0)
+    for cname, (m, e) in configs.items():
+        t, x, _, it = closed_loop(m, e, Setpoint(position=target), 30.0, [0.0] * 12)
+        parts = []
+        for j, a in enumerate("xyz"):
+            sm = step_metrics(t, x[:, j], target[j], 0.0)
+            parts.append(f"{a}: {sm['overshoot_pct']:5.2f} % / {sm['settling_time']:5.2f} s")
+        print(f"  {cname:<6} " + "  ".join(parts)
+              + f"  tilt {np.abs(x[:, 6:8]).max():.3f}  iterations p50 {np.median(it):.0f}"
+                f" max {it.max()}")
+
+    print("\nOffset-free: hover at (3, 2, -5) under [0.1]*4 for 40 s, max |position error| "
+          "over the last 5 s [mm]")
+    for cname, (m, e) in configs.items():
+        cells = []
+        for kind in ("input", "acceleration", "none"):
+            t, x, _, _ = closed_loop(m, dataclasses.replace(e, disturbance_model=kind),
+                                     Setpoint(position=target), 40.0, list(target) + [0.0] * 9)
+            err = np.abs(x[t > t[-1] - 5.0, :3] - target).max() * 1e3
+            cells.append(f"{kind}: {err:.3g}")
+        print(f"  {cname:<6} " + "   ".join(cells))
+
+    print("\nSoft tilt limits |phi|, |theta| <= L on the step to (3, 2, -5), no disturbance: max "
+          "true tilt [rad], max predicted slack [rad], iterations p50 / max, non-OK steps")
+    for cname, lim in (("paper", 0.04), ("fast", 0.15)):
+        m, e = configs[cname]
+        for rho in (100.0, 1000.0):
+            cfg = dataclasses.replace(m, soft_limits={"phi": [-lim, lim], "theta": [-lim, lim]},
+                                      soft_penalty=rho)
+            model = hover_model(PARAMS, cfg.Ts)
+            ctrl = MpcController(model, cfg, PARAMS)
+            plant = Plant(PARAMS, dt_internal=min(1e-3, cfg.Ts / 10))
+            x = np.zeros(12)
+            tilt, slack, its, bad = 0.0, 0.0, [], 0
+            for k in range(int(round(15.0 / cfg.Ts))):
+                res = ctrl.update(k * cfg.Ts, x, Setpoint(position=target))
+                slack = max(slack, res.soft_violation if math.isfinite(res.soft_violation)
+                            else 0.0)
+                its.append(res.iterations)
+                bad += res.status not in (MpcStatus.OK, MpcStatus.INACCURATE)
+                x = plant.step(x, res.u, cfg.Ts)
+                tilt = max(tilt, np.abs(x[6:8]).max())
+            print(f"  {cname:<6} L = {lim:4.2f}  rho = {rho:6.0f}: tilt {tilt:.4f}  slack "
+                  f"{slack:.4f}  iterations {np.median(its):.0f} / {max(its)}  non-OK {bad}")
+
+    print("\nMotor constraints on the fast config, step to (3, 2, -5) with the disturbance: "
+          "overshoot [%] x, y, z")
+    for mc in (False, True):
+        m, e = configs["fast"]
+        t, x, _, it = closed_loop(dataclasses.replace(m, motor_constraints=mc), e,
+                                  Setpoint(position=target), 30.0, [0.0] * 12)
+        ov = [step_metrics(t, x[:, j], target[j], 0.0)["overshoot_pct"] for j in range(3)]
+        print(f"  motor_constraints={mc!s:<5}: " + " ".join(f"{v:5.1f}" for v in ov)
+              + f"  iterations p50 {np.median(it):.0f} max {it.max()}")
+
+    print("\nLarge steps from hover at the origin (fast config), 30 s: final error [m], max "
+          "speed [m/s], max tilt [rad]")
+    m, e = configs["fast"]
+    for gov in (5.0, 0.0):
+        for tgt in ((5.0, 0.0, -100.0), (30.0, -20.0, -40.0), (-50.0, 50.0, -10.0)):
+            try:
+                t, x, _, _ = closed_loop(dataclasses.replace(m, max_reference_distance=gov), e,
+                                         Setpoint(position=tgt), 30.0, [0.0] * 12, False)
+                print(f"  governor {gov:3.0f} m  target {tgt}: final error "
+                      f"{np.abs(x[-1, :3] - tgt).max():.3g}  speed "
+                      f"{np.abs(x[:, 3:6]).max():5.1f}  tilt {np.abs(x[:, 6:8]).max():.2f}")
+            except ModelValidityError:
+                print(f"  governor {gov:3.0f} m  target {tgt}: diverged (plant left |theta| "
+                      "< pi/2)")
+
+
+def design_report() -> None:
+    """The measurements behind the design choices quoted in docs/controller.md."""
+    paper, paper_est = load("paper")
+    fast, fast_est = load("fast")
+    gen = {"paper": dataclasses.replace(paper, time_limit=0.9 * paper.Ts),
+           "fast": dataclasses.replace(fast, time_limit=0.9 * fast.Ts)}
+    circle, target = Circle(), (3.0, 2.0, -5.0)
+    on_circle = [0.0, 1.0, -4.0] + [0.0] * 9
+
+    def nrmse(cfg, est, ref=circle, dist=True):
+        t, x, _, _ = closed_loop(cfg, est, ref, 2.0 * math.pi / ref.omega, on_circle, dist)
+        met = tracking_metrics(t, x[:, :3], ref.sample_many(t).position)
+        return [met[a]["nrmse_range_pct"] if met[a]["nrmse_range_pct"] is not None
+                else met[a]["nrmse_rms_pct"] for a in ("x", "y", "z")]
+
+    def step(cfg, est, seconds=15.0):
+        try:
+            t, x, _, it = closed_loop(cfg, est, Setpoint(position=target), seconds, [0.0] * 12)
+        except ModelValidityError as exc:
+            return f"diverged ({str(exc).split(' at t = ')[-1].split(' s')[0]} s)"
+        ov = [step_metrics(t, x[:, j], target[j], 0.0)["overshoot_pct"] for j in range(3)]
+        return (f"overshoot {ov[0]:5.1f} {ov[1]:5.1f} {ov[2]:5.1f} %, tilt "
+                f"{np.abs(x[:, 6:8]).max():.2f}, iterations p50 {np.median(it):.0f} max "
+                f"{it.max()}")
+
+    print("Estimator disturbance_noise, paper config, circle with [0.1]*4: normalized RMSE %")
+    for dn in (1e-4, 1e-2, 1e-1):
+        v = nrmse(gen["paper"], dataclasses.replace(paper_est, disturbance_noise=dn))
+        print(f"  {dn:g}: " + " ".join(f"{a:6.3f}" for a in v))
+
+    print("\nFast config variants, step to (3, 2, -5) with the disturbance:")
+    matlab = dataclasses.replace(gen["fast"], output_weights=(1, 1, 1, 1),
+                                 velocity_weights=(0, 0, 0), input_weights=(0, 0, 0, 0),
+                                 input_rate_weights=(0.1,) * 4)
+    model = hover_model(PARAMS, fast.Ts)
+    first = MpcController(model, matlab, PARAMS).update(0.0, np.zeros(12),
+                                                        Setpoint(position=target))
+    print(f"  MATLAB weights at 50 Hz: first move u = {np.round(first.u, 2)}; "
+          + step(matlab, fast_est))
+    output_only = dataclasses.replace(gen["fast"], output_weights=(1, 1, 1, 1),
+                                      velocity_weights=(0, 0, 0))
+    variants = (("as configured", gen["fast"]),
+                ("input weight u1 = 0.1", dataclasses.replace(
+                    gen["fast"], input_weights=(0.1,) + tuple(fast.input_weights[1:]))),
+                ("no terminal cost", dataclasses.replace(gen["fast"], terminal_cost=False)),
+                ("Wy 1, no velocity term", output_only),
+                ("  ... no terminal cost", dataclasses.replace(output_only,
+                                                               terminal_cost=False)),
+                ("OSQP scaling 10", dataclasses.replace(gen["fast"], scaling=10)),
+                ("check_termination 10", dataclasses.replace(gen["fast"],
+                                                             check_termination=10)))
+    for label, cfg in variants:
+        print(f"  {label:<22}: step: " + step(cfg, fast_est))
+        try:
+            v = nrmse(cfg, fast_est)
+            _, _, _, it = closed_loop(cfg, fast_est, circle, 20.0, on_circle)
+            print(f"  {'':<22}  circle: normalized RMSE " + " ".join(f"{a:.3f}" for a in v)
+                  + f" %, iterations (first 20 s) p50 {np.median(it):.0f} p99 "
+                    f"{np.percentile(it, 99):.0f} max {it.max()}")
+        except ModelValidityError as exc:
+            print(f"  {'':<22}  circle: diverged ({str(exc).split(' at t = ')[-1][:8]} s)")
+
+    print("\nPaper config, large steps from the origin (no governor), 30 s:")
+    for tgt in ((30.0, -20.0, -40.0), (100.0, -80.0, -200.0)):
+        try:
+            t, x, _, _ = closed_loop(gen["paper"], paper_est, Setpoint(position=tgt), 30.0,
+                                     [0.0] * 12, False)
+            print(f"  {tgt}: final error {np.abs(x[-1, :3] - tgt).max():.3g} m, tilt "
+                  f"{np.abs(x[:, 6:8]).max():.2f}")
+        except ModelValidityError:
+            print(f"  {tgt}: diverged (plant left |theta| < pi/2)")
 
 
 def main(argv=None) -> None:
@@ -240,7 +497,17 @@ def main(argv=None) -> None:
     parser.add_argument("--no-cvxpy", action="store_true", help="skip the CVXPY baseline")
     parser.add_argument("--steps", type=int, default=1000,
                         help="timed steps per case (default 1000)")
+    parser.add_argument("--tracking", action="store_true",
+                        help="print the closed-loop quality figures instead of timings")
+    parser.add_argument("--design", action="store_true",
+                        help="print the measurements behind the design choices")
     args = parser.parse_args(argv)
+    if args.tracking:
+        tracking_report()
+        return
+    if args.design:
+        design_report()
+        return
     paper, paper_est = load("paper")
     fast, fast_est = load("fast")
     cases = [("paper Ts.25 N30 M2", paper, paper_est),
@@ -250,11 +517,14 @@ def main(argv=None) -> None:
     import platform
     print(f"python {platform.python_version()}, numpy {np.__version__}, osqp {osqp.__version__}"
           f", {platform.processor() or platform.machine()}")
+    with_cvxpy = not args.no_cvxpy and have_cvxpy()
+    if not args.no_cvxpy and not with_cvxpy:
+        print("cvxpy is not installed: the CVXPY baseline is skipped (pip install cvxpy)")
     scenarios = ("circle", "step") if args.scenario == "both" else (args.scenario,)
     for scenario in scenarios:
         print(f"--- scenario: {scenario} (paper's input disturbance [0.1]*4, Kalman 'input')")
         for label, m, e in cases:
-            run_case(label, m, e, scenario, args.steps * m.Ts, not args.no_cvxpy)
+            run_case(label, m, e, scenario, args.steps * m.Ts, with_cvxpy)
 
 
 if __name__ == "__main__":

@@ -1,14 +1,16 @@
 # The project's default configuration (= MpcConfig() / EstimatorConfig() defaults): 50 Hz,
 # full control horizon, DARE terminal cost (needed: the 0.6 s horizon alone is unstable),
-# reference feed-forward, soft tilt limits. Tracks the paper's trajectories better than
-# config/paper.yaml on every axis. Why and what it achieves: docs/controller.md.
+# velocity tracking, reference feed-forward, soft tilt limits, reference governor. Tracks the
+# paper's trajectories better than config/paper.yaml on every axis. Why and what it achieves:
+# docs/controller.md.
 mpc:
   Ts: 0.02                                  # sampling period [s]
   N: 30                                     # prediction horizon [steps] (0.6 s)
   M: 30                                     # control horizon [steps]
-  output_weights: [1.0, 1.0, 1.0, 1.0]      # Wy on x, y, z [1/m] and yaw [1/rad]
-  input_weights: [0.1, 3.0, 3.0, 0.0]       # Wu on u - u_steady: damps z and tilt torque
-  input_rate_weights: [1.0, 30.0, 30.0, 10.0]  # Wdu on each move: limits tilt to ~0.3 rad
+  output_weights: [2.0, 2.0, 10.0, 1.0]     # Wy on x, y, z [1/m] and yaw [1/rad]
+  input_weights: [0.0, 3.0, 3.0, 0.0]       # Wu on u - u_ref: damps the tilt torques
+  input_rate_weights: [1.0, 30.0, 30.0, 10.0]  # Wdu on each move: tilt ~0.3 rad on a 6 m step
+  velocity_weights: [2.0, 2.0, 3.0]         # Wv on v - v_ref [s/m]: no overshoot on steps
   terminal_cost: true                       # infinite-horizon (DARE) cost-to-go at x_N
   motor_constraints: false
   soft_limits:                              # keep the linear model valid
@@ -22,7 +24,7 @@ mpc:
   max_iter: 4000
   time_limit: 0.01                          # [s], < Ts
   polishing: false
-  check_termination: 10
+  check_termination: 5
   adaptive_rho: true
   rho: 0.1
   scaling: 1

@@ -10,6 +10,7 @@ mpc:
   output_weights: [1.0, 1.0, 1.0, 1.0]      # Wy on x, y, z [1/m] and yaw [1/rad]
   input_weights: [0.0, 0.0, 0.0, 0.0]       # Wu on u - u_steady
   input_rate_weights: [0.1, 0.1, 0.1, 0.1]  # Wdu on each move
+  velocity_weights: [0.0, 0.0, 0.0]         # no velocity term (not in the paper)
   terminal_cost: false                      # MATLAB has none
   motor_constraints: false                  # the paper bounds u only (eqs. 28-30)
   soft_limits:                              # the paper's angle limits (section 3.4), soft
@@ -22,7 +23,7 @@ mpc:
   max_iter: 4000
   time_limit: 0.1                           # [s], < Ts
   polishing: false
-  check_termination: 10
+  check_termination: 5
   adaptive_rho: true
   rho: 0.1
   scaling: 1

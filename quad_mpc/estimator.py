@@ -122,6 +122,9 @@ class EstimatorConfig:
 
 # ---------------------------------------------------------------------------- checks
 def _check_vector(name: str, value: Any, size: int) -> np.ndarray:
+    if (type(value) is np.ndarray and value.shape == (size,) and value.dtype == np.float64
+            and math.isfinite(value.sum())):
+        return value                # fast path: already a finite float vector (not copied)
     try:
         v = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
@@ -309,7 +312,7 @@ class KalmanEstimator:
         if self._yaw_row is not None:
             innovation[self._yaw_row] = _wrap(innovation[self._yaw_row])
         z_new = z_pred + self.gain @ innovation
-        if not np.all(np.isfinite(z_new)):
+        if not math.isfinite(z_new.sum()):
             raise ModelValidityError("Kalman update produced a non-finite estimate; "
                                      "estimate left unchanged")
         self._z = z_new
@@ -344,12 +347,12 @@ class PassThroughEstimator:
         x0 = _check_vector("x0", x0, NX)
         if d0 is not None and np.size(d0) != 0:
             raise ConfigError("PassThroughEstimator has no disturbance states; d0 must be None")
-        self._x = x0
+        self._x = np.array(x0)
 
     def update(self, u: Sequence[float], y: Sequence[float]) -> np.ndarray:
         """Return the measured full state ``y`` (12,) after checking ``u`` (4,) and ``y``."""
         _check_vector("u", u, NU)
-        self._x = _check_vector("y (full state)", y, NX)
+        self._x = np.array(_check_vector("y (full state)", y, NX))
         return self._x.copy()
 
 

@@ -198,16 +198,16 @@ def jacobians(x_op: Sequence[float], u_op: Sequence[float],
     return a, b
 
 
-def discretize(a: np.ndarray, b: np.ndarray, ts: float) -> tuple[np.ndarray, np.ndarray]:
+def discretize(A: np.ndarray, B: np.ndarray, Ts: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact zero-order-hold discretization via the matrix exponential.
 
     ``expm([[A, B], [0, 0]] Ts) = [[Ad, Bd], [0, I]]``.
 
     Parameters
     ----------
-    a : ndarray, shape (n, n)
-    b : ndarray, shape (n, m)
-    ts : float
+    A : ndarray, shape (n, n)
+    B : ndarray, shape (n, m)
+    Ts : float
         Sampling period [s], > 0.
 
     Returns
@@ -215,14 +215,18 @@ def discretize(a: np.ndarray, b: np.ndarray, ts: float) -> tuple[np.ndarray, np.
     Ad : ndarray, shape (n, n)
     Bd : ndarray, shape (n, m)
     """
-    a = np.asarray(a, dtype=float)
-    b = np.asarray(b, dtype=float)
+    a = np.asarray(A, dtype=float)
+    b = np.asarray(B, dtype=float)
     if a.ndim != 2 or a.shape[0] != a.shape[1] or b.ndim != 2 or b.shape[0] != a.shape[0]:
         raise ConfigError(f"discretize needs A (n, n) and B (n, m), got {a.shape} and {b.shape}")
     if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
         raise ConfigError("discretize: A and B must be finite")
+    try:
+        ts = float(Ts)
+    except (TypeError, ValueError):
+        raise ConfigError(f"sampling period Ts must be a number [s], got {Ts!r}") from None
     if not (math.isfinite(ts) and ts > 0.0):
-        raise ConfigError(f"sampling period Ts must be finite and > 0 s, got {ts!r}")
+        raise ConfigError(f"sampling period Ts must be finite and > 0 s, got {Ts!r}")
     n, m = b.shape
     aug = np.zeros((n + m, n + m))
     aug[:n, :n] = a

@@ -1,6 +1,7 @@
 """Linear MPC of the quadcopter (paper eqs. 19-37) as one sparse OSQP problem built once.
 
-Decision vector (deviations from the operating point of the :class:`LinearModel`)::
+Decision vector (deviations from the operating point of the :class:`LinearModel`, moved each
+step to the current position -- exact, since the dynamics do not depend on position)::
 
     z = [ x_1 .. x_N  (12 N) | v_0 .. v_{M-1}  (4 M) | s  (n_limits N) ]
 
@@ -8,14 +9,19 @@ with the blocked input ``u_i = v_{min(i, M-1)}`` (control horizon M: the inputs 
 move are held, as in the MATLAB MPC toolbox the paper used) and one slack per soft limit and
 prediction step. The cost (weights are squared, MATLAB style, eq. 25)::
 
-    J = sum_{i=1..N}   |Wy (C_track x_i - r_i)|^2
-      + sum_{i=0..N-1} |Wu (u_i - u_s)|^2 + sum_{i=0..M-1} |Wdu (v_i - v_{i-1})|^2
-      + [xi_N - xi_s]^T (P_inf - Q_xi) [xi_N - xi_s]      (optional terminal cost)
-      + rho * sum(s)                                        (exact L1 penalty of soft limits)
+    J = sum_{i=1..N}   |Wy (C_track x_i - r_i)|^2 + |Wv (vel(x_i) - vel_ref_i)|^2
+      + sum_{i=0..N-1} |Wu (u_i - u_ref_i)|^2 + sum_{i=0..M-1} |Wdu (v_i - v_{i-1})|^2
+      + [xi_N - xi_ref]^T (P_inf - Q_xi) [xi_N - xi_ref]     (optional terminal cost)
+      + rho * sum(s)                                         (exact L1 penalty, soft limits)
 
-where ``r_i`` is the reference at ``t_k + i Ts``, ``v_{-1}`` the previously applied input,
-``(x_s, u_s)`` the steady-state target for the disturbance estimate, and ``P_inf`` the DARE
-solution of the rate-augmented system ``xi = [x; u_prev]``. Constraint rows::
+where ``r_i`` and ``vel_ref_i`` are the reference's tracked outputs and velocity at
+``t_k + i Ts`` (the velocity term is beyond the paper; ``r_i`` is optionally pulled to within
+``max_reference_distance`` of the vehicle), ``v_{-1}`` the previously applied input,
+``u_ref_i`` the steady-state input for the disturbance estimate plus the thrust feed-forward of
+the reference's acceleration, ``xi_ref = [x_ref; u_ref]`` the matching full-state target at
+step N (steady state + reference velocity + feed-forward tilt), and ``P_inf`` the DARE solution
+of the rate-augmented system ``xi = [x; u_prev]`` (so that with M = N the terminal cost makes
+the unconstrained MPC the infinite-horizon LQR). Constraint rows::
 
     x_{i+1} - Ad x_i - Bd v_b(i) = (Ad x_0 if i == 0) + Ed d     dynamics (l = u)
     u_lb - u_op <= v_j <= u_ub - u_op                            eqs. 28-30
@@ -23,7 +29,8 @@ solution of the rate-augmented system ``xi = [x; u_prev]``. Constraint rows::
     lo - s_ik <= x_i[j] ,  x_i[j] <= hi + s_ik ,  s_ik >= 0      soft limits, eqs. 31-37
 
 Per step only q, l and u change; the solver is warm-started from the shifted previous solution.
-Every solve's status is checked; see :class:`MpcStatus` for the fallback ladder.
+Every solve's status is checked; see :class:`MpcStatus` for the fallback ladder. The design,
+the weights and measured performance are in ``docs/controller.md``.
 """
 
 from __future__ import annotations
@@ -50,8 +57,14 @@ _INF = math.inf
 
 
 def _wrap(angle):
-    """Wrap an angle [rad] to (-pi, pi]."""
+    """Wrap an angle [rad] to (-pi, pi] (arrays)."""
     return np.pi - np.mod(np.pi - angle, 2.0 * np.pi)
+
+
+def _wrap_scalar(angle: float) -> float:
+    """Wrap an angle [rad] to (-pi, pi] (a float, without numpy overhead)."""
+    return math.pi - math.fmod(math.fmod(math.pi - angle, 2.0 * math.pi) + 2.0 * math.pi,
+                               2.0 * math.pi)
 
 
 # ---------------------------------------------------------------------------- config
@@ -114,9 +127,13 @@ class MpcConfig:
     output_weights : sequence of float
         Wy, one per tracked output (default x, y, z, psi) [1/m, 1/rad]; squared in the cost.
     input_weights : sequence of 4 float
-        Wu on ``u - u_s`` (u_s = steady-state input) [1/N, 1/(N m)].
+        Wu on ``u - u_ref`` (u_ref = steady-state input for the disturbance estimate plus the
+        reference's thrust feed-forward) [1/N, 1/(N m)].
     input_rate_weights : sequence of 4 float
         Wdu on the move ``u_i - u_{i-1}`` per sample.
+    velocity_weights : sequence of 3 float
+        Wv on the velocity error ``vel_i - vel_ref_i`` (world NED) [s/m] (beyond the paper: damps
+        position steps while the reference velocity keeps moving references unhindered).
     terminal_cost : bool
         Add the infinite-horizon (DARE) cost-to-go of the rate-augmented system at x_N.
     motor_constraints : bool
@@ -155,9 +172,10 @@ class MpcConfig:
     Ts: float = 0.02
     N: int = 30
     M: int = 30
-    output_weights: Any = (1.0, 1.0, 1.0, 1.0)
-    input_weights: Any = (0.1, 3.0, 3.0, 0.0)
+    output_weights: Any = (2.0, 2.0, 10.0, 1.0)
+    input_weights: Any = (0.0, 3.0, 3.0, 0.0)
     input_rate_weights: Any = (1.0, 30.0, 30.0, 10.0)
+    velocity_weights: Any = (2.0, 2.0, 3.0)
     terminal_cost: bool = True
     motor_constraints: bool = False
     soft_limits: Any = field(default_factory=lambda: {"phi": (-0.5, 0.5),
@@ -169,7 +187,7 @@ class MpcConfig:
     max_iter: int = 4000
     time_limit: float = 0.01
     polishing: bool = False
-    check_termination: int = 10
+    check_termination: int = 5
     adaptive_rho: bool = True
     rho: float = 0.1
     scaling: int = 1
@@ -212,6 +230,7 @@ class MpcConfig:
             raise ConfigError("output_weights: at least one tracked output needs a weight > 0")
         put("input_weights", _weights("input_weights", self.input_weights, NU))
         put("input_rate_weights", _weights("input_rate_weights", self.input_rate_weights, NU))
+        put("velocity_weights", _weights("velocity_weights", self.velocity_weights, 3))
         for j in range(NU):
             if self.input_weights[j] == 0.0 and self.input_rate_weights[j] == 0.0:
                 raise ConfigError(f"input u{j + 1} needs input_weights > 0 or "
@@ -378,8 +397,15 @@ class MpcController:
         self._n, self._m, self._N, self._M, self._ny = n, m, N, M, ny
         self._u_lb, self._u_ub = params.input_bounds()
         self._u_range = self._u_ub - self._u_lb
+        self._clip_tol = 1e-3 * self._u_range      # "clipped" = moved by > 0.1 % of the range
 
         self._wy2 = np.square(config.output_weights)
+        self._m2wy2 = -2.0 * self._wy2
+        self._wv2 = np.square(config.velocity_weights)
+        self._use_wv = bool(np.any(self._wv2 > 0.0))
+        # State weight of the stage cost: tracked outputs plus (optional) velocities.
+        self._q_state = model.C_track.T @ np.diag(self._wy2) @ model.C_track
+        self._q_state[3:6, 3:6] += np.diag(self._wv2)
         self._wu2 = np.square(config.input_weights)
         self._wdu2 = np.square(config.input_rate_weights)
         # Blocked input index of each prediction step and how often each move is used.
@@ -412,6 +438,7 @@ class MpcController:
                          np.array([i - 3 for i in tracked if 3 <= i < 6], dtype=int))
         self._ref_yaw = tracked.index(PSI) if PSI in tracked else None
         self._tracked_idx = np.array(tracked, dtype=int)
+        self._xyz_psi = tracked == [0, 1, 2, PSI]
         self._preview = config.Ts * np.arange(1, N + 1)
         self._zeros_n3 = np.zeros((N, 3))
         self._zeros_n3.setflags(write=False)
@@ -433,10 +460,10 @@ class MpcController:
     def _riccati(self) -> tuple[np.ndarray, np.ndarray]:
         """DARE of the rate-augmented system xi = [x; u_prev], move du = u - u_prev."""
         n, m = self._n, self._m
-        ad, bd, ct = self.model.Ad, self.model.Bd, self.model.C_track
+        ad, bd = self.model.Ad, self.model.Bd
         a = np.block([[ad, bd], [np.zeros((m, n)), np.eye(m)]])
         b = np.vstack([bd, np.eye(m)])
-        q = scipy.linalg.block_diag(ct.T @ np.diag(self._wy2) @ ct, np.diag(self._wu2))
+        q = scipy.linalg.block_diag(self._q_state, np.diag(self._wu2))
         # Without a rate weight on some input, a tiny one keeps R > 0 (the DARE needs it).
         r = np.diag(np.maximum(self._wdu2, 1e-8))
         try:
@@ -445,19 +472,18 @@ class MpcController:
             raise ConfigError(f"LQR/terminal-cost DARE failed (are the tracked outputs enough "
                               f"to detect the plant?): {exc}") from None
         k = np.linalg.solve(r + b.T @ p @ b, b.T @ p @ a)
-        self._xi_a, self._xi_b = a, b
         return k, p - q
 
     def _build_qp(self) -> None:
         n, m, N, M, ns = self._n, self._m, self._N, self._M, self._ns
         cfg, model = self.config, self.model
-        ad, bd, ct = model.Ad, model.Bd, model.C_track
+        ad, bd = model.Ad, model.Bd
         nxv, nuv = n * N, m * M
         nz = nxv + nuv + ns
         self._nz, self._nxv, self._nuv = nz, nxv, nuv
 
         # ---- cost: J = z^T H z + g^T z + c  ->  OSQP P = 2 H, q = g.
-        qx = ct.T @ np.diag(self._wy2) @ ct
+        qx = self._q_state
         h_x = sp.kron(sp.eye(N), qx, format="lil")
         t = self._p_term
         if cfg.terminal_cost:
@@ -476,7 +502,6 @@ class MpcController:
             h[nxv - n:nxv, nz - ns - m:nz - ns] = t[:n, n:]
             h[nz - ns - m:nz - ns, nxv - n:nxv] = t[n:, :n]
         p_full = sp.csc_matrix(2.0 * h)
-        self._h = sp.csc_matrix(h)
 
         # ---- constraints
         rows: list[sp.spmatrix] = []
@@ -489,7 +514,6 @@ class MpcController:
         rows.append(sp.hstack([a_xx, a_xu, sp.csc_matrix((nxv, ns))]))
         lo.append(np.zeros(nxv))
         hi.append(np.zeros(nxv))
-        self._dyn_rows = slice(0, nxv)
         # Input box bounds on every move (eqs. 28-30).
         rows.append(sp.hstack([sp.csc_matrix((nuv, nxv)), sp.eye(nuv), sp.csc_matrix((nuv, ns))]))
         lo.append(np.tile(self._u_lb - model.u_op, M))
@@ -500,7 +524,7 @@ class MpcController:
             # Rows in fractions of omega_max^2. OSQP's termination test is absolute per row
             # (eps_abs + eps_rel * largest vector norm, ~1e-2 for a 100 m plan), so rotors
             # may exceed the limit by that much; the plant saturates them anyway. Rows in
-            # percent are 100x tighter but took 10x the iterations (measured).
+            # percent would be 100x tighter but took about 10x the iterations in a trial.
             minv = mixer_inverse_matrix(self.params) / w2
             rows.append(sp.hstack([sp.csc_matrix((nuv, nxv)), sp.kron(sp.eye(M), minv),
                                    sp.csc_matrix((nuv, ns))]))
@@ -539,7 +563,6 @@ class MpcController:
         self._l = np.concatenate(lo)
         self._u = np.concatenate(hi)
         self._a_mat = a_mat
-        self._p_mat = p_full
 
         # Linear cost pieces that do not change: the slack penalty.
         self._q = np.zeros(nz)
@@ -551,7 +574,6 @@ class MpcController:
         step = np.minimum(np.arange(N) + 1, N - 1)           # i <- i+1 within N-blocks
         ss = np.concatenate([k * N + step for k in range(self._nlim)] or [np.zeros(0, int)])
         self._shift_z = np.concatenate([xs, nxv + us, nxv + nuv + ss]).astype(int)
-        self._z_pos = (np.arange(N)[:, None] * n + np.arange(3)).ravel()
         n_rows = a_mat.shape[0]
         ys = [xs, nxv + us]
         off = nxv + nuv
@@ -578,6 +600,11 @@ class MpcController:
         if kind == "output":
             raise ConfigError("the MPC cannot use an 'output' disturbance model (it is not "
                               "detectable for this plant); use 'input' or 'acceleration'")
+        cached = self._disturbance_cache.get(kind)
+        if cached is not None and disturbance is not None and cached.shape[1] > 0:
+            d = np.asarray(disturbance, dtype=float)
+            if d.shape == (cached.shape[1],) and math.isfinite(d.sum()):
+                return cached @ d
         nd = disturbance_size(self.model, kind)       # ConfigError for an unknown model
         if nd == 0:
             if disturbance is not None and np.size(disturbance) != 0:
@@ -672,11 +699,19 @@ class MpcController:
         if dmax > 0.0:
             # Reference governor: pull far reference points onto the sphere of radius dmax.
             delta = pos - x_hat[0:3]
-            dist = np.sqrt(np.einsum("ij,ij->i", delta, delta))
-            far = dist > dmax
+            dist2 = np.einsum("ij,ij->i", delta, delta)
+            far = dist2 > dmax * dmax
             if far.any():
                 pos = np.array(pos)
-                pos[far] = x_hat[0:3] + delta[far] * (dmax / dist[far])[:, None]
+                pos[far] = x_hat[0:3] + delta[far] * (dmax / np.sqrt(dist2[far]))[:, None]
+        yaw_now = x_hat[PSI]
+        if self._xyz_psi:
+            # The default outputs (x, y, z, psi): plain slices, no fancy indexing.
+            r_dev = np.empty((N, 4))
+            np.subtract(pos, origin[0:3], out=r_dev[:, 0:3])
+            r_dev[:, 3] = _wrap(yaw - yaw_now)
+            r_dev[:, 3] += _wrap_scalar(yaw_now - model.x_op[PSI])
+            return r_dev, vel, acc
         r_dev = np.zeros((N, self._ny))
         if self._ref_pos[0].size:
             r_dev[:, self._ref_pos[0]] = pos[:, self._ref_pos[1]] - origin[self._ref_pos[1]]
@@ -684,8 +719,7 @@ class MpcController:
             r_dev[:, self._ref_vel[0]] = vel[:, self._ref_vel[1]]
         if self._ref_yaw is not None:
             # Yaw error wrapped relative to the current yaw, expressed relative to the op yaw.
-            yaw_now = x_hat[PSI]
-            r_dev[:, self._ref_yaw] = (_wrap(yaw_now - model.x_op[PSI])
+            r_dev[:, self._ref_yaw] = (_wrap_scalar(yaw_now - model.x_op[PSI])
                                        + _wrap(yaw - yaw_now))
         return r_dev, vel, acc
 
@@ -733,7 +767,7 @@ class MpcController:
         r_dev, vel, acc = self._references(t, x_hat, reference, origin)
 
         dx0 = x_hat - origin
-        dx0[PSI] = _wrap(dx0[PSI])
+        dx0[PSI] = _wrap_scalar(dx0[PSI])
         du_prev = self._u_prev - model.u_op
         # Targets: the steady state (x_s, u_s) that holds the tracked reference against the
         # disturbance, plus the feed-forward (roll, pitch, thrust) that the reference's
@@ -749,15 +783,25 @@ class MpcController:
         q = self._q
         qx = q[:nxv].reshape(N, n)
         qx[:] = 0.0
-        qx[:, self._tracked_idx] = -2.0 * self._wy2 * r_dev
+        if self._xyz_psi:
+            np.multiply(r_dev[:, 0:3], self._m2wy2[0:3], out=qx[:, 0:3])
+            np.multiply(r_dev[:, 3], self._m2wy2[3], out=qx[:, PSI])
+        else:
+            qx[:, self._tracked_idx] = self._m2wy2 * r_dev
         qu = q[nxv:nxv + nuv].reshape(M, NU)
-        const = float(np.sum(self._wy2 * r_dev ** 2) + np.sum(self._wdu2 * du_prev ** 2))
+        const = float(np.einsum("ij,j,ij->", r_dev, self._wy2, r_dev)
+                      + self._wdu2 @ (du_prev * du_prev))
+        if self._use_wv:
+            qx[:, 3:6] -= 2.0 * self._wv2 * vel
+            const += float(np.einsum("ij,j,ij->", vel, self._wv2, vel))
         if self._use_wu:
             u_ref = np.empty((N, NU))
             u_ref[:] = steady[n:, 0]
             u_ref[:, 0] += ff[:, 2]
-            qu[:] = -2.0 * self._wu2 * (self._block_sum @ u_ref)
-            const += float(np.sum(self._wu2 * u_ref ** 2))
+            # Moves used by several steps collect those steps' centres (identity when M == N).
+            summed = u_ref if M == N else self._block_sum @ u_ref
+            np.multiply(summed, -2.0 * self._wu2, out=qu)
+            const += float(np.einsum("ij,j,ij->", u_ref, self._wu2, u_ref))
         else:
             qu[:] = 0.0
         qu[0] -= 2.0 * self._wdu2 * du_prev
@@ -780,13 +824,12 @@ class MpcController:
         solver.update(q=q, l=l, u=u)
         if self._good_z is not None:
             z_ws = self._good_z[self._shift_z]
-            z_ws[self._z_pos] -= np.tile(origin[0:3] - self._good_origin, N)
+            z_ws[:nxv].reshape(N, n)[:, 0:3] -= origin[0:3] - self._good_origin
             solver.warm_start(x=z_ws, y=self._good_y[self._shift_y])
         elif M == N:
             # No previous solution: start the primal from the LQR roll-out, a much better
-            # guess than zero after a reference jump (measured: 40 instead of 70 iterations
-            # for the fast config's first step to (3, 2, -5); with move blocking the LQR
-            # moves are a poor plan, so zero is kept there).
+            # guess than zero after a reference jump (fewer iterations on the first step);
+            # with move blocking the LQR moves are a poor plan, so zero is kept there.
             states0, inputs0, _ = self._lqr_rollout(
                 dx0, du_prev, self._full_target(*self._xi_first), w, origin)
             z0 = np.zeros(self._nz)
@@ -819,7 +862,7 @@ class MpcController:
                 status = MpcStatus.OK
             else:
                 status = MpcStatus.INACCURATE
-            cost = float(z @ (self._h @ z) + q @ z + const)
+            cost = float(info.obj_val) + const      # obj_val = z^T H z + q^T z
             self._good_z, self._good_y, self._good_origin = z, np.array(res.y), origin[0:3]
             self._plan_states, self._plan_inputs, self._plan_age = states, inputs, 0
             u_cmd = inputs[0]
@@ -849,9 +892,10 @@ class MpcController:
             if not np.all(np.isfinite(u_cmd)):
                 u_cmd = np.array(model.u_op)
 
-        u_out = np.clip(u_cmd, self._u_lb, self._u_ub)
-        clip_amount = float(np.abs(u_out - u_cmd).max())
-        clipped = bool(np.any(np.abs(u_out - u_cmd) > 1e-3 * self._u_range))
+        u_out = np.minimum(np.maximum(u_cmd, self._u_lb), self._u_ub)
+        change = np.abs(u_out - u_cmd)
+        clip_amount = float(change.max())
+        clipped = bool((change > self._clip_tol).any())
         self._u_prev = u_out
         return MpcResult(u=u_out, status=status, solver_status=str(info.status),
                          iterations=int(info.iter), solve_time=float(info.run_time), cost=cost,

@@ -5,13 +5,16 @@ subscribed with a RAW subscription: the callback receives the CDR bytes and hand
 :class:`quad_mpc.bag.BagWriter` without deserializing. The project's topics have known types;
 any other topic's type is looked up in the ROS graph every ``discovery_period`` seconds until a
 publisher appears. ``/quad/reference`` and ``/quad/reference_path`` are subscribed
-TRANSIENT_LOCAL (:data:`~quad_mpc.qos.LATCHED`), so a recorder started late still gets them;
-the other project topics use :data:`~quad_mpc.qos.RECORD` (reliable, 5000 deep); discovered
-topics adapt to their publishers (best effort / transient local if all publishers are).
+TRANSIENT_LOCAL (the policies of :data:`~quad_mpc.qos.LATCHED`, 5000 deep), so a recorder
+started late still gets them; the other project topics use :data:`~quad_mpc.qos.RECORD`
+(reliable, 5000 deep); discovered topics adapt to their publishers (best effort / transient
+local if all publishers are).
 
-Times (rosbag2 semantics): ``log_time`` and ``publish_time`` are both the reception time, on the
-system clock in nanoseconds since the epoch, taken when the message reaches the callback. The
-messages' own ``header.stamp`` (simulation time) is untouched inside the CDR bytes.
+Times (rosbag2 semantics for ``log_time``): ``log_time`` is the reception time, on the system
+clock in nanoseconds since the epoch, taken when the message reaches the callback;
+``publish_time`` is the same value, because rclpy's EventsExecutor cannot hand message info
+(the source timestamp) to a callback. The messages' own ``header.stamp`` (simulation time) is
+untouched inside the CDR bytes.
 
 A topic is added to the bag (MCAP schema + channel) when its first message arrives; its
 ``offered_qos_profiles`` are those of the publishers discovered then (reliability and
@@ -39,7 +42,6 @@ from __future__ import annotations
 import datetime
 import importlib
 import json
-import os
 import struct
 import subprocess
 import sys
@@ -71,6 +73,12 @@ KNOWN_TYPES = {
 
 #: Project topics published TRANSIENT_LOCAL (recorded with qos.LATCHED).
 LATCHED_TOPICS = frozenset({TOPICS["reference"], TOPICS["reference_path"]})
+
+#: How latched topics are recorded: qos.LATCHED's policies, but RECORD's depth, so that two
+#: revisions arriving between two takes are both kept (a late joiner still gets only the
+#: publisher's history, i.e. the last message).
+LATCHED_RECORD = QoSProfile(history=LATCHED.history, depth=RECORD.depth,
+                            reliability=LATCHED.reliability, durability=LATCHED.durability)
 
 #: Watchdog period [s]: idle detection and the queue-overflow estimate.
 WATCH_PERIOD = 0.05
@@ -143,7 +151,12 @@ def parse_run_config(text: str) -> dict[str, Any]:
     if not text.strip():
         return {}
     try:
-        value = yaml.safe_load(text)
+        # JSON first: YAML 1.1 reads JSON numbers like 6e-05 (no dot) as strings.
+        value = json.loads(text)
+    except ValueError:
+        value = None
+    try:
+        value = yaml.safe_load(text) if value is None else value
     except yaml.YAMLError as exc:
         raise ConfigError(f"run_config is not valid YAML/JSON: {exc}") from None
     if value is None:
@@ -317,7 +330,7 @@ class RecorderNode(QuadNode):
             if full in self.stats or full in self.pending:
                 continue
             if full in KNOWN_TYPES:
-                qos = LATCHED if full in LATCHED_TOPICS else RECORD
+                qos = LATCHED_RECORD if full in LATCHED_TOPICS else RECORD
                 self._subscribe(full, KNOWN_TYPES[full], qos)
             else:
                 self.pending.append(full)
@@ -386,8 +399,8 @@ class RecorderNode(QuadNode):
         graph = dict(self.get_topic_names_and_types())
         for topic in list(self.pending):
             types = graph.get(topic)
-            if not types:
-                continue
+            if not types or self.count_publishers(topic) == 0:
+                continue        # wait for a publisher: its QoS decides the subscription's
             if len(types) > 1:
                 self.get_logger().warning(f"{topic} has several types {types}; recording "
                                           f"{types[0]}")
@@ -454,11 +467,12 @@ class RecorderNode(QuadNode):
         self.writer.close()
         counts = self.writer.counts
         total = sum(counts.values())
-        lines = [f"  {topic}: {n}" for topic, n in counts.items()]
+        lines = [f"bag closed: {self.writer.directory} ({total} messages, {drained} taken "
+                 "after the stop signal)"] + [f"  {topic}: {n}" for topic, n in counts.items()]
         silent = [t for t, s in self.stats.items() if s.count == 0] + self.pending
-        log.info(f"bag closed: {self.writer.directory} ({total} messages, {drained} taken "
-                 "after the stop signal)\n" + "\n".join(lines)
-                 + (f"\n  no message on: {', '.join(silent)}" if silent else ""))
+        if silent:
+            lines.append(f"  no message on: {', '.join(silent)}")
+        log.info("\n".join(lines))
         for stats in self.stats.values():
             stats.peak_tick = max(stats.peak_tick, stats.tick_count)
             gaps = stats.gaps()

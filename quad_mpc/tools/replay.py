@@ -3,7 +3,8 @@
 Usage::
 
     replay BAG [--rate R | --fast] [--clock [HZ]] [--topics T ...] [--remap OLD:=NEW ...]
-               [--start S] [--loop] [--delay S] [--wait-for-subscribers S] [--ros-args ...]
+               [--start S] [--loop] [--delay S] [--wait-for-subscribers S]
+               [--ack-timeout S] [--ros-args ...]
     replay BAG --regression [--tolerance TOL] [--step-timeout S] [--ros-args ...]
 
 Playback publishes every recorded message's CDR bytes unchanged, in the order they are stored
@@ -13,15 +14,18 @@ recorded by rosbag2 with MCAP storage, for any message type installed here (the 
 imported from the recorded type name, ``quad_msgs/msg/QuadState`` -> ``quad_msgs.msg``). Each
 publisher's QoS follows the recorded ``offered_qos_profiles``: reliable unless a publisher was
 best effort, transient local if every publisher was (latched topics such as /quad/reference),
-depth as recorded (default 10).
+depth as recorded (default 10). Nothing is published before the subscribers are discovered
+unless you wait for them (``--wait-for-subscribers``, ``--delay``); at the end replay waits up to
+``--ack-timeout`` seconds for the last messages to be acknowledged.
 
 Regression mode starts a fresh ``mpc_node`` process (resolved like ``ros2 run``) with the
 parameters recorded under ``mpc_node`` in the bag's ``run_config`` metadata, feeds it the
 recorded ``/quad/reference`` and then, in lockstep, every recorded ``/quad/measurement``
 (``/quad/state`` at the control instants for ``estimator_mode: passthrough``), waiting for each
 answer on ``/quad/control``, and compares the answers with the recorded controls of the same
-stamp. Both run in the current ROS environment: nothing else may publish on the controller's
-input topics meanwhile (use another ROS_DOMAIN_ID to be sure).
+stamp. Measurements the recorded controller never answered (no control or status of their
+stamp was recorded) are not fed. Both run in the current ROS environment: nothing else may
+publish on the controller's input topics meanwhile (use another ROS_DOMAIN_ID to be sure).
 
 Exit codes: 0 success (regression: every compared step within ``--tolerance``), 1 regression
 differences (or the fresh controller stopped answering), 2 unusable input (bad options, bag
@@ -49,6 +53,9 @@ import yaml
 EXIT_OK, EXIT_DIFFERENT, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 PROG = "replay"
+
+#: Wall seconds waited after --wait-for-subscribers saw every subscriber.
+SUBSCRIBER_SETTLE = 0.25
 
 
 class _UsageError(Exception):
@@ -118,6 +125,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--loop", action="store_true", help="repeat until interrupted")
     parser.add_argument("--delay", type=_number("delay", nonneg=True), default=0.0,
                         metavar="S", help="wall seconds to wait before the first message")
+    parser.add_argument("--ack-timeout", type=_number("timeout", nonneg=True), default=1.0,
+                        metavar="S", help="at the end, wait up to S seconds in total for the "
+                        "subscribers to acknowledge the last messages (default 1.0)")
     parser.add_argument("--wait-for-subscribers", type=_number("timeout", nonneg=True),
                         default=None, metavar="S",
                         help="wait up to S seconds until every topic has a subscriber")
@@ -281,6 +291,11 @@ class Player:
         if missing:
             print(f"{PROG}: warning: no subscriber after {timeout} s on: "
                   f"{', '.join(missing)}", file=sys.stderr)
+        else:
+            # The publishers see their subscribers; give the subscribers as long to see the
+            # publishers (until then a reliable reader drops the data, and a volatile writer
+            # re-sends it only on its next heartbeat, 3 s by default).
+            self.runtime.sleep(SUBSCRIBER_SETTLE)
 
     def _publish_clock(self, log_ns: int) -> None:
         msg = self._clock_msg()
@@ -323,8 +338,10 @@ class Player:
     def finish(self) -> None:
         from rclpy.duration import Duration
 
+        deadline = time.monotonic() + self.args.ack_timeout
         for pub in self.publishers.values():
-            pub.wait_for_all_acked(Duration(seconds=2.0))
+            left = max(0.0, deadline - time.monotonic())
+            pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
 
 
 def play(reader, args: argparse.Namespace, runtime: _Runtime) -> int:
@@ -405,6 +422,11 @@ class _FreshController:
         return self.popen.returncode
 
 
+def _ns(stamp) -> int:
+    """builtin_interfaces/Time -> integer nanoseconds."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
 def _recorded_parameters(reader) -> dict[str, Any]:
     record = reader.metadata.get("run_config", {})
     if "mpc_node" not in record:
@@ -432,7 +454,7 @@ def regression(reader, args: argparse.Namespace, runtime: _Runtime) -> int:
     from rclpy.serialization import deserialize_message
 
     from quad_mpc.qos import DATA, LATCHED, TOPICS
-    from quad_msgs.msg import ControlInput, Measurement, QuadState, ReferenceTrajectory
+    from quad_msgs.msg import ControlInput, Measurement, MpcStatus, QuadState, ReferenceTrajectory
 
     params = _recorded_parameters(reader)
     if params.get("mode", "lockstep") != "lockstep":
@@ -442,19 +464,24 @@ def regression(reader, args: argparse.Namespace, runtime: _Runtime) -> int:
     input_topic = TOPICS["state"] if passthrough else TOPICS["measurement"]
     input_type = QuadState if passthrough else Measurement
     ref_topic, control_topic = TOPICS["reference"], TOPICS["control"]
+    status_topic = TOPICS["status"]
 
     def stamp_of(data: bytes, cls) -> int:
-        stamp = deserialize_message(data, cls).header.stamp
-        return stamp.sec * 1_000_000_000 + stamp.nanosec
+        return _ns(deserialize_message(data, cls).header.stamp)
 
     # Recorded controls: the first one of each stamp (with its log time).
     recorded: dict[int, tuple[np.ndarray, int]] = {}
     references: list[tuple[int, bytes]] = []
     inputs: list[tuple[int, bytes, int]] = []
-    for message in reader.messages([input_topic, ref_topic, control_topic]):
-        if message.topic == control_topic:
+    recorded_status: dict[int, tuple[str, int]] = {}   # stamp -> (OSQP status, iterations)
+    for message in reader.messages([input_topic, ref_topic, control_topic, status_topic]):
+        if message.topic == status_topic:
+            status = deserialize_message(message.data, MpcStatus)
+            recorded_status.setdefault(_ns(status.header.stamp),
+                                       (status.solver_status, status.iterations))
+        elif message.topic == control_topic:
             msg = deserialize_message(message.data, ControlInput)
-            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            stamp = _ns(msg.header.stamp)
             if stamp not in recorded:
                 recorded[stamp] = (np.array([msg.u1, msg.u2, msg.u3, msg.u4]),
                                    message.log_time_ns)
@@ -463,12 +490,19 @@ def regression(reader, args: argparse.Namespace, runtime: _Runtime) -> int:
         else:
             inputs.append((stamp_of(message.data, input_type), message.data,
                            message.log_time_ns))
-    if passthrough:   # the controller answers only the states of the control instants
-        inputs = [item for item in inputs if item[0] in recorded]
+    # An input with neither a recorded control nor a recorded status of its stamp never
+    # reached the recorded controller (e.g. published before it had matched the simulator):
+    # feeding it would start the fresh one from a different estimate. In passthrough mode
+    # only the states of the control instants are answered at all.
     if not inputs:
         raise _BadInput(f"the bag has no {input_topic} messages to feed the controller")
     if not recorded:
         raise _BadInput(f"the bag has no {control_topic} messages to compare with")
+    answered = set(recorded) | (set() if passthrough else set(recorded_status))
+    skipped = sum(1 for item in inputs if item[0] not in answered)
+    inputs = [item for item in inputs if item[0] in answered]
+    if not inputs:
+        raise _BadInput(f"no recorded {input_topic} message has a recorded answer")
 
     controller = _FreshController(params)
     node = Node("replay_regression")
@@ -477,10 +511,15 @@ def regression(reader, args: argparse.Namespace, runtime: _Runtime) -> int:
     answers: dict[int, np.ndarray] = {}
 
     def on_control(msg: ControlInput) -> None:
-        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        answers.setdefault(stamp, np.array([msg.u1, msg.u2, msg.u3, msg.u4]))
+        answers.setdefault(_ns(msg.header.stamp), np.array([msg.u1, msg.u2, msg.u3, msg.u4]))
 
     sub = node.create_subscription(ControlInput, control_topic, on_control, DATA)
+    fresh_status: dict[int, tuple[str, int]] = {}
+
+    def on_status(msg: MpcStatus) -> None:
+        fresh_status.setdefault(_ns(msg.header.stamp), (msg.solver_status, msg.iterations))
+
+    node.create_subscription(MpcStatus, status_topic, on_status, DATA)
     pub_in = node.create_publisher(input_type, input_topic, DATA)
     pub_ref = node.create_publisher(ReferenceTrajectory, ref_topic, LATCHED)
 
@@ -529,10 +568,17 @@ def regression(reader, args: argparse.Namespace, runtime: _Runtime) -> int:
             if stamp in recorded:
                 diffs.append(np.abs(answers[stamp] - recorded[stamp][0]))
                 compared_stamps.append(stamp)
+        if compared_stamps:     # the last status follows the last control
+            try:
+                spin_until(lambda: compared_stamps[-1] in fresh_status, 0.5, "")
+            except TimeoutError:
+                pass
     finally:
-        controller.stop()
+        # Our subscription goes first: the controller's final safe command then has nobody to
+        # wait for (its on_stop waits for acknowledgements, up to 1 s).
         executor.shutdown()
         node.destroy_node()
+        controller.stop()
 
     if not diffs:
         print(f"{PROG}: no step could be compared", file=sys.stderr)
@@ -543,6 +589,9 @@ def regression(reader, args: argparse.Namespace, runtime: _Runtime) -> int:
     print(f"{PROG}: regression: {len(diffs)} steps compared (fresh mpc_node vs recorded "
           f"{control_topic}), {len(inputs) - len(diffs) - unanswered} inputs without a "
           f"recorded control, {unanswered} unanswered")
+    if skipped and not passthrough:
+        print(f"  {skipped} recorded {input_topic} message(s) not fed: the recorded "
+              "controller never answered them (no control or status with their stamp)")
     print("  max |u_fresh - u_recorded|: " + ", ".join(
         f"u{i + 1} {worst[i]:.3e}" for i in range(4)) + " (N, N, N, N m)")
     if over.size or unanswered:
@@ -550,6 +599,15 @@ def regression(reader, args: argparse.Namespace, runtime: _Runtime) -> int:
                  else "")
         print(f"  DIFFERENT: {over.size} steps exceed the tolerance {args.tolerance:g}"
               f"{first}" + (f"; {unanswered} step(s) unanswered" if unanswered else ""))
+        # Hints: the solver's wall-clock time limit makes results depend on the machine load.
+        both = [s for s in compared_stamps if s in recorded_status and s in fresh_status]
+        iters = sum(recorded_status[s][1] != fresh_status[s][1] for s in both)
+        limited = sum(any("time limit" in status[s][0].lower()
+                          for status in (recorded_status, fresh_status)) for s in both)
+        if both:
+            print(f"  OSQP iterations differ at {iters} of {len(both)} steps; {limited} "
+                  "solves (recorded or fresh) stopped at the solver time limit "
+                  "(mpc.time_limit, wall clock: results then depend on the machine load)")
         return EXIT_DIFFERENT
     kind = "bit-identical" if args.tolerance == 0.0 else f"within {args.tolerance:g}"
     print(f"  OK: every step {kind}")
@@ -561,15 +619,34 @@ def _err(text: str) -> None:
     print(f"{PROG}: {' '.join(str(text).split())}", file=sys.stderr)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    from rclpy.utilities import remove_ros_args
+def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
+    """(replay's own arguments, the ``--ros-args ... [--]`` sections).
 
+    Not ``rclpy.utilities.remove_ros_args``: rcl also takes a bare ``old:=new`` outside
+    ``--ros-args`` as a (deprecated) remap rule, which would swallow ``--remap old:=new``.
+    """
+    own: list[str] = []
+    ros: list[str] = []
+    in_ros = False
+    for arg in argv:
+        if arg == "--ros-args":
+            in_ros = True
+            ros.append(arg)
+        elif in_ros and arg == "--":
+            in_ros = False
+        else:
+            (ros if in_ros else own).append(arg)
+    return own, ros
+
+
+def main(argv: Sequence[str] | None = None) -> int:
     from quad_sim.errors import BagError, QuadError
 
     argv = list(sys.argv[1:] if argv is None else argv)
+    own, ros = split_ros_args(argv)
     parser = build_parser()
     try:
-        args = parser.parse_args(remove_ros_args([PROG, *argv])[1:])
+        args = parser.parse_args(own)
         if args.tolerance < 0.0:
             parser.error(f"--tolerance must be >= 0, got {args.tolerance:g}")
     except _UsageError as exc:
@@ -578,7 +655,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     runtime = None
     try:
         reader = _read_bag(args.bag)
-        runtime = _Runtime([PROG, *argv])
+        runtime = _Runtime([PROG, *ros])
         if args.regression:
             return regression(reader, args, runtime)
         return play(reader, args, runtime)

@@ -6,6 +6,7 @@ Loop order (as everywhere in the project): at t_k measure, ``est.update(u_prev, 
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -36,6 +37,9 @@ def simulate(name, reference, duration, x0=None, disturbance=PAPER_DISTURBANCE,
     """Run the closed loop; returns times, true states, inputs and the MPC results."""
     cfg = CONFIGS[name]
     mpc = MpcConfig.from_mapping(cfg["mpc"])
+    # Outcomes, not speed, are tested: a generous time limit keeps a loaded machine from
+    # turning solves into fallbacks (bench/bench_controller.py measures the speed).
+    mpc = dataclasses.replace(mpc, time_limit=0.9 * mpc.Ts)
     est_cfg = EstimatorConfig.from_mapping({**cfg["estimator"], **(estimator or {})})
     model = hover_model(PARAMS, mpc.Ts)
     ctrl = MpcController(model, mpc, PARAMS)

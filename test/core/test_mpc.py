@@ -64,7 +64,11 @@ class Jump(Hold):
         return s
 
 
-def controller(cfg, ts=None):
+def controller(cfg, ts=None, generous_time_limit=True):
+    """An MPC for cfg. Tests are about outcomes, not speed: unless told otherwise the OSQP time
+    limit is raised to 0.9 Ts, so a loaded test machine cannot turn a solve into a fallback."""
+    if generous_time_limit:
+        cfg = dataclasses.replace(cfg, time_limit=max(cfg.time_limit, 0.9 * cfg.Ts))
     model = hover_model(PARAMS, cfg.Ts if ts is None else ts)
     return MpcController(model, cfg, PARAMS)
 
@@ -88,6 +92,7 @@ def test_config_files_load_and_default_is_fast():
     ({"output_weights": [1.0, -1.0, 1.0, 1.0]}, "output_weights"),
     ({"output_weights": [0.0, 0.0, 0.0, 0.0]}, "at least one"),
     ({"input_weights": [1.0, 1.0]}, "input_weights must have 4"),
+    ({"velocity_weights": [1.0, 1.0]}, "velocity_weights must have 3"),
     ({"input_weights": [0.0] * 4, "input_rate_weights": [0.0, 1.0, 1.0, 1.0]}, "u1 needs"),
     ({"soft_limits": {"roll": [-1, 1]}}, "unknown state"),
     ({"soft_limits": {"phi": [1, -1]}}, "lower < upper"),
@@ -155,8 +160,8 @@ def closed_form(cfg, x0, u_prev, r, w=np.zeros(12), terminal_p=None):
     model = hover_model(PARAMS, cfg.Ts)
     ad, bd, c = model.Ad, model.Bd, model.C_track
     n, m, N, M = 12, 4, cfg.N, cfg.M
-    wy, wu, wdu = (np.array(cfg.output_weights), np.array(cfg.input_weights),
-                   np.array(cfg.input_rate_weights))
+    wy, wu, wdu, wv = (np.array(cfg.output_weights), np.array(cfg.input_weights),
+                       np.array(cfg.input_rate_weights), np.array(cfg.velocity_weights))
     dx0 = x0 - model.x_op
     dr = r - model.C_track @ model.x_op
     # Steady state for the reference and the disturbance (input weight/terminal centre).
@@ -184,6 +189,10 @@ def closed_form(cfg, x0, u_prev, r, w=np.zeros(12), terminal_p=None):
     cy = np.kron(np.eye(N), np.diag(wy) @ c)
     rows.append(cy @ gs)
     rhs.append(np.kron(np.ones(N), wy * dr) - cy @ free)
+    cv = np.zeros((3, n))
+    cv[:, 3:6] = np.diag(wv)                           # velocity error, reference velocity 0
+    rows.append(np.kron(np.eye(N), cv) @ gs)
+    rhs.append(-np.kron(np.eye(N), cv) @ free)
     rows.append(np.kron(np.eye(N), np.diag(wu)) @ s)
     rhs.append(np.kron(np.ones(N), wu * u_s))
     d = np.eye(M * m) - np.eye(M * m, k=-m)
@@ -211,8 +220,9 @@ def augmented_riccati(cfg):
     n, m = 12, 4
     a = np.block([[model.Ad, model.Bd], [np.zeros((m, n)), np.eye(m)]])
     b = np.vstack([model.Bd, np.eye(m)])
-    q = scipy.linalg.block_diag(model.C_track.T @ np.diag(np.square(cfg.output_weights))
-                                @ model.C_track, np.diag(np.square(cfg.input_weights)))
+    q_x = model.C_track.T @ np.diag(np.square(cfg.output_weights)) @ model.C_track
+    q_x[3:6, 3:6] += np.diag(np.square(cfg.velocity_weights))
+    q = scipy.linalg.block_diag(q_x, np.diag(np.square(cfg.input_weights)))
     r = np.diag(np.square(cfg.input_rate_weights))
     p = scipy.linalg.solve_discrete_are(a, b, q, r)
     k = np.linalg.solve(r + b.T @ p @ b, b.T @ p @ a)
@@ -224,10 +234,12 @@ U_PREV = np.array([6.5, 0.01, -0.02, 0.001])
 R_TRACK = np.array([0.5, 0.1, 0.2, 0.1])          # x, y, z, yaw
 
 
-@pytest.mark.parametrize("n,m,kind", [(10, 10, "none"), (12, 4, "input"), (8, 1, "none")])
-def test_unconstrained_mpc_equals_closed_form(n, m, kind):
+@pytest.mark.parametrize("n,m,kind,wv", [(10, 10, "none", 0.0), (12, 4, "input", 0.0),
+                                         (8, 1, "none", 0.0), (10, 10, "input", 0.7)])
+def test_unconstrained_mpc_equals_closed_form(n, m, kind, wv):
     cfg = dataclasses.replace(PAPER, N=n, M=m, input_weights=(0.2, 0.5, 0.5, 1.0),
-                              input_rate_weights=(0.3, 2.0, 2.0, 3.0), **EXACT)
+                              input_rate_weights=(0.3, 2.0, 2.0, 3.0),
+                              velocity_weights=(wv, wv, 2 * wv), **EXACT)
     ctrl = controller(cfg)
     ctrl._u_prev = U_PREV.copy()        # the rate penalty's previous input
     d = np.array([0.05, 0.01, -0.01, 0.002]) if kind == "input" else np.zeros(0)
@@ -251,7 +263,8 @@ def test_unconstrained_mpc_equals_closed_form(n, m, kind):
 def test_terminal_cost_makes_the_first_move_the_infinite_horizon_lqr():
     cfg = dataclasses.replace(PAPER, N=5, M=5, terminal_cost=True,
                               input_weights=(0.2, 0.5, 0.5, 1.0),
-                              input_rate_weights=(0.3, 2.0, 2.0, 3.0), **EXACT)
+                              input_rate_weights=(0.3, 2.0, 2.0, 3.0),
+                              velocity_weights=(0.5, 0.5, 1.0), **EXACT)
     p, q, k = augmented_riccati(cfg)
     ctrl = controller(cfg)
     ctrl._u_prev = U_PREV.copy()
@@ -364,6 +377,7 @@ def test_aggressive_step_keeps_inputs_inside_the_bounds(cfg, target, steps):
     assert np.all(plans >= LOWER - tol) and np.all(plans <= UPPER + tol)
     assert not any(res.clipped for _, res in log)
     assert all(res.status in (MpcStatus.OK, MpcStatus.INACCURATE) for _, res in log)
+    assert all(math.isfinite(res.cost) for _, res in log)
     if target[2] == -200.0:
         # The bound is really active, so the test means something.
         assert np.isclose(u[:, 0].max(), UPPER[0], atol=1e-2)
@@ -448,8 +462,8 @@ def test_fallback_ladder_shifted_plan_then_lqr_then_recovery():
 
 
 def test_time_limit_is_reported_and_falls_back():
-    cfg = dataclasses.replace(FAST, time_limit=1e-7)
-    res = controller(cfg).update(0.0, np.zeros(12), Hold((3.0, 2.0, -5.0)))
+    ctrl = controller(dataclasses.replace(FAST, time_limit=1e-7), generous_time_limit=False)
+    res = ctrl.update(0.0, np.zeros(12), Hold((3.0, 2.0, -5.0)))
     assert res.status == MpcStatus.FALLBACK_LQR
     assert "time limit" in res.solver_status
     with pytest.raises(ConfigError):

@@ -56,10 +56,7 @@ def test_paper_configuration_tracks_under_five_percent(traj, dist):
     for ax in "xyz":
         if tp[ax]["nrmse_range_pct"] is not None:
             assert tp[ax]["nrmse_range_pct"] < 5.0, (traj, dist, ax, tp[ax])
-        # Better on every axis, except that an axis both configurations hold to within 1 cm
-        # counts as a tie: z of the helices, where fast is 4-6 mm and paper 3-5 mm (an open
-        # tuning item, see the issue notes).
-        assert tf[ax]["rmse"] < max(tp[ax]["rmse"], 1e-2), (traj, dist, ax, tf[ax], tp[ax])
+        assert tf[ax]["rmse"] < tp[ax]["rmse"], (traj, dist, ax, tf[ax], tp[ax])
     assert tf["xyz"]["rmse"] < tp["xyz"]["rmse"], (traj, dist, tf["xyz"], tp["xyz"])
 
 

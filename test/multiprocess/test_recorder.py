@@ -4,6 +4,7 @@ bag, topics of unknown type are discovered, drops are detected from stamp gaps."
 
 from __future__ import annotations
 
+import contextlib
 import json
 import signal
 import time
@@ -41,6 +42,18 @@ def recorder(directory: Path, **params) -> Proc:
                                   params_file(directory, "recorder", params)])
 
 
+def wait_for_graph(node, subscribers: dict[str, set[str]], timeout: float = 30.0) -> None:
+    """Wait until every topic has subscriptions from (at least) the named nodes, so that a
+    run starts only once the recorder and the controller listen (not just anybody)."""
+    def ready() -> bool:
+        return all(names <= {i.node_name for i in node.get_subscriptions_info_by_topic(t)}
+                   for t, names in subscribers.items())
+    deadline = time.monotonic() + timeout
+    while not ready():
+        assert time.monotonic() < deadline, f"graph not ready: {subscribers}"
+        time.sleep(0.05)
+
+
 def stop_timed(proc: Proc, sig: int) -> tuple[int, float]:
     t0 = time.monotonic()
     code = proc.stop(sig, timeout=10)
@@ -62,8 +75,16 @@ def run(tmp_path_factory):
     try:
         procs.append(Proc("mpc_node", ["--ros-args", "--params-file",
                                        params_file(d, "mpc", mpc_params)]))
+        with ros_context() as ctx:
+            probe = Node("test_graph_probe", context=ctx)
+            try:
+                wait_for_graph(probe, {"/quad/measurement": {"mpc_node", "recorder_node"},
+                                       "/quad/state": {"recorder_node"},
+                                       "/quad/control": {"recorder_node"}})
+            finally:
+                probe.destroy_node()
         sim = Proc("sim_node", ["--ros-args", "-p", f"duration:={DURATION}",
-                                "-p", "min_state_subscribers:=1", "-p", "start_delay:=0.5"])
+                                "-p", "min_state_subscribers:=1", "-p", "start_delay:=1.0"])
         procs.append(sim)
         codes = {"sim_node": sim.wait(60)}
         codes["mpc_node"] = procs[1].stop(signal.SIGINT)
@@ -79,6 +100,7 @@ def run(tmp_path_factory):
 def test_every_node_exits_cleanly_and_the_recorder_within_2s(run):
     assert run["codes"] == {"sim_node": 0, "mpc_node": 0, "recorder_node": 0}, run["logs"]
     assert run["stop_time"] < 2.5, run["stop_time"]
+    print(f"recorder: SIGINT to exit {run['stop_time']:.3f} s")
     for log in run["logs"].values():
         assert "Traceback" not in log
 
@@ -167,18 +189,30 @@ def test_recorder_logs_counts_and_no_drop_warning(run):
 
 
 # ------------------------------------------------------------------------ other endings
-def _publisher(ctx):
-    node = Node("test_recorder_pub", context=ctx)
-    return node, node.create_publisher(QuadState, "/quad/state", DATA)
+@contextlib.contextmanager
+def publisher_node(extra_topics=()):
+    """A test-process node publishing /quad/state (and ``extra_topics`` as std_msgs/String),
+    destroyed even when the test fails (a leaked subscriber or publisher would confuse the
+    next test's graph checks)."""
+    with ros_context() as ctx:
+        node = Node("test_recorder_pub", context=ctx)
+        try:
+            pubs = [node.create_publisher(QuadState, "/quad/state", DATA)]
+            pubs += [node.create_publisher(String, t, DATA) for t in extra_topics]
+            yield node, pubs
+        finally:
+            node.destroy_node()
 
 
-def _wait_for(predicate, timeout: float) -> bool:
+def recorder_listens(node, topics, timeout: float = 20.0) -> bool:
+    """True once recorder_node (not just anybody) subscribes to every topic."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        if predicate():
+        if all("recorder_node" in {i.node_name for i in node.get_subscriptions_info_by_topic(t)}
+               for t in topics):
             return True
         time.sleep(0.02)
-    return predicate()
+    return False
 
 
 def test_sigterm_closes_the_bag_discovers_types_and_reports_stamp_gaps(tmp_path):
@@ -186,11 +220,11 @@ def test_sigterm_closes_the_bag_discovers_types_and_reports_stamp_gaps(tmp_path)
     bag = tmp_path / "bag"
     stamps = [k * 10**7 for k in range(60) if k != 30]      # one state "lost" at k = 30
     with recorder(tmp_path, output_dir=str(bag), topics=["/quad/state", "/test/chatter"],
-                  discovery_period=0.1) as rec, ros_context() as ctx:
-        node, pub = _publisher(ctx)
-        chatter = node.create_publisher(String, "/test/chatter", DATA)
+                  discovery_period=0.1) as rec, publisher_node(["/test/chatter"]) as (node, pubs):
+        pub, chatter = pubs
+        assert recorder_listens(node, ["/quad/state", "/test/chatter"]), rec.output()
         assert _wait_for(lambda: pub.get_subscription_count() and
-                         chatter.get_subscription_count(), 20.0), rec.output()
+                         chatter.get_subscription_count(), 20.0)
         for i, stamp in enumerate(stamps):
             pub.publish(cv.state_to_msg(np.full(12, i * 0.1), stamp))
             if i % 6 == 0:
@@ -199,7 +233,6 @@ def test_sigterm_closes_the_bag_discovers_types_and_reports_stamp_gaps(tmp_path)
         assert chatter.wait_for_all_acked(Duration(seconds=5.0))
         code, elapsed = stop_timed(rec, signal.SIGTERM)
         out, err = rec.output()
-        node.destroy_node()
     assert code == 0 and elapsed < 2.5, err
     assert "Traceback" not in out + err
     reader = BagReader(bag)
@@ -215,19 +248,27 @@ def test_sigterm_closes_the_bag_discovers_types_and_reports_stamp_gaps(tmp_path)
     assert (bag / "metadata.yaml").is_file()
 
 
+def _wait_for(predicate, timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.02)
+    return bool(predicate())
+
+
 def test_sigkill_leaves_a_bag_readable_up_to_the_last_flushed_chunk(tmp_path):
     bag = tmp_path / "bag"
     n = 80
     with recorder(tmp_path, output_dir=str(bag), topics=["/quad/state"], flush_period=0.1,
-                  run_config="seed: 3") as rec, ros_context() as ctx:
-        node, pub = _publisher(ctx)
-        assert _wait_for(lambda: pub.get_subscription_count(), 20.0), rec.output()
+                  run_config="seed: 3") as rec, publisher_node() as (node, (pub,)):
+        assert recorder_listens(node, ["/quad/state"]), rec.output()
+        assert _wait_for(pub.get_subscription_count, 20.0)
         for k in range(n):
             pub.publish(cv.state_to_msg(np.zeros(12), k * 10**7))
         assert pub.wait_for_all_acked(Duration(seconds=5.0))
         time.sleep(0.6)     # several flush periods: every message is in a written chunk
         code = rec.stop(signal.SIGKILL)
-        node.destroy_node()
     assert code == -signal.SIGKILL
     assert not (bag / "metadata.yaml").exists()
     reader = BagReader(bag)
@@ -243,16 +284,15 @@ def test_sigkill_leaves_a_bag_readable_up_to_the_last_flushed_chunk(tmp_path):
 def test_stop_after_idle_ends_the_recording_by_itself(tmp_path):
     bag = tmp_path / "bag"
     with recorder(tmp_path, output_dir=str(bag), topics=["/quad/state"],
-                  stop_after_idle=0.5) as rec, ros_context() as ctx:
-        node, pub = _publisher(ctx)
-        assert _wait_for(lambda: pub.get_subscription_count(), 20.0), rec.output()
+                  stop_after_idle=0.5) as rec, publisher_node() as (node, (pub,)):
+        assert recorder_listens(node, ["/quad/state"]), rec.output()
+        assert _wait_for(pub.get_subscription_count, 20.0)
         time.sleep(0.8)                     # idle before the first message does not count
         assert rec.popen.poll() is None
         for k in range(10):
             pub.publish(cv.state_to_msg(np.zeros(12), k * 10**7))
         code = rec.wait(15)
         out, err = rec.output()
-        node.destroy_node()
     assert code == 0, err
     assert "no message for 0.5 s: stopping" in out + err
     reader = BagReader(bag)
