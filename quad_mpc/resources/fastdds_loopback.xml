@@ -13,6 +13,10 @@
       <transport_descriptor>
         <transport_id>quad_mpc_udp_loopback</transport_id>
         <type>UDPv4</type>
+        <!-- lo has no MULTICAST flag, so discovery on loopback runs over unicast to the
+             well-known ports of participant ids 0..range-1. Fast DDS's default range (4) leaves
+             pairs of higher-id participants (a run has 4-6) unable to find each other. -->
+        <maxInitialPeersRange>32</maxInitialPeersRange>
         <interfaceWhiteList><address>127.0.0.1</address></interfaceWhiteList>
       </transport_descriptor>
       <transport_descriptor>
@@ -27,6 +31,20 @@
           <transport_id>quad_mpc_shm</transport_id>
         </userTransports>
         <useBuiltinTransports>false</useBuiltinTransports>
+        <builtin>
+          <discovery_config>
+            <!-- Nodes of a run start within ~1 s of each other and a lockstep run can last
+                 only a few seconds: announce more often than Fast DDS's default (5 initial
+                 announcements, then every 3 s), so a pair that missed each other's first
+                 announcements still meets within ~0.5 s. -->
+            <leaseDuration><sec>10</sec></leaseDuration>
+            <leaseAnnouncement><sec>0</sec><nanosec>500000000</nanosec></leaseAnnouncement>
+            <initialAnnouncements>
+              <count>10</count>
+              <period><sec>0</sec><nanosec>100000000</nanosec></period>
+            </initialAnnouncements>
+          </discovery_config>
+        </builtin>
       </rtps>
     </participant>
     <!-- Reliable writers announce their state every 100 ms instead of Fast DDS's default 3 s,
