@@ -49,7 +49,7 @@ def run(scenario: Scenario) -> RunResult:
     """Fly ``scenario`` in process; returns the recorded arrays."""
     cfg = scenario.mpc_config()
     pipeline = ControlPipeline(scenario.vehicle, cfg, scenario.estimator_config(),
-                               scenario.sensor_indices)
+                               scenario.sensor_indices, deterministic=True)
     plant = scenario.build_plant()
     sensor = scenario.build_sensor()
     reference = scenario.build_reference()

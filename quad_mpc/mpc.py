@@ -659,6 +659,15 @@ class MpcController:
         except ValueError as exc:
             raise ConfigError(f"bad OSQP setting: {exc}") from None
 
+    def set_deterministic(self, on: bool = True) -> None:
+        """Bound each solve by ``max_iter`` only, not by the wall-clock ``time_limit``.
+
+        A wall-clock limit makes the result depend on machine load, so lockstep and
+        in-process runs (which must agree bit for bit) use this; real-time control keeps the
+        configured ``time_limit``.
+        """
+        self._solver.update_settings(time_limit=1e10 if on else self.config.time_limit)
+
     def _references(self, t: float, x_hat: np.ndarray, reference: Any, origin: np.ndarray
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """References at t + i Ts, i = 1..N.

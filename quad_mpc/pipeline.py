@@ -45,6 +45,8 @@ class ControlPipeline:
         State indices in each measurement (``"passthrough"`` needs all 12).
     mode : {"kalman", "passthrough"}
         ``passthrough`` uses the measured full state directly (comparison baseline).
+    deterministic : bool
+        Bound solves by ``max_iter`` only (no wall-clock ``time_limit``): lockstep runs.
 
     Notes
     -----
@@ -53,7 +55,8 @@ class ControlPipeline:
     """
 
     def __init__(self, vehicle: VehicleParams, mpc: MpcConfig, estimator: EstimatorConfig,
-                 measured: Sequence[int] = (0, 1, 2, 6, 7, 8), mode: str = "kalman") -> None:
+                 measured: Sequence[int] = (0, 1, 2, 6, 7, 8), mode: str = "kalman",
+                 deterministic: bool = False) -> None:
         if mode not in ESTIMATOR_MODES:
             raise ConfigError(f"estimator mode must be one of {ESTIMATOR_MODES}, got {mode!r}")
         measured = tuple(int(i) for i in measured)
@@ -68,6 +71,8 @@ class ControlPipeline:
         self.estimator = (KalmanEstimator(self.model, estimator) if mode == "kalman"
                           else PassThroughEstimator(self.model))
         self.controller = MpcController(self.model, mpc, vehicle)
+        # Lockstep / in-process: no wall-clock time limit, so results do not depend on load.
+        self.controller.set_deterministic(deterministic)
         self.hover = hover_input(vehicle)
         self.reset()
 

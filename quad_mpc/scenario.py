@@ -279,7 +279,7 @@ class Scenario:
         from quad_mpc.pipeline import ControlPipeline
 
         return ControlPipeline(self.vehicle, self.mpc_config(), self.estimator_config(),
-                               self.sensor_indices)
+                               self.sensor_indices, deterministic=True)
 
     # ------------------------------------------------------------------ export
     def to_mapping(self) -> dict:

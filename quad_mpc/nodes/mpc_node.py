@@ -12,7 +12,8 @@ lockstep (default)
     Every measurement is answered at once with the control for its stamp. With
     ``wait_for_reference`` the answer to a measurement that arrives before any reference is
     deferred until the reference arrives (at most ``reference_wait_timeout`` wall seconds),
-    which makes a run's first steps deterministic.
+    which makes a run's first steps deterministic. Solves are bounded by ``mpc.max_iter``
+    only (no wall-clock ``mpc.time_limit``), so results do not depend on machine load.
 realtime
     A timer at 1/Ts (node clock) controls from the latest measurement. Safe behaviours: a
     measurement older than ``state_timeout`` -> level attitude with hover thrust (MODE_STALE_STATE);
@@ -172,7 +173,8 @@ class MpcNode(QuadNode):
         return ControlPipeline(self.vehicle, MpcConfig.from_mapping(mpc_values),
                                EstimatorConfig.from_mapping(est_values),
                                tuple(range(12)) if self.est_mode == "passthrough"
-                               else self.measured, self.est_mode)
+                               else self.measured, self.est_mode,
+                               deterministic=self.mode == "lockstep")
 
     def _on_set_parameters(self, params) -> SetParametersResult:
         mpc_values, est_values = dict(self.mpc_values), dict(self.est_values)
