@@ -2,33 +2,11 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 4030564021
+    nanoseconds: 1946398308
   starting_time:
-    nanoseconds_since_epoch: 1797173469699404634
-  message_count: 6697
+    nanoseconds_since_epoch: 1797177467402037533
+  message_count: 6688
   topics_with_message_count:
-  - topic_metadata:
-      name: /quad/reference
-      type: quad_msgs/msg/ReferenceTrajectory
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 1
-        reliability: reliable
-        durability: transient_local
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_43c676bcb39a9c7b719af867fbfa769d4e2de0d736b4896e8a84357e8ec26c7e
-    message_count: 1
   - topic_metadata:
       name: /quad/reference_path
       type: nav_msgs/msg/Path
@@ -50,6 +28,28 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_1957a5bb3cee5da65c4e52e52b65a93df227efce4c20f8458b36e73066ca334b
+    message_count: 1
+  - topic_metadata:
+      name: /quad/reference
+      type: quad_msgs/msg/ReferenceTrajectory
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: transient_local
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_43c676bcb39a9c7b719af867fbfa769d4e2de0d736b4896e8a84357e8ec26c7e
     message_count: 1
   - topic_metadata:
       name: /clock
@@ -182,7 +182,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_acaea64b7f947de25ebff9e2abbe9caa2e145c45a6d5a2b1b43f7164e53542e6
-    message_count: 81
+    message_count: 80
   - topic_metadata:
       name: /quad/mpc/predicted_path
       type: nav_msgs/msg/Path
@@ -226,7 +226,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-    message_count: 370
+    message_count: 362
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -234,10 +234,10 @@ rosbag2_bagfile_information:
   files:
   - path: sample_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797173469699404634
+      nanoseconds_since_epoch: 1797177467402037533
     duration:
-      nanoseconds: 4030564021
-    message_count: 6697
+      nanoseconds: 1946398308
+    message_count: 6688
   custom_data:
     mcap_chunk_compression: zstd
   ros_distro: jazzy
