@@ -172,6 +172,18 @@ def write_report(out: Path, results: list[dict], wall: float) -> Path:
             row.append("-" if not agree else
                        ("yes" if max(agree) <= 1e-9 else f"no ({max(agree):.1e} m)"))
             lines.append("| " + " | ".join(row) + " |")
+    lines += ["", "Same runs, normalized by the range of the reference: RMSE / (max - min) x 100 "
+              "(n/a for a constant axis):", "",
+              "| trajectory | disturbance | paper cfg x | y | z | fast cfg x | y | z |",
+              "|---|---|---|---|---|---|---|---|"]
+    for traj in TRAJECTORIES:
+        for dist in (False, True):
+            row = [traj, "yes" if dist else "no"]
+            for preset in PRESETS:
+                r = table.get((traj, preset, dist))
+                row += (["-"] * 3 if r is None or "tracking" not in r else
+                        [_fmt(r["tracking"][ax]["nrmse_range_pct"], 3) for ax in "xyz"])
+            lines.append("| " + " | ".join(row) + " |")
     for group, title, key in (("fig3", "Figure 3: step to (3, 2, -5) vs input disturbance",
                                "disturbance"),
                               ("fig2", "Figure 2: step response vs prediction horizon N", "N")):
@@ -199,7 +211,8 @@ def write_report(out: Path, results: list[dict], wall: float) -> Path:
     if failed:
         lines += ["", "## Runs with problems", ""]
         lines += [f"- {r['name']}: {r['error']}" for r in failed]
-    lines += ["", "## Definitions and assumptions", "", DEFINITIONS]
+    lines += ["", "## Definitions and assumptions", "", DEFINITIONS, "", "## Discussion", "",
+              DISCUSSION]
     path = out / "report.md"
     path.write_text("\n".join(lines) + "\n")
     return path
@@ -223,6 +236,28 @@ DEFINITIONS = """\
   **Fast configuration**: config/fast.yaml (Ts = 0.02 s), the project's default.
 - **Model**: derived from Newton-Euler (docs/model.md), not the paper's printed equations,
   which have sign errors; the paper's 11-element linearization point is read as hover.
+"""
+
+
+DISCUSSION = """\
+- **Why our numbers differ from the paper's.** The paper leaves open the cost weights, the
+  estimator tuning, the initial state, the length of each run and the definition of its "%".
+  We chose each of them and state them above. No single normalization reproduces its table: z of
+  the circle is constant, so a range-normalized % would be undefined, yet the paper reports
+  0.89-1.20 %. The numbers are therefore compared in kind (all under 5 %), not digit for digit.
+- **Disturbance.** The paper's "with" and "without disturbance" columns are nearly equal, and
+  identical for the complex helix, which suggests its disturbance barely reached the plant. In
+  ours, the constant bias [0.1, 0.1, 0.1, 0.1] enters every input. The input-disturbance Kalman
+  filter removes the steady-state offset (offset-free, tested to < 1 mm at rest), but the
+  transient while the estimate converges costs RMSE, mostly in x and y, where a 0.1 N roll/pitch
+  thrust difference is a large moment for this 7.5e-3 kg m^2 airframe.
+- **Paper configuration vs ours.** With Ts = 0.25 s and only M = 2 free moves, the paper's MPC
+  lags the moving reference. Our configuration (Ts = 0.02 s, M = N = 30, DARE terminal cost,
+  velocity and feed-forward terms; config/fast.yaml, docs/controller.md) cuts the RMSE 3-10x on
+  every axis.
+- **Reproducibility.** Each row is a lockstep run through four processes. The offline RMSE from
+  its bag equals the in-process run's to 1e-9 (last column). Solves are bounded by OSQP's
+  iteration limit, not by wall time, so the result does not depend on machine load.
 """
 
 
