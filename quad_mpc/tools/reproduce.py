@@ -145,8 +145,8 @@ def write_report(out: Path, results: list[dict], wall: float) -> Path:
              "lockstep), analysed offline from its bag; the in-process column is the ROS-free "
              "path with the same core objects.", "",
              "## Table 2: normalized RMSE per axis [%]", "",
-             "Our normalization: RMSE / RMS(reference) (the paper does not define its %; "
-             "RMSE / range(reference) is in report.json, n/a for a constant axis).", "",
+             "Normalization: RMSE / RMS(reference); the paper does not define its %, "
+             "RMSE / range(reference) follows below.", "",
              "| trajectory | disturbance | paper x | paper y | paper z | ours (paper cfg) x | y "
              "| z | ours (fast cfg) x | y | z | RMSE x/y/z [m] paper cfg | fast cfg | "
              "ROS = in-process |",
@@ -222,8 +222,8 @@ DEFINITIONS = """\
 - **RMSE** per axis: sqrt(mean((p - r)^2)) over every /quad/state sample of the run (10 ms grid,
   t = 0 .. n Ts), with the reference r evaluated at each state's stamp from the published
   /quad/reference (linear interpolation on its 10 ms grid, exact at grid points).
-- **Normalized RMSE**: RMSE / RMS(reference) x 100 (column values); RMSE / (max - min of the
-  reference) x 100 is in report.json (n/a for a constant axis, e.g. z of the circle). The paper
+- **Normalized RMSE**: RMSE / RMS(reference) x 100 (first table) and RMSE / (max - min of the
+  reference) x 100 (second table; n/a for a constant axis, e.g. z of the circle). The paper
   reports "RMSE (%)" without a definition, so its numbers are not directly comparable.
 - **Initial state**: at rest on the first point of the trajectory (the paper gives none);
   the step starts at rest at the origin.
