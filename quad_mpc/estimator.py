@@ -29,6 +29,7 @@ import scipy.linalg
 from quad_mpc.linearization import (DISTURBANCE_MODELS, LinearModel, disturbance_matrices,
                                     disturbance_size)
 from quad_sim.errors import ConfigError, ModelValidityError
+from quad_sim.params import dataclass_from_mapping
 from quad_sim.state import NU, NX, PSI, STATE_NAMES
 
 
@@ -104,15 +105,7 @@ class EstimatorConfig:
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any] | None) -> "EstimatorConfig":
         """Build from a dict (e.g. the YAML ``estimator:`` section); unknown keys are an error."""
-        if data is None:
-            return cls()
-        if not isinstance(data, Mapping):
-            raise ConfigError(f"estimator config must be a mapping, got {type(data).__name__}")
-        allowed = [f.name for f in dataclasses.fields(cls)]
-        unknown = sorted(set(data) - set(allowed))
-        if unknown:
-            raise ConfigError(f"unknown estimator setting(s) {unknown}; allowed: {allowed}")
-        return cls(**dict(data))
+        return dataclass_from_mapping(cls, data, "estimator config", "estimator setting")
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict (lists for tuples), suitable for YAML."""

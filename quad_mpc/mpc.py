@@ -50,7 +50,7 @@ from quad_mpc.linearization import (LinearModel, disturbance_matrices, disturban
                                     mixer_inverse_matrix)
 from quad_sim.dynamics import continuous_dynamics
 from quad_sim.errors import ConfigError, SolverError
-from quad_sim.params import VehicleParams
+from quad_sim.params import VehicleParams, dataclass_from_mapping
 from quad_sim.state import NU, NX, PSI, STATE_NAMES
 
 _INF = math.inf
@@ -260,15 +260,7 @@ class MpcConfig:
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any] | None) -> "MpcConfig":
         """Build from a dict (e.g. the YAML ``mpc:`` section); unknown keys are an error."""
-        if data is None:
-            return cls()
-        if not isinstance(data, Mapping):
-            raise ConfigError(f"mpc config must be a mapping, got {type(data).__name__}")
-        allowed = [f.name for f in dataclasses.fields(cls)]
-        unknown = sorted(set(data) - set(allowed))
-        if unknown:
-            raise ConfigError(f"unknown mpc setting(s) {unknown}; allowed: {allowed}")
-        return cls(**dict(data))
+        return dataclass_from_mapping(cls, data, "mpc config", "mpc setting")
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict, suitable for YAML (soft limits as {name: [lo, hi]}, inf as null)."""

@@ -37,6 +37,25 @@ def _check_triple(name: str, value: Any, allow_zero: bool = False) -> tuple[floa
     return tuple(_check_positive(f"{name}[{i}]", v, allow_zero) for i, v in enumerate(seq))
 
 
+def dataclass_from_mapping(cls: type, data: Mapping[str, Any] | None, what: str,
+                           item: str) -> Any:
+    """Build the dataclass ``cls`` from a mapping (e.g. a YAML section), strictly.
+
+    ``None`` gives the defaults; a non-mapping or unknown keys raise :class:`ConfigError`
+    naming ``what`` (e.g. "mpc config") and listing the allowed keys; the values themselves are
+    validated by ``cls.__post_init__``.
+    """
+    if data is None:
+        return cls()
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{what} must be a mapping, got {type(data).__name__}")
+    allowed = [f.name for f in dataclasses.fields(cls)]
+    unknown = sorted(set(data) - set(allowed))
+    if unknown:
+        raise ConfigError(f"unknown {item}(s) {unknown}; allowed: {allowed}")
+    return cls(**dict(data))
+
+
 @dataclass(frozen=True)
 class VehicleParams:
     """Physical parameters of a '+' quadcopter (paper Table 1 by default).

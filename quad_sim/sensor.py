@@ -32,6 +32,7 @@ import numpy as np
 
 from quad_sim.disturbances import GaussianStream
 from quad_sim.errors import ConfigError, ModelValidityError
+from quad_sim.params import dataclass_from_mapping
 from quad_sim.plant import as_float_list, wrap_angle
 from quad_sim.state import NX, PHI, PSI
 
@@ -109,15 +110,7 @@ class SensorConfig:
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any] | None) -> "SensorConfig":
         """Build from a mapping (e.g. a YAML ``sensor:`` section); unknown keys are an error."""
-        if data is None:
-            return cls()
-        if not isinstance(data, Mapping):
-            raise ConfigError(f"sensor spec must be a mapping, got {type(data).__name__}")
-        names = [f.name for f in dataclasses.fields(cls)]
-        unknown = sorted(set(data) - set(names))
-        if unknown:
-            raise ConfigError(f"unknown sensor key(s) {unknown}; allowed: {names}")
-        return cls(**dict(data))
+        return dataclass_from_mapping(cls, data, "sensor spec", "sensor key")
 
 
 class Sensor:
