@@ -23,7 +23,6 @@ Scenario YAML schema (:meth:`SensorConfig.from_mapping` / :meth:`Sensor.from_map
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
