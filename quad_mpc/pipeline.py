@@ -21,6 +21,10 @@ from quad_sim.state import NX
 
 ESTIMATOR_MODES = ("kalman", "passthrough")
 
+#: Largest accepted measurement magnitude (m, rad, ...): far beyond any valid flight state, far
+#: below float overflow.
+MEASUREMENT_LIMIT = 1.0e6
+
 
 @dataclass(frozen=True)
 class StepOutput:
@@ -101,10 +105,20 @@ class ControlPipeline:
         ConfigError
             Malformed or non-finite y (the pipeline's state is left unchanged).
         """
-        y = np.asarray(y, dtype=float)
+        try:
+            y = np.asarray(y, dtype=float)
+        except (TypeError, ValueError, OverflowError):
+            raise ConfigError(f"measurement must be {len(self.measured)} numbers, got "
+                              f"{type(y).__name__}") from None
         if y.shape != (len(self.measured),) or not np.all(np.isfinite(y)):
             raise ConfigError(f"measurement must be {len(self.measured)} finite values, got "
                               f"shape {y.shape}")
+        if np.any(np.abs(y) > MEASUREMENT_LIMIT):
+            # Finite but absurd (e.g. 1e308): refuse before the estimator takes it, or the
+            # estimate would overflow and disable the controller for good.
+            raise ConfigError(f"measurement has absurd values (|y| > {MEASUREMENT_LIMIT:g}): "
+                              f"{y.tolist()}")
+        snapshot = self._snapshot()
         if not self.initialized:
             x0 = np.zeros(NX)
             x0[list(self.measured)] = y
@@ -114,9 +128,23 @@ class ControlPipeline:
         else:
             x_hat = self.estimator.update(self.u_prev, y)
         d_hat = np.asarray(self.estimator.d_hat, dtype=float)
-        result = self.controller.update(t, x_hat, reference, d_hat, self.disturbance_model)
+        try:
+            result = self.controller.update(t, x_hat, reference, d_hat, self.disturbance_model)
+        except Exception:
+            self._restore(snapshot)   # a refused step leaves the pipeline as it was
+            raise
         self.u_prev = np.asarray(result.u, dtype=float)
         return StepOutput(result, np.array(x_hat, dtype=float), d_hat, self.disturbance_model)
+
+    def _snapshot(self):
+        est = self.estimator
+        state = {k: (v.copy() if isinstance(v, np.ndarray) else v)
+                 for k, v in vars(est).items()}
+        return self.initialized, self.u_prev.copy(), state
+
+    def _restore(self, snapshot) -> None:
+        self.initialized, self.u_prev, state = snapshot
+        vars(self.estimator).update(state)
 
     def applied(self, u: Sequence[float]) -> None:
         """Tell the estimator that ``u`` (e.g. a safe fallback command) was applied instead."""

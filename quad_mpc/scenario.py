@@ -37,7 +37,7 @@ from typing import Any, Mapping
 import numpy as np
 import yaml
 
-from quad_sim.errors import ConfigError
+from quad_sim.errors import ConfigError, QuadError
 from quad_sim.params import VehicleParams
 
 _TOP_KEYS = {"name", "description", "duration", "seed", "controller", "vehicle", "plant",
@@ -72,7 +72,7 @@ def _check_keys(where: str, data: Any, allowed: set[str]) -> dict:
     return dict(data)
 
 
-def _number(where: str, value: Any, positive: bool = True) -> float:
+def _number(where: str, value: Any, positive: bool = True, minimum: float = -math.inf) -> float:
     if isinstance(value, bool):
         raise ConfigError(f"{where} must be a number, got {value!r}")
     try:
@@ -81,6 +81,8 @@ def _number(where: str, value: Any, positive: bool = True) -> float:
         raise ConfigError(f"{where} must be a number, got {value!r}") from None
     if not math.isfinite(v) or (positive and v <= 0.0):
         raise ConfigError(f"{where} must be finite{' and > 0' if positive else ''}, got {value!r}")
+    if v < minimum:
+        raise ConfigError(f"{where} must be >= {minimum:g}, got {value!r}")
     return v
 
 
@@ -136,7 +138,26 @@ class Scenario:
     # ------------------------------------------------------------------ construction
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any]) -> "Scenario":
-        """Validate a scenario mapping (e.g. parsed YAML) and build it."""
+        """Validate a scenario mapping (e.g. parsed YAML) and build it.
+
+        Raises
+        ------
+        ConfigError
+            For anything wrong, with the offending key where known; type errors deep inside
+            (a list where a number belongs, ...) are reported as ConfigError too.
+        """
+        try:
+            return cls._from_mapping(data)
+        except QuadError:
+            raise
+        except (TypeError, ValueError, OverflowError, ArithmeticError, KeyError) as exc:
+            name = data.get("name") if isinstance(data, Mapping) else None
+            raise ConfigError(f"scenario {name!r}: a value has the wrong type or range "
+                              f"({type(exc).__name__}: {exc}); see the schema in "
+                              "quad_mpc/scenario.py") from None
+
+    @classmethod
+    def _from_mapping(cls, data: Mapping[str, Any]) -> "Scenario":
         top = _check_keys("scenario", data, _TOP_KEYS)
         name = top.get("name")
         if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9_.-]+", name):
@@ -144,8 +165,11 @@ class Scenario:
         ctrl = _check_keys("controller", top.get("controller"), _CONTROLLER_KEYS)
         preset = str(ctrl.get("preset", "fast"))
         base = load_preset(preset)
-        mpc = {**base["mpc"], **_check_keys("controller.mpc", ctrl.get("mpc"), set(
-            ctrl.get("mpc") or {}))}
+        for key in ("mpc", "estimator"):
+            if ctrl.get(key) is not None and not isinstance(ctrl.get(key), Mapping):
+                raise ConfigError(f"controller.{key} must be a mapping of settings, got "
+                                  f"{ctrl.get(key)!r}")
+        mpc = {**base["mpc"], **(ctrl.get("mpc") or {})}
         est = {**base["estimator"], **(ctrl.get("estimator") or {})}
         plant = _check_keys("plant", top.get("plant"), _PLANT_KEYS)
         mismatch = _check_keys("plant.mismatch", plant.get("mismatch"), _MISMATCH_KEYS)
@@ -175,7 +199,8 @@ class Scenario:
             estimator=est,
             vehicle=VehicleParams.from_mapping(top.get("vehicle")),
             mismatch=mismatch,
-            dt_internal=_number("plant.dt_internal", plant.get("dt_internal", 1e-3)),
+            dt_internal=_number("plant.dt_internal", plant.get("dt_internal", 1e-3),
+                                minimum=1e-6),
             initial_state=x0,
             input_disturbances=tuple(dict(d) for d in plant.get("input_disturbances", [])),
             external=tuple(dict(d) for d in plant.get("external", [])),
@@ -183,8 +208,8 @@ class Scenario:
             sensor_noise_std=noise,
             trajectory=dict(_check_keys("trajectory", top.get("trajectory", {"type": "hover"}),
                                         set(top.get("trajectory") or {"type": 0}))),
-            reference_dt=_number("reference.dt", ref.get("dt", 0.01)),
-            output_dt=_number("timing.output_dt", timing.get("output_dt", 0.01)),
+            reference_dt=_number("reference.dt", ref.get("dt", 0.01), minimum=1e-4),
+            output_dt=_number("timing.output_dt", timing.get("output_dt", 0.01), minimum=1e-4),
         )
         scenario.validate()
         return scenario

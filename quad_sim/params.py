@@ -115,6 +115,15 @@ class VehicleParams:
         put("omega_max", _check_positive("omega_max", self.omega_max))
         put("motor_time_constant",
             _check_positive("motor_time_constant", self.motor_time_constant, True))
+        # Individually finite values can still overflow what the model derives from them.
+        derived = [self.mass * self.gravity, 4.0 * self.kf * self.omega_max ** 2
+                   if self.omega_max < 1e150 else math.inf,
+                   2.0 * self.km * self.omega_max ** 2 if self.omega_max < 1e150 else math.inf]
+        if not all(math.isfinite(v) for v in derived):
+            raise ConfigError("vehicle parameters overflow: m g, 4 kf omega_max^2 and "
+                              "2 kM omega_max^2 must be finite; got mass="
+                              f"{self.mass!r}, kf={self.kf!r}, km={self.km!r}, "
+                              f"omega_max={self.omega_max!r}")
 
     # ------------------------------------------------------------------ derived values
     @property
