@@ -45,7 +45,7 @@ def _variances(name: str, value: Any, allowed_sizes: Sequence[int] | None = None
         value = (value,)
     try:
         v = tuple(float(x) for x in value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ConfigError(f"{name} must be a number or a list of numbers, got {value!r}") from None
     if not v or any(not math.isfinite(x) or x <= 0.0 for x in v):
         raise ConfigError(f"{name} must contain finite variances > 0, got {value!r}")
@@ -120,7 +120,7 @@ def _check_vector(name: str, value: Any, size: int) -> np.ndarray:
         return value                # fast path: already a finite float vector (not copied)
     try:
         v = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):     # dict, string, ragged list, 10**400
         raise ConfigError(f"{name} must be {size} numbers, got {value!r}") from None
     if v.shape != (size,):
         raise ConfigError(f"{name} must have shape ({size},), got {v.shape}")

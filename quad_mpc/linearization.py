@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 import scipy.linalg
@@ -34,10 +34,27 @@ DISTURBANCE_MODELS = ("none", "input", "acceleration", "output")
 
 
 # ---------------------------------------------------------------------------- helpers
+def _float_array(name: str, value: Any) -> np.ndarray:
+    """``np.asarray(value, dtype=float)``; a ConfigError (not numpy's TypeError/ValueError/
+    OverflowError) for a dict, a string, a ragged list or an integer beyond float range."""
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise ConfigError(f"{name} must be an array of numbers, got {value!r}") from None
+
+
+def _float(name: str, value: Any) -> float:
+    """``float(value)``, with a ConfigError for anything that is not a number."""
+    try:
+        return float(value)
+    except (TypeError, ValueError, OverflowError):
+        raise ConfigError(f"{name} must be a number, got {value!r}") from None
+
+
 def _vector(name: str, value: Sequence[float], size: int) -> np.ndarray:
     try:
         v = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ConfigError(f"{name} must be a sequence of {size} numbers, got {value!r}") from None
     if v.shape != (size,):
         raise ConfigError(f"{name} must have shape ({size},), got {v.shape}")
@@ -49,7 +66,7 @@ def _vector(name: str, value: Sequence[float], size: int) -> np.ndarray:
 def _indices(name: str, value: Sequence[int]) -> tuple[int, ...]:
     try:
         idx = tuple(int(i) for i in value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ConfigError(f"{name} must be a sequence of state indices, got {value!r}") from None
     if not idx:
         raise ConfigError(f"{name} must not be empty")
@@ -215,15 +232,15 @@ def discretize(A: np.ndarray, B: np.ndarray, Ts: float) -> tuple[np.ndarray, np.
     Ad : ndarray, shape (n, n)
     Bd : ndarray, shape (n, m)
     """
-    a = np.asarray(A, dtype=float)
-    b = np.asarray(B, dtype=float)
+    a = _float_array("discretize: A", A)
+    b = _float_array("discretize: B", B)
     if a.ndim != 2 or a.shape[0] != a.shape[1] or b.ndim != 2 or b.shape[0] != a.shape[0]:
         raise ConfigError(f"discretize needs A (n, n) and B (n, m), got {a.shape} and {b.shape}")
     if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
         raise ConfigError("discretize: A and B must be finite")
     try:
         ts = float(Ts)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ConfigError(f"sampling period Ts must be a number [s], got {Ts!r}") from None
     if not (math.isfinite(ts) and ts > 0.0):
         raise ConfigError(f"sampling period Ts must be finite and > 0 s, got {Ts!r}")
@@ -277,19 +294,19 @@ class LinearModel:
         shapes = {"A": (NX, NX), "B": (NX, NU), "Ad": (NX, NX), "Bd": (NX, NU),
                   "x_op": (NX,), "u_op": (NU,)}
         for name, shape in shapes.items():
-            v = np.asarray(getattr(self, name), dtype=float)
+            v = _float_array(f"LinearModel.{name}", getattr(self, name))
             if v.shape != shape or not np.all(np.isfinite(v)):
                 raise ConfigError(f"LinearModel.{name} must be finite with shape {shape}, "
                                   f"got shape {v.shape}")
             object.__setattr__(self, name, _readonly(v))
-        ts = float(self.Ts)
+        ts = _float("LinearModel.Ts", self.Ts)
         if not (math.isfinite(ts) and ts > 0.0):
             raise ConfigError(f"LinearModel.Ts must be finite and > 0 s, got {self.Ts!r}")
         object.__setattr__(self, "Ts", ts)
         for name, cname in (("tracked", "C_track"), ("measured", "C_meas")):
             idx = _indices(name, getattr(self, name))
             object.__setattr__(self, name, idx)
-            c = np.asarray(getattr(self, cname), dtype=float)
+            c = _float_array(f"LinearModel.{cname}", getattr(self, cname))
             if c.shape != (len(idx), NX) or not np.array_equal(c, selection_matrix(idx)):
                 raise ConfigError(f"LinearModel.{cname} must be the selection matrix of "
                                   f"{name} = {idx}")
@@ -325,12 +342,13 @@ def linear_model(x_op: Sequence[float], u_op: Sequence[float], params: VehiclePa
     -------
     LinearModel
     """
+    ts = _float("sampling period Ts", ts)
     a, b = jacobians(x_op, u_op, params)
-    ad, bd = discretize(a, b, float(ts))
+    ad, bd = discretize(a, b, ts)
     tracked = _indices("tracked", tracked)
     measured = _indices("measured", measured)
-    return LinearModel(A=a, B=b, Ad=ad, Bd=bd, Ts=float(ts), x_op=np.asarray(x_op, float),
-                       u_op=np.asarray(u_op, float), C_track=selection_matrix(tracked),
+    return LinearModel(A=a, B=b, Ad=ad, Bd=bd, Ts=ts, x_op=_float_array("x_op", x_op),
+                       u_op=_float_array("u_op", u_op), C_track=selection_matrix(tracked),
                        C_meas=selection_matrix(measured), tracked=tracked, measured=measured)
 
 
@@ -359,7 +377,7 @@ def hover_model(params: VehicleParams, Ts: float, yaw: float = 0.0,
     LinearModel
     """
     pos = _vector("position", position, 3)
-    yaw = float(yaw)
+    yaw = _float("yaw", yaw)
     if not math.isfinite(yaw):
         raise ConfigError(f"yaw must be finite, got {yaw!r}")
     x_op = np.zeros(NX)

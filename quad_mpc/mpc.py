@@ -38,6 +38,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import math
+import signal
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
@@ -54,6 +55,32 @@ from quad_sim.params import VehicleParams, dataclass_from_mapping
 from quad_sim.state import NU, NX, PSI, STATE_NAMES
 
 _INF = math.inf
+
+#: Largest prediction horizon N [steps] a config may ask for. The QP grows linearly in N
+#: (measured 0.9 s and 230 MB to build at N = 3000), so a mistyped or hostile value (e.g. a
+#: ``ros2 param set`` of mpc.N = 10**6) would freeze the process instead of being refused.
+MAX_HORIZON = 1000
+#: Largest OSQP ``scaling`` (Ruiz iterations; OSQP's default is 10): setup time grows linearly
+#: with it (1.3 s at 1e5, ~20 min at 1e8).
+MAX_SCALING = 100
+#: Largest |entry| of a state estimate :meth:`MpcController.update` accepts [m, m/s, rad,
+#: rad/s]. Far beyond any flight (1e6 km, 1e9 m/s), but it keeps every number of the QP many
+#: orders of magnitude below OSQP's data limit; larger states make the linear prediction, and
+#: float64 positions at metre resolution, meaningless.
+MAX_STATE_MAGNITUDE = 1e9
+#: OSQP treats data beyond this as infinite (OSQP_INFTY): ``update`` refuses it, prints
+#: "Problem data validation" and keeps the previous data, so that ``solve`` would report the
+#: previous step's solution as "solved". Such a step is handled as a failed solve instead.
+_OSQP_DATA_LIMIT = 1e30
+
+
+def _float_array(name: str, value: Any) -> np.ndarray:
+    """``np.asarray(value, dtype=float)``, raising ConfigError (not numpy's TypeError,
+    ValueError or OverflowError) for a dict, a string, a ragged list or a huge integer."""
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise ConfigError(f"{name} must be an array of numbers, got {value!r}") from None
 
 
 def _wrap(angle):
@@ -73,7 +100,7 @@ def _weights(name: str, value: Any, size: int | None) -> tuple[float, ...]:
         value = (value,) * (size or 1)
     try:
         v = tuple(float(x) for x in value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ConfigError(f"{name} must be a list of numbers, got {value!r}") from None
     if size is not None and len(v) != size:
         raise ConfigError(f"{name} must have {size} entries, got {len(v)}")
@@ -197,17 +224,19 @@ class MpcConfig:
         def put(name: str, value: Any) -> None:
             object.__setattr__(self, name, value)
 
-        def integer(name: str, lo: int) -> int:
+        def integer(name: str, lo: int, hi: int | None = None) -> int:
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
-                raise ConfigError(f"{name} must be an integer >= {lo}, got {v!r}")
+            if (isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo
+                    or (hi is not None and v > hi)):
+                allowed = f">= {lo}" if hi is None else f">= {lo} and <= {hi}"
+                raise ConfigError(f"{name} must be an integer {allowed}, got {v!r}")
             return int(v)
 
         def positive(name: str) -> float:
             v = getattr(self, name)
             try:
                 v = float(v)
-            except (TypeError, ValueError):
+            except (TypeError, ValueError, OverflowError):
                 raise ConfigError(f"{name} must be a number, got {v!r}") from None
             if not (math.isfinite(v) and v > 0.0):
                 raise ConfigError(f"{name} must be finite and > 0, got {v!r}")
@@ -220,8 +249,8 @@ class MpcConfig:
             return bool(v)
 
         put("Ts", positive("Ts"))
-        put("N", integer("N", 1))
-        put("M", integer("M", 1))
+        put("N", integer("N", 1, MAX_HORIZON))
+        put("M", integer("M", 1, MAX_HORIZON))
         if self.M > self.N:
             raise ConfigError(f"control horizon M = {self.M} must be <= prediction horizon "
                               f"N = {self.N}")
@@ -241,7 +270,7 @@ class MpcConfig:
         put("soft_limits", _soft_limits(self.soft_limits))
         try:
             dist = float(self.max_reference_distance)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise ConfigError("max_reference_distance must be a number [m] (0 = off), got "
                               f"{self.max_reference_distance!r}") from None
         if not (math.isfinite(dist) and dist >= 0.0):
@@ -254,7 +283,7 @@ class MpcConfig:
             raise ConfigError(f"time_limit = {self.time_limit} s must be < Ts = {self.Ts} s")
         put("max_iter", integer("max_iter", 1))
         put("check_termination", integer("check_termination", 1))
-        put("scaling", integer("scaling", 0))
+        put("scaling", integer("scaling", 0, MAX_SCALING))
         put("fallback_steps", integer("fallback_steps", 0))
 
     @classmethod
@@ -594,7 +623,7 @@ class MpcController:
                               "detectable for this plant); use 'input' or 'acceleration'")
         cached = self._disturbance_cache.get(kind)
         if cached is not None and disturbance is not None and cached.shape[1] > 0:
-            d = np.asarray(disturbance, dtype=float)
+            d = _float_array("disturbance", disturbance)
             if d.shape == (cached.shape[1],) and math.isfinite(d.sum()):
                 return cached @ d
         nd = disturbance_size(self.model, kind)       # ConfigError for an unknown model
@@ -606,7 +635,7 @@ class MpcController:
         if disturbance is None:
             raise ConfigError(f"disturbance model {kind!r} needs a disturbance of shape "
                               f"({nd},), got None")
-        d = np.asarray(disturbance, dtype=float)
+        d = _float_array(f"disturbance for model {kind!r}", disturbance)
         if d.shape != (nd,) or not np.all(np.isfinite(d)):
             raise ConfigError(f"disturbance for model {kind!r} must be finite with shape "
                               f"({nd},), got shape {d.shape}")
@@ -681,10 +710,10 @@ class MpcController:
         else:
             self._hold = None
             s = reference.sample_many(t + self._preview)
-            pos = np.asarray(s.position, dtype=float)
-            vel = np.asarray(s.velocity, dtype=float)
-            acc = np.asarray(s.acceleration, dtype=float)
-            yaw = np.asarray(s.yaw, dtype=float)
+            pos = _float_array("reference position samples", s.position)
+            vel = _float_array("reference velocity samples", s.velocity)
+            acc = _float_array("reference acceleration samples", s.acceleration)
+            yaw = _float_array("reference yaw samples", s.yaw)
             if (pos.shape != (N, 3) or vel.shape != (N, 3) or acc.shape != (N, 3)
                     or yaw.shape != (N,)):
                 raise ConfigError(f"reference.sample_many returned shapes {pos.shape}, "
@@ -749,13 +778,22 @@ class MpcController:
         Raises
         ------
         ConfigError
-            Non-finite/wrong-size x_hat, disturbance or reference samples.
+            Non-numeric, non-finite or wrong-size x_hat, disturbance or reference samples,
+            or an x_hat entry beyond +-MAX_STATE_MAGNITUDE. Reference or disturbance values
+            that push the QP data past OSQP's range are not an error: that step is a failed
+            solve (shifted plan / LQR fallback).
         """
-        t = float(t)
-        x_hat = np.asarray(x_hat, dtype=float)
+        try:
+            t = float(t)
+        except (TypeError, ValueError, OverflowError):
+            raise ConfigError(f"t must be a number [s], got {t!r}") from None
+        x_hat = _float_array("x_hat", x_hat)
         if x_hat.shape != (NX,) or not math.isfinite(x_hat.sum()) or not math.isfinite(t):
             raise ConfigError(f"x_hat must be finite with shape ({NX},) and t finite; got "
                               f"shape {x_hat.shape}, t = {t}")
+        if not np.abs(x_hat).max() <= MAX_STATE_MAGNITUDE:
+            raise ConfigError(f"x_hat entries must be within +-{MAX_STATE_MAGNITUDE:g} (SI "
+                              f"units); got {x_hat} (a state the linear MPC cannot handle)")
         w = self._disturbance_term(disturbance, disturbance_model)
         model, cfg = self.model, self.config
         n, N, M, nxv, nuv = self._n, self._N, self._M, self._nxv, self._nuv
@@ -822,6 +860,13 @@ class MpcController:
             (l if lower else u)[rows] = bound - origin[j]
 
         solver = self._solver
+        # A reference, disturbance or weight large enough to push the QP data past OSQP's
+        # limit: OSQP would keep the previous data and report its solution (see
+        # _OSQP_DATA_LIMIT). Only q and the dynamics rows change with such inputs.
+        if not (np.abs(q).max() < _OSQP_DATA_LIMIT
+                and np.abs(l[:nxv]).max() < _OSQP_DATA_LIMIT):
+            return self._failed_step(x_hat, dx0, du_prev, w, origin,
+                                     "not solved: QP data beyond OSQP's range")
         solver.update(q=q, l=l, u=u)
         if self._good_z is not None:
             z_ws = self._good_z[self._shift_z]
@@ -843,6 +888,11 @@ class MpcController:
         res = solver.solve(raise_error=False)
         info = res.info
         status_val = info.status_val
+        if status_val == osqp.SolverStatus.OSQP_SIGINT:
+            # OSQP replaced the SIGINT handler during the solve and swallowed the signal:
+            # hand it on, so that Python's handler (KeyboardInterrupt, a node's stop flag)
+            # runs as if the solver had not been there. The step itself is a failed solve.
+            signal.raise_signal(signal.SIGINT)
         z = None
         if status_val in (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE):
             if (res.x is not None and math.isfinite(res.x.sum())
@@ -868,38 +918,51 @@ class MpcController:
             self._plan_states, self._plan_inputs, self._plan_age = states, inputs, 0
             u_cmd = inputs[0]
             soft = float(z[nxv + nuv:].max()) if self._ns else 0.0
-            fallback = False
-        else:
-            cost, soft, fallback = math.nan, math.nan, True
-            self._plan_age += 1
-            K = cfg.fallback_steps
-            if self._plan_inputs is not None and self._plan_age <= min(K, N - 1):
-                status = MpcStatus.SHIFTED_PLAN
-                a = self._plan_age
-                inputs = np.vstack([self._plan_inputs[a:],
-                                    np.repeat(self._plan_inputs[-1:], a, axis=0)])
-                states = np.vstack([self._plan_states[a:],
-                                    np.repeat(self._plan_states[-1:], a, axis=0)])
-                states[0] = x_hat
-            else:
-                status = MpcStatus.FALLBACK_LQR
-                states, inputs, lqr_u0 = self._lqr_rollout(
-                    dx0, du_prev, self._full_target(*self._xi_first), w, origin)
-            if self._good_z is None:
-                # Do not let a diverged iterate seed the next solve.
-                self._cold_start()
-            states[0] = x_hat
-            u_cmd = lqr_u0 if status == MpcStatus.FALLBACK_LQR else inputs[0]
-            if not np.all(np.isfinite(u_cmd)):
-                u_cmd = np.array(model.u_op)
+            return self._result(u_cmd, status, str(info.status), int(info.iter),
+                                float(info.run_time), cost, False, states, inputs, soft)
+        return self._failed_step(x_hat, dx0, du_prev, w, origin, str(info.status),
+                                 int(info.iter), float(info.run_time))
 
+    def _failed_step(self, x_hat: np.ndarray, dx0: np.ndarray, du_prev: np.ndarray,
+                     w: np.ndarray, origin: np.ndarray, solver_status: str,
+                     iterations: int = 0, solve_time: float = 0.0) -> MpcResult:
+        """The fallback ladder after a failed (or skipped) solve: shifted plan, then LQR."""
+        model, N = self.model, self._N
+        self._plan_age += 1
+        K = self.config.fallback_steps
+        if self._plan_inputs is not None and self._plan_age <= min(K, N - 1):
+            status = MpcStatus.SHIFTED_PLAN
+            a = self._plan_age
+            inputs = np.vstack([self._plan_inputs[a:],
+                                np.repeat(self._plan_inputs[-1:], a, axis=0)])
+            states = np.vstack([self._plan_states[a:],
+                                np.repeat(self._plan_states[-1:], a, axis=0)])
+            states[0] = x_hat
+        else:
+            status = MpcStatus.FALLBACK_LQR
+            states, inputs, lqr_u0 = self._lqr_rollout(
+                dx0, du_prev, self._full_target(*self._xi_first), w, origin)
+        if self._good_z is None:
+            # Do not let a diverged iterate seed the next solve.
+            self._cold_start()
+        states[0] = x_hat
+        u_cmd = lqr_u0 if status == MpcStatus.FALLBACK_LQR else inputs[0]
+        if not np.all(np.isfinite(u_cmd)):
+            u_cmd = np.array(model.u_op)
+        return self._result(u_cmd, status, solver_status, iterations, solve_time, math.nan,
+                            True, states, inputs, math.nan)
+
+    def _result(self, u_cmd: np.ndarray, status: MpcStatus, solver_status: str,
+                iterations: int, solve_time: float, cost: float, fallback: bool,
+                states: np.ndarray, inputs: np.ndarray, soft: float) -> MpcResult:
+        """Clip ``u_cmd`` to the input bounds, remember it and pack the result."""
         u_out = np.minimum(np.maximum(u_cmd, self._u_lb), self._u_ub)
         change = np.abs(u_out - u_cmd)
         clip_amount = float(change.max())
         clipped = bool((change > self._clip_tol).any())
         self._u_prev = u_out
-        return MpcResult(u=u_out, status=status, solver_status=str(info.status),
-                         iterations=int(info.iter), solve_time=float(info.run_time), cost=cost,
+        return MpcResult(u=u_out, status=status, solver_status=solver_status,
+                         iterations=iterations, solve_time=solve_time, cost=cost,
                          fallback=fallback, clipped=clipped, predicted_states=states,
                          predicted_inputs=inputs, clip_amount=clip_amount, soft_violation=soft)
 
