@@ -1,0 +1,248 @@
+"""Reliability campaigns of issue 8 at full count, printed as figures (not asserted).
+
+    scripts/run.sh python bench/reliability.py [--full] [--only NAME[,NAME...]] [--json FILE]
+
+Campaigns (NAME): ``properties`` (hypothesis over the core, test/core/test_properties.py),
+``malformed`` (malformed /quad/measurement and /quad/reference to a running lockstep mpc_node),
+``dropouts`` (measurement and reference dropouts against a realtime mpc_node), ``recording``
+(clean SIGINT stops and recorder SIGKILLs of sim_node + mpc_node + recorder_node),
+``sigint`` (SIGINT to an mpc_node busy answering measurements) and ``corrupt`` (corrupted
+copies of bags/sample through the analyze CLI). The campaign code is the
+tests' (test/multiprocess/test_faults.py); the tests run the CI share, this script the full
+counts with ``--full`` (default: the CI share, a quick look).
+
+Full counts: 10,000 hypothesis examples; 1,000 malformed messages per topic; 100 measurement
+dropouts and 100 reference dropouts; 100 clean stops (half orchestrated, half simultaneous)
+and 20 SIGKILLs; 50 SIGINTs to a busy mpc_node; 1,000 corrupted bags. About 30 min on 2
+cores.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import json
+import math
+import os
+import random
+import sys
+import time
+from datetime import datetime
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+CAMPAIGNS = ("properties", "malformed", "dropouts", "recording", "sigint", "corrupt")
+FULL = {"properties": 10_000, "malformed": 1000, "dropouts": 100, "clean_stops": 100,
+        "kills": 20, "sigint": 50, "corrupt_bags": 1000}
+
+
+def _setup_paths() -> None:
+    for p in (ROOT, ROOT / "test", ROOT / "test" / "multiprocess"):
+        if str(p) not in sys.path:
+            sys.path.insert(0, str(p))
+
+
+def _stats(values) -> str:
+    v = np.asarray([x for x in values if math.isfinite(x)], dtype=float)
+    if not v.size:
+        return "n/a"
+    return (f"median {np.median(v):.4f} s, p95 {np.percentile(v, 95):.4f} s, "
+            f"max {v.max():.4f} s")
+
+
+class _Outcomes:
+    """pytest plugin: outcome of each test of the property module."""
+
+    def __init__(self) -> None:
+        self.outcomes: dict[str, str] = {}
+        self.failures: dict[str, str] = {}
+
+    def pytest_runtest_logreport(self, report) -> None:
+        if report.when == "call" or report.outcome != "passed":
+            name = report.nodeid.split("::")[-1]
+            self.outcomes[name] = report.outcome
+            if report.outcome == "failed":
+                text = str(report.longrepr).strip().splitlines()
+                errors = [line.strip() for line in text if "Error" in line or "assert" in line]
+                self.failures[name] = (errors[-1] if errors else text[-1])[:160]
+
+
+def properties(total: int) -> dict:
+    os.environ["QUAD_PROPERTY_EXAMPLES"] = str(total)
+    os.environ.setdefault("HYPOTHESIS_PROFILE", "ci")
+    import pytest
+
+    plugin = _Outcomes()
+    started = time.monotonic()
+    log = io.StringIO()     # pytest's own report; the figures below summarize it
+    with contextlib.redirect_stdout(log):
+        pytest.main([str(ROOT / "test" / "core" / "test_properties.py"), "-q",
+                     "-p", "no:cacheprovider", "-W", "ignore::RuntimeWarning", "--tb=short"],
+                    plugins=[plugin])
+    module = sys.modules.get("test_properties")
+    counts = dict(module.COUNTS) if module is not None else {}
+    failed = sorted(k for k, v in plugin.outcomes.items() if v == "failed")
+    fig = {"examples": counts.get("examples", 0), "refused": counts.get("rejected", 0),
+           "accepted": counts.get("accepted", 0), "commands": counts.get("commands", 0),
+           "tests": len(plugin.outcomes), "failed tests": failed, "pytest log": log.getvalue(),
+           "failures": plugin.failures, "seconds": time.monotonic() - started,
+           "per property": {k.split(":", 1)[1]: v for k, v in counts.items()
+                            if k.startswith("examples:")}}
+    print(f"\nproperty-based: {fig['examples']} examples run (incl. the shrinking of "
+          f"failures) over {len(fig['per property'])} properties ({fig['seconds']:.0f} s): "
+          f"{fig['refused']} refused with a QuadError, {fig['accepted']} accepted; "
+          f"{fig['commands']} commands checked finite and inside the input bounds")
+    print(f"  tests: {fig['tests']}, failing (bugs found, see the failing test): {len(failed)}")
+    for name in failed:
+        print(f"    {name}: {fig['failures'].get(name, '')}")
+    return fig
+
+
+def malformed(n: int) -> dict:
+    import test_faults as tf
+
+    fig = tf.malformed_campaign(n)
+    fig.pop("log_tail", None)
+    alive = "node alive" if fig["alive"] else "NODE DIED"
+    bad_m, bad_r = fig["bad measurements"], fig["bad references"]
+    print(f"\nmalformed measurements: {bad_m} sent, {alive}, {bad_m} answered with the safe "
+          f"command (MODE_INVALID_INPUT): {bad_m - fig['wrong mode']} correct; malformed "
+          f"references: {bad_r} sent; interleaved valid: {fig['valid measurements']} "
+          f"measurements, {fig['valid references']} references")
+    print(f"  {fig['commands']} commands, {fig['non_finite']} non-finite, "
+          f"{fig['out_of_bounds']} out of bounds, {fig['unanswered']} unanswered; "
+          f"rejected_inputs_total {fig['rejected_total']} (expected "
+          f"{fig['expected_rejections']}); exit code {fig['exit_code']}, traceback: "
+          f"{fig['traceback']}")
+    return fig
+
+
+def dropouts(n: int) -> dict:
+    import test_faults as tf
+
+    fig = tf.dropout_campaign(n)
+    fig.pop("log_tail", None)
+    spec_state, spec_ref = 0.2 + tf.TS, tf.TS
+    over_state = sum(v > spec_state for v in fig["state latency"])
+    over_ref = sum(v > spec_ref for v in fig["reference latency"])
+    print(f"\nmeasurement dropouts (0.5 s, state_timeout 0.2 s): {fig['state detected']}/"
+          f"{fig['state cycles']} detected (MODE_STALE_STATE, hover thrust; {fig['not hover']} "
+          f"wrong commands), {fig['state early']} early")
+    print(f"  latency last measurement -> MODE_STALE_STATE (node clock): "
+          f"{_stats(fig['state latency'])}; {over_state} over state_timeout + Ts = "
+          f"{spec_state:.3f} s")
+    print(f"  same, received by the test node: {_stats(fig['state latency received'])}")
+    print(f"  resumed normal mode {fig['state resumed']}/{fig['state cycles']}, fresh data -> "
+          f"normal status: {_stats(fig['state resume latency'])}")
+    print(f"reference dropouts (samples end, reference_timeout 0.5 s): "
+          f"{fig['reference detected']}/{fig['reference cycles']} detected "
+          f"(MODE_STALE_REFERENCE), {fig['reference early']} early")
+    print(f"  latency end + reference_timeout -> MODE_STALE_REFERENCE received: "
+          f"{_stats(fig['reference latency'])}; {over_ref} over Ts = {spec_ref:.3f} s")
+    print(f"  resumed with a new reference {fig['reference resumed']}/"
+          f"{fig['reference cycles']}: {_stats(fig['reference resume latency'])}")
+    print(f"  {fig['commands']} commands, {fig['non_finite']} non-finite, "
+          f"{fig['out_of_bounds']} out of bounds; exit code {fig['exit_code']}")
+    return fig
+
+
+def recording(n_clean: int, n_kill: int) -> dict:
+    import test_faults as tf
+
+    started = time.monotonic()
+    fig = tf.recording_campaign(n_clean, n_kill)
+    fig["seconds"] = time.monotonic() - started
+    ends = fig["endings"]
+    print(f"\nclean stops (SIGINT at random times, {ends.get('orchestrated', 0)} orchestrated, "
+          f"{ends.get('simultaneous', 0)} simultaneous): {fig['clean ok']}/{fig['clean runs']} "
+          f"complete bags with gap-free stamp grids from 0 and consistent counts; "
+          f"{fig['incomplete']} incomplete, {fig['tracebacks']} tracebacks, "
+          f"{fig['bad exit codes']} bad exit codes ({fig['seconds']:.0f} s)")
+    lost = fig["lost wall seconds"]
+    sim_lost = fig["lost sim seconds"]
+    print(f"recorder SIGKILL (flush_period 1 s): {fig['kill ok']}/{fig['kill runs']} bags "
+          f"readable with a gap-free prefix, {fig['recovered']} recovered complete; lost "
+          f"(kill -> last recorded message): {_stats(lost)} wall"
+          + (f", max {np.nanmax(sim_lost):.2f} s simulated" if sim_lost else ""))
+    for p in fig["problems"][:10]:
+        print(f"  run {p['run']} ({p['ending']}): {'; '.join(p['problems'])} {p['counts']}")
+    if fig["problems"]:
+        print(f"  (bags and logs kept in {fig['work_dir']})")
+    return fig
+
+
+def sigint(n: int) -> dict:
+    import test_faults as tf
+
+    fig = tf.sigint_campaign(n)
+    print(f"\nSIGINT to a busy lockstep mpc_node: {fig['clean']}/{fig['attempts']} exited 0 "
+          f"within 2.5 s with the final safe command; {fig['ignored']} ignored (still running "
+          f"5 s later, SIGKILLed), {fig['interrupted solves logged']} 'Solver interrupted' "
+          f"logged; stop time {_stats(fig['stop seconds'])}")
+    return fig
+
+
+def corrupt(n: int) -> dict:
+    import test_faults as tf
+
+    started = time.monotonic()
+    fig = tf.corrupt_bag_campaign(n)
+    fig["seconds"] = time.monotonic() - started
+    print(f"\ncorrupted bags ({n} copies of bags/sample: truncations, byte flips, absurd "
+          f"lengths) through analyze: {fig['exit 0 (partial, warning)']} exit 0 (partial, with "
+          f"warning), {fig['exit 2 (clean error)']} exit 2 (one-line error), "
+          f"{fig['other exit']} other exit codes, {fig['exit 0 without warning']} silent, "
+          f"{fig['tracebacks']} tracebacks, {fig['hangs']} hangs (10 s cap); slowest "
+          f"{fig['max seconds']:.2f} s ({fig['seconds']:.0f} s)")
+    for f in fig["failures"][:10]:
+        print(f"  {f['case']}: {f['why']}: {f['stderr'][-200:]}")
+    return fig
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--full", action="store_true", help="the full counts of issue 8")
+    parser.add_argument("--only", default=",".join(CAMPAIGNS),
+                        help=f"comma-separated subset of {CAMPAIGNS}")
+    parser.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
+    args = parser.parse_args()
+    wanted = [c.strip() for c in args.only.split(",") if c.strip()]
+    unknown = sorted(set(wanted) - set(CAMPAIGNS))
+    if unknown:
+        parser.error(f"unknown campaign(s) {unknown}; known: {CAMPAIGNS}")
+
+    _setup_paths()
+    from quad_mpc.dds import configure_dds
+
+    configure_dds()   # loopback-only profile, inherited by every node this script starts
+    os.environ["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(1, 100))
+    import test_faults as tf
+
+    counts = FULL if args.full else {"properties": 500, **tf.CI}
+    print(f"reliability campaigns ({'full' if args.full else 'CI share'}), "
+          f"{datetime.now():%Y-%m-%d %H:%M}, ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']}, "
+          f"{os.cpu_count()} CPUs")
+    figures = {}
+    if "properties" in wanted:
+        figures["properties"] = properties(counts["properties"])
+    if "malformed" in wanted:
+        figures["malformed"] = malformed(counts["malformed"])
+    if "dropouts" in wanted:
+        figures["dropouts"] = dropouts(counts["dropouts"])
+    if "recording" in wanted:
+        figures["recording"] = recording(counts["clean_stops"], counts["kills"])
+    if "sigint" in wanted:
+        figures["sigint"] = sigint(counts["sigint"])
+    if "corrupt" in wanted:
+        figures["corrupt"] = corrupt(counts["corrupt_bags"])
+    if args.json:
+        Path(args.json).write_text(json.dumps(figures, indent=1, default=str) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
