@@ -7,10 +7,10 @@ from setuptools import find_packages, setup
 
 PACKAGE = "quad_mpc"
 EXECUTABLES = {
-    "sim_node": "quad_mpc.nodes.sim_node:main",
-    "mpc_node": "quad_mpc.nodes.mpc_node:main",
-    "reference_node": "quad_mpc.nodes.reference_node:main",
-    "recorder_node": "quad_mpc.nodes.recorder_node:main",
+    "sim_node": "quad_mpc.nodes.entry:sim_node",
+    "mpc_node": "quad_mpc.nodes.entry:mpc_node",
+    "reference_node": "quad_mpc.nodes.entry:reference_node",
+    "recorder_node": "quad_mpc.nodes.entry:recorder_node",
     "replay": "quad_mpc.tools.replay:main",
     "analyze": "quad_mpc.tools.analyze:main",
     "reproduce": "quad_mpc.tools.reproduce:main",

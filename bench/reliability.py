@@ -129,8 +129,8 @@ def dropouts(n: int) -> dict:
     over_state = sum(v > spec_state for v in fig["state latency"])
     over_ref = sum(v > spec_ref for v in fig["reference latency"])
     print(f"\nmeasurement dropouts (0.5 s, state_timeout 0.2 s): {fig['state detected']}/"
-          f"{fig['state cycles']} detected (MODE_STALE_STATE, hover thrust; {fig['not hover']} "
-          f"wrong commands), {fig['state early']} early")
+          f"{fig['state cycles']} detected (MODE_STALE_STATE, hover thrust; "
+          f"{fig['wrong command or mode']} wrong commands or modes), {fig['state early']} early")
     print(f"  latency last measurement -> MODE_STALE_STATE (node clock): "
           f"{_stats(fig['state latency'])}; {over_state} over state_timeout + Ts = "
           f"{spec_state:.3f} s")

@@ -38,6 +38,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import math
+import os
 import signal
 from dataclasses import dataclass, field
 from typing import Any, Mapping
@@ -892,7 +893,9 @@ class MpcController:
             # OSQP replaced the SIGINT handler during the solve and swallowed the signal:
             # hand it on, so that Python's handler (KeyboardInterrupt, a node's stop flag)
             # runs as if the solver had not been there. The step itself is a failed solve.
-            signal.raise_signal(signal.SIGINT)
+            # Process-directed (not raise_signal): a node blocks SIGINT in this thread and
+            # takes it in a dedicated waiting thread.
+            os.kill(os.getpid(), signal.SIGINT)
         z = None
         if status_val in (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE):
             if (res.x is not None and math.isfinite(res.x.sum())

@@ -180,7 +180,12 @@ class Scenario:
         x0 = tuple(_number(f"plant.initial_state[{i}]", v, positive=False)
                    for i, v in enumerate(x0))
         sensor = _check_keys("sensor", top.get("sensor"), _SENSOR_KEYS)
-        indices = tuple(int(i) for i in sensor.get("indices", (0, 1, 2, 6, 7, 8)))
+        indices = sensor.get("indices", (0, 1, 2, 6, 7, 8))
+        if not isinstance(indices, (list, tuple)) or not all(
+                isinstance(i, int) and not isinstance(i, bool) for i in indices):
+            raise ConfigError(f"sensor.indices must be a list of integers 0..11, got "
+                              f"{indices!r}")
+        indices = tuple(indices)
         noise = sensor.get("noise_std")
         noise = None if noise is None else tuple(
             _number(f"sensor.noise_std[{i}]", v, positive=False) for i, v in enumerate(noise))

@@ -106,11 +106,22 @@ def main_for(factory: Callable[[], QuadNode], args: Sequence[str] | None = None)
     configure_dds()
     stop = threading.Event()
 
-    def _on_signal(signum, frame):  # noqa: ARG001 - signal handler signature
+    # SIGINT/SIGTERM are blocked in every thread (the entry points block them before rclpy
+    # starts any thread; done again here for callers of main_for) and taken by one waiting
+    # thread: OSQP swaps in its own SIGINT handler during a solve, so a signal delivered to a
+    # thread while it is installed would be swallowed and the node would keep running.
+    # The Python handlers are a second line for threads started with the signals unblocked
+    # (anything imported before the mask): they set the same flag instead of killing us.
+    signals = {signal.SIGINT, signal.SIGTERM}
+    for sig in signals:
+        signal.signal(sig, lambda signum, frame: stop.set())
+    signal.pthread_sigmask(signal.SIG_BLOCK, signals)
+
+    def _wait_for_stop() -> None:
+        signal.sigwait(signals)
         stop.set()
 
-    signal.signal(signal.SIGINT, _on_signal)
-    signal.signal(signal.SIGTERM, _on_signal)
+    threading.Thread(target=_wait_for_stop, name="stop-signals", daemon=True).start()
     node: QuadNode | None = None
     code = 0
     try:

@@ -532,8 +532,8 @@ def test_any_valid_configuration_with_extreme_states(cfg, states, ref):
 
 # ---------------------------------------------------------------------------- 4. found cases
 # Minimal failing inputs the campaign found (kept as explicit cases so that CI checks them on
-# every run, whatever examples hypothesis draws). Each must raise a QuadError -- or, where
-# noted, be accepted and stay safe -- and never another exception type.
+# every run, whatever examples hypothesis draws). Each must raise a QuadError (ConfigError),
+# not another exception type, and not be accepted.
 def _scenario(section: str, value) -> dict:
     mapping = {"name": "found", "duration": 1.0, "controller": {"mpc": {"N": 10, "M": 10}}}
     if "." in section:
@@ -574,6 +574,11 @@ FOUND = {
         _scenario("sensor.indices", [math.inf])),
     "scenario sensor.indices ':'": lambda c: Scenario.from_mapping(
         _scenario("sensor.indices", ":")),
+    # silently coerced (the project's rule: a clear error, never silent garbage)
+    "scenario sensor.indices '012678' (read digit by digit)": lambda c: Scenario.from_mapping(
+        _scenario("sensor.indices", "012678")),
+    "scenario sensor.indices [0.5, 1, 2, 6, 7, 8] (0.5 truncated to 0)":
+        lambda c: Scenario.from_mapping(_scenario("sensor.indices", [0.5, 1, 2, 6, 7, 8])),
     "scenario sensor.noise_std false": lambda c: Scenario.from_mapping(
         _scenario("sensor.noise_std", False)),
     "scenario sensor.noise_std 0.1": lambda c: Scenario.from_mapping(

@@ -14,14 +14,18 @@ assert the contract, ``bench/reliability.py --full`` runs the full counts and pr
    MODE_STALE_REFERENCE once end + reference_timeout has passed.
 4. Recording integrity: sim_node + mpc_node + recorder_node stopped by SIGINT at random times
    (complete bag, every grid topic a gap-free prefix from t = 0, consistent counts), and the
-   recorder killed by SIGKILL (bag readable, only the last unflushed chunk lost).
+   recorder killed by SIGKILL (bag readable, only the last unflushed chunk lost); SIGINT to an
+   mpc_node busy answering measurements (exit 0 with the final safe command within 2.5 s).
 5. Corrupted bags: truncated / bit-flipped / absurd-length copies of ``bags/sample`` through the
    ``analyze`` executable: exit 0 (partial, with a warning) or 2 (one-line error), never a
    traceback, never a hang (10 s cap each).
 
-Timing bounds: the dropout detection latency is checked against its specification
-(state_timeout + Ts, reference_timeout + Ts) plus :data:`JITTER` of scheduling allowance for a
-loaded 2-core CI machine; the bench prints the measured distribution.
+(Campaign 1, property-based tests of the core, is test/core/test_properties.py.)
+
+Timing bounds: the dropout detection latency is checked against its specification (state_timeout
++ Ts after the last measurement; Ts after the reference's end + reference_timeout) plus
+:data:`JITTER` of scheduling allowance for a loaded 2-core CI machine; the bench prints the
+measured distribution.
 """
 
 from __future__ import annotations
@@ -351,7 +355,7 @@ def dropout_campaign(n_cycles: int, state_timeout: float = 0.2,
                      reference_timeout: float = 0.5, gap: float = 0.5) -> dict:
     """A realtime mpc_node; measurement dropouts of ``gap`` s, then references that end."""
     fig = {"state cycles": 0, "state detected": 0, "state latency": [],
-           "state latency received": [], "state early": 0, "not hover": 0,
+           "state latency received": [], "state early": 0, "wrong command or mode": 0,
            "state resumed": 0, "state resume latency": [],
            "reference cycles": 0, "reference detected": 0, "reference latency": [],
            "reference early": 0, "reference resumed": 0, "reference resume latency": [],
@@ -399,16 +403,16 @@ def dropout_campaign(n_cycles: int, state_timeout: float = 0.2,
                     if latency < state_timeout - 0.002:
                         fig["state early"] += 1
                 client.spin_until(lambda: False, max(0.0, gap - (time.time_ns() - last) * 1e-9))
+                # during the gap: normal control from the last measurement, then stale state
+                # with hover thrust and level attitude (nothing else)
                 for _, status in statuses_since(k0):
-                    if status.mode == MpcStatus.MODE_STALE_STATE:
-                        pass
-                    elif status.mode not in NORMAL:
-                        fig["not hover"] += 1
+                    if status.mode not in NORMAL | {MpcStatus.MODE_STALE_STATE}:
+                        fig["wrong command or mode"] += 1
                 for _, msg in client.controls[c0:]:
                     u = check_command(msg, fig)
                     if cv.time_to_ns(msg.header.stamp) - last > (state_timeout + TS) * 1e9 \
                             and not np.array_equal(u, HOVER):
-                        fig["not hover"] += 1
+                        fig["wrong command or mode"] += 1
                 resume = time.time_ns()
                 feed["on"] = True
                 k1 = len(client.statuses)
@@ -467,7 +471,7 @@ def check_dropouts(fig: dict, state_timeout: float = 0.2, reference_timeout: flo
     assert fig["state detected"] == fig["state resumed"] == n, fig
     assert fig["reference detected"] == fig["reference resumed"] == fig["reference cycles"]
     assert fig["state early"] == 0 and fig["reference early"] == 0, fig
-    assert fig["not hover"] == 0, fig
+    assert fig["wrong command or mode"] == 0, fig
     assert fig["non_finite"] == 0 and fig["out_of_bounds"] == 0, fig
     assert max(fig["state latency"]) <= state_timeout + TS + JITTER, fig["state latency"]
     assert max(fig["reference latency"]) <= TS + JITTER, fig["reference latency"]
