@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from quad_mpc import metrics
+from quad_mpc.frames import SAFE_STOP_FRAME
 from quad_mpc.bag import BagReader
 from quad_sim.errors import BagError, ConfigError, QuadError
 
@@ -375,9 +376,9 @@ def compute(bag: str | os.PathLike[str] | BagReader, start: float | None = None,
         warnings.append("run_config has only one of input_bounds_lower/upper; ignored")
     u_hover = np.array([vehicle.hover_thrust, 0.0, 0.0, 0.0])
 
-    # The controller's final safe command on shutdown (frame_id "safe_stop") is not part of
-    # the run: it answers no measurement.
-    controls = [m for m in decoded["control"] if m.header.frame_id != "safe_stop"]
+    # The controller's final safe command on shutdown is not part of the run: it answers no
+    # measurement.
+    controls = [m for m in decoded["control"] if m.header.frame_id != SAFE_STOP_FRAME]
     control_t = np.zeros(0)
     control_u = np.zeros((0, 4))
     control: dict[str, Any] | None = None

@@ -18,6 +18,11 @@ import numpy as np
 
 from quad_sim.dynamics import rotation_matrix
 
+SAFE_STOP_FRAME = "safe_stop"
+"""``header.frame_id`` of the controller's final command on shutdown: it answers no
+measurement (analysis leaves it out), and it tells the simulator that the controller stopped on
+purpose rather than died."""
+
 #: NED -> ENU axis swap (a symmetric involution: also ENU -> NED).
 T_NED_ENU = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 #: FLU <-> FRD body axis flip (also an involution).

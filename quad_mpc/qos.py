@@ -6,6 +6,9 @@ get it. /clock is published RELIABLE: rclpy's best-effort clock subscribers acce
 recorder can record it losslessly.
 """
 
+import copy
+
+from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 DATA = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
@@ -20,6 +23,21 @@ LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
 RECORD = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000,
                     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 """What the recorder subscribes with (deep, so bursts in lockstep are not dropped)."""
+
+
+
+def with_deadline(profile: QoSProfile, seconds: float) -> QoSProfile:
+    """``profile`` with a QoS deadline of ``seconds`` (0 = none, the DDS default: infinite).
+
+    Deadlines take both sides: a subscription that requests one only matches publishers that
+    offer one at least as short (rclpy logs the incompatible policy otherwise), which is why
+    the project's deadlines are opt-in parameters and off by default.
+    """
+    out = copy.copy(profile)
+    if seconds > 0.0:
+        out.deadline = Duration(nanoseconds=int(round(seconds * 1e9)))
+    return out
+
 
 TOPICS = {
     "state": "/quad/state",

@@ -19,6 +19,7 @@ from typing import Any, Callable, Sequence
 import rclpy
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -37,6 +38,35 @@ class QuadNode(Node):
         super().__init__(name, **kwargs)
         self.finished = False      # set True to end spinning (e.g. a run reached its duration)
         self.exit_code = 0
+        self.qos_events: dict[str, int] = {}   # "<topic> <event>" -> count (logged at stop)
+
+    # ------------------------------------------------------------------ QoS events
+    def watch(self, topic: str, on_lost: Callable[[], None] | None = None,
+              on_deadline: Callable[[], None] | None = None) -> SubscriptionEventCallbacks:
+        """QoS event callbacks for a subscription to ``topic``, counted in ``qos_events``.
+
+        ``on_lost`` runs when the last publisher goes away (its node stopped, or its process
+        died and the DDS participant lease ran out); this needs no QoS agreement with the
+        publisher, unlike liveliness. ``on_deadline`` runs on every requested-deadline miss
+        (only with a subscription QoS that requests a deadline). rclpy's default
+        incompatible-QoS warning stays on.
+        """
+        def count(event: str) -> None:
+            key = f"{topic} {event}"
+            self.qos_events[key] = self.qos_events.get(key, 0) + 1
+
+        def matched(info) -> None:
+            if info.current_count == 0 and info.current_count_change < 0:
+                count("publishers lost")
+                if on_lost is not None:
+                    on_lost()
+
+        def deadline(info) -> None:   # noqa: ARG001 - the totals are in qos_events
+            count("deadline missed")
+            if on_deadline is not None:
+                on_deadline()
+
+        return SubscriptionEventCallbacks(matched=matched, deadline=deadline)
 
     # ------------------------------------------------------------------ parameters
     def declare(self, name: str, default: Any, description: str, *, read_only: bool = False,
@@ -148,6 +178,8 @@ def main_for(factory: Callable[[], QuadNode], args: Sequence[str] | None = None)
             except Exception as exc:  # keep shutting down; say what failed
                 print(f"{node.get_name()}: error while stopping: {exc}", file=sys.stderr)
                 code = code or 1
+            if node.qos_events:
+                node.get_logger().info(f"QoS events: {node.qos_events}")
             node.destroy_node()
         rclpy.try_shutdown()
     return code

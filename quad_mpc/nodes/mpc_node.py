@@ -18,7 +18,11 @@ realtime
     A timer at 1/Ts (node clock) controls from the latest measurement. Safe behaviours: a
     measurement older than ``state_timeout`` -> level attitude with hover thrust (MODE_STALE_STATE);
     the reference ending more than ``reference_timeout`` ago -> hold position at the last good
-    estimate (MODE_STALE_REFERENCE). Normal control resumes with fresh data.
+    estimate (MODE_STALE_REFERENCE). Normal control resumes with fresh data. With
+    ``measurement_deadline`` > 0 the measurement subscription requests that QoS deadline and a
+    miss (or the measurement's last publisher leaving the graph) switches to MODE_STALE_STATE at
+    once, without waiting for ``state_timeout``; the publisher must offer a deadline at most
+    as long (sim_node ``measurement_deadline``), or DDS does not match them.
 
 Safety in both modes: a malformed or non-finite measurement is rejected with a logged reason
 and answered with the safe command (MODE_INVALID_INPUT); a bad reference is rejected and the
@@ -43,13 +47,14 @@ from quad_msgs.msg import ControlInput, Measurement, MpcStatus, QuadState, Refer
 from rcl_interfaces.msg import SetParametersResult
 
 from quad_mpc import conversions as cv
+from quad_mpc.frames import SAFE_STOP_FRAME
 from quad_mpc.estimator import EstimatorConfig
 from quad_mpc.mpc import MpcConfig
 from quad_mpc.mpc import MpcStatus as CoreStatus
 from quad_mpc.nodes.common import QuadNode, main_for
 from quad_mpc.nodes.sim_node import VEHICLE_DOCS
 from quad_mpc.pipeline import ControlPipeline
-from quad_mpc.qos import DATA, LATCHED, TOPICS
+from quad_mpc.qos import DATA, LATCHED, TOPICS, with_deadline
 from quad_sim.errors import ConfigError, QuadError
 from quad_sim.params import VehicleParams
 
@@ -115,6 +120,10 @@ class MpcNode(QuadNode):
         self.ref_timeout = d("reference_timeout", 0.5,
                              "realtime: how long past its end a reference may be used [s]",
                              low=0.0, high=3600.0)
+        deadline = d("measurement_deadline", 0.0,
+                     "realtime: QoS deadline requested on the measurement [s] (0 = none); a "
+                     "miss means stale state at once. Publishers must offer <= this",
+                     read_only=True, low=0.0, high=60.0)
         self.publish_path = d("publish_predicted_path", True, "publish the predicted path")
         self.path_period_ns = cv.seconds_to_ns(d(
             "predicted_path_period", 0.1, "min simulated time between predicted paths [s] "
@@ -137,18 +146,24 @@ class MpcNode(QuadNode):
         self.pending = None                # deferred (stamp_ns, y, wall) while waiting
         self.latest = None                 # realtime: (stamp_ns, y, wall_received)
         self.last_stamp = None
+        self.stale_since = -math.inf       # realtime: deadline miss / source lost (monotonic)
         self.counters = {"solver_failures": 0, "fallbacks": 0, "rejected": 0}
 
         self.pub_u = self.create_publisher(ControlInput, TOPICS["control"], DATA)
         self.pub_status = self.create_publisher(MpcStatus, TOPICS["status"], DATA)
         self.pub_path = self.create_publisher(Path, TOPICS["predicted_path"], DATA)
+        sensor_qos = with_deadline(DATA, deadline if self.mode == "realtime" else 0.0)
+        topic = TOPICS["state" if self.est_mode == "passthrough" else "measurement"]
+        events = self.watch(topic, self._on_measurement_source_lost, self._on_deadline_missed)
         if self.est_mode == "passthrough":
-            self.create_subscription(QuadState, TOPICS["state"], self._on_state, DATA)
+            self.create_subscription(QuadState, topic, self._on_state, sensor_qos,
+                                     event_callbacks=events)
         else:
-            self.create_subscription(Measurement, TOPICS["measurement"], self._on_measurement,
-                                     DATA)
+            self.create_subscription(Measurement, topic, self._on_measurement, sensor_qos,
+                                     event_callbacks=events)
         self.create_subscription(ReferenceTrajectory, TOPICS["reference"], self._on_reference,
-                                 LATCHED)
+                                 LATCHED, event_callbacks=self.watch(
+                                     TOPICS["reference"], self._on_reference_source_lost))
         if self.mode == "realtime":
             self.create_timer(self.pipeline.mpc_config.Ts, self._on_timer)
         elif self.mode != "lockstep":
@@ -259,12 +274,35 @@ class MpcNode(QuadNode):
             self.pending = None
             self._control(stamp, y, self.reference)
 
+    def _on_measurement_source_lost(self) -> None:
+        self.get_logger().warning("measurement source lost: no publisher left on the "
+                                  "measurement topic")
+        self._mark_stale()
+
+    def _on_deadline_missed(self) -> None:
+        self.get_logger().warning("measurement deadline missed", throttle_duration_sec=1.0)
+        self._mark_stale()
+
+    def _mark_stale(self) -> None:
+        """Realtime: treat the latest measurement as stale now (until a fresh one arrives)."""
+        if self.mode != "realtime" or self.latest is None:
+            return
+        already = self.latest[2] <= self.stale_since
+        self.stale_since = time.monotonic()
+        if not already:   # the safe command now; the timer repeats it until fresh data
+            self._on_timer()
+
+    def _on_reference_source_lost(self) -> None:
+        self.get_logger().info("reference publisher gone: the last reference stays in use "
+                               "(reference_timeout applies past its end)")
+
     def _on_timer(self) -> None:
         if self.latest is None:
             return
         stamp, y, received = self.latest
         now_ns = self.get_clock().now().nanoseconds
-        if time.monotonic() - received > self.state_timeout:
+        if (received <= self.stale_since
+                or time.monotonic() - received > self.state_timeout):
             self._publish_safe(max(stamp, now_ns), MpcStatus.MODE_STALE_STATE)
             return
         ref = self.reference
@@ -325,7 +363,7 @@ class MpcNode(QuadNode):
         msg.header.frame_id = frame_id
         self.pub_u.publish(msg)
         self.pipeline.applied(self.safe_u)
-        if frame_id == "safe_stop":
+        if frame_id == SAFE_STOP_FRAME:
             return   # shutting down: the command is marked, no step status
         self.counters["fallbacks"] += 1
         self.pub_status.publish(cv.status_to_msg(
@@ -334,7 +372,7 @@ class MpcNode(QuadNode):
 
     def on_stop(self) -> None:
         stamp = self.last_stamp + self.ts_ns if self.last_stamp is not None else 0
-        self._publish_safe(stamp, MpcStatus.MODE_STALE_STATE, frame_id="safe_stop")
+        self._publish_safe(stamp, MpcStatus.MODE_STALE_STATE, frame_id=SAFE_STOP_FRAME)
         self.pub_u.wait_for_all_acked(Duration(seconds=1.0))
         self.get_logger().info(f"stopped after publishing a final safe command; "
                                f"totals: {self.counters}")

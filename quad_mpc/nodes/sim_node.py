@@ -12,7 +12,9 @@ lockstep (default)
     fast as the nodes allow. If no matching control arrives within ``lockstep_timeout`` wall
     seconds, the simulator logs it and either holds the last applied input for one control
     period (``on_timeout: hold``; hover thrust if there was none) or ends the run with exit
-    code 3 (``on_timeout: stop``). It never hangs.
+    code 3 (``on_timeout: stop``). It never hangs. A controller that disappears from the graph
+    without its final safe command (crashed or killed: /quad/control loses its last publisher)
+    ends the run at once with ``on_timeout: stop``, instead of after the timeout.
 realtime
     A wall-clock timer advances the plant by ``output_period`` per tick with the latest control;
     late controls are applied when they arrive and their latency (wall time from measurement to
@@ -38,8 +40,9 @@ from quad_msgs.msg import ControlInput, Measurement, QuadState
 from rosgraph_msgs.msg import Clock
 
 from quad_mpc import conversions as cv
+from quad_mpc.frames import SAFE_STOP_FRAME
 from quad_mpc.nodes.common import QuadNode, main_for
-from quad_mpc.qos import DATA, TOPICS
+from quad_mpc.qos import DATA, TOPICS, with_deadline
 from quad_sim.dynamics import hover_input
 from quad_sim.errors import ConfigError, ModelValidityError
 from quad_sim.params import VehicleParams
@@ -101,6 +104,10 @@ class SimNode(QuadNode):
                                high=100)
         self.start_delay = d("start_delay", 0.0, "wall seconds to wait once ready",
                              read_only=True, low=0.0, high=60.0)
+        deadline = d("measurement_deadline", 0.0,
+                     "QoS deadline offered on /quad/measurement [s] (0 = none); realtime runs "
+                     "with a controller that requests one (mpc_node measurement_deadline) "
+                     "must offer one at most as long", read_only=True, low=0.0, high=60.0)
         self.publish_odom = d("publish_odom", True, "mirror the state as ENU nav_msgs/Odometry")
         seed = d("seed", 0, "seed of every random disturbance and the sensor noise",
                  read_only=True, low=0, high=2 ** 31 - 1)
@@ -150,12 +157,16 @@ class SimNode(QuadNode):
         self.ready_since = None
         self.timeouts = 0
         self.rejected = 0
+        self.controller_stopped = False   # its final safe command arrived
 
         self.pub_state = self.create_publisher(QuadState, TOPICS["state"], DATA)
-        self.pub_meas = self.create_publisher(Measurement, TOPICS["measurement"], DATA)
+        self.pub_meas = self.create_publisher(Measurement, TOPICS["measurement"],
+                                              with_deadline(DATA, deadline))
         self.pub_odom = self.create_publisher(Odometry, TOPICS["odom"], DATA)
         self.pub_clock = self.create_publisher(Clock, TOPICS["clock"], DATA)
-        self.create_subscription(ControlInput, TOPICS["control"], self._on_control, DATA)
+        self.create_subscription(ControlInput, TOPICS["control"], self._on_control, DATA,
+                                 event_callbacks=self.watch(TOPICS["control"],
+                                                            self._on_controller_lost))
         period = out if self.mode == "realtime" else 0.005
         self.timer = self.create_timer(period, self._tick)
         self.get_logger().info(
@@ -249,7 +260,19 @@ class SimNode(QuadNode):
         self.get_logger().info("controller connected: starting the run")
         self._publish_outputs(measure=True)
 
+    def _on_controller_lost(self) -> None:
+        if not self.started or self.finished:
+            return
+        if self.controller_stopped:
+            self.get_logger().info("controller stopped (its final safe command arrived)")
+            return
+        self.get_logger().error("controller lost: /quad/control has no publisher left and no "
+                                "final safe command came (crashed or killed?)")
+        if self.mode == "lockstep" and self.on_timeout == "stop":
+            self._end_run(3, "controller lost")
+
     def _on_control(self, msg: ControlInput) -> None:
+        self.controller_stopped = msg.header.frame_id == SAFE_STOP_FRAME
         try:
             u = cv.msg_to_control(msg)
         except ConfigError as exc:

@@ -36,8 +36,11 @@
             <!-- Nodes of a run start within ~1 s of each other and a lockstep run can last
                  only a few seconds: announce more often than Fast DDS's default (5 initial
                  announcements, then every 3 s), so a pair that missed each other's first
-                 announcements still meets within ~0.5 s. -->
-            <leaseDuration><sec>10</sec></leaseDuration>
+                 announcements still meets within ~0.5 s.
+                 A participant that stops announcing (its process was killed) is dropped after
+                 leaseDuration: 3 s (six announcements) instead of the 10 s we started with, so
+                 a simulator notices a dead controller quickly (sim_node "controller lost"). -->
+            <leaseDuration><sec>3</sec></leaseDuration>
             <leaseAnnouncement><sec>0</sec><nanosec>500000000</nanosec></leaseAnnouncement>
             <initialAnnouncements>
               <count>10</count>

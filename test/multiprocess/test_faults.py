@@ -125,6 +125,27 @@ class Client:
         msg.values = [float(v) for v in values]
         self.pub_meas.publish(msg)
 
+    def start_feed(self, period: float = TS) -> dict:
+        """Publish a hover measurement stamped with the wall time every ``period`` s while
+        ``feed["on"]``; ``feed["last"]`` is the stamp [ns] of the last one sent."""
+        feed = {"on": True, "last": 0}
+
+        def tick() -> None:
+            if feed["on"]:
+                feed["last"] = time.time_ns()
+                self.measurement(feed["last"])
+
+        self.node.create_timer(period, tick)
+        return feed
+
+    def start_normal_control(self, proc: Proc) -> None:
+        """Realtime: once the mpc_node is matched, send a 4000 s reference and wait until the
+        node controls normally from the fed measurements."""
+        assert self.wait_for_mpc_node(), proc.output()
+        self.pub_ref.publish(reference(time.time_ns(), n=400, dt=10.0))
+        assert self.spin_until(lambda: self.statuses and self.statuses[-1][1].mode in NORMAL,
+                               20.0), proc.output()
+
     def handshake(self, stamp_ns: int, timeout: float = 30.0) -> int:
         """Lockstep: send measurements until one is answered (both directions matched; the
         answers to earlier tries may be lost while matching). Returns the next free stamp."""
@@ -365,20 +386,9 @@ def dropout_campaign(n_cycles: int, state_timeout: float = 0.2,
             "-p", f"reference_timeout:={reference_timeout}"]
     with Proc("mpc_node", args) as proc, ros_context() as ctx:
         client = Client(ctx, "dropout_injector")
-        feed = {"on": True, "last": 0}
-
-        def tick() -> None:
-            if feed["on"]:
-                now = time.time_ns()
-                client.measurement(now)
-                feed["last"] = now
-
-        client.node.create_timer(TS, tick)
+        feed = client.start_feed()
         try:
-            assert client.wait_for_mpc_node(), proc.output()
-            client.pub_ref.publish(reference(time.time_ns(), n=400, dt=10.0))
-            assert client.spin_until(lambda: client.statuses and client.statuses[-1][1].mode
-                                     in NORMAL, 20.0), proc.output()
+            client.start_normal_control(proc)
 
             def statuses_since(k: int):
                 return client.statuses[k:]
@@ -922,8 +932,6 @@ def test_corrupted_copies_of_the_sample_bag_through_the_analyze_cli():
 def test_bag_clis_into_a_closed_pipe_print_no_traceback(command):
     """`analyze BAG | head` and `python -m quad_mpc.bag info BAG | head`: the reader closes the
     pipe early; the tool must end without a traceback (analyze: exit 1, no message)."""
-    import sys
-
     if command[0] == "analyze":
         argv = [executable("analyze"), str(SAMPLE_BAG), *command[1:]]
     else:

@@ -1,0 +1,134 @@
+"""QoS events between separate node processes (issue 8): a lost controller, a deliberate stop,
+and the opt-in measurement deadline.
+
+- ``sim_node`` in lockstep with ``on_timeout: stop`` ends the run (exit code 3, "controller
+  lost") as soon as its controller's process dies without a final safe command: the
+  ``/quad/control`` subscription loses its last publisher once the DDS participant lease
+  (3 s in the project's profile) runs out. Without this it would wait ``lockstep_timeout``.
+- A controller stopped by SIGINT publishes its final safe command first: the simulator logs a
+  deliberate stop and does not end the run as a failure.
+- ``mpc_node`` in realtime with ``measurement_deadline`` requests that QoS deadline: a missed
+  deadline means MODE_STALE_STATE at once, long before ``state_timeout``; a publisher that
+  offers no deadline is not matched, and rclpy says which policy is incompatible.
+"""
+
+from __future__ import annotations
+
+import shutil
+import signal
+import time
+
+import pytest
+
+from quad_mpc import conversions as cv
+from quad_mpc.qos import DATA, TOPICS, with_deadline
+from quad_msgs.msg import Measurement, MpcStatus
+from ros_utils import Proc, ros_context
+from test_faults import HOVER, NORMAL, TS, Client, _wait_for_text, check_command
+
+pytestmark = pytest.mark.multiprocess
+
+LEASE = 3.0            # leaseDuration of quad_mpc/resources/fastdds_loopback.xml [s]
+TIMEOUT = 60.0         # lockstep_timeout: far longer than any detection below [s]
+SIM = ["--ros-args", "-p", "on_timeout:=stop", "-p", f"lockstep_timeout:={TIMEOUT}"]
+
+
+def _start_pair() -> tuple[Proc, Proc]:
+    """A lockstep sim_node and mpc_node, running (the sim logged its start)."""
+    sim = Proc("sim_node", SIM)
+    mpc = Proc("mpc_node", ["--ros-args", "-p", "mode:=lockstep"])
+    assert _wait_for_text(sim, "starting the run", 30.0), sim.output()
+    time.sleep(0.5)
+    assert sim.popen.poll() is None and mpc.popen.poll() is None, sim.output()
+    return sim, mpc
+
+
+def _cleanup(*procs: Proc) -> None:
+    for proc in procs:
+        if proc.popen.poll() is None:
+            proc.stop(signal.SIGKILL)
+        shutil.rmtree(proc.dir, ignore_errors=True)
+
+
+def test_sim_ends_the_run_when_its_controller_dies():
+    sim, mpc = _start_pair()
+    try:
+        mpc.stop(signal.SIGKILL)
+        killed = time.monotonic()
+        code = sim.wait(LEASE + 10.0)
+        elapsed = time.monotonic() - killed
+        out, err = sim.output()
+        assert code == 3, out + err
+        assert "controller lost" in out + err
+        print(f"controller lost detected {elapsed:.2f} s after the SIGKILL")
+        # detected through the participant lease, not the 60 s lockstep timeout
+        assert elapsed < LEASE + 5.0, elapsed
+        assert "Traceback" not in out + err
+    finally:
+        _cleanup(sim, mpc)
+
+
+def test_a_stopped_controller_is_not_a_lost_one():
+    sim, mpc = _start_pair()
+    try:
+        assert mpc.stop(signal.SIGINT) == 0, mpc.output()
+        assert _wait_for_text(sim, "controller stopped", LEASE + 10.0), sim.output()
+        time.sleep(0.5)
+        assert sim.popen.poll() is None, sim.output()     # the run was not ended as a failure
+        assert sim.stop(signal.SIGINT) == 0
+        out, err = sim.output()
+        assert "controller lost" not in out + err and "Traceback" not in out + err
+    finally:
+        _cleanup(sim, mpc)
+
+
+def test_measurement_deadline_detects_a_dropout_before_state_timeout():
+    deadline, state_timeout = 0.05, 1.0
+    args = ["--ros-args", "-p", "mode:=realtime", "-p", f"state_timeout:={state_timeout}",
+            "-p", f"measurement_deadline:={deadline}"]
+    fig = {"commands": 0, "non_finite": 0, "out_of_bounds": 0}
+    with Proc("mpc_node", args) as proc, ros_context() as ctx:
+        client = Client(ctx, "deadline_injector")
+        # Client's own measurement publisher offers no deadline: it must not match. This one
+        # offers the same deadline as requested.
+        plain = client.pub_meas
+        client.pub_meas = client.node.create_publisher(
+            Measurement, TOPICS["measurement"], with_deadline(DATA, deadline))
+        feed = client.start_feed()
+        try:
+            client.start_normal_control(proc)
+            latencies = []
+            for _ in range(3):
+                feed["on"] = True
+                client.spin_for(0.3)
+                feed["on"] = False
+                last, k0, c0 = feed["last"], len(client.statuses), len(client.controls)
+                assert client.spin_until(lambda: any(
+                    s.mode == MpcStatus.MODE_STALE_STATE for _, s in client.statuses[k0:]),
+                    state_timeout), proc.output()
+                received = next(r for r, s in client.statuses[k0:]
+                                if s.mode == MpcStatus.MODE_STALE_STATE)
+                latencies.append((received - last) * 1e-9)
+                client.spin_for(0.1)
+                stale = [m for _, m in client.controls[c0:]
+                         if cv.time_to_ns(m.header.stamp) > last + (deadline + TS) * 1e9]
+                assert stale and all((check_command(m, fig) == HOVER).all() for m in stale)
+            print("deadline detection latencies [s]:", latencies)
+            # deadline + one deadline-check period + scheduling, far below state_timeout
+            assert max(latencies) < deadline + TS + 0.15 < state_timeout, latencies
+            # fresh data: normal control again
+            feed["on"] = True
+            resume = time.time_ns()
+            assert client.spin_until(lambda: any(
+                s.mode in NORMAL and cv.time_to_ns(s.header.stamp) >= resume
+                for _, s in client.statuses), 3.0)
+            assert plain.get_subscription_count() == 0     # incompatible: not matched
+        finally:
+            client.close()
+        assert proc.stop(signal.SIGINT) == 0
+        out, err = proc.output()
+    assert "measurement deadline missed" in out + err and "Traceback" not in out + err
+    assert "incompatible QoS" in out + err and "DEADLINE" in out + err    # rclpy's warning
+    assert fig["non_finite"] == fig["out_of_bounds"] == 0
+    shutil.rmtree(proc.dir, ignore_errors=True)
+
