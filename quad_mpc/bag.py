@@ -869,7 +869,7 @@ class _FileScan:
             return self._decoders[channel_id]
         channel = self.channels[channel_id]
         schema = self.schemas.get(channel.schema_id)
-        decoder = None
+        decoder: Callable[[bytes], Any] | None = None
         if schema is not None:
             if self._factory is None:
                 from mcap_ros2.decoder import DecoderFactory
@@ -877,12 +877,13 @@ class _FileScan:
                 self._factory = DecoderFactory()
             factory = self._factory
 
-            def decoder(data: bytes, _ch: Any = channel, _schema: Any = schema) -> Any:
+            def decode_message(data: bytes, _ch: Any = channel, _schema: Any = schema) -> Any:
                 decode = factory.decoder_for(_ch.message_encoding, _schema)
                 if decode is None:
                     raise BagError(f"no decoder for message encoding {_ch.message_encoding!r} "
                                    f"with schema encoding {_schema.encoding!r} on {_ch.topic}")
                 return decode(data)
+            decoder = decode_message
         self._decoders[channel_id] = decoder
         return decoder
 
@@ -1125,7 +1126,8 @@ def _scan_file(scan: _FileScan, limit: int | None = None,
                     stats["channel_message_counts"] = per_channel
                     scan.statistics = stats
                 elif opcode == _OP_FOOTER:
-                    footer_summary_start, _offsets_start = cur.u64(), cur.u64()
+                    footer_summary_start = cur.u64()
+                    cur.u64()   # summary offset start: not needed
                     summary_crc = cur.u32()
                     if summary_crc != 0:
                         begin = footer_summary_start if footer_summary_start else pos

@@ -655,6 +655,9 @@ class MpcController:
         self._good_z: np.ndarray | None = None
         self._good_y: np.ndarray | None = None
         self._hold: np.ndarray | None = None
+        # Adaptive rho changes OSQP's step size during solves: set it back, or a reset
+        # controller would not repeat a fresh one's solves (measured: 0.047 apart in u).
+        self._solver.update_settings(rho=self.config.rho)
         self._cold_start()
 
     def _cold_start(self) -> None:

@@ -360,6 +360,27 @@ def closed_loop(ctrl, ref, steps, x0=None):
     return out
 
 
+def test_reset_controller_repeats_a_fresh_one_exactly():
+    """reset() must forget everything a run leaves in the solver, OSQP's adapted rho included
+    (without restoring it, the inputs of the second pass below differed by 0.047)."""
+    def inputs(ctrl):
+        ctrl.set_deterministic(True)
+        out = []
+        for k in range(40):   # a fixed sequence of tilted, offset states (no closed loop)
+            x = np.zeros(12)
+            x[0], x[2], x[PHI] = 30.0 - 0.5 * k, 5.0, 0.3 * math.sin(k)
+            out.append(ctrl.update(k * ctrl.config.Ts, x, Hold((0.0, 0.0, -4.0))).u)
+        return np.array(out)
+
+    used = controller(FAST)
+    first = inputs(used)
+    used.reset()
+    again = inputs(used)
+    fresh = inputs(controller(FAST))
+    assert np.array_equal(first, fresh)        # the sequence itself is deterministic
+    assert np.array_equal(again, fresh)
+
+
 @pytest.mark.parametrize("cfg,target,steps", [
     (PAPER, (0.0, 0.0, -200.0), 40),                    # full thrust
     (PAPER, (30.0, -20.0, -40.0), 60),
