@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import os
+import shutil
 import signal
 import subprocess
 import tempfile
@@ -13,6 +15,21 @@ from typing import Callable, Iterator, Sequence
 
 import rclpy
 from rclpy.context import Context
+
+
+#: Every Proc's output directory lives under one root per test session, removed when the session
+#: ends; QUAD_MPC_KEEP_TEST_LOGS=1 keeps it (its path is printed) for a post-mortem.
+_LOG_ROOT = Path(tempfile.mkdtemp(prefix="quad_test_logs_"))
+
+
+def _remove_log_root() -> None:
+    if os.environ.get("QUAD_MPC_KEEP_TEST_LOGS"):
+        print(f"test process logs kept in {_LOG_ROOT}")
+    else:
+        shutil.rmtree(_LOG_ROOT, ignore_errors=True)
+
+
+atexit.register(_remove_log_root)
 
 
 def executable(name: str, package: str = "quad_mpc") -> str:
@@ -31,7 +48,7 @@ class Proc:
     def __init__(self, name: str, args: Sequence[str] = (), env: dict | None = None,
                  package: str = "quad_mpc") -> None:
         self.name = name
-        self.dir = Path(tempfile.mkdtemp(prefix=f"quad_{name}_"))
+        self.dir = Path(tempfile.mkdtemp(prefix=f"{name}_", dir=_LOG_ROOT))
         self.out = open(self.dir / "stdout.txt", "w+")
         self.err = open(self.dir / "stderr.txt", "w+")
         full_env = dict(os.environ)

@@ -39,6 +39,7 @@ import argparse
 import json
 import math
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -419,7 +420,13 @@ class _FreshController:
                 self.popen.kill()
                 self.popen.wait(5)
         self._log.close()
-        return self.popen.returncode
+        code = self.popen.returncode
+        if code == 0:   # its params file and log are only worth keeping after a failure
+            shutil.rmtree(self.dir, ignore_errors=True)
+        else:
+            print(f"{PROG}: the fresh mpc_node exited with code {code}; its log: "
+                  f"{self.log_path}", file=sys.stderr)
+        return code
 
 
 def _ns(stamp) -> int:
