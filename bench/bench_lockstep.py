@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import re
+import statistics
 import tempfile
 from datetime import datetime
 from pathlib import Path
@@ -31,6 +32,9 @@ def _run_window(log: Path) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--duration", type=float, default=20.0)
+    parser.add_argument("--presets", default="fast,paper", help="comma-separated presets")
+    parser.add_argument("--repeat", type=int, default=1,
+                        help="runs per preset; the median is printed (the machine is noisy)")
     args = parser.parse_args()
     import os
     executor = os.environ.get("QUAD_MPC_EXECUTOR", "events")
@@ -38,16 +42,21 @@ def main() -> None:
           f"{datetime.now():%Y-%m-%d %H:%M}")
     print(f"{'config':8s} {'control':>8s} {'ROS RTF (run)':>14s} {'ROS RTF (total)':>16s} "
           f"{'in-process RTF':>15s}")
-    for preset in ("fast", "paper"):
+    for preset in args.presets.split(","):
         s = reproduce._variant(Scenario.load("circle"), f"bench_{preset}", preset, 0.1,
                                duration=args.duration)
-        with tempfile.TemporaryDirectory() as tmp:
-            run = orchestrate.run_ros(s, Path(tmp) / "bag")
-            window = _run_window(run.logs / "sim_node.log")
         sim = s.n_steps * s.control_period
-        ip = closed_loop.run(s)
-        print(f"{preset:8s} {1 / s.control_period:6.0f} Hz {sim / window:13.1f}x "
-              f"{sim / run.wall_time:15.1f}x {sim / ip.wall_time:14.1f}x")
+        runs, totals, in_process = [], [], []
+        for _ in range(max(1, args.repeat)):
+            with tempfile.TemporaryDirectory() as tmp:
+                run = orchestrate.run_ros(s, Path(tmp) / "bag")
+                runs.append(sim / _run_window(run.logs / "sim_node.log"))
+                totals.append(sim / run.wall_time)
+            in_process.append(sim / closed_loop.run(s).wall_time)
+        spread = f"  (runs: {', '.join(f'{r:.1f}' for r in runs)})" if len(runs) > 1 else ""
+        print(f"{preset:8s} {1 / s.control_period:6.0f} Hz {statistics.median(runs):13.1f}x "
+              f"{statistics.median(totals):15.1f}x {statistics.median(in_process):14.1f}x"
+              f"{spread}")
 
 
 if __name__ == "__main__":

@@ -174,21 +174,30 @@ class SimNode(QuadNode):
             f"{self.duration or 'unbounded'} s, waiting for a controller")
 
     # ------------------------------------------------------------------ publishing
-    def _publish_outputs(self, measure: bool) -> None:
+    def _publish_grid(self, points: list) -> None:
+        """/clock, /quad/state and /quad/odom for each (stamp [ns], state, rotor speeds)."""
+        for stamp, x, rotors in points:
+            clock = Clock()
+            clock.clock = cv.ns_to_time(stamp)
+            self.pub_clock.publish(clock)
+            self.pub_state.publish(cv.state_to_msg(x, stamp, rotors))
+            if self.publish_odom:
+                self.pub_odom.publish(cv.state_to_odometry(x, stamp))
+
+    def _publish_measurement(self) -> None:
+        """The sensor output at the current (control) instant."""
         stamp = self.t_ns
-        clock = Clock()
-        clock.clock = cv.ns_to_time(stamp)
-        self.pub_clock.publish(clock)
-        self.pub_state.publish(cv.state_to_msg(self.x, stamp, self.plant.last_rotor_speeds))
-        if self.publish_odom:
-            self.pub_odom.publish(cv.state_to_odometry(self.x, stamp))
+        y = self.sensor.measure(self.x, stamp * 1e-9)
+        if len(self.sent_wall) > 1000:   # unanswered instants (realtime, silent control)
+            self.sent_wall.clear()
+        self.sent_wall[stamp] = time.monotonic()
+        self.pub_meas.publish(cv.measurement_to_msg(self.sensor.indices, y, stamp))
+        self.awaiting_ns = stamp if self.mode == "lockstep" else None
+
+    def _publish_outputs(self, measure: bool) -> None:
         if measure:
-            y = self.sensor.measure(self.x, stamp * 1e-9)
-            if len(self.sent_wall) > 1000:   # unanswered instants (realtime, silent control)
-                self.sent_wall.clear()
-            self.sent_wall[stamp] = time.monotonic()
-            self.pub_meas.publish(cv.measurement_to_msg(self.sensor.indices, y, stamp))
-            self.awaiting_ns = stamp if self.mode == "lockstep" else None
+            self._publish_measurement()
+        self._publish_grid([(self.t_ns, self.x, self.plant.last_rotor_speeds)])
 
     def _end_run(self, code: int, why: str) -> None:
         self.awaiting_ns = None
@@ -205,20 +214,30 @@ class SimNode(QuadNode):
     def _advance(self, u: np.ndarray, steps: int) -> None:
         """Integrate ``steps`` output periods holding u, publishing on the output grid."""
         dt = self.out_ns * 1e-9
+        grid = []   # output-grid points not yet published
         for _ in range(steps):
             try:
                 self.x = self.plant.step(self.x, u, dt)
             except ModelValidityError as exc:
+                self._publish_grid(grid)
                 self._end_run(4, f"vehicle left the model's validity: {exc}")
                 return
             self.t_ns += self.out_ns
-            at_control = self.t_ns % self.ts_ns == 0
-            # Runs end on a control instant: n_steps = ceil(duration / Ts), as in process.
-            done = bool(self.duration_ns) and at_control and self.t_ns >= self.duration_ns
-            self._publish_outputs(measure=at_control and not done)
+            grid.append((self.t_ns, self.x, np.array(self.plant.last_rotor_speeds)))
+            if self.t_ns % self.ts_ns:
+                continue
+            # A control instant. Runs end on one: n_steps = ceil(duration / Ts), as in process.
+            done = bool(self.duration_ns) and self.t_ns >= self.duration_ns
+            if not done:
+                # The measurement goes first: in lockstep the controller works on it while
+                # the grid messages are published (bench_lockstep, 50 Hz: 6.4x -> 8.5x).
+                self._publish_measurement()
+            self._publish_grid(grid)
+            grid = []
             if done:
                 self._end_run(0, "duration reached")
                 return
+        self._publish_grid(grid)
 
     def _tick(self) -> None:
         if not self.started:
