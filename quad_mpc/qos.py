@@ -11,9 +11,16 @@ import copy
 from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-DATA = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
+DATA = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
                   reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
-"""State, measurement, control, status, odometry: reliable, 200 deep."""
+"""State, measurement, control, status, odometry, setpoint: reliable, 2000 deep.
+
+The depth is the writer's repair window. A fast lockstep run publishes state, clock and odometry
+at 2,000+ messages/s each (the paper's 4 Hz control at 22x real time). A reader that is starved
+of CPU misses some of them on first delivery, and the reliable protocol resends them only
+if the writer still holds them one heartbeat later. With 200, a recorder under CPU load lost up
+to 1,502 states of a 63 s run; with 2,000, none were lost in the load test
+(test/e2e/test_recording_stall.py)."""
 
 LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                      reliability=ReliabilityPolicy.RELIABLE,

@@ -10,8 +10,10 @@ Topics (names from :data:`quad_mpc.qos.TOPICS`):
 ``/quad/reference_path`` (nav_msgs/Path, ENU ``map`` frame, latched)
     The same samples for RViz, decimated to at most :data:`MAX_PATH_POSES` poses.
 ``/quad/setpoint`` (geometry_msgs/PoseStamped, ENU, ``setpoint_rate`` Hz on the node clock)
-    The reference at the current node-clock time (the /clock time under ``use_sim_time``),
-    sampled from the published samples, i.e. exactly what the controller sees.
+    The reference on the grid ``start_time + k / setpoint_rate`` of the node clock (the /clock
+    time under ``use_sim_time``), stamped with its grid time and sampled from the published
+    samples, i.e. exactly what the controller sees. Grid points a late timer missed are
+    published when it fires, so a recording has all of them.
 
 Run-time switching: setting ``trajectory.type``, ``trajectory.params_yaml`` or
 ``trajectory.file`` builds the new trajectory first; any configuration error refuses the change
@@ -41,7 +43,10 @@ from rcl_interfaces.msg import SetParametersResult
 
 from quad_mpc import conversions as cv
 from quad_mpc.nodes.common import QuadNode, main_for
-from quad_mpc.qos import LATCHED, TOPICS
+from quad_mpc.qos import DATA, LATCHED, TOPICS
+
+#: Most setpoints one late timer call publishes to fill the grid points it missed.
+MAX_SETPOINT_CATCH_UP = 100
 from quad_mpc.trajectories import (TRAJECTORY_TYPES, SampledTrajectory, Trajectory,
                                    make_trajectory)
 from quad_sim.errors import ConfigError
@@ -229,11 +234,13 @@ class ReferenceNode(QuadNode):
 
         self.pub_ref = self.create_publisher(ReferenceTrajectory, TOPICS["reference"], LATCHED)
         self.pub_path = self.create_publisher(Path, TOPICS["reference_path"], LATCHED)
-        self.pub_setpoint = self.create_publisher(PoseStamped, TOPICS["setpoint"], 10)
+        self.pub_setpoint = self.create_publisher(PoseStamped, TOPICS["setpoint"], DATA)
         self._publish(effective_time=0.0)
         # Registered after the declarations: declare_parameter also runs these callbacks.
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._after_set_parameters)
+        self.setpoint_period_ns = cv.seconds_to_ns(1.0 / rate) if rate > 0.0 else 0
+        self.next_setpoint_ns: int | None = None
         if rate > 0.0:
             self.create_timer(1.0 / rate, self._publish_setpoint)
 
@@ -320,9 +327,21 @@ class ReferenceNode(QuadNode):
             f"{effective_time:g} s, start time {self.start_ns * 1e-9:.3f} s")
 
     def _publish_setpoint(self) -> None:
+        """Setpoints on the grid start_time + k / setpoint_rate, each stamped with its grid
+        time and sampled there. A timer that fires late (a starved node, /clock advancing in
+        jumps in a fast lockstep run) publishes the grid points it missed, at most
+        MAX_SETPOINT_CATCH_UP, so a recording holds every one of them."""
         now_ns = self.get_clock().now().nanoseconds
-        sample = self.sampled.sample((now_ns - self.start_ns) * 1e-9)
-        self.pub_setpoint.publish(cv.pose_stamped_enu(sample.position, sample.yaw, now_ns))
+        period = self.setpoint_period_ns
+        latest = now_ns - (now_ns - self.start_ns) % period      # last grid point <= now
+        nxt = self.next_setpoint_ns
+        if nxt is None or nxt > latest + period:                  # first call, or clock reset
+            nxt = latest
+        nxt = max(nxt, latest - (MAX_SETPOINT_CATCH_UP - 1) * period)
+        for stamp in range(nxt, latest + 1, period):
+            sample = self.sampled.sample((stamp - self.start_ns) * 1e-9)
+            self.pub_setpoint.publish(cv.pose_stamped_enu(sample.position, sample.yaw, stamp))
+        self.next_setpoint_ns = max(nxt, latest + period)
 
 
 def main(args=None) -> int:

@@ -276,9 +276,13 @@ def test_sim_time_setpoint_path_and_immediate_switch(sim_node, client):
     timer = c.node.create_timer(0.005, tick)
     assert c.spin_until(lambda: len(setpoints) >= 5, 15.0), "no setpoints on sim time"
     timer.cancel()
+    stamps = [cv.time_to_ns(sp.header.stamp) for sp in setpoints]
+    # on the 50 Hz (setpoint_rate) grid of the node clock, none skipped (late timers catch up)
+    assert all(t % 20_000_000 == 0 for t in stamps), stamps
+    assert np.all(np.diff(stamps) == 20_000_000), stamps
     for sp in setpoints:
         t_ns = cv.time_to_ns(sp.header.stamp)
-        assert 10_000_000_000 < t_ns <= now["ns"]
+        assert 10_000_000_000 <= t_ns <= now["ns"]
         s = ref.sample(t_ns * 1e-9)
         expected = cv.pose_stamped_enu(s.position, s.yaw, t_ns)
         assert sp.header.frame_id == "map"
