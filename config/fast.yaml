@@ -18,6 +18,8 @@ mpc:
     theta: [-0.5, 0.5]
   max_reference_distance: 5.0               # [m] reference governor: far steps are flown
                                             # by chasing a point <= 5 m ahead
+  max_yaw_error: 1.0                        # [rad] yaw governor: big turns at a bounded pace
+  yaw_frame_threshold: 0.1                  # [rad] heading frame: model valid at any yaw
   soft_penalty: 100.0                       # L1 penalty per rad of violation per step
   eps_abs: 1.0e-4
   eps_rel: 1.0e-4
@@ -35,3 +37,4 @@ estimator:
                   1.0e-6, 1.0e-6, 1.0e-6, 1.0e-3, 1.0e-3, 1.0e-3]
   disturbance_noise: 1.0e-2
   measurement_noise: [1.0e-4, 1.0e-4, 1.0e-4, 1.0e-5, 1.0e-5, 1.0e-5]
+  yaw_frame_threshold: 0.1                  # [rad] as for the MPC

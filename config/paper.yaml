@@ -17,6 +17,8 @@ mpc:
     phi: [-3.141592653589793, 3.141592653589793]
     theta: [-1.5707963267948966, 1.5707963267948966]
   max_reference_distance: 0.0               # reference governor off (not in the paper)
+  max_yaw_error: 0.0                        # yaw governor off (not in the paper)
+  yaw_frame_threshold: 0.0                  # one linearization yaw, as in the paper
   soft_penalty: 100.0                       # L1 penalty per rad of violation per step
   eps_abs: 1.0e-4
   eps_rel: 1.0e-4
@@ -34,3 +36,4 @@ estimator:
                   1.0e-6, 1.0e-6, 1.0e-6, 1.0e-3, 1.0e-3, 1.0e-3]
   disturbance_noise: 1.0e-2
   measurement_noise: [1.0e-4, 1.0e-4, 1.0e-4, 1.0e-5, 1.0e-5, 1.0e-5]
+  yaw_frame_threshold: 0.0                  # one linearization yaw, as in the paper

@@ -26,6 +26,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 import scipy.linalg
 
+from quad_mpc.heading import HeadingFrame, check_measured, check_threshold
 from quad_mpc.linearization import (DISTURBANCE_MODELS, LinearModel, disturbance_matrices,
                                     disturbance_size)
 from quad_sim.errors import ConfigError, ModelValidityError
@@ -83,6 +84,12 @@ class EstimatorConfig:
         ``"acceleration"``). Larger = faster disturbance estimation, more noise.
     measurement_noise : float or sequence of ny float
         Diagonal of the measurement-noise covariance R, one per measured output (m^2, rad^2).
+    yaw_frame_threshold : float
+        [rad] The filter runs in a heading frame (quad_mpc.heading) re-centred on the estimated
+        yaw whenever it is more than this away, so its hover model holds at any heading.
+        0 = off: the model's one linearization yaw, as in the paper. The filter is the exact
+        Kalman filter at the frame's heading when Q and R treat x and y (and vx, vy) alike,
+        as the defaults do.
     """
 
     disturbance_model: str = "input"
@@ -90,6 +97,7 @@ class EstimatorConfig:
                           1e-6, 1e-6, 1e-6, 1e-3, 1e-3, 1e-3)
     disturbance_noise: Any = 1e-2
     measurement_noise: Any = (1e-4, 1e-4, 1e-4, 1e-5, 1e-5, 1e-5)
+    yaw_frame_threshold: float = 0.1
 
     def __post_init__(self) -> None:
         if self.disturbance_model not in DISTURBANCE_MODELS:
@@ -101,6 +109,8 @@ class EstimatorConfig:
                            _variances("disturbance_noise", self.disturbance_noise))
         object.__setattr__(self, "measurement_noise",
                            _variances("measurement_noise", self.measurement_noise))
+        object.__setattr__(self, "yaw_frame_threshold",
+                           check_threshold(self.yaw_frame_threshold))
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any] | None) -> "EstimatorConfig":
@@ -249,6 +259,11 @@ class KalmanEstimator:
         self._y_op = model.C_meas @ model.x_op
         # Which measured output is the yaw: its innovation is wrapped to (-pi, pi].
         self._yaw_row = model.measured.index(PSI) if PSI in model.measured else None
+        if config.yaw_frame_threshold > 0.0:
+            why = check_measured(model.measured)
+            if why:
+                raise ConfigError(f"{why}; or set yaw_frame_threshold: 0")
+        self._frame = HeadingFrame()   # z is in this frame (see quad_mpc.heading)
         self._z = np.zeros(n)
 
     # ------------------------------------------------------------------ state
@@ -262,21 +277,28 @@ class KalmanEstimator:
 
     @property
     def x_hat(self) -> np.ndarray:
-        """Current state estimate, shape (12,) (a copy)."""
-        return self.model.x_op + self._z[:NX]
+        """Current state estimate, shape (12,), world coordinates (a copy)."""
+        return self._frame.states_out(self.model.x_op + self._z[:NX])
 
     @property
     def d_hat(self) -> np.ndarray:
-        """Current disturbance estimate, shape (nd,) (a copy)."""
-        return self._z[NX:].copy()
+        """Current disturbance estimate, shape (nd,), world coordinates (a copy)."""
+        return self._frame.disturbance_out(self._z[NX:], self.disturbance_model)
 
     def reset(self, x0: Sequence[float], d0: Sequence[float] | None = None) -> None:
         """Set the estimate to ``x0`` (12,) and the disturbance to ``d0`` (nd,) or zero."""
         x0 = _check_vector("x0", x0, NX)
         d0 = np.zeros(self._nd) if d0 is None else _check_vector("d0", d0, self._nd)
-        z = np.concatenate([x0 - self.model.x_op, d0])
+        self._set(HeadingFrame(), x0, d0)
+
+    def _set(self, frame: HeadingFrame, x: np.ndarray, d: np.ndarray) -> None:
+        """Hold world estimate (x, d) in ``frame``, re-centred on x's yaw if needed."""
+        frame = frame.followed(x[PSI] - self.model.x_op[PSI],
+                               self.config.yaw_frame_threshold)
+        z = np.concatenate([frame.states_in(x) - self.model.x_op,
+                            frame.disturbance_in(d, self.disturbance_model)])
         z[PSI] = _wrap(z[PSI])
-        self._z = z
+        self._frame, self._z = frame, z
 
     def update(self, u: Sequence[float], y: Sequence[float]) -> np.ndarray:
         """One filter step: predict with the applied input, correct with the measurement.
@@ -300,6 +322,12 @@ class KalmanEstimator:
         """
         u = _check_vector("u", u, NU)
         y = _check_vector("y", y, self._ny)
+        if self.config.yaw_frame_threshold > 0.0:
+            frame = self._frame.followed(self.x_hat[PSI] - self.model.x_op[PSI],
+                                         self.config.yaw_frame_threshold)
+            if frame is not self._frame:
+                self._set(frame, self.x_hat, self.d_hat)
+            y = self._frame.measurement_in(y, self.model.measured)
         z_pred = self._a @ self._z + self._b @ (u - self.model.u_op)
         innovation = y - self._y_op - self._c @ z_pred
         if self._yaw_row is not None:

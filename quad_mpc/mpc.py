@@ -48,6 +48,7 @@ import osqp
 import scipy.linalg
 import scipy.sparse as sp
 
+from quad_mpc.heading import HeadingFrame, HeadingReference, check_angle, check_threshold
 from quad_mpc.linearization import (LinearModel, disturbance_matrices, disturbance_size,
                                     mixer_inverse_matrix)
 from quad_sim.dynamics import continuous_dynamics
@@ -174,6 +175,18 @@ class MpcConfig:
         current estimate is moved onto the sphere of this radius around it (0 = off). Keeps a
         far step inside the region where the linear model and the short horizon are valid;
         inactive while tracking (errors are then far smaller).
+    max_yaw_error : float
+        Yaw governor [rad]: the previewed yaw error is clipped to +-this (0 = off). A large
+        heading change is then flown as a turn at a bounded pace, along which the heading frame
+        keeps the model valid; the prediction holds the heading over the horizon, so a 3 rad
+        turn at full rate makes it wrong (measured: the fast configuration lost the vehicle on a
+        3 rad yaw step without the governor).
+    yaw_frame_threshold : float
+        [rad] The MPC works in a heading frame (quad_mpc.heading) that is re-centred on the
+        current yaw whenever the yaw is more than this away from it, so the hover model is the
+        exact linearization at that heading to within this angle (beyond the paper, whose model
+        is linearized at one yaw). 0 = off: one linearization yaw, as in the paper. Soft limits
+        on x, y, vx or vy need it off (they are per world axis).
     soft_penalty : float
         L1 penalty rho per unit of violation of each limit at each prediction step (exact, i.e.
         no violation when the limits can be met, once rho exceeds the constraint multipliers).
@@ -209,6 +222,8 @@ class MpcConfig:
     soft_limits: Any = field(default_factory=lambda: {"phi": (-0.5, 0.5),
                                                       "theta": (-0.5, 0.5)})
     max_reference_distance: float = 5.0
+    max_yaw_error: float = 1.0
+    yaw_frame_threshold: float = 0.1
     soft_penalty: float = 100.0
     eps_abs: float = 1e-4
     eps_rel: float = 1e-4
@@ -278,6 +293,14 @@ class MpcConfig:
             raise ConfigError(f"max_reference_distance must be finite and >= 0 m (0 = off), "
                               f"got {self.max_reference_distance!r}")
         put("max_reference_distance", dist)
+        yaw_max = check_angle("max_yaw_error", self.max_yaw_error)
+        put("max_yaw_error", yaw_max)
+        put("yaw_frame_threshold", check_threshold(self.yaw_frame_threshold))
+        horizontal = sorted({name for name, _, _ in self.soft_limits}
+                            & {"x", "y", "vx", "vy", "psi"})
+        if self.yaw_frame_threshold > 0.0 and horizontal:
+            raise ConfigError(f"soft_limits on {horizontal} are per world axis and need "
+                              "yaw_frame_threshold: 0 (the heading frame turns those axes)")
         for name in ("soft_penalty", "eps_abs", "eps_rel", "time_limit", "rho"):
             put(name, positive(name))
         if self.time_limit >= self.Ts:
@@ -654,7 +677,8 @@ class MpcController:
         self._plan_age = 0
         self._good_z: np.ndarray | None = None
         self._good_y: np.ndarray | None = None
-        self._hold: np.ndarray | None = None
+        self._hold: np.ndarray | None = None     # world state held without a reference
+        self._frame = HeadingFrame()
         # Adaptive rho changes OSQP's step size during solves: set it back, or a reset
         # controller would not repeat a fresh one's solves (measured: 0.047 apart in u).
         self._solver.update_settings(rho=self.config.rho)
@@ -707,10 +731,11 @@ class MpcController:
         model, N = self.model, self._N
         if reference is None:
             if self._hold is None:
-                self._hold = np.array(x_hat)
-            pos = np.broadcast_to(self._hold[0:3], (N, 3))
+                self._hold = self._frame.states_out(x_hat)     # kept in world coordinates
+            hold = self._frame.states_in(self._hold)
+            pos = np.broadcast_to(hold[0:3], (N, 3))
             vel = acc = self._zeros_n3
-            yaw = np.full(N, self._hold[PSI])
+            yaw = np.full(N, hold[PSI])
         else:
             self._hold = None
             s = reference.sample_many(t + self._preview)
@@ -739,11 +764,14 @@ class MpcController:
                 pos = np.array(pos)
                 pos[far] = x_hat[0:3] + delta[far] * (dmax / np.sqrt(dist2[far]))[:, None]
         yaw_now = x_hat[PSI]
+        yaw_max = self.config.max_yaw_error
         if self._xyz_psi:
             # The default outputs (x, y, z, psi): plain slices, no fancy indexing.
             r_dev = np.empty((N, 4))
             np.subtract(pos, origin[0:3], out=r_dev[:, 0:3])
             r_dev[:, 3] = _wrap(yaw - yaw_now)
+            if yaw_max:
+                np.clip(r_dev[:, 3], -yaw_max, yaw_max, out=r_dev[:, 3])
             r_dev[:, 3] += _wrap_scalar(yaw_now - model.x_op[PSI])
             return r_dev, vel, acc
         r_dev = np.zeros((N, self._ny))
@@ -753,8 +781,10 @@ class MpcController:
             r_dev[:, self._ref_vel[0]] = vel[:, self._ref_vel[1]]
         if self._ref_yaw is not None:
             # Yaw error wrapped relative to the current yaw, expressed relative to the op yaw.
-            r_dev[:, self._ref_yaw] = (_wrap_scalar(yaw_now - model.x_op[PSI])
-                                       + _wrap(yaw - yaw_now))
+            err = _wrap(yaw - yaw_now)
+            if yaw_max:
+                err = np.clip(err, -yaw_max, yaw_max)
+            r_dev[:, self._ref_yaw] = _wrap_scalar(yaw_now - model.x_op[PSI]) + err
         return r_dev, vel, acc
 
     def update(self, t: float, x_hat: np.ndarray, reference: Any,
@@ -798,8 +828,23 @@ class MpcController:
         if not np.abs(x_hat).max() <= MAX_STATE_MAGNITUDE:
             raise ConfigError(f"x_hat entries must be within +-{MAX_STATE_MAGNITUDE:g} (SI "
                               f"units); got {x_hat} (a state the linear MPC cannot handle)")
-        w = self._disturbance_term(disturbance, disturbance_model)
         model, cfg = self.model, self.config
+        # The heading frame (quad_mpc.heading): from here on x_hat, the reference, the
+        # disturbance and the plan are in it; results go back to world coordinates.
+        x_world = x_hat
+        frame = self._frame.followed(x_world[PSI] - model.x_op[PSI], cfg.yaw_frame_threshold)
+        if frame is not self._frame:
+            self._frame = frame
+            self._good_z = None          # the warm start was in the previous frame
+        if not frame.identity:
+            x_hat = frame.states_in(x_world)
+            if reference is not None:
+                reference = HeadingReference(reference, frame)
+        w = self._disturbance_term(disturbance, disturbance_model)
+        if not frame.identity and disturbance_model == "acceleration":
+            # (validated above) its horizontal components are world axes
+            w = self._disturbance_term(frame.disturbance_in(
+                np.asarray(disturbance, dtype=float), "acceleration"), "acceleration")
         n, N, M, nxv, nuv = self._n, self._N, self._M, self._nxv, self._nuv
         # Deviation coordinates are taken about the operating point moved to the current
         # position (exact: the dynamics do not depend on position). The QP's variables thus
@@ -869,7 +914,7 @@ class MpcController:
         # _OSQP_DATA_LIMIT). Only q and the dynamics rows change with such inputs.
         if not (np.abs(q).max() < _OSQP_DATA_LIMIT
                 and np.abs(l[:nxv]).max() < _OSQP_DATA_LIMIT):
-            return self._failed_step(x_hat, dx0, du_prev, w, origin,
+            return self._failed_step(x_world, dx0, du_prev, w, origin,
                                      "not solved: QP data beyond OSQP's range")
         solver.update(q=q, l=l, u=u)
         if self._good_z is not None:
@@ -910,7 +955,8 @@ class MpcController:
             states[0] = dx0
             states[1:] = z[:nxv].reshape(N, n)
             states += origin
-            states[0] = x_hat
+            states = frame.states_out(states)   # the plan is kept in world coordinates
+            states[0] = x_world
             v = z[nxv:nxv + nuv].reshape(M, NU)
             inputs = v[self._block] + model.u_op
             if no_ref:
@@ -926,13 +972,16 @@ class MpcController:
             soft = float(z[nxv + nuv:].max()) if self._ns else 0.0
             return self._result(u_cmd, status, str(info.status), int(info.iter),
                                 float(info.run_time), cost, False, states, inputs, soft)
-        return self._failed_step(x_hat, dx0, du_prev, w, origin, str(info.status),
+        return self._failed_step(x_world, dx0, du_prev, w, origin, str(info.status),
                                  int(info.iter), float(info.run_time))
 
     def _failed_step(self, x_hat: np.ndarray, dx0: np.ndarray, du_prev: np.ndarray,
                      w: np.ndarray, origin: np.ndarray, solver_status: str,
                      iterations: int = 0, solve_time: float = 0.0) -> MpcResult:
-        """The fallback ladder after a failed (or skipped) solve: shifted plan, then LQR."""
+        """The fallback ladder after a failed (or skipped) solve: shifted plan, then LQR.
+
+        ``x_hat`` is in world coordinates; ``dx0``, ``w`` and ``origin`` in the heading frame.
+        """
         model, N = self.model, self._N
         self._plan_age += 1
         K = self.config.fallback_steps
@@ -948,6 +997,7 @@ class MpcController:
             status = MpcStatus.FALLBACK_LQR
             states, inputs, lqr_u0 = self._lqr_rollout(
                 dx0, du_prev, self._full_target(*self._xi_first), w, origin)
+            states = self._frame.states_out(states)
         if self._good_z is None:
             # Do not let a diverged iterate seed the next solve.
             self._cold_start()

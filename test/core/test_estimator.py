@@ -120,7 +120,8 @@ def simulate_linear(est, model, kind, d_true, steps, seed=0):
     ("acceleration", np.array([0.3, -0.2, 0.1, 0.5, -0.4, 0.2])),
 ])
 def test_disturbance_and_state_are_recovered(kind, d_true):
-    est = KalmanEstimator(MODEL, EstimatorConfig(disturbance_model=kind))
+    # The truth here is the linear model at yaw 0 (the yaw drifts far from 0): heading frame off.
+    est = KalmanEstimator(MODEL, EstimatorConfig(disturbance_model=kind, yaw_frame_threshold=0))
     x = simulate_linear(est, MODEL, kind, d_true, 300)
     np.testing.assert_allclose(est.d_hat, d_true, atol=1e-6)
     np.testing.assert_allclose(est.x_hat, MODEL.x_op + x, atol=1e-6)

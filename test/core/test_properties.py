@@ -512,7 +512,9 @@ def valid_mpc_configs(draw) -> MpcConfig:
         terminal_cost=draw(st.booleans()), motor_constraints=draw(st.booleans()),
         soft_limits=limits, max_reference_distance=draw(st.sampled_from([0.0, 0.5, 5.0, 1e4])),
         max_iter=draw(st.sampled_from([1, 5, 50, 4000])), fallback_steps=draw(st.integers(0, 8)),
-        polishing=draw(st.booleans()))
+        polishing=draw(st.booleans()),
+        # horizontal or yaw limits are per world axis: they need the heading frame off
+        yaw_frame_threshold=0.0 if "x" in limits else draw(st.sampled_from([0.0, 0.1, 1.0])))
 
 
 @share(0.04)
