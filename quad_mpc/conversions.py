@@ -95,7 +95,8 @@ def measurement_to_msg(indices: Sequence[int], values: Sequence[float],
 
 
 def msg_to_measurement(msg: Measurement,
-                       expected: Sequence[int] | None = None) -> tuple[tuple[int, ...], np.ndarray]:
+                       expected: Sequence[int] | None = None
+                       ) -> tuple[tuple[int, ...], np.ndarray]:
     """quad_msgs/Measurement -> (indices, values (k,)), validated.
 
     Parameters
@@ -112,7 +113,8 @@ def msg_to_measurement(msg: Measurement,
     if any(i < 0 or i >= NX for i in idx) or len(set(idx)) != len(idx):
         raise ConfigError(f"measurement indices must be distinct and in 0..{NX - 1}, got {idx}")
     if expected is not None and idx != tuple(expected):
-        raise ConfigError(f"measurement indices {idx} differ from the configured {tuple(expected)}")
+        raise ConfigError(f"measurement indices {idx} differ from the configured "
+                          f"{tuple(expected)}")
     return idx, _finite("measurement", vals)
 
 
