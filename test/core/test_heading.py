@@ -5,15 +5,18 @@ the heading, closed loops at any yaw (and their failure without the frame), and 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from quad_mpc import closed_loop
 from quad_mpc.estimator import EstimatorConfig, KalmanEstimator
 from quad_mpc.heading import HeadingFrame, HeadingReference, check_measured
 from quad_mpc.linearization import hover_model
 from quad_mpc.mpc import MpcConfig, MpcController
 from quad_mpc.pipeline import ControlPipeline
+from quad_mpc.scenario import Scenario
 from quad_mpc.trajectories import Circle, Setpoint
 from quad_sim.errors import ConfigError, ModelValidityError
 from quad_sim.params import VehicleParams
@@ -215,3 +218,17 @@ def test_world_axis_limits_and_partial_measurements_need_the_frame_off():
     with pytest.raises(ConfigError, match="both or neither"):
         KalmanEstimator(model, EstimatorConfig(measurement_noise=1e-4))
     KalmanEstimator(model, EstimatorConfig(measurement_noise=1e-4, yaw_frame_threshold=0.0))
+
+
+SCENARIOS = Path(__file__).resolve().parents[2] / "config" / "scenarios"
+
+
+def test_the_yawed_step_scenario_flies_in_process():
+    """config/scenarios/yawed_step.yaml: the step to (3, 2, -5) while turning to pi/2, with the
+    paper's input disturbance, through the same scenario path as `reproduce`."""
+    run = closed_loop.run(Scenario.load(str(SCENARIOS / "yawed_step.yaml")))
+    final = run.states[-1]
+    assert np.linalg.norm(final[0:3] - (3.0, 2.0, -5.0)) < 0.01
+    assert abs(final[PSI] - math.pi / 2) < 0.01
+    assert np.abs(run.states[:, 6:8]).max() < 0.35        # no motor-saturation sag
+    assert run.states[:, 2].max() < 0.05                 # never below the start (z down)
