@@ -26,17 +26,12 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 import scipy.linalg
 
-from quad_mpc.heading import HeadingFrame, check_measured, check_threshold
+from quad_mpc.heading import HeadingFrame, check_measured, check_threshold, wrap_array
 from quad_mpc.linearization import (DISTURBANCE_MODELS, LinearModel, disturbance_matrices,
                                     disturbance_size)
 from quad_sim.errors import ConfigError, ModelValidityError
 from quad_sim.params import dataclass_from_mapping
 from quad_sim.state import NU, NX, PSI, STATE_NAMES
-
-
-def _wrap(angle: np.ndarray | float) -> np.ndarray | float:
-    """Wrap an angle [rad] to (-pi, pi]."""
-    return np.pi - np.mod(np.pi - angle, 2.0 * np.pi)
 
 
 def _variances(name: str, value: Any, allowed_sizes: Sequence[int] | None = None
@@ -297,7 +292,7 @@ class KalmanEstimator:
                                self.config.yaw_frame_threshold)
         z = np.concatenate([frame.states_in(x) - self.model.x_op,
                             frame.disturbance_in(d, self.disturbance_model)])
-        z[PSI] = _wrap(z[PSI])
+        z[PSI] = wrap_array(z[PSI])
         self._frame, self._z = frame, z
 
     def update(self, u: Sequence[float], y: Sequence[float]) -> np.ndarray:
@@ -331,7 +326,7 @@ class KalmanEstimator:
         z_pred = self._a @ self._z + self._b @ (u - self.model.u_op)
         innovation = y - self._y_op - self._c @ z_pred
         if self._yaw_row is not None:
-            innovation[self._yaw_row] = _wrap(innovation[self._yaw_row])
+            innovation[self._yaw_row] = wrap_array(innovation[self._yaw_row])
         z_new = z_pred + self.gain @ innovation
         if not math.isfinite(z_new.sum()):
             raise ModelValidityError("Kalman update produced a non-finite estimate; "

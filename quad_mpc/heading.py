@@ -29,8 +29,14 @@ from quad_sim.state import NX, PSI, VX, VY, X, Y
 
 
 def wrap(angle: float) -> float:
-    """Angle wrapped to [-pi, pi] [rad]."""
-    return math.remainder(angle, 2.0 * math.pi)
+    """Wrap an angle [rad] to (-pi, pi] (a float, without numpy overhead)."""
+    return math.pi - math.fmod(math.fmod(math.pi - angle, 2.0 * math.pi) + 2.0 * math.pi,
+                               2.0 * math.pi)
+
+
+def wrap_array(angle: np.ndarray | float) -> np.ndarray | float:
+    """Wrap angles [rad] to (-pi, pi] (arrays)."""
+    return np.pi - np.mod(np.pi - angle, 2.0 * np.pi)
 
 
 @dataclass(frozen=True)

@@ -48,7 +48,8 @@ import osqp
 import scipy.linalg
 import scipy.sparse as sp
 
-from quad_mpc.heading import HeadingFrame, HeadingReference, check_angle, check_threshold
+from quad_mpc.heading import (HeadingFrame, HeadingReference, check_angle, check_threshold,
+                              wrap, wrap_array)
 from quad_mpc.linearization import (LinearModel, disturbance_matrices, disturbance_size,
                                     mixer_inverse_matrix)
 from quad_sim.dynamics import continuous_dynamics
@@ -83,17 +84,6 @@ def _float_array(name: str, value: Any) -> np.ndarray:
         return np.asarray(value, dtype=float)
     except (TypeError, ValueError, OverflowError):
         raise ConfigError(f"{name} must be an array of numbers, got {value!r}") from None
-
-
-def _wrap(angle):
-    """Wrap an angle [rad] to (-pi, pi] (arrays)."""
-    return np.pi - np.mod(np.pi - angle, 2.0 * np.pi)
-
-
-def _wrap_scalar(angle: float) -> float:
-    """Wrap an angle [rad] to (-pi, pi] (a float, without numpy overhead)."""
-    return math.pi - math.fmod(math.fmod(math.pi - angle, 2.0 * math.pi) + 2.0 * math.pi,
-                               2.0 * math.pi)
 
 
 # ---------------------------------------------------------------------------- config
@@ -769,10 +759,10 @@ class MpcController:
             # The default outputs (x, y, z, psi): plain slices, no fancy indexing.
             r_dev = np.empty((N, 4))
             np.subtract(pos, origin[0:3], out=r_dev[:, 0:3])
-            r_dev[:, 3] = _wrap(yaw - yaw_now)
+            r_dev[:, 3] = wrap_array(yaw - yaw_now)
             if yaw_max:
                 np.clip(r_dev[:, 3], -yaw_max, yaw_max, out=r_dev[:, 3])
-            r_dev[:, 3] += _wrap_scalar(yaw_now - model.x_op[PSI])
+            r_dev[:, 3] += wrap(yaw_now - model.x_op[PSI])
             return r_dev, vel, acc
         r_dev = np.zeros((N, self._ny))
         if self._ref_pos[0].size:
@@ -781,10 +771,10 @@ class MpcController:
             r_dev[:, self._ref_vel[0]] = vel[:, self._ref_vel[1]]
         if self._ref_yaw is not None:
             # Yaw error wrapped relative to the current yaw, expressed relative to the op yaw.
-            err = _wrap(yaw - yaw_now)
+            err = wrap_array(yaw - yaw_now)
             if yaw_max:
                 err = np.clip(err, -yaw_max, yaw_max)
-            r_dev[:, self._ref_yaw] = _wrap_scalar(yaw_now - model.x_op[PSI]) + err
+            r_dev[:, self._ref_yaw] = wrap(yaw_now - model.x_op[PSI]) + err
         return r_dev, vel, acc
 
     def update(self, t: float, x_hat: np.ndarray, reference: Any,
@@ -855,7 +845,7 @@ class MpcController:
         r_dev, vel, acc = self._references(t, x_hat, reference, origin)
 
         dx0 = x_hat - origin
-        dx0[PSI] = _wrap_scalar(dx0[PSI])
+        dx0[PSI] = wrap(dx0[PSI])
         du_prev = self._u_prev - model.u_op
         # Targets: the steady state (x_s, u_s) that holds the tracked reference against the
         # disturbance, plus the feed-forward (roll, pitch, thrust) that the reference's

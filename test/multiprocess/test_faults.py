@@ -76,6 +76,16 @@ NORMAL = {MpcStatus.MODE_MPC, MpcStatus.MODE_SHIFTED_PLAN, MpcStatus.MODE_FALLBA
 JITTER = 0.1
 
 
+def stop_and_report(proc: Proc, fig: dict) -> None:
+    """SIGINT ``proc``; its exit code, a traceback flag and its log tail go into ``fig``; its
+    log files are removed."""
+    fig["exit_code"] = proc.stop(signal.SIGINT)
+    out, err = proc.output()
+    fig["traceback"] = "Traceback" in out + err
+    fig["log_tail"] = (out + err)[-2000:]
+    shutil.rmtree(proc.dir, ignore_errors=True)
+
+
 def check_command(msg: ControlInput, figures: dict) -> np.ndarray:
     """Count a received command; non-finite or out-of-bounds ones are counted separately."""
     u = np.array([msg.u1, msg.u2, msg.u3, msg.u4])
@@ -345,11 +355,7 @@ def malformed_campaign(n_per_topic: int, seed: int = 8) -> dict:
             fig["alive"] = proc.popen.poll() is None
         finally:
             client.close()
-        fig["exit_code"] = proc.stop(signal.SIGINT)
-        out, err = proc.output()
-        fig["traceback"] = "Traceback" in out + err
-        fig["log_tail"] = (out + err)[-2000:]
-    shutil.rmtree(proc.dir, ignore_errors=True)
+        stop_and_report(proc, fig)
     return fig
 
 
@@ -466,11 +472,7 @@ def dropout_campaign(n_cycles: int, state_timeout: float = 0.2,
             fig["alive"] = proc.popen.poll() is None
         finally:
             client.close()
-        fig["exit_code"] = proc.stop(signal.SIGINT)
-        out, err = proc.output()
-        fig["traceback"] = "Traceback" in out + err
-        fig["log_tail"] = (out + err)[-2000:]
-    shutil.rmtree(proc.dir, ignore_errors=True)
+        stop_and_report(proc, fig)
     return fig
 
 
