@@ -275,6 +275,10 @@ class MpcNode(QuadNode):
             self._control(stamp, y, self.reference)
 
     def _on_measurement_source_lost(self) -> None:
+        if self.mode == "lockstep":   # the normal end of a run: the simulator finished
+            self.get_logger().info("measurement source gone: no publisher left on the "
+                                   "measurement topic")
+            return
         self.get_logger().warning("measurement source lost: no publisher left on the "
                                   "measurement topic")
         self._mark_stale()
