@@ -112,3 +112,15 @@ def spin_until(executor, predicate: Callable[[], bool], timeout: float,
             return True
         executor.spin_once(timeout_sec=step)
     return predicate()
+
+
+def wait_for_graph(node, subscribers: dict[str, set[str]], timeout: float = 30.0) -> None:
+    """Wait until every topic has subscriptions from (at least) the named nodes, so that a
+    run starts only once the recorder and the controller listen (not just anybody)."""
+    def ready() -> bool:
+        return all(names <= {i.node_name for i in node.get_subscriptions_info_by_topic(t)}
+                   for t, names in subscribers.items())
+    deadline = time.monotonic() + timeout
+    while not ready():
+        assert time.monotonic() < deadline, f"graph not ready: {subscribers}"
+        time.sleep(0.05)

@@ -27,6 +27,7 @@ from quad_mpc import analysis
 from quad_mpc.bag import BagReader, BagWriter, message_encoder, recover
 from quad_mpc.tools import analyze
 from quad_sim.errors import BagError
+from mcap_utils import top_records
 
 REPO = Path(__file__).resolve().parents[2]
 PATHS = [str(REPO), sys.prefix]
@@ -91,16 +92,6 @@ def clean(tmp_path_factory) -> bytes:
     return (directory / "run_0.mcap").read_bytes()
 
 
-def records(data: bytes) -> list[tuple[int, int, int]]:
-    """(offset, opcode, length) of the top-level records of an intact file."""
-    out, pos = [], 8
-    while pos + 9 <= len(data) - 8:
-        opcode, length = struct.unpack_from("<BQ", data, pos)
-        out.append((pos, opcode, length))
-        pos += 9 + length
-    return out
-
-
 def check_reader(path: Path) -> BagReader | None:
     """Read everything; returns the reader or None for a BagError (the only allowed error)."""
     with watchdog():
@@ -134,13 +125,13 @@ def test_clean_bag_reads_completely(clean, tmp_path):
     reader = check_reader(path)
     assert reader is not None and not reader.truncated and reader.warnings == []
     assert reader.counts["/quad/state"] == STEPS
-    assert len(records(clean)) > 40  # many chunks: the cuts below land everywhere
+    assert len(top_records(clean)) > 40  # many chunks: the cuts below land everywhere
 
 
 def test_truncation_at_every_record_boundary_and_random_offsets(clean, tmp_path):
     path = tmp_path / "cut.mcap"
     bounds = {0, 1, 7, 8, len(clean) - 1, len(clean) - 8}
-    for offset, _opcode, _length in records(clean):
+    for offset, _opcode, _length in top_records(clean):
         bounds.update({offset, offset + 1, offset + 9, offset + 10})
     rng = random.Random(20260101)
     bounds.update(rng.randrange(len(clean)) for _ in range(60))
@@ -194,7 +185,7 @@ def patched(data: bytes, offset: int, fmt: str, value: int) -> bytes:
 
 
 def test_absurd_lengths_neither_allocate_nor_hang(clean, tmp_path):
-    recs = records(clean)
+    recs = top_records(clean)
     chunk = next(r for r in recs if r[1] == 0x06)[0]
     metadata = next(r for r in recs if r[1] == 0x0C)[0]
     cases = {
@@ -259,7 +250,7 @@ def test_killed_writer_is_readable_up_to_the_last_complete_chunk(tmp_path):
     # a chunk cut in the middle of being written: everything before it survives
     mcap_file = snapshot / "live_0.mcap"
     data = mcap_file.read_bytes()
-    last_chunk = [r for r in records(data) if r[1] == 0x06][-1][0]
+    last_chunk = [r for r in top_records(data) if r[1] == 0x06][-1][0]
     mcap_file.write_bytes(data[:last_chunk + 100])
     reader = check_reader(snapshot)
     assert reader is not None and reader.truncated

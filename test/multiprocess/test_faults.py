@@ -54,6 +54,7 @@ from quad_mpc.bag import BagReader, recover
 from quad_mpc.qos import DATA, LATCHED, TOPICS
 from quad_msgs.msg import ControlInput, Measurement, MpcStatus, ReferenceTrajectory
 from quad_sim.params import VehicleParams
+from mcap_utils import top_records
 from ros_utils import Proc, executable, ros_context, spin_until
 
 pytestmark = pytest.mark.multiprocess
@@ -789,16 +790,6 @@ def test_sigint_stops_a_busy_mpc_node():
 
 
 # ============================================================================ 5. corrupted bags
-def top_records(data: bytes) -> list[tuple[int, int, int]]:
-    """(offset, opcode, length) of the top-level records of an intact MCAP file."""
-    out, pos = [], 8
-    while pos + 9 <= len(data) - 8:
-        opcode, length = struct.unpack_from("<BQ", data, pos)
-        out.append((pos, opcode, length))
-        pos += 9 + length
-    return out
-
-
 HUGE_LENGTHS = (2**64 - 1, 2**63, 2**40, 2**32 - 1, 2**31, 10**12)
 
 

@@ -21,7 +21,7 @@ from quad_mpc import conversions as cv
 from quad_mpc.bag import BagReader, recover
 from quad_mpc.qos import DATA
 from quad_msgs.msg import QuadState
-from ros_utils import Proc, ros_context
+from ros_utils import Proc, ros_context, wait_for_graph
 
 pytestmark = pytest.mark.multiprocess
 
@@ -40,18 +40,6 @@ def params_file(directory: Path, name: str, params: dict) -> str:
 def recorder(directory: Path, **params) -> Proc:
     return Proc("recorder_node", ["--ros-args", "--params-file",
                                   params_file(directory, "recorder", params)])
-
-
-def wait_for_graph(node, subscribers: dict[str, set[str]], timeout: float = 30.0) -> None:
-    """Wait until every topic has subscriptions from (at least) the named nodes, so that a
-    run starts only once the recorder and the controller listen (not just anybody)."""
-    def ready() -> bool:
-        return all(names <= {i.node_name for i in node.get_subscriptions_info_by_topic(t)}
-                   for t, names in subscribers.items())
-    deadline = time.monotonic() + timeout
-    while not ready():
-        assert time.monotonic() < deadline, f"graph not ready: {subscribers}"
-        time.sleep(0.05)
 
 
 def stop_timed(proc: Proc, sig: int) -> tuple[int, float]:

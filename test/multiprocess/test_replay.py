@@ -24,7 +24,7 @@ from quad_mpc.qos import DATA, LATCHED
 from quad_mpc.tools.replay import playback_qos
 from quad_mpc.trajectories import SampledTrajectory
 from quad_msgs.msg import ControlInput, Measurement, QuadState, ReferenceTrajectory
-from ros_utils import Proc, ros_context
+from ros_utils import Proc, ros_context, wait_for_graph
 
 pytestmark = pytest.mark.multiprocess
 
@@ -228,18 +228,6 @@ def run_bag(tmp_path_factory) -> Path:
                 p.__exit__(None, None, None)
             node.destroy_node()
     return d / "bag"
-
-
-def wait_for_graph(node, subscribers: dict[str, set[str]], timeout: float = 30.0) -> None:
-    """Wait until every topic has subscriptions from (at least) the named nodes, so that a
-    run starts only once the recorder and the controller listen (not just anybody)."""
-    def ready() -> bool:
-        return all(names <= {i.node_name for i in node.get_subscriptions_info_by_topic(t)}
-                   for t, names in subscribers.items())
-    deadline = time.monotonic() + timeout
-    while not ready():
-        assert time.monotonic() < deadline, f"graph not ready: {subscribers}"
-        time.sleep(0.05)
 
 
 def rewrite(src: Path, dst: Path, modify=None, keep_metadata: bool = True) -> Path:
