@@ -20,7 +20,7 @@ else
   [ "$_qm_nounset" = 1 ] && set -u
   export PATH="$_qm_root/install/quad_mpc/lib/quad_mpc:$PATH"
   if [ "${QUAD_MPC_DDS_PROFILE:-}" != "system" ]; then
-    export FASTDDS_DEFAULT_PROFILES_FILE="${QUAD_MPC_DDS_PROFILE:-$_qm_root/quad_mpc/resources/fastdds_loopback.xml}"
+    export FASTDDS_DEFAULT_PROFILES_FILE="${QUAD_MPC_DDS_PROFILE:-$_qm_root/quad_mpc/ros/resources/fastdds_loopback.xml}"
     export FASTRTPS_DEFAULT_PROFILES_FILE="$FASTDDS_DEFAULT_PROFILES_FILE"
     export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
     unset ROS_LOCALHOST_ONLY ROS_AUTOMATIC_DISCOVERY_RANGE

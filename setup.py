@@ -7,11 +7,11 @@ from setuptools import find_packages, setup
 
 PACKAGE = "quad_mpc"
 EXECUTABLES = {
-    "sim_node": "quad_mpc.nodes.entry:sim_node",
-    "mpc_node": "quad_mpc.nodes.entry:mpc_node",
-    "reference_node": "quad_mpc.nodes.entry:reference_node",
-    "recorder_node": "quad_mpc.nodes.entry:recorder_node",
-    "replay": "quad_mpc.tools.replay:main",
+    "sim_node": "quad_mpc.ros.entry:sim_node",
+    "mpc_node": "quad_mpc.ros.entry:mpc_node",
+    "reference_node": "quad_mpc.ros.entry:reference_node",
+    "recorder_node": "quad_mpc.ros.entry:recorder_node",
+    "replay": "quad_mpc.ros.replay:main",
     "analyze": "quad_mpc.tools.analyze:main",
     "reproduce": "quad_mpc.tools.reproduce:main",
 }
@@ -20,7 +20,7 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(include=["quad_mpc", "quad_mpc.*", "quad_sim", "quad_sim.*"]),
-    package_data={"quad_mpc": ["resources/*.xml"]},
+    package_data={"quad_mpc.ros": ["resources/*.xml"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),

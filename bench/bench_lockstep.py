@@ -17,7 +17,8 @@ import tempfile
 from datetime import datetime
 from pathlib import Path
 
-from quad_mpc import closed_loop, orchestrate
+from quad_mpc import closed_loop
+from quad_mpc.ros import launch
 from quad_mpc.scenario import Scenario
 from quad_mpc.tools import reproduce
 
@@ -49,7 +50,7 @@ def main() -> None:
         runs, totals, in_process = [], [], []
         for _ in range(max(1, args.repeat)):
             with tempfile.TemporaryDirectory() as tmp:
-                run = orchestrate.run_ros(s, Path(tmp) / "bag")
+                run = launch.run_ros(s, Path(tmp) / "bag")
                 runs.append(sim / _run_window(run.logs / "sim_node.log"))
                 totals.append(sim / run.wall_time)
             in_process.append(sim / closed_loop.run(s).wall_time)

@@ -216,7 +216,7 @@ def main() -> int:
         parser.error(f"unknown campaign(s) {unknown}; known: {CAMPAIGNS}")
 
     _setup_paths()
-    from quad_mpc.dds import configure_dds
+    from quad_mpc.ros.dds import configure_dds
 
     configure_dds()   # loopback-only profile, inherited by every node this script starts
     os.environ["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(1, 100))

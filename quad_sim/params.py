@@ -56,6 +56,22 @@ def dataclass_from_mapping(cls: type, data: Mapping[str, Any] | None, what: str,
     return cls(**dict(data))
 
 
+#: One-line description with unit of every VehicleParams field (ROS parameter docs).
+VEHICLE_DOCS = {
+    "mass": "vehicle mass m [kg]",
+    "gravity": "gravitational acceleration g [m/s^2]",
+    "arm_length": "arm length l [m]",
+    "inertia": "principal inertia (Ix, Iy, Iz) [kg m^2]",
+    "rotor_inertia": "rotor inertia Ir [kg m^2]",
+    "kf": "thrust coefficient kf [N s^2]",
+    "km": "drag-moment coefficient kM [N m s^2]",
+    "kt": "translational drag (x, y, z) [N s/m]",
+    "kr": "rotational drag (x, y, z) [N m s]",
+    "omega_max": "rotor speed limit [rad/s]",
+    "motor_time_constant": "first-order motor lag [s]; 0 = off (the paper)",
+}
+
+
 @dataclass(frozen=True)
 class VehicleParams:
     """Physical parameters of a '+' quadcopter (paper Table 1 by default).

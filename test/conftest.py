@@ -17,7 +17,7 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from quad_mpc.dds import configure_dds  # noqa: E402
+from quad_mpc.ros.dds import configure_dds  # noqa: E402
 
 configure_dds()
 os.environ["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(1, 100))

@@ -263,7 +263,7 @@ DISCUSSION = """\
 
 # ---------------------------------------------------------------------------- main
 def _run_case(case: Case, out: Path, in_process_only: bool, check: bool) -> dict:
-    from quad_mpc import orchestrate
+    from quad_mpc.ros import launch
 
     s = case.scenario
     rec: dict[str, Any] = {"name": s.name, "group": case.group, "labels": case.labels,
@@ -272,8 +272,8 @@ def _run_case(case: Case, out: Path, in_process_only: bool, check: bool) -> dict
         if in_process_only:
             rec.update(metrics_in_process(s))
             return rec
-        run = orchestrate.run_ros(s, out / s.name,
-                                  progress=orchestrate.progress_printer(s))
+        run = launch.run_ros(s, out / s.name,
+                                  progress=launch.progress_printer(s))
         rec["wall_time"] = run.wall_time
         rec["real_time_factor"] = s.n_steps * s.control_period / max(run.wall_time, 1e-9)
         rec["bag"] = str(run.bag_dir)

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from quad_mpc import orchestrate
+from quad_mpc.ros import launch
 from quad_mpc.bag import BagReader
 from quad_mpc.scenario import Scenario
 from quad_mpc.tools import reproduce
@@ -75,7 +75,7 @@ def test_no_message_lost_when_the_recorder_stalls(tmp_path):
     freezer = threading.Thread(target=_freeze_recorder_once,
                                args=(tmp_path / "bag_logs", report), daemon=True)
     freezer.start()
-    run = orchestrate.run_ros(scenario, bag_dir, timeout=300)
+    run = launch.run_ros(scenario, bag_dir, timeout=300)
     freezer.join(5.0)
     assert report.get("frozen"), "the recorder was not frozen during the run"
     assert run.ok, run.exit_codes

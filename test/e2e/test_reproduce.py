@@ -6,7 +6,8 @@ import json
 import numpy as np
 import pytest
 
-from quad_mpc import closed_loop, metrics, orchestrate
+from quad_mpc import closed_loop, metrics
+from quad_mpc.ros import launch
 from quad_mpc.analysis import compute
 from quad_mpc.bag import BagReader
 from quad_mpc.scenario import Scenario
@@ -23,7 +24,7 @@ def _short(name, preset, disturbance, duration):
 @pytest.mark.parametrize("preset,duration", [("fast", 4.0), ("paper", 10.0)])
 def test_ros_run_equals_in_process(tmp_path, preset, duration):
     scenario = _short("circle", preset, 0.1, duration)
-    run = orchestrate.run_ros(scenario, tmp_path / "bag", timeout=180)
+    run = launch.run_ros(scenario, tmp_path / "bag", timeout=180)
     assert run.ok, run.exit_codes
     reader = BagReader(run.bag_dir)
     assert not reader.truncated

@@ -6,8 +6,8 @@ import time
 import rclpy
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from quad_mpc import conversions as cv
-from quad_mpc.dds import configure_dds
+from quad_mpc.ros import conversions as cv
+from quad_mpc.ros.dds import configure_dds
 from quad_msgs.msg import QuadState
 
 configure_dds()

@@ -49,9 +49,10 @@ from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
-from quad_mpc import conversions as cv
+from quad_mpc.ros import conversions as cv
 from quad_mpc.bag import BagReader, recover
-from quad_mpc.qos import DATA, LATCHED, TOPICS
+from quad_mpc.ros.qos import DATA, LATCHED
+from quad_mpc.topics import TOPICS
 from quad_msgs.msg import ControlInput, Measurement, MpcStatus, ReferenceTrajectory
 from quad_sim.params import VehicleParams
 from mcap_utils import top_records

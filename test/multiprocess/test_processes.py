@@ -14,7 +14,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from quad_mpc import conversions as cv
+from quad_mpc.ros import conversions as cv
 from quad_msgs.msg import QuadState
 from ros_utils import Proc, executable, ros_context, spin_until
 

@@ -20,15 +20,16 @@ import time
 
 import pytest
 
-from quad_mpc import conversions as cv
-from quad_mpc.qos import DATA, TOPICS, with_deadline
+from quad_mpc.ros import conversions as cv
+from quad_mpc.ros.qos import DATA, with_deadline
+from quad_mpc.topics import TOPICS
 from quad_msgs.msg import Measurement, MpcStatus
 from ros_utils import Proc, ros_context
 from test_faults import HOVER, NORMAL, TS, Client, _wait_for_text, check_command
 
 pytestmark = pytest.mark.multiprocess
 
-LEASE = 3.0            # leaseDuration of quad_mpc/resources/fastdds_loopback.xml [s]
+LEASE = 3.0            # leaseDuration of quad_mpc/ros/resources/fastdds_loopback.xml [s]
 TIMEOUT = 60.0         # lockstep_timeout: far longer than any detection below [s]
 SIM = ["--ros-args", "-p", "on_timeout:=stop", "-p", f"lockstep_timeout:={TIMEOUT}"]
 

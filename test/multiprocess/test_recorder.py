@@ -17,9 +17,9 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from std_msgs.msg import String
 
-from quad_mpc import conversions as cv
+from quad_mpc.ros import conversions as cv
 from quad_mpc.bag import BagReader, recover
-from quad_mpc.qos import DATA
+from quad_mpc.ros.qos import DATA
 from quad_msgs.msg import QuadState
 from ros_utils import Proc, ros_context, wait_for_graph
 

@@ -20,9 +20,10 @@ from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rosgraph_msgs.msg import Clock
 
-from quad_mpc import conversions as cv
+from quad_mpc.ros import conversions as cv
 from quad_mpc import frames
-from quad_mpc.qos import DATA, LATCHED, TOPICS
+from quad_mpc.ros.qos import DATA, LATCHED
+from quad_mpc.topics import TOPICS
 from quad_mpc.trajectories import make_trajectory
 from ros_utils import Proc, ros_context, spin_until
 

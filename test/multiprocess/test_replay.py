@@ -18,10 +18,10 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
-from quad_mpc import conversions as cv
+from quad_mpc.ros import conversions as cv
 from quad_mpc.bag import BagReader, BagWriter, qos_profile_yaml
-from quad_mpc.qos import DATA, LATCHED
-from quad_mpc.tools.replay import playback_qos
+from quad_mpc.ros.qos import DATA, LATCHED
+from quad_mpc.ros.replay import playback_qos
 from quad_mpc.trajectories import SampledTrajectory
 from quad_msgs.msg import ControlInput, Measurement, QuadState, ReferenceTrajectory
 from ros_utils import Proc, ros_context, wait_for_graph

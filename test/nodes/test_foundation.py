@@ -7,7 +7,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 
-from quad_mpc import conversions as cv
+from quad_mpc.ros import conversions as cv
 from quad_msgs.msg import ControlInput, Measurement, MpcStatus, QuadState, ReferenceTrajectory
 from quad_sim.errors import ConfigError
 from ros_utils import ros_context, spin_until

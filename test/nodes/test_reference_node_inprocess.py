@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 
-from quad_mpc.nodes import reference_node as rn
+from quad_mpc.ros.nodes import reference_node as rn
 from quad_mpc.trajectories import SampledTrajectory, make_trajectory
 from quad_sim.errors import ConfigError
 from ros_utils import ros_context

@@ -1,12 +1,12 @@
 """``recorder_node``: records the quad_mpc graph into a rosbag2-compatible MCAP bag.
 
-Every topic of the ``topics`` parameter (default: all of :data:`quad_mpc.qos.TOPICS`) is
+Every topic of the ``topics`` parameter (default: all of :data:`quad_mpc.ros.qos.TOPICS`) is
 subscribed with a RAW subscription: the callback receives the CDR bytes and hands them to
 :class:`quad_mpc.bag.BagWriter` without deserializing. The project's topics have known types;
 any other topic's type is looked up in the ROS graph every ``discovery_period`` seconds until a
 publisher appears. ``/quad/reference`` and ``/quad/reference_path`` are subscribed
-TRANSIENT_LOCAL (the policies of :data:`~quad_mpc.qos.LATCHED`, 5000 deep), so a recorder
-started late still gets them; the other project topics use :data:`~quad_mpc.qos.RECORD`
+TRANSIENT_LOCAL (the policies of :data:`~quad_mpc.ros.qos.LATCHED`, 5000 deep), so a recorder
+started late still gets them; the other project topics use :data:`~quad_mpc.ros.qos.RECORD`
 (reliable, 5000 deep); discovered topics adapt to their publishers (best effort / transient
 local if all publishers are).
 
@@ -53,26 +53,13 @@ import yaml
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from quad_mpc.bag import BagWriter, qos_profile_yaml
-from quad_mpc.nodes.common import QuadNode, main_for
-from quad_mpc.qos import DATA, LATCHED, RECORD, TOPICS
+from quad_mpc.ros.node import QuadNode, main_for
+from quad_mpc.ros.qos import DATA, LATCHED, RECORD
+from quad_mpc.topics import LATCHED_TOPICS, TOPIC_TYPES, TOPICS
 from quad_sim.errors import ConfigError
 
 #: Message type of every project topic (the others are discovered from the graph).
-KNOWN_TYPES = {
-    TOPICS["state"]: "quad_msgs/msg/QuadState",
-    TOPICS["measurement"]: "quad_msgs/msg/Measurement",
-    TOPICS["odom"]: "nav_msgs/msg/Odometry",
-    TOPICS["control"]: "quad_msgs/msg/ControlInput",
-    TOPICS["reference"]: "quad_msgs/msg/ReferenceTrajectory",
-    TOPICS["reference_path"]: "nav_msgs/msg/Path",
-    TOPICS["setpoint"]: "geometry_msgs/msg/PoseStamped",
-    TOPICS["status"]: "quad_msgs/msg/MpcStatus",
-    TOPICS["predicted_path"]: "nav_msgs/msg/Path",
-    TOPICS["clock"]: "rosgraph_msgs/msg/Clock",
-}
-
-#: Project topics published TRANSIENT_LOCAL (recorded with qos.LATCHED).
-LATCHED_TOPICS = frozenset({TOPICS["reference"], TOPICS["reference_path"]})
+KNOWN_TYPES = TOPIC_TYPES
 
 #: How latched topics are recorded: qos.LATCHED's policies, but RECORD's depth, so that two
 #: revisions arriving between two takes are both kept (a late joiner still gets only the

@@ -20,7 +20,7 @@ from typing import Callable
 
 import yaml
 
-from quad_mpc.dds import configure_dds
+from quad_mpc.ros.dds import configure_dds
 from quad_mpc.scenario import Scenario, _plain
 from quad_sim.errors import QuadError
 
@@ -36,7 +36,7 @@ def executable(name: str) -> str:
 
 def node_parameters(scenario: Scenario, bag_dir: Path) -> dict[str, dict]:
     """ROS parameters of every node for ``scenario`` (one ``ros__parameters`` dict each)."""
-    from quad_mpc.nodes.mpc_node import _to_param   # the node's own value conversion
+    from quad_mpc.ros.node import to_param_value
 
     cfg = scenario.mpc_config()
     vehicle = {f"vehicle.{k}": ([float(x) for x in v] if isinstance(v, list) else float(v))
@@ -62,8 +62,8 @@ def node_parameters(scenario: Scenario, bag_dir: Path) -> dict[str, dict]:
     }
     mpc = {"mode": "lockstep", "measured_indices": [int(i) for i in scenario.sensor_indices],
            "wait_for_reference": True, **vehicle,
-           **{f"mpc.{k}": _to_param(v) for k, v in cfg.to_dict().items()},
-           **{f"estimator.{k}": _to_param(v)
+           **{f"mpc.{k}": to_param_value(v) for k, v in cfg.to_dict().items()},
+           **{f"estimator.{k}": to_param_value(v)
               for k, v in scenario.estimator_config().to_dict().items()}}
     ref = {"trajectory.type": str(traj.pop("type")),
            "trajectory.params_yaml": json.dumps(_plain(traj)),

@@ -1,4 +1,4 @@
-"""QoS profiles and default topic names of the quad_mpc graph (one place for all nodes).
+"""QoS profiles of the quad_mpc graph (one place for all nodes; topic names: quad_mpc.topics).
 
 Lockstep runs must be lossless and deterministic, so data topics are RELIABLE with deep
 history; the reference is TRANSIENT_LOCAL so late joiners (controller, recorder, viewers) still
@@ -44,17 +44,3 @@ def with_deadline(profile: QoSProfile, seconds: float) -> QoSProfile:
     if seconds > 0.0:
         out.deadline = Duration(nanoseconds=int(round(seconds * 1e9)))
     return out
-
-
-TOPICS = {
-    "state": "/quad/state",
-    "measurement": "/quad/measurement",
-    "odom": "/quad/odom",
-    "control": "/quad/control",
-    "reference": "/quad/reference",
-    "reference_path": "/quad/reference_path",
-    "setpoint": "/quad/setpoint",
-    "status": "/quad/mpc/status",
-    "predicted_path": "/quad/mpc/predicted_path",
-    "clock": "/clock",
-}

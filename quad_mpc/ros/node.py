@@ -17,6 +17,7 @@ import threading
 from typing import Any, Callable, Sequence
 
 import rclpy
+import yaml
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 from rclpy.event_handler import SubscriptionEventCallbacks
@@ -24,11 +25,20 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from quad_mpc.dds import configure_dds
+from quad_mpc.ros.dds import configure_dds
 
 #: Executor used by the nodes: "events" (rclpy.experimental.EventsExecutor, measured ~2.5x faster
 #: round trips here, see bench/) or "single" (SingleThreadedExecutor).
 EXECUTOR_ENV = "QUAD_MPC_EXECUTOR"
+
+
+def to_param_value(value: Any) -> Any:
+    """Config value -> ROS parameter value (mappings as YAML text, numeric lists as floats)."""
+    if isinstance(value, dict):
+        return yaml.safe_dump(value, default_flow_style=True).strip()
+    if isinstance(value, (list, tuple)):
+        return [float(v) for v in value]
+    return value
 
 
 class QuadNode(Node):

@@ -46,37 +46,18 @@ from nav_msgs.msg import Path
 from quad_msgs.msg import ControlInput, Measurement, MpcStatus, QuadState, ReferenceTrajectory
 from rcl_interfaces.msg import SetParametersResult
 
-from quad_mpc import conversions as cv
+from quad_mpc.ros import conversions as cv
 from quad_mpc.frames import SAFE_STOP_FRAME
 from quad_mpc.estimator import EstimatorConfig
 from quad_mpc.mpc import MpcConfig
+from quad_mpc.modes import ControlMode, mode_of
 from quad_mpc.mpc import MpcStatus as CoreStatus
-from quad_mpc.nodes.common import QuadNode, main_for
-from quad_mpc.nodes.sim_node import VEHICLE_DOCS
+from quad_mpc.ros.node import QuadNode, main_for, to_param_value
 from quad_mpc.pipeline import ControlPipeline
-from quad_mpc.qos import DATA, LATCHED, TOPICS, with_deadline
+from quad_mpc.ros.qos import DATA, LATCHED, with_deadline
+from quad_mpc.topics import TOPICS
 from quad_sim.errors import ConfigError, QuadError
-from quad_sim.params import VehicleParams
-
-MODE_OF = {CoreStatus.OK: MpcStatus.MODE_MPC, CoreStatus.INACCURATE: MpcStatus.MODE_MPC,
-           CoreStatus.NO_REFERENCE: MpcStatus.MODE_NO_REFERENCE,
-           CoreStatus.SHIFTED_PLAN: MpcStatus.MODE_SHIFTED_PLAN,
-           CoreStatus.FALLBACK_LQR: MpcStatus.MODE_FALLBACK_LQR}
-MODE_TEXT = {MpcStatus.MODE_MPC: "mpc", MpcStatus.MODE_SHIFTED_PLAN: "shifted_plan",
-             MpcStatus.MODE_FALLBACK_LQR: "fallback_lqr", MpcStatus.MODE_NO_REFERENCE:
-             "no_reference", MpcStatus.MODE_STALE_REFERENCE: "stale_reference",
-             MpcStatus.MODE_STALE_STATE: "stale_state",
-             MpcStatus.MODE_INVALID_INPUT: "invalid_input"}
-
-
-def _to_param(value: Any) -> Any:
-    """Config value -> ROS parameter value (mappings as YAML text, numeric lists as floats)."""
-    if isinstance(value, dict):
-        return yaml.safe_dump(value, default_flow_style=True).strip()
-    if isinstance(value, (list, tuple)):
-        return [float(v) for v in value]
-    return value
-
+from quad_sim.params import VEHICLE_DOCS, VehicleParams
 
 def _from_param(value: Any, default: Any) -> Any:
     if isinstance(default, dict):
@@ -178,7 +159,7 @@ class MpcNode(QuadNode):
     def _declare_config(self, prefix: str, defaults: dict, read_only: set) -> dict:
         values = {}
         for key, default in defaults.items():
-            value = self.declare(f"{prefix}{key}", _to_param(default),
+            value = self.declare(f"{prefix}{key}", to_param_value(default),
                                  f"{prefix}{key}: see docs/controller.md",
                                  read_only=key in read_only)
             values[key] = _from_param(value, default)
@@ -237,7 +218,7 @@ class MpcNode(QuadNode):
         except (QuadError, ValueError) as exc:
             self._reject("measurement", exc)
             if self.mode == "lockstep":
-                self._publish_safe(stamp, MpcStatus.MODE_INVALID_INPUT)
+                self._publish_safe(stamp, ControlMode.INVALID_INPUT)
             return
         self._accept(stamp, y)
 
@@ -250,7 +231,7 @@ class MpcNode(QuadNode):
         except (QuadError, ValueError) as exc:
             self._reject("state", exc)
             if self.mode == "lockstep":
-                self._publish_safe(stamp, MpcStatus.MODE_INVALID_INPUT)
+                self._publish_safe(stamp, ControlMode.INVALID_INPUT)
             return
         self._accept(stamp, y)
 
@@ -307,12 +288,12 @@ class MpcNode(QuadNode):
         now_ns = self.get_clock().now().nanoseconds
         if (received <= self.stale_since
                 or time.monotonic() - received > self.state_timeout):
-            self._publish_safe(max(stamp, now_ns), MpcStatus.MODE_STALE_STATE)
+            self._publish_safe(max(stamp, now_ns), ControlMode.STALE_STATE)
             return
         ref = self.reference
         stale_ref = ref is not None and now_ns * 1e-9 > self.reference_end + self.ref_timeout
         self._control(stamp, y, None if stale_ref else ref,
-                      MpcStatus.MODE_STALE_REFERENCE if stale_ref else None)
+                      ControlMode.STALE_REFERENCE if stale_ref else None)
 
     # ------------------------------------------------------------------ outputs
     def _control(self, stamp: int, y: np.ndarray, reference, mode_override=None) -> None:
@@ -321,7 +302,7 @@ class MpcNode(QuadNode):
             out = self.pipeline.step(stamp * 1e-9, y, reference)
         except (QuadError, ValueError, ArithmeticError) as exc:
             self._reject("controller step", exc)
-            self._publish_safe(stamp, MpcStatus.MODE_INVALID_INPUT)
+            self._publish_safe(stamp, ControlMode.INVALID_INPUT)
             return
         res = out.result
         u = np.clip(np.nan_to_num(res.u, nan=0.0), self.lower, self.upper)
@@ -329,14 +310,14 @@ class MpcNode(QuadNode):
             self.pipeline.applied(u)
         self.last_stamp = stamp
         self.pub_u.publish(cv.control_to_msg(u, stamp, stamp + self.ts_ns))
-        mode = MODE_OF.get(res.status, MpcStatus.MODE_FALLBACK_LQR)
+        mode = mode_of(res.status)
         if mode_override is not None:
             mode = mode_override
         failed = res.status in (CoreStatus.SHIFTED_PLAN, CoreStatus.FALLBACK_LQR)
         self.counters["solver_failures"] += int(failed)
         self.counters["fallbacks"] += int(bool(res.fallback))
         if failed:
-            self.get_logger().warning(f"solver: {res.solver_status} -> {MODE_TEXT[mode]} "
+            self.get_logger().warning(f"solver: {res.solver_status} -> {mode.text} "
                                       f"({self.counters['solver_failures']} failures so far)",
                                       throttle_duration_sec=1.0)
         self._publish_status(stamp, mode, res, out, time.perf_counter() - started)
@@ -349,7 +330,7 @@ class MpcNode(QuadNode):
 
     def _publish_status(self, stamp, mode, res, out, step_time) -> None:
         self.pub_status.publish(cv.status_to_msg(
-            stamp, mode=int(mode), mode_text=MODE_TEXT[mode], solver_status=res.solver_status,
+            stamp, mode=int(mode), mode_text=mode.text, solver_status=res.solver_status,
             iterations=int(res.iterations), solve_time=float(res.solve_time),
             step_time=float(step_time), cost=float(res.cost) if math.isfinite(res.cost) else 0.0,
             fallback=bool(res.fallback), clipped=bool(res.clipped),
@@ -371,12 +352,12 @@ class MpcNode(QuadNode):
             return   # shutting down: the command is marked, no step status
         self.counters["fallbacks"] += 1
         self.pub_status.publish(cv.status_to_msg(
-            stamp, mode=int(mode), mode_text=MODE_TEXT[mode], fallback=True,
+            stamp, mode=int(mode), mode_text=mode.text, fallback=True,
             disturbance_model=self.pipeline.disturbance_model, **self._totals()))
 
     def on_stop(self) -> None:
         stamp = self.last_stamp + self.ts_ns if self.last_stamp is not None else 0
-        self._publish_safe(stamp, MpcStatus.MODE_STALE_STATE, frame_id=SAFE_STOP_FRAME)
+        self._publish_safe(stamp, ControlMode.STALE_STATE, frame_id=SAFE_STOP_FRAME)
         self.pub_u.wait_for_all_acked(Duration(seconds=1.0))
         self.get_logger().info(f"stopped after publishing a final safe command; "
                                f"totals: {self.counters}")

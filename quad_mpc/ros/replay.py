@@ -196,7 +196,7 @@ class _Runtime:
         import rclpy
         from rclpy.signals import SignalHandlerOptions
 
-        from quad_mpc.dds import configure_dds
+        from quad_mpc.ros.dds import configure_dds
 
         self.stop = threading.Event()
         self.signum = 0
@@ -245,7 +245,7 @@ class Player:
     def __init__(self, node, reader, args: argparse.Namespace, runtime: _Runtime) -> None:
         from rosgraph_msgs.msg import Clock
 
-        from quad_mpc.nodes.recorder_node import message_class
+        from quad_mpc.ros.nodes.recorder_node import message_class
         from quad_sim.errors import ConfigError
 
         self.node, self.reader, self.args, self.runtime = node, reader, args, runtime
@@ -275,7 +275,7 @@ class Player:
         self.clock_pub = None
         self.clock_period = 0.0
         if args.clock is not None and "/clock" not in self.publishers:
-            from quad_mpc.qos import DATA
+            from quad_mpc.ros.qos import DATA
 
             self.clock_pub = node.create_publisher(Clock, remap.get("/clock", "/clock"), DATA)
             self.clock_period = 1.0 / args.clock
@@ -460,7 +460,8 @@ def regression(reader, args: argparse.Namespace, runtime: _Runtime) -> int:
     from rclpy.node import Node
     from rclpy.serialization import deserialize_message
 
-    from quad_mpc.qos import DATA, LATCHED, TOPICS
+    from quad_mpc.ros.qos import DATA, LATCHED
+    from quad_mpc.topics import TOPICS
     from quad_msgs.msg import ControlInput, Measurement, MpcStatus, QuadState, ReferenceTrajectory
 
     params = _recorded_parameters(reader)

@@ -18,7 +18,7 @@ STOP_SIGNALS = frozenset({signal.SIGINT, signal.SIGTERM})
 
 def _run(module: str) -> int:
     signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
-    return importlib.import_module(f"quad_mpc.nodes.{module}").main()
+    return importlib.import_module(f"quad_mpc.ros.nodes.{module}").main()
 
 
 def sim_node() -> int:

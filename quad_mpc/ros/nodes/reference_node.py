@@ -1,8 +1,8 @@
 """``reference_node``: publishes the reference trajectory for the controller and for viewers.
 
-Topics (names from :data:`quad_mpc.qos.TOPICS`):
+Topics (names from :data:`quad_mpc.ros.qos.TOPICS`):
 
-``/quad/reference`` (quad_msgs/ReferenceTrajectory, :data:`~quad_mpc.qos.LATCHED`)
+``/quad/reference`` (quad_msgs/ReferenceTrajectory, :data:`~quad_mpc.ros.qos.LATCHED`)
     The selected trajectory sampled on a uniform grid (``sample_dt``), published once with
     TRANSIENT_LOCAL durability -- a controller or recorder that joins later still gets it --
     and republished (``revision`` + 1) whenever it changes, so the controller samples the whole
@@ -41,9 +41,10 @@ from nav_msgs.msg import Path
 from quad_msgs.msg import ReferenceTrajectory
 from rcl_interfaces.msg import SetParametersResult
 
-from quad_mpc import conversions as cv
-from quad_mpc.nodes.common import QuadNode, main_for
-from quad_mpc.qos import DATA, LATCHED, TOPICS
+from quad_mpc.ros import conversions as cv
+from quad_mpc.ros.node import QuadNode, main_for
+from quad_mpc.ros.qos import DATA, LATCHED
+from quad_mpc.topics import TOPICS
 
 #: Most setpoints one late timer call publishes to fill the grid points it missed.
 MAX_SETPOINT_CATCH_UP = 100

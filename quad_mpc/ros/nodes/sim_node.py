@@ -39,29 +39,17 @@ from nav_msgs.msg import Odometry
 from quad_msgs.msg import ControlInput, Measurement, QuadState
 from rosgraph_msgs.msg import Clock
 
-from quad_mpc import conversions as cv
+from quad_mpc.ros import conversions as cv
 from quad_mpc.frames import SAFE_STOP_FRAME
-from quad_mpc.nodes.common import QuadNode, main_for
-from quad_mpc.qos import DATA, TOPICS, with_deadline
+from quad_mpc.ros.node import QuadNode, main_for
+from quad_mpc.ros.qos import DATA, with_deadline
+from quad_mpc.topics import TOPICS
 from quad_sim.dynamics import hover_input
 from quad_sim.errors import ConfigError, ModelValidityError
-from quad_sim.params import VehicleParams
+from quad_sim.params import VEHICLE_DOCS, VehicleParams
 from quad_sim.plant import Plant
 from quad_sim.sensor import Sensor
 
-VEHICLE_DOCS = {
-    "mass": "vehicle mass m [kg]",
-    "gravity": "gravitational acceleration g [m/s^2]",
-    "arm_length": "arm length l [m]",
-    "inertia": "principal inertia (Ix, Iy, Iz) [kg m^2]",
-    "rotor_inertia": "rotor inertia Ir [kg m^2]",
-    "kf": "thrust coefficient kf [N s^2]",
-    "km": "drag-moment coefficient kM [N m s^2]",
-    "kt": "translational drag (x, y, z) [N s/m]",
-    "kr": "rotational drag (x, y, z) [N m s]",
-    "omega_max": "rotor speed limit [rad/s]",
-    "motor_time_constant": "first-order motor lag [s]; 0 = off (the paper)",
-}
 MISMATCH = ("mass", "inertia", "kf", "km", "drag")
 
 
