@@ -12,41 +12,46 @@ and the run ends at n_steps * Ts. Times are integer nanoseconds, as on the ROS g
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from quad_mpc.mpc import MpcStatus
 from quad_mpc.pipeline import ControlPipeline
+from quad_mpc.rundata import ReferenceRevision, RunData, RunSource, StatusLog
 from quad_mpc.scenario import Scenario
 from quad_sim.errors import ModelValidityError
 
 NS = 1_000_000_000
 
 
-@dataclass
-class RunResult:
-    """Arrays of one in-process run (NED, SI)."""
-
-    scenario: Scenario
-    t: np.ndarray                 # (n,) state times [s]
-    states: np.ndarray            # (n, 12)
-    control_t: np.ndarray         # (K,) control instants [s]
-    controls: np.ndarray          # (K, 4)
-    statuses: list = field(default_factory=list)       # MpcStatus per step
-    solve_times: list = field(default_factory=list)
-    fallbacks: list = field(default_factory=list)
-    reference: Any = None         # SampledTrajectory used (as on the wire)
-    wall_time: float = 0.0
-    error: str = ""               # non-empty if the vehicle left the model's validity
-
-    def reference_positions(self) -> np.ndarray:
-        """The reference at each state time (n, 3), sampled as the analysis does."""
-        return self.reference.sample_many(self.t).position
+#: Former name of the result type, still imported by callers.
+RunResult = RunData
 
 
-def run(scenario: Scenario) -> RunResult:
-    """Fly ``scenario`` in process; returns the recorded arrays."""
+def _run_data(scenario: Scenario, times: list[int], states: list[np.ndarray],
+              control_t: list[float], controls: list[np.ndarray], statuses: list[MpcStatus],
+              solve_times: list[float], fallbacks: list[bool], reference: Any,
+              wall_time: float, error: str) -> RunData:
+    """The recorded lists of :func:`run` as a RunData (reference effective from t = 0)."""
+    lower, upper = scenario.vehicle.input_bounds()
+    status = StatusLog(t=np.array(control_t), solver_status=[s.name.lower() for s in statuses],
+                       solve_time=np.array(solve_times, dtype=float),
+                       fallback=np.array(fallbacks, dtype=bool))
+    return RunData(t_ns=np.array(times, dtype=np.int64), states=np.array(states),
+                   control_t=np.array(control_t), controls=np.array(controls), status=status,
+                   references=[ReferenceRevision(0, 0, 0, 0, str(getattr(reference, "name", "")),
+                                                  reference)],
+                   vehicle=scenario.vehicle, lower=np.asarray(lower, float),
+                   upper=np.asarray(upper, float), bounds_source="vehicle",
+                   error=error, wall_time=wall_time,
+                   source=RunSource(library="quad_mpc.closed_loop"),
+                   reference_messages=1, control_messages=len(controls), scenario=scenario)
+
+
+def run(scenario: Scenario) -> RunData:
+    """Fly ``scenario`` in process; returns the recorded arrays (evaluate them with
+    :func:`quad_mpc.analysis.evaluate`, as a bag of the same scenario)."""
     cfg = scenario.mpc_config()
     pipeline = ControlPipeline(scenario.vehicle, cfg, scenario.estimator_config(),
                                scenario.sensor_indices, deterministic=True)
@@ -80,8 +85,5 @@ def run(scenario: Scenario) -> RunResult:
         except ModelValidityError as exc:
             error = str(exc)
             break
-    return RunResult(scenario=scenario, t=np.array(times, dtype=np.int64) * 1e-9,
-                     states=np.array(states), control_t=np.array(control_t),
-                     controls=np.array(controls), statuses=statuses, solve_times=solve_times,
-                     fallbacks=fallbacks, reference=reference,
-                     wall_time=time.perf_counter() - start, error=error)
+    return _run_data(scenario, times, states, control_t, controls, statuses, solve_times,
+                     fallbacks, reference, time.perf_counter() - start, error)

@@ -106,11 +106,12 @@ def metrics_from_bag(bag_dir: Path) -> dict:
 
 
 def metrics_in_process(scenario) -> dict:
-    """Run ``scenario`` in process and compute the same tracking metrics as the analysis."""
-    from quad_mpc import closed_loop, metrics
+    """Run ``scenario`` in process and evaluate it as the analysis evaluates its bag."""
+    from quad_mpc import closed_loop
+    from quad_mpc.analysis import evaluate
 
     res = closed_loop.run(scenario)
-    track = metrics.tracking_metrics(res.t, res.states[:, 0:3], res.reference_positions())
+    track = evaluate(res).data["tracking"]
     return {"tracking": track, "wall_time": res.wall_time, "error": res.error,
             "sim_time": float(res.t[-1]), "steps": len(res.controls),
             "step": _step_summary(res) if scenario.trajectory.get("type") == "setpoint" else None}
