@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from quad_mpc import closed_loop, metrics, orchestrate
-from quad_mpc.analysis import compute
+from quad_mpc.analysis import compute, evaluate
 from quad_mpc.bag import BagReader
 from quad_mpc.scenario import Scenario
 from quad_mpc.tools import reproduce
@@ -35,8 +35,7 @@ def test_ros_run_equals_in_process(tmp_path, preset, duration):
         if "run_config" in reader.metadata.get("run_config", {}) else None
     assert config is None or config["scenario"]["name"] == scenario.name
     ros = compute(run.bag_dir).to_json()["tracking"]
-    ip = closed_loop.run(scenario)
-    local = metrics.tracking_metrics(ip.t, ip.states[:, :3], ip.reference_positions())
+    local = evaluate(closed_loop.run(scenario)).to_json()["tracking"]    # the same evaluation
     for ax in "xyz":
         assert abs(ros[ax]["rmse"] - local[ax]["rmse"]) <= 1e-9, (ax, ros[ax], local[ax])
     # And the run actually tracked: not a trivially equal pair of failures.
