@@ -37,8 +37,8 @@ import numpy as np
 
 from quad_mpc import metrics
 from quad_mpc.frames import SAFE_STOP_FRAME
-from quad_mpc.bag import BagReader
-from quad_sim.errors import BagError, ConfigError, QuadError
+from quad_mpc.bag import BagError, BagReader
+from quad_sim.errors import ConfigError, QuadError
 
 __all__ = ["AnalysisResult", "compute", "format_report", "reference_at", "JSON_SCHEMA",
            "STEP_MIN", "TOPICS"]

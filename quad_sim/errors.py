@@ -20,6 +20,3 @@ class ModelValidityError(QuadError, ArithmeticError):
 class SolverError(QuadError, RuntimeError):
     """The QP solver could not be set up or returned something unusable."""
 
-
-class BagError(QuadError, IOError):
-    """A bag is missing, not MCAP, corrupted, or lacks the topics an analysis needs."""

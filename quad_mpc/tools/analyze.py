@@ -116,7 +116,8 @@ def _main(argv: Sequence[str] | None) -> int:
         return int(exc.code or 0)
 
     from quad_mpc.analysis import compute, format_report
-    from quad_sim.errors import BagError, QuadError
+    from quad_mpc.bag import BagError
+    from quad_sim.errors import QuadError
 
     try:
         result = compute(args.bag, start=args.start, end=args.end)

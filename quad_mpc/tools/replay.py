@@ -245,7 +245,7 @@ class Player:
     def __init__(self, node, reader, args: argparse.Namespace, runtime: _Runtime) -> None:
         from rosgraph_msgs.msg import Clock
 
-        from quad_mpc.nodes.recorder_node import message_class
+        from quad_mpc.bag import message_class
         from quad_sim.errors import ConfigError
 
         self.node, self.reader, self.args, self.runtime = node, reader, args, runtime
@@ -647,7 +647,8 @@ def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from quad_sim.errors import BagError, QuadError
+    from quad_mpc.bag import BagError
+    from quad_sim.errors import QuadError
 
     argv = list(sys.argv[1:] if argv is None else argv)
     own, ros = split_ros_args(argv)

@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 from quad_mpc import analysis, metrics
-from quad_mpc.bag import BagWriter, message_encoder
+from quad_mpc.bag import BagError, BagWriter, message_encoder
 from quad_mpc.tools import analyze
 from quad_mpc.trajectories import SampledTrajectory
-from quad_sim.errors import BagError, ConfigError
+from quad_sim.errors import ConfigError
 from quad_sim.params import VehicleParams
 
 REPO = Path(__file__).resolve().parents[2]

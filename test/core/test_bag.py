@@ -13,9 +13,9 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from rclpy.serialization import deserialize_message, serialize_message
 
-from quad_mpc.bag import (DEFINITION_SEPARATOR, BagReader, BagWriter, message_definition,
-                          message_encoder, qos_profile_yaml)
-from quad_sim.errors import BagError, ConfigError
+from quad_mpc.bag import (DEFINITION_SEPARATOR, BagError, BagReader, BagWriter,
+                          message_definition, message_encoder, qos_profile_yaml)
+from quad_sim.errors import ConfigError
 
 REPO = Path(__file__).resolve().parents[2]
 # quad_msgs from the source tree (no build needed), standard interfaces from the ROS wheels.

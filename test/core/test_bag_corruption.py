@@ -24,9 +24,8 @@ import numpy as np
 import pytest
 
 from quad_mpc import analysis
-from quad_mpc.bag import BagReader, BagWriter, message_encoder, recover
+from quad_mpc.bag import BagError, BagReader, BagWriter, message_encoder, recover
 from quad_mpc.tools import analyze
-from quad_sim.errors import BagError
 from mcap_utils import top_records
 
 REPO = Path(__file__).resolve().parents[2]
