@@ -40,10 +40,7 @@ that a subscription queue (depth 5000) may have overflowed.
 from __future__ import annotations
 
 import datetime
-import importlib
 import json
-import struct
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -52,7 +49,9 @@ from typing import Any
 import yaml
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from quad_mpc.bag import BagWriter, qos_profile_yaml
+from quad_mpc.bag import BagWriter, message_class, qos_profile_yaml
+from quad_mpc.bag.provenance import git_revision, package_version
+from quad_mpc.bag.stats import TopicStats, starts_with_stamp
 from quad_mpc.nodes.common import QuadNode, main_for
 from quad_mpc.qos import DATA, LATCHED, RECORD, TOPICS
 from quad_sim.errors import ConfigError
@@ -83,67 +82,7 @@ LATCHED_RECORD = QoSProfile(history=LATCHED.history, depth=RECORD.depth,
 #: Watchdog period [s]: idle detection and the queue-overflow estimate.
 WATCH_PERIOD = 0.05
 
-#: Stamp differences used to find a topic's period before gaps are counted.
-PERIOD_SAMPLES = 64
-
 COMPRESSIONS = ("zstd", "lz4", "none")
-
-
-def message_class(type_name: str) -> type:
-    """``"pkg/msg/Type"`` -> the generated Python class ``pkg.msg.Type``.
-
-    Raises
-    ------
-    ConfigError
-        Malformed name, or the package/type is not installed.
-    """
-    parts = type_name.split("/")
-    if len(parts) == 2:
-        parts = [parts[0], "msg", parts[1]]
-    if len(parts) != 3 or not all(parts):
-        raise ConfigError(f"message type {type_name!r} is not of the form 'pkg/msg/Type'")
-    try:
-        return getattr(importlib.import_module(f"{parts[0]}.{parts[1]}"), parts[2])
-    except (ImportError, AttributeError) as exc:
-        raise ConfigError(f"message type {type_name} is not available in this environment "
-                          f"(is its package built and sourced?): {exc}") from None
-
-
-def stamp_offset(cls: type) -> bool:
-    """True if the message starts with a std_msgs/Header or builtin_interfaces/Time, i.e. its
-    CDR bytes 4..12 are (sec, nanosec) of a stamp."""
-    try:
-        fields = list(cls.get_fields_and_field_types().values())
-    except AttributeError:
-        return False
-    return bool(fields) and fields[0] in ("std_msgs/Header", "builtin_interfaces/Time")
-
-
-def git_revision() -> str:
-    """``git rev-parse HEAD`` of the source tree this package runs from, else ``"unknown"``."""
-    package_dir = Path(__file__).resolve().parents[1]
-    try:
-        out = subprocess.run(["git", "rev-parse", "--show-toplevel", "HEAD"],
-                             cwd=package_dir, capture_output=True, text=True, timeout=5.0)
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-    lines = out.stdout.split()
-    if out.returncode != 0 or len(lines) != 2 or len(lines[1]) != 40:
-        return "unknown"
-    # Only if that repository is ours (not, say, an unrelated repo around a venv).
-    if not (Path(lines[0]) / "quad_mpc" / "__init__.py").resolve().parent == package_dir:
-        return "unknown"
-    return lines[1]
-
-
-def package_version() -> str:
-    """Installed version of quad_mpc (``"dev"`` in a source checkout without metadata)."""
-    try:
-        from importlib.metadata import version
-
-        return version("quad_mpc")
-    except Exception:  # noqa: BLE001 - not installed as a distribution
-        return "dev"
 
 
 def parse_run_config(text: str) -> dict[str, Any]:
@@ -183,82 +122,6 @@ def _policy(value: Any, allowed: tuple[str, ...], default: str) -> str:
     except AttributeError:
         return default
     return key if key in allowed else default
-
-
-class _TopicStats:
-    """Per-topic counters (updated in the subscription callback, read at stop).
-
-    Stamp gaps: the period is the most frequent of the first :data:`PERIOD_SAMPLES` positive
-    header.stamp differences (if at least half of them); afterwards every difference of k
-    periods counts k - 1 missing messages. A topic whose differences are off that grid (more
-    than 5 %) is irregular and not judged.
-    """
-
-    __slots__ = ("name", "type_name", "registered", "count", "has_stamp", "last_stamp",
-                 "early", "period", "irregular", "missing", "on_grid", "off_grid",
-                 "backwards", "tick_count", "peak_tick")
-
-    def __init__(self, name: str, type_name: str, has_stamp: bool) -> None:
-        self.name, self.type_name, self.has_stamp = name, type_name, has_stamp
-        self.registered = False
-        self.count = 0
-        self.last_stamp: int | None = None
-        self.early: list[int] = []          # the first positive differences [ns]
-        self.period = 0                     # [ns]; 0 = not known yet
-        self.irregular = False
-        self.missing = self.on_grid = self.off_grid = self.backwards = 0
-        self.tick_count = 0
-        self.peak_tick = 0
-
-    def note_stamp(self, data: bytes) -> None:
-        if len(data) < 12 or self.irregular:
-            return
-        fmt = "<iI" if data[1] == 1 else ">iI"   # CDR encapsulation: 0x0001 = little endian
-        sec, nsec = struct.unpack_from(fmt, data, 4)
-        stamp = sec * 1_000_000_000 + nsec
-        last, self.last_stamp = self.last_stamp, stamp
-        if last is None:
-            return
-        diff = stamp - last
-        if diff <= 0:
-            self.backwards += 1
-        elif self.period:
-            self._count(diff)
-        else:
-            self.early.append(diff)
-            if len(self.early) >= PERIOD_SAMPLES:
-                self._find_period()
-
-    def _find_period(self) -> None:
-        counts: dict[int, int] = {}
-        for diff in self.early:
-            counts[diff] = counts.get(diff, 0) + 1
-        period, n = max(counts.items(), key=lambda kv: (kv[1], -kv[0]))
-        if n < len(self.early) / 2:
-            self.irregular = True
-        else:
-            self.period = period
-            for diff in self.early:
-                self._count(diff)
-        self.early = []
-
-    def _count(self, diff: int) -> None:
-        k = round(diff / self.period)
-        if k >= 1 and abs(diff - k * self.period) <= 0.01 * self.period:
-            self.on_grid += 1
-            self.missing += k - 1
-        else:
-            self.off_grid += 1
-
-    def gaps(self) -> tuple[int, int] | None:
-        """(messages missing, period [ns]) from the stamp gaps; None if not judged."""
-        if not self.period and not self.irregular and len(self.early) >= 10:
-            self._find_period()
-        if self.irregular or not self.period:
-            return None
-        if self.off_grid > 0.05 * (self.on_grid + self.off_grid):
-            return None
-        return self.missing, self.period
 
 
 class RecorderNode(QuadNode):
@@ -319,7 +182,7 @@ class RecorderNode(QuadNode):
                      else "application/octet-stream")
             self.writer.add_attachment(attachment[0], attachment[1], media)
 
-        self.stats: dict[str, _TopicStats] = {}
+        self.stats: dict[str, TopicStats] = {}
         self.pending: list[str] = []          # topics whose type is not known yet
         self.subscriptions_raw: list[Any] = []
         self.first_rx: float | None = None
@@ -348,7 +211,7 @@ class RecorderNode(QuadNode):
     # ------------------------------------------------------------------ subscriptions
     def _subscribe(self, topic: str, type_name: str, qos: QoSProfile) -> None:
         cls = message_class(type_name)
-        stats = _TopicStats(topic, type_name, stamp_offset(cls))
+        stats = TopicStats(topic, type_name, starts_with_stamp(cls))
         self.stats[topic] = stats
         writer = self.writer
 

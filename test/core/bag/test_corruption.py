@@ -28,7 +28,7 @@ from quad_mpc.bag import BagError, BagReader, BagWriter, message_encoder, recove
 from quad_mpc.tools import analyze
 from mcap_utils import top_records
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parents[3]
 PATHS = [str(REPO), sys.prefix]
 NS = 1_000_000_000
 STEPS = 40          # control steps in the synthetic run
