@@ -28,7 +28,8 @@ import numpy as np
 
 from quad_mpc import metrics
 from quad_mpc.rundata import RunData, StatusLog
-from quad_sim.errors import BagError, ConfigError
+from quad_mpc.bag.errors import BagError
+from quad_sim.errors import ConfigError
 
 __all__ = ["AnalysisResult", "CONSTANT_TOL", "JSON_SCHEMA", "MODE_NAMES", "SETTLE_BAND",
            "STEP_MIN", "check_window", "evaluate"]

@@ -31,7 +31,8 @@ import numpy as np
 from quad_mpc.bag import BagReader
 from quad_mpc.frames import SAFE_STOP_FRAME
 from quad_mpc.rundata import ReferenceRevision, RunData, RunSource, StatusLog
-from quad_sim.errors import BagError, ConfigError, QuadError
+from quad_mpc.bag.errors import BagError
+from quad_sim.errors import ConfigError, QuadError
 
 __all__ = ["TOPICS", "extract"]
 

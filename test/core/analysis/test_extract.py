@@ -7,7 +7,8 @@ import pytest
 
 from quad_mpc import analysis
 from quad_mpc.bag import BagWriter, message_encoder
-from quad_sim.errors import BagError, ConfigError
+from quad_mpc.bag.errors import BagError
+from quad_sim.errors import ConfigError
 from synthetic_runs import PATHS, REF_POS, reference_msg, write_run
 
 

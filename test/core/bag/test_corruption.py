@@ -24,12 +24,11 @@ import numpy as np
 import pytest
 
 from quad_mpc import analysis
-from quad_mpc.bag import BagReader, BagWriter, message_encoder, recover
+from quad_mpc.bag import BagError, BagReader, BagWriter, message_encoder, recover
 from quad_mpc.tools import analyze
-from quad_sim.errors import BagError
 from mcap_utils import top_records
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parents[3]
 PATHS = [str(REPO), sys.prefix]
 NS = 1_000_000_000
 STEPS = 40          # control steps in the synthetic run
