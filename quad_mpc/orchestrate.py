@@ -37,12 +37,13 @@ def executable(name: str) -> str:
 def node_parameters(scenario: Scenario, bag_dir: Path) -> dict[str, dict]:
     """ROS parameters of every node for ``scenario`` (one ``ros__parameters`` dict each)."""
     from quad_mpc.nodes.mpc_node import _to_param   # the node's own value conversion
+    from quad_mpc.trajectories import reference_duration
 
     cfg = scenario.mpc_config()
     vehicle = {f"vehicle.{k}": ([float(x) for x in v] if isinstance(v, list) else float(v))
                for k, v in scenario.vehicle.to_dict().items()}
     duration = scenario.n_steps * cfg.Ts
-    ref_duration = scenario.duration + (cfg.N + 2) * cfg.Ts   # as Scenario.build_reference
+    ref_duration = reference_duration(scenario.duration, cfg.N, cfg.Ts)
     traj = dict(scenario.trajectory)
     sim = {
         "mode": "lockstep", "control_period": float(cfg.Ts),

@@ -299,10 +299,11 @@ class Scenario:
 
     def build_reference(self):
         """The sampled reference that goes over the wire: covers the run plus one horizon."""
+        from quad_mpc.trajectories import reference_duration
+
         cfg = self.mpc_config()
-        horizon = (cfg.N + 2) * cfg.Ts
-        return self.build_trajectory().discretize(self.reference_dt,
-                                                  duration=self.duration + horizon)
+        return self.build_trajectory().discretize(
+            self.reference_dt, duration=reference_duration(self.duration, cfg.N, cfg.Ts))
 
     def build_pipeline(self):
         """The controller pipeline (estimator + MPC) on the nominal vehicle."""

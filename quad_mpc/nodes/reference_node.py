@@ -49,13 +49,11 @@ from quad_mpc.qos import DATA, LATCHED, TOPICS
 MAX_SETPOINT_CATCH_UP = 100
 from quad_mpc.trajectories import (TRAJECTORY_TYPES, SampledTrajectory, Trajectory,
                                    make_trajectory)
+from quad_mpc.trajectories.switching import published_span, sample_reference, splice
 from quad_sim.errors import ConfigError
 
 MAX_PATH_POSES = 2000
 """Most poses in /quad/reference_path (RViz stays responsive; the grid itself is not cut)."""
-
-MAX_SAMPLES = 1_000_000
-"""Most samples in one ReferenceTrajectory (56 MB on the wire; e.g. 10000 s at 0.01 s)."""
 
 TRAJECTORY_KEYS = ("trajectory.type", "trajectory.params_yaml", "trajectory.file")
 """Parameters that select the trajectory; changing any of them publishes a new revision."""
@@ -103,69 +101,6 @@ def build_spec(kind: str, params_yaml: str, file: str) -> dict[str, Any]:
                               "trajectory.params_yaml ('file' or 'waypoints'), not both")
         spec["file"] = file
     return spec
-
-
-def published_span(traj: Trajectory, duration: float, default_duration: float) -> float:
-    """Seconds of ``traj`` to publish from its start: ``duration`` if > 0, else the
-    trajectory's own duration, else (infinite) ``default_duration``."""
-    if duration > 0.0:
-        return float(duration)
-    if math.isfinite(traj.duration):
-        return float(traj.duration)
-    return float(default_duration)
-
-
-def _check_size(n: int) -> None:
-    if n > MAX_SAMPLES:
-        raise ConfigError(f"the reference would have {n} samples; at most {MAX_SAMPLES} are "
-                          "allowed (raise sample_dt or lower duration)")
-
-
-def discretize(traj: Trajectory, dt: float, span: float) -> SampledTrajectory:
-    """``traj.discretize(dt, span)`` with the message-size guard."""
-    _check_size(int(math.ceil(span / dt - 1e-9)) + 1)
-    return traj.discretize(dt, span)
-
-
-def splice(old: SampledTrajectory, new: Trajectory, switch_time: float,
-           span: float) -> SampledTrajectory:
-    """The revision after a switch from ``old`` to ``new`` at trajectory time ``switch_time``.
-
-    Same grid as ``old`` (t_k = old.t0 + k old.dt). Rows with t_k < ``switch_time`` are
-    ``old`` sampled at t_k (its stored rows bit for bit; its end hold past its last sample),
-    the other rows are ``new`` sampled at t_k - ``switch_time`` (the new trajectory's time
-    zero is the switch time). The grid ends at the first t_k >= switch_time + new.t0 + span
-    and holds at least one row of ``new``.
-
-    Parameters
-    ----------
-    old : SampledTrajectory
-        The revision being replaced.
-    new : Trajectory
-        The trajectory taking over.
-    switch_time : float
-        Trajectory time of the switch [s].
-    span : float
-        Seconds of ``new`` to cover from its start [s] (see :func:`published_span`).
-
-    Returns
-    -------
-    SampledTrajectory
-        Named like ``new``, velocities given (old rows: stored ones; new rows: analytic).
-    """
-    t0, dt = old.t0, old.dt
-    end = switch_time + new.t0 + span
-    n_end = int(math.ceil((end - t0) / dt - 1e-9)) + 1
-    n_switch = max(0, int(math.ceil((switch_time - t0) / dt)) + 1)   # upper bound, refined
-    n = max(n_end, n_switch + 1, 1)
-    _check_size(n)
-    times = t0 + np.arange(n, dtype=float) * dt       # same arithmetic as SampledTrajectory
-    k = int(np.count_nonzero(times < switch_time))    # times increase: the first k are old
-    a = old.sample_many(times[:k])
-    b = new.sample_many(times[k:] - switch_time)
-    return SampledTrajectory(t0, dt, np.vstack([a.position, b.position]),
-                             np.concatenate([a.yaw, b.yaw]),
-                             np.vstack([a.velocity, b.velocity]), name=new.name)
 
 
 def decimation_indices(n: int, max_points: int = MAX_PATH_POSES) -> np.ndarray:
@@ -228,7 +163,7 @@ class ReferenceNode(QuadNode):
 
         traj = self._build(self._current_spec({}))
         self.active_traj = traj
-        self.sampled = discretize(traj, self.sample_dt, self._span(traj))
+        self.sampled = sample_reference(traj, self.sample_dt, self._span(traj))
         self.revision = 0
         self._pending: tuple[Trajectory, SampledTrajectory, float] | None = None
 

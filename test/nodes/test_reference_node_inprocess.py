@@ -1,5 +1,6 @@
-"""reference_node without DDS traffic: its ROS-free helpers (spec from parameters, splice of a
-switch, path decimation) and the node's parameter handling in-process."""
+"""reference_node without DDS traffic: its ROS-free helpers (spec from parameters, path
+decimation) and the node's parameter handling in-process. The splice maths it calls is tested
+in test/core/trajectories/test_splice.py."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import pytest
 from rclpy.parameter import Parameter
 
 from quad_mpc.nodes import reference_node as rn
-from quad_mpc.trajectories import SampledTrajectory, make_trajectory
+from quad_mpc.trajectories import make_trajectory, splice
 from quad_sim.errors import ConfigError
 from ros_utils import ros_context
 
@@ -45,56 +46,6 @@ def test_build_spec_uses_the_file_for_waypoints_only():
         rn.build_spec("waypoints", "{file: b.yaml}", "a.yaml")
     with pytest.raises(ConfigError, match="empty"):
         rn.build_spec("", "", "")
-
-
-def test_published_span():
-    circle = make_trajectory({"type": "circle"})
-    finite = make_trajectory({"type": "circle", "duration": 7.5})
-    assert rn.published_span(circle, 0.0, 120.0) == 120.0
-    assert rn.published_span(finite, 0.0, 120.0) == 7.5
-    assert rn.published_span(finite, 3.0, 120.0) == 3.0
-
-
-def test_splice_keeps_old_rows_and_starts_new_at_switch():
-    old = make_trajectory({"type": "circle", "radius": 2.0}).discretize(0.05, 10.0)
-    new = make_trajectory({"type": "helix", "radius": 1.0})
-    out = rn.splice(old, new, 2.5, 4.0)
-    assert (out.t0, out.dt, out.name) == (old.t0, old.dt, "helix")
-    assert len(out) == 131                               # grid up to 2.5 + 4.0 s at 0.05 s
-    k = int(np.count_nonzero(out.times < 2.5))
-    assert k == 50
-    np.testing.assert_array_equal(out.positions[:k], old.positions[:k])
-    np.testing.assert_array_equal(out.velocities[:k], old.velocities[:k])
-    s = new.sample_many(out.times[k:] - 2.5)
-    np.testing.assert_array_equal(out.positions[k:], s.position)
-    np.testing.assert_array_equal(out.velocities[k:], s.velocity)
-    np.testing.assert_array_equal(out.positions[k], new.sample(0.0).position)  # its start
-
-
-def test_splice_after_the_old_end_holds_the_old_end():
-    old = make_trajectory({"type": "circle"}).discretize(0.1, 1.0)
-    new = make_trajectory({"type": "setpoint", "position": [1.0, 2.0, -3.0]})
-    out = rn.splice(old, new, 2.0, 1.0)
-    k = int(np.count_nonzero(out.times < 2.0))
-    assert len(old) == 11 and k == 20 and len(out) == 31
-    np.testing.assert_array_equal(out.positions[:11], old.positions)
-    np.testing.assert_array_equal(out.positions[11:k], np.repeat(old.positions[-1:], 9, 0))
-    assert not np.any(out.velocities[11:k])              # the hold has zero velocity
-    np.testing.assert_array_equal(out.positions[k:], np.tile([1.0, 2.0, -3.0], (11, 1)))
-
-
-def test_splice_before_the_grid_start_is_all_new():
-    old = SampledTrajectory(5.0, 0.5, np.zeros((3, 3)), np.zeros(3))
-    new = make_trajectory({"type": "setpoint", "position": [1.0, 0.0, -1.0]})
-    out = rn.splice(old, new, 1.0, 10.0)
-    assert out.t0 == 5.0 and len(out) == 13              # 5.0 .. 11.0 s
-    np.testing.assert_array_equal(out.positions, np.tile([1.0, 0.0, -1.0], (13, 1)))
-
-
-def test_splice_refuses_oversized_grids():
-    old = make_trajectory({"type": "circle"}).discretize(0.01, 1.0)
-    with pytest.raises(ConfigError, match="samples"):
-        rn.splice(old, make_trajectory({"type": "circle"}), 1e5, 1e5)
 
 
 @pytest.mark.parametrize("n", [1, 2, 1999, 2000, 2001, 2002, 4001, 12001, 1_000_000])
@@ -173,7 +124,7 @@ def test_node_parameter_changes():
                 Parameter("trajectory.params_yaml", value="{radius: 1.0, climb_rate: 0.3}")])
             assert res.successful, res.reason
             assert node.revision == 1 and node.active_traj.name == "helix"
-            expected = rn.splice(first, make_trajectory(
+            expected = splice(first, make_trajectory(
                 {"type": "helix", "radius": 1.0, "climb_rate": 0.3}), 4.0, 10.0)
             np.testing.assert_array_equal(node.sampled.positions, expected.positions)
             # immediate switch at the node clock (sim time, no /clock yet: t = 0)
