@@ -64,6 +64,9 @@ class PointList(Trajectory):
     yaws: tuple[float, ...] | None = None
     t0: float = 0.0
     LIST_KEY: ClassVar[str] = "points"
+    """Spec key of the point list (and the name in error messages)."""
+    OPTION_KEY: ClassVar[str] = ""
+    """The subclass's one further spec field (after ``t0``, before the list)."""
 
     def __post_init__(self) -> None:
         kind = self.LIST_KEY
@@ -99,6 +102,11 @@ class PointList(Trajectory):
         p = np.asarray(self.positions, dtype=float).reshape(-1, 3)
         y = np.zeros(t.size) if self.yaws is None else np.asarray(self.yaws, dtype=float)
         return t, p, y
+
+    def to_spec(self) -> dict[str, Any]:
+        """``{type, t0, <OPTION_KEY>, <LIST_KEY>: [{t, position[, yaw]}, ...]}``."""
+        return {"type": self.TYPE, "t0": self.t0, self.OPTION_KEY: getattr(self, self.OPTION_KEY),
+                self.LIST_KEY: self._list_spec()}
 
     def _list_spec(self) -> list[dict[str, Any]]:
         out = []

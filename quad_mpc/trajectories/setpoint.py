@@ -85,6 +85,7 @@ class SetpointSequence(PointList):
 
     TYPE: ClassVar[str] = "setpoints"
     LIST_KEY: ClassVar[str] = "setpoints"
+    OPTION_KEY: ClassVar[str] = "transition"
     transition: float = 0.0
 
     def __post_init__(self) -> None:
@@ -125,10 +126,6 @@ class SetpointSequence(PointList):
                 yaw[blend] = y[k - 1] + dy * sig
                 yaw_rate[blend] = dy * dsig / T
         return pos, vel, acc, yaw, yaw_rate
-
-    def to_spec(self) -> dict[str, Any]:
-        return {"type": self.TYPE, "t0": self.t0, "transition": self.transition,
-                "setpoints": self._list_spec()}
 
     @classmethod
     def from_mapping(cls, params: Mapping[str, Any],

@@ -53,16 +53,8 @@ def check_sample_count(n: int) -> None:
 
 
 def sample_reference(traj: Trajectory, dt: float, span: float) -> SampledTrajectory:
-    """``traj.discretize(dt, span)``, refused beyond :data:`MAX_SAMPLES` samples.
-
-    Parameters
-    ----------
-    traj : Trajectory
-        The trajectory to publish.
-    dt : float
-        Grid step [s], > 0.
-    span : float
-        Seconds to cover from ``traj.t0`` [s] (see :func:`published_span`).
+    """``traj.discretize(dt, span)`` (grid step ``dt`` [s], ``span`` [s] from ``traj.t0`` as
+    :func:`published_span` gives it), refused beyond :data:`MAX_SAMPLES` samples.
     """
     check_sample_count(grid_size(span, dt))
     return traj.discretize(dt, span)

@@ -50,6 +50,7 @@ class Waypoints(PointList):
 
     TYPE: ClassVar[str] = "waypoints"
     LIST_KEY: ClassVar[str] = "waypoints"
+    OPTION_KEY: ClassVar[str] = "interpolation"
     interpolation: str = "quintic"
 
     def __post_init__(self) -> None:
@@ -92,10 +93,6 @@ class Waypoints(PointList):
         pos[hit] = p[j[hit]]
         yaw[hit] = y[j[hit]]
         return pos, vel, acc, yaw, yaw_rate
-
-    def to_spec(self) -> dict[str, Any]:
-        return {"type": self.TYPE, "t0": self.t0, "interpolation": self.interpolation,
-                "waypoints": self._list_spec()}
 
     @classmethod
     def from_mapping(cls, params: Mapping[str, Any],

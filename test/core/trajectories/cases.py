@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
 from quad_mpc.trajectories import (Circle, ComplexHelix, FigureEight, Helix, Lissajous,
-                                   SetpointSequence, Trajectory, Waypoints)
+                                   SetpointSequence, Trajectory, Waypoints, make_trajectory)
 
 REPO = Path(__file__).resolve().parents[3]
 EXAMPLE = REPO / "config" / "waypoints_example.yaml"
@@ -46,6 +47,16 @@ def active_times(tr: Trajectory, n: int = 40) -> np.ndarray:
 def paper_times() -> np.ndarray:
     """200 random times over the paper's 300 s runs."""
     return RNG.uniform(0.0, 300.0, 200)
+
+
+def assert_paper_formula(kind: str, x: Callable, y: Callable, z: Callable) -> None:
+    """The default ``kind`` trajectory is x(t), y(t), z(t) to 1e-12 with yaw 0 throughout."""
+    t = paper_times()
+    tr = make_trajectory({"type": kind})
+    pos = tr.sample_many(t).position
+    for axis, f in enumerate((x, y, z)):
+        np.testing.assert_allclose(pos[:, axis], f(t), rtol=0, atol=1e-12)
+    assert_constant_zero_yaw(tr, t)
 
 
 def assert_constant_zero_yaw(tr: Trajectory, t: np.ndarray) -> None:

@@ -7,19 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from quad_mpc.trajectories import Circle, make_trajectory
+from quad_mpc.trajectories import Circle
 
-from .cases import assert_constant_zero_yaw, assert_horizontal_motion_repeats, paper_times
+from .cases import assert_horizontal_motion_repeats, assert_paper_formula
 
 
 def test_paper_circle_matches_its_formula():
-    t = paper_times()
-    circle = make_trajectory({"type": "circle"})
-    pos = circle.sample_many(t).position
-    np.testing.assert_allclose(pos[:, 0], np.sin(0.1 * t), rtol=0, atol=1e-12)
-    np.testing.assert_allclose(pos[:, 1], np.cos(0.1 * t), rtol=0, atol=1e-12)
-    np.testing.assert_allclose(pos[:, 2], -4.0, rtol=0, atol=1e-12)
-    assert_constant_zero_yaw(circle, t)
+    assert_paper_formula("circle", lambda t: np.sin(0.1 * t), lambda t: np.cos(0.1 * t),
+                         lambda t: np.full_like(t, -4.0))
 
 
 def test_circle_period():

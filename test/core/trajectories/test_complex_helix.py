@@ -7,20 +7,15 @@ import math
 import numpy as np
 import pytest
 
-from quad_mpc.trajectories import ComplexHelix, make_trajectory
+from quad_mpc.trajectories import ComplexHelix
 
-from .cases import assert_constant_zero_yaw, assert_horizontal_motion_repeats, paper_times
+from .cases import assert_horizontal_motion_repeats, assert_paper_formula
 
 
 def test_paper_complex_helix_matches_its_formula():
-    t = paper_times()
-    ch = make_trajectory({"type": "complex_helix"})
-    pos = ch.sample_many(t).position
-    c, s = np.cos(0.05 * t), np.sin(0.05 * t)
-    np.testing.assert_allclose(pos[:, 0], c - c ** 3, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(pos[:, 1], s - s ** 3, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(pos[:, 2], -0.3 * t, rtol=0, atol=1e-12)
-    assert_constant_zero_yaw(ch, t)
+    assert_paper_formula("complex_helix", lambda t: np.cos(0.05 * t) - np.cos(0.05 * t) ** 3,
+                         lambda t: np.sin(0.05 * t) - np.sin(0.05 * t) ** 3,
+                         lambda t: -0.3 * t)
 
 
 def test_complex_helix_period():

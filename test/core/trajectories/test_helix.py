@@ -7,19 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from quad_mpc.trajectories import Helix, make_trajectory
+from quad_mpc.trajectories import Helix
 
-from .cases import assert_constant_zero_yaw, paper_times
+from .cases import assert_paper_formula
 
 
 def test_paper_helix_matches_its_formula():
-    t = paper_times()
-    helix = make_trajectory({"type": "helix"})
-    pos = helix.sample_many(t).position
-    np.testing.assert_allclose(pos[:, 0], np.sin(0.1 * t), rtol=0, atol=1e-12)
-    np.testing.assert_allclose(pos[:, 1], np.cos(0.1 * t), rtol=0, atol=1e-12)
-    np.testing.assert_allclose(pos[:, 2], -0.3 * t, rtol=0, atol=1e-12)
-    assert_constant_zero_yaw(helix, t)
+    assert_paper_formula("helix", lambda t: np.sin(0.1 * t), lambda t: np.cos(0.1 * t),
+                         lambda t: -0.3 * t)
 
 
 def test_helix_period():
