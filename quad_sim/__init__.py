@@ -1,7 +1,7 @@
 """quad_sim: ROS-free nonlinear 6-DOF quadcopter plant (NED/FRD, SI units)."""
 
-from quad_sim.errors import BagError, ConfigError, ModelValidityError, QuadError, SolverError
+from quad_sim.errors import BagError, ConfigError, ModelValidityError, QuadError
 from quad_sim.params import PAPER_VEHICLE, VehicleParams
 
-__all__ = ["BagError", "ConfigError", "ModelValidityError", "QuadError", "SolverError",
-           "PAPER_VEHICLE", "VehicleParams"]
+__all__ = ["BagError", "ConfigError", "ModelValidityError", "QuadError", "PAPER_VEHICLE",
+           "VehicleParams"]

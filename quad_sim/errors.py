@@ -17,9 +17,5 @@ class ModelValidityError(QuadError, ArithmeticError):
     """The state left the region where the model is valid (non-finite, pitch at +-pi/2)."""
 
 
-class SolverError(QuadError, RuntimeError):
-    """The QP solver could not be set up or returned something unusable."""
-
-
 class BagError(QuadError, IOError):
     """A bag is missing, not MCAP, corrupted, or lacks the topics an analysis needs."""
