@@ -244,9 +244,9 @@ def pipeline_state(p: ControlPipeline) -> list:
     """Everything a refused step must leave unchanged (estimator, plan, warm start)."""
     c = p.controller
     return [p.initialized, p.u_prev.copy(), p.estimator.x_hat, p.estimator.d_hat,
-            c._u_prev.copy(), c._plan_age,
-            None if c._good_z is None else c._good_z.copy(),
-            None if c._hold is None else c._hold.copy()]
+            c._u_prev.copy(), c._fallback.plan_age,
+            None if c._solver.solution is None else c._solver.solution.copy(),
+            None if c._targets.hold is None else c._targets.hold.copy()]
 
 
 @share(0.10)
