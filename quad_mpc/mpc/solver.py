@@ -27,7 +27,7 @@ from quad_sim.errors import ConfigError
 OSQP_DATA_LIMIT = 1e30
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(eq=False, slots=True)   # made every step: slots (cheap), not frozen (slow)
 class QpSolution:
     """The outcome of one solve.
 

@@ -64,7 +64,7 @@ def full_target(steady: np.ndarray, vel: np.ndarray, ff: np.ndarray) -> np.ndarr
     return xi
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(eq=False, slots=True)   # made every step: slots (cheap), not frozen (slow)
 class StepTargets:
     """The targets of one step (deviation coordinates).
 
