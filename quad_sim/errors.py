@@ -15,8 +15,3 @@ class ConfigError(QuadError, ValueError):
 
 class ModelValidityError(QuadError, ArithmeticError):
     """The state left the region where the model is valid (non-finite, pitch at +-pi/2)."""
-
-
-class SolverError(QuadError, RuntimeError):
-    """The QP solver could not be set up or returned something unusable."""
-
