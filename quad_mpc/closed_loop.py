@@ -1,12 +1,11 @@
 """ROS-free closed loop: the same core objects as the nodes, in one process.
 
-Sequence per control step k (identical to the lockstep ROS graph):
-
-1. t_k = k Ts; the sensor measures y_k = sensor.measure(x, t_k) (sim_node);
-2. the pipeline estimates and solves: u_k = pipeline.step(t_k, y_k, reference) (mpc_node);
-3. the plant integrates Ts holding u_k, in output_dt chunks, recording the state on the output
-   grid (sim_node publishing /quad/state);
-and the run ends at n_steps * Ts. Times are integer nanoseconds, as on the ROS graph.
+The plant and sensor are stepped by :class:`quad_sim.simulator.Simulator`, the object
+``sim_node`` holds, and the controller is the :class:`~quad_mpc.pipeline.ControlPipeline` that
+``mpc_node`` holds. Per control step k: the simulator measures y_k at t_k = k Ts, the pipeline
+answers u_k = pipeline.step(t_k, y_k, reference), and the simulator integrates Ts holding u_k on the
+output grid, up to t_{k+1}; the run ends at n_steps * Ts. Times are integer nanoseconds, as on the
+ROS graph, so both paths give the same numbers bit for bit.
 """
 
 from __future__ import annotations
@@ -20,7 +19,7 @@ from quad_mpc.mpc import MpcStatus
 from quad_mpc.pipeline import ControlPipeline
 from quad_mpc.rundata import ReferenceRevision, RunData, RunSource, StatusLog
 from quad_mpc.scenario import Scenario
-from quad_sim.errors import ModelValidityError
+from quad_sim.simulator import Simulator
 
 NS = 1_000_000_000
 
@@ -55,35 +54,27 @@ def run(scenario: Scenario) -> RunData:
     cfg = scenario.mpc_config()
     pipeline = ControlPipeline(scenario.vehicle, cfg, scenario.estimator_config(),
                                scenario.sensor_indices, deterministic=True)
-    plant = scenario.build_plant()
-    sensor = scenario.build_sensor()
     reference = scenario.build_reference()
-    ts_ns = int(round(cfg.Ts * NS))
-    out_ns = int(round(scenario.output_dt * NS))
-    chunks = ts_ns // out_ns
-    x = np.array(scenario.initial_state, dtype=float)
-    t_ns = 0
-    times, states = [0], [x.copy()]
+    sim = Simulator(scenario.build_plant(), scenario.build_sensor(), scenario.initial_state,
+                    int(round(cfg.Ts * NS)), int(round(scenario.output_dt * NS)),
+                    duration_ns=scenario.n_steps * int(round(cfg.Ts * NS)))
+    first = sim.current()
+    times, states = [first.t_ns], [first.x.copy()]
     control_t, controls, statuses, solve_times, fallbacks = [], [], [], [], []
     error = ""
     start = time.perf_counter()
-    for _ in range(scenario.n_steps):
-        y = sensor.measure(x, t_ns * 1e-9)
-        out = pipeline.step(t_ns * 1e-9, y, reference)
-        res = out.result
-        control_t.append(t_ns * 1e-9)
+    measurement = sim.measure()
+    while measurement is not None:
+        t = measurement.t_ns * 1e-9
+        res = pipeline.step(t, measurement.y, reference).result
+        control_t.append(t)
         controls.append(res.u)
         statuses.append(res.status)
         solve_times.append(res.solve_time)
         fallbacks.append(res.fallback)
-        try:
-            for _ in range(chunks):
-                x = plant.step(x, res.u, out_ns * 1e-9)
-                t_ns += out_ns
-                times.append(t_ns)
-                states.append(x.copy())
-        except ModelValidityError as exc:
-            error = str(exc)
-            break
+        step = sim.advance(res.u)
+        times.extend(p.t_ns for p in step.points)
+        states.extend(p.x.copy() for p in step.points)
+        error, measurement = step.error, step.measurement
     return _run_data(scenario, times, states, control_t, controls, statuses, solve_times,
                      fallbacks, reference, time.perf_counter() - start, error)

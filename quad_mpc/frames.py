@@ -17,6 +17,7 @@ from typing import Sequence
 import numpy as np
 
 from quad_sim.dynamics import rotation_matrix
+from quad_sim.state import POSITION, RATES, VELOCITY
 
 SAFE_STOP_FRAME = "safe_stop"
 """``header.frame_id`` of the controller's final command on shutdown: it answers no
@@ -130,11 +131,11 @@ def state_to_enu(x: Sequence[float]) -> dict[str, np.ndarray]:
     """
     s = np.asarray(x, dtype=float)
     rot = T_NED_ENU @ rotation_matrix(s[6], s[7], s[8]) @ F_FRD_FLU
-    v_enu = ned_to_enu(s[3:6])
+    v_enu = ned_to_enu(s[VELOCITY])
     return {
-        "position": ned_to_enu(s[0:3]),
+        "position": ned_to_enu(s[POSITION]),
         "orientation": quaternion_from_matrix(rot),
         "velocity_world": v_enu,
         "velocity_body": rot.T @ v_enu,
-        "angular_velocity": frd_to_flu(s[9:12]),
+        "angular_velocity": frd_to_flu(s[RATES]),
     }

@@ -27,7 +27,8 @@ import scipy.linalg
 from quad_sim.dynamics import inverse_mixer
 from quad_sim.errors import ConfigError, ModelValidityError
 from quad_sim.params import VehicleParams
-from quad_sim.state import NU, NX, P, PHI, PSI, Q, R, STATE_NAMES, THETA, VX, VY, VZ
+from quad_sim.state import (NU, NX, PHI, POSITION, PSI, STATE_NAMES, THETA, VX, VY, VZ, P, Q,
+                            R)
 
 DISTURBANCE_MODELS = ("none", "input", "acceleration", "output")
 """Disturbance models shared by the estimator and the MPC (see :func:`disturbance_matrices`)."""
@@ -381,7 +382,7 @@ def hover_model(params: VehicleParams, Ts: float, yaw: float = 0.0,
     if not math.isfinite(yaw):
         raise ConfigError(f"yaw must be finite, got {yaw!r}")
     x_op = np.zeros(NX)
-    x_op[0:3] = pos
+    x_op[POSITION] = pos
     x_op[PSI] = yaw
     u_op = np.array([params.hover_thrust, 0.0, 0.0, 0.0])
     return linear_model(x_op, u_op, params, Ts, tracked, measured)

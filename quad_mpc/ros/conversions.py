@@ -21,7 +21,7 @@ from quad_msgs.msg import ControlInput, Measurement, MpcStatus, QuadState, Refer
 
 from quad_mpc import frames
 from quad_sim.errors import ConfigError
-from quad_sim.state import NX
+from quad_sim.state import EULER, NX, POSITION, RATES, VELOCITY
 
 WORLD_NED = "world_ned"
 WORLD_ENU = "map"          # REP 105 world frame for viewers
@@ -65,10 +65,10 @@ def state_to_msg(x: Sequence[float], stamp_ns: int,
     msg = QuadState()
     msg.header.stamp = ns_to_time(stamp_ns)
     msg.header.frame_id = WORLD_NED
-    msg.position.x, msg.position.y, msg.position.z = s[0:3]
-    msg.velocity.x, msg.velocity.y, msg.velocity.z = s[3:6]
-    msg.euler.x, msg.euler.y, msg.euler.z = s[6:9]
-    msg.body_rates.x, msg.body_rates.y, msg.body_rates.z = s[9:12]
+    msg.position.x, msg.position.y, msg.position.z = s[POSITION]
+    msg.velocity.x, msg.velocity.y, msg.velocity.z = s[VELOCITY]
+    msg.euler.x, msg.euler.y, msg.euler.z = s[EULER]
+    msg.body_rates.x, msg.body_rates.y, msg.body_rates.z = s[RATES]
     msg.rotor_speeds = [float(w) for w in rotor_speeds]
     return msg
 

@@ -45,10 +45,12 @@ from quad_mpc.ros.node import QuadNode, main_for
 from quad_mpc.ros.qos import DATA, with_deadline
 from quad_mpc.topics import TOPICS
 from quad_sim.dynamics import hover_input
-from quad_sim.errors import ConfigError, ModelValidityError
+from quad_sim.errors import ConfigError
 from quad_sim.params import VEHICLE_DOCS, VehicleParams
 from quad_sim.plant import Plant
 from quad_sim.sensor import Sensor
+from quad_sim.simulator import GridPoint, Simulator
+from quad_sim.simulator import Measurement as SimMeasurement
 
 MISMATCH = ("mass", "inertia", "kf", "km", "drag")
 
@@ -121,22 +123,16 @@ class SimNode(QuadNode):
             raise ConfigError(f"mode must be 'lockstep' or 'realtime', got {self.mode!r}")
         if self.on_timeout not in ("hold", "stop"):
             raise ConfigError(f"on_timeout must be 'hold' or 'stop', got {self.on_timeout!r}")
-        self.ts_ns, self.out_ns = cv.seconds_to_ns(ts), cv.seconds_to_ns(out)
-        if self.ts_ns % self.out_ns:
-            raise ConfigError(f"output_period ({out}) must divide control_period ({ts})")
-        if len(x0) != 12:
-            raise ConfigError(f"plant.initial_state needs 12 values, got {len(x0)}")
         nominal = VehicleParams.from_mapping(vehicle)
-        self.plant = Plant(nominal.scaled(**mismatch), dt_internal=dt_int,
-                           input_disturbances=_yaml_list("plant.input_disturbances", dist),
-                           external=_yaml_list("plant.external", ext), seed=seed)
+        plant = Plant(nominal.scaled(**mismatch), dt_internal=dt_int,
+                      input_disturbances=_yaml_list("plant.input_disturbances", dist),
+                      external=_yaml_list("plant.external", ext), seed=seed)
         noise = noise[0] if len(noise) == 1 else list(noise)
-        self.sensor = Sensor(indices=tuple(indices), noise_std=noise, seed=seed)
-        self.duration_ns = cv.seconds_to_ns(self.duration)
+        sensor = Sensor(indices=tuple(indices), noise_std=noise, seed=seed)
+        self.sim = Simulator(plant, sensor, x0, cv.seconds_to_ns(ts), cv.seconds_to_ns(out),
+                             duration_ns=cv.seconds_to_ns(self.duration))
         self.hover = hover_input(nominal)
 
-        self.x = np.array(x0, dtype=float)
-        self.t_ns = 0
         self.u = None                 # input being applied
         self.awaiting_ns = None       # stamp of the measurement waiting for its control
         self.sent_wall = {}           # stamp -> wall time the measurement was sent (latency)
@@ -162,30 +158,23 @@ class SimNode(QuadNode):
             f"{self.duration or 'unbounded'} s, waiting for a controller")
 
     # ------------------------------------------------------------------ publishing
-    def _publish_grid(self, points: list) -> None:
-        """/clock, /quad/state and /quad/odom for each (stamp [ns], state, rotor speeds)."""
-        for stamp, x, rotors in points:
+    def _publish_grid(self, points: list[GridPoint]) -> None:
+        """/clock, /quad/state and /quad/odom for each output-grid point."""
+        for p in points:
             clock = Clock()
-            clock.clock = cv.ns_to_time(stamp)
+            clock.clock = cv.ns_to_time(p.t_ns)
             self.pub_clock.publish(clock)
-            self.pub_state.publish(cv.state_to_msg(x, stamp, rotors))
+            self.pub_state.publish(cv.state_to_msg(p.x, p.t_ns, p.rotor_speeds))
             if self.publish_odom:
-                self.pub_odom.publish(cv.state_to_odometry(x, stamp))
+                self.pub_odom.publish(cv.state_to_odometry(p.x, p.t_ns))
 
-    def _publish_measurement(self) -> None:
-        """The sensor output at the current (control) instant."""
-        stamp = self.t_ns
-        y = self.sensor.measure(self.x, stamp * 1e-9)
+    def _publish_measurement(self, m: SimMeasurement) -> None:
+        """The sensor output at a control instant."""
         if len(self.sent_wall) > 1000:   # unanswered instants (realtime, silent control)
             self.sent_wall.clear()
-        self.sent_wall[stamp] = time.monotonic()
-        self.pub_meas.publish(cv.measurement_to_msg(self.sensor.indices, y, stamp))
-        self.awaiting_ns = stamp if self.mode == "lockstep" else None
-
-    def _publish_outputs(self, measure: bool) -> None:
-        if measure:
-            self._publish_measurement()
-        self._publish_grid([(self.t_ns, self.x, self.plant.last_rotor_speeds)])
+        self.sent_wall[m.t_ns] = time.monotonic()
+        self.pub_meas.publish(cv.measurement_to_msg(self.sim.sensor.indices, m.y, m.t_ns))
+        self.awaiting_ns = m.t_ns if self.mode == "lockstep" else None
 
     def _end_run(self, code: int, why: str) -> None:
         self.awaiting_ns = None
@@ -194,45 +183,30 @@ class SimNode(QuadNode):
             # Lossless hand-over to the recorder before exiting.
             pub.wait_for_all_acked(Duration(seconds=2.0))
         log = self.get_logger().info if code == 0 else self.get_logger().error
-        log(f"run ended at t={self.t_ns * 1e-9:.3f} s: {why}")
+        log(f"run ended at t={self.sim.t_ns * 1e-9:.3f} s: {why}")
         self.exit_code = code
         self.finished = True
 
     # ------------------------------------------------------------------ simulation
-    def _advance(self, u: np.ndarray, steps: int) -> None:
-        """Integrate ``steps`` output periods holding u, publishing on the output grid."""
-        dt = self.out_ns * 1e-9
-        grid = []   # output-grid points not yet published
-        for _ in range(steps):
-            try:
-                self.x = self.plant.step(self.x, u, dt)
-            except ModelValidityError as exc:
-                self._publish_grid(grid)
-                self._end_run(4, f"vehicle left the model's validity: {exc}")
-                return
-            self.t_ns += self.out_ns
-            grid.append((self.t_ns, self.x, np.array(self.plant.last_rotor_speeds)))
-            if self.t_ns % self.ts_ns:
-                continue
-            # A control instant. Runs end on one: n_steps = ceil(duration / Ts), as in process.
-            done = bool(self.duration_ns) and self.t_ns >= self.duration_ns
-            if not done:
-                # The measurement goes first: in lockstep the controller works on it while
-                # the grid messages are published (bench_lockstep, 50 Hz: 6.4x -> 8.5x).
-                self._publish_measurement()
-            self._publish_grid(grid)
-            grid = []
-            if done:
-                self._end_run(0, "duration reached")
-                return
-        self._publish_grid(grid)
+    def _advance(self, u: np.ndarray, max_periods: int | None = None) -> None:
+        """Advance the simulator holding u and publish what it produced."""
+        step = self.sim.advance(u, max_periods)
+        if step.measurement is not None:
+            # The measurement goes first: in lockstep the controller works on it while
+            # the grid messages are published (bench_lockstep, 50 Hz: 6.4x -> 8.5x).
+            self._publish_measurement(step.measurement)
+        self._publish_grid(step.points)
+        if step.error:
+            self._end_run(4, f"vehicle left the model's validity: {step.error}")
+        elif step.done:
+            self._end_run(0, "duration reached")
 
     def _tick(self) -> None:
         if not self.started:
             self._maybe_start()
             return
         if self.mode == "realtime":
-            self._advance(self.hover if self.u is None else self.u, 1)
+            self._advance(self.hover if self.u is None else self.u, max_periods=1)
             return
         if self.awaiting_ns is not None:
             waited = time.monotonic() - self.sent_wall.get(self.awaiting_ns, time.monotonic())
@@ -245,8 +219,7 @@ class SimNode(QuadNode):
                     self._end_run(3, "controller silent (lockstep timeout)")
                     return
                 self.awaiting_ns = None
-                self._advance(self.hover if self.u is None else self.u,
-                              self.ts_ns // self.out_ns)
+                self._advance(self.hover if self.u is None else self.u)
 
     def _maybe_start(self) -> None:
         ready = self.pub_state.get_subscription_count() >= self.min_subs
@@ -265,7 +238,8 @@ class SimNode(QuadNode):
             return
         self.started = True
         self.get_logger().info("controller connected: starting the run")
-        self._publish_outputs(measure=True)
+        self._publish_measurement(self.sim.measure())
+        self._publish_grid([self.sim.current()])
 
     def _on_controller_lost(self) -> None:
         if not self.started or self.finished:
@@ -298,7 +272,7 @@ class SimNode(QuadNode):
             return   # a late answer to an instant already handled (e.g. after a timeout)
         self.awaiting_ns = None
         self.u = u
-        self._advance(u, self.ts_ns // self.out_ns)
+        self._advance(u)
 
     def on_stop(self) -> None:
         if self.latencies:
