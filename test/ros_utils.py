@@ -6,8 +6,6 @@ import atexit
 import contextlib
 import os
 import shutil
-import signal
-import subprocess
 import tempfile
 import time
 from pathlib import Path
@@ -15,6 +13,8 @@ from typing import Callable, Iterator, Sequence
 
 import rclpy
 from rclpy.context import Context
+
+from quad_mpc.ros import process
 
 
 #: Every Proc's output directory lives under one root per test session, removed when the session
@@ -34,60 +34,18 @@ atexit.register(_remove_log_root)
 
 def executable(name: str, package: str = "quad_mpc") -> str:
     """Resolve an executable the way ``ros2 run`` does: ament index prefix + lib/<pkg>/<exe>."""
-    from ament_index_python.packages import get_package_prefix
-
-    path = Path(get_package_prefix(package)) / "lib" / package / name
-    if not os.access(path, os.X_OK):
-        raise FileNotFoundError(f"{path} is not an executable")
-    return str(path)
+    return str(process.executable(name, package))
 
 
-class Proc:
-    """A project executable running as its own process, with its output captured to files."""
+class Proc(process.NodeProcess):
+    """A project executable running as its own process, its stdout and stderr in separate files
+    under the session's log root."""
 
     def __init__(self, name: str, args: Sequence[str] = (), env: dict | None = None,
                  package: str = "quad_mpc") -> None:
-        self.name = name
         self.dir = Path(tempfile.mkdtemp(prefix=f"{name}_", dir=_LOG_ROOT))
-        self.out = open(self.dir / "stdout.txt", "w+")
-        self.err = open(self.dir / "stderr.txt", "w+")
-        full_env = dict(os.environ)
-        full_env.update(env or {})
-        full_env.setdefault("PYTHONUNBUFFERED", "1")
-        self.popen = subprocess.Popen([executable(name, package), *args], stdout=self.out,
-                                      stderr=self.err, env=full_env, start_new_session=True)
-
-    @property
-    def pid(self) -> int:
-        return self.popen.pid
-
-    def stop(self, sig: int = signal.SIGINT, timeout: float = 10.0) -> int:
-        """Send ``sig`` and wait; kill after ``timeout``. Returns the exit code."""
-        if self.popen.poll() is None:
-            self.popen.send_signal(sig)
-            try:
-                self.popen.wait(timeout)
-            except subprocess.TimeoutExpired:
-                self.popen.kill()
-                self.popen.wait(5)
-        return self.popen.returncode
-
-    def wait(self, timeout: float) -> int:
-        return self.popen.wait(timeout)
-
-    def output(self) -> tuple[str, str]:
-        self.out.flush()
-        self.err.flush()
-        return ((self.dir / "stdout.txt").read_text(), (self.dir / "stderr.txt").read_text())
-
-    def __enter__(self) -> "Proc":
-        return self
-
-    def __exit__(self, *exc) -> None:
-        if self.popen.poll() is None:
-            self.stop(signal.SIGKILL if exc[0] else signal.SIGINT)
-        self.out.close()
-        self.err.close()
+        super().__init__(name, self.dir, args=args, env=env, split_output=True,
+                         package=package)
 
 
 @contextlib.contextmanager

@@ -9,29 +9,19 @@ in-process run (:mod:`quad_mpc.closed_loop`) are built from the same values.
 from __future__ import annotations
 
 import json
-import os
-import signal
-import subprocess
 import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-import yaml
 
 from quad_mpc.ros.dds import configure_dds
+from quad_mpc.ros.process import NodeProcess
 from quad_mpc.scenario import Scenario, _plain
 from quad_sim.errors import QuadError
 
 NODES = ("reference_node", "recorder_node", "mpc_node", "sim_node")
-
-
-def executable(name: str) -> str:
-    """``<prefix>/lib/quad_mpc/<name>`` resolved through the ament index, like ``ros2 run``."""
-    from ament_index_python.packages import get_package_prefix
-
-    return str(Path(get_package_prefix("quad_mpc")) / "lib" / "quad_mpc" / name)
 
 
 def node_parameters(scenario: Scenario, bag_dir: Path) -> dict[str, dict]:
@@ -114,25 +104,19 @@ def run_ros(scenario: Scenario, bag_dir: Path, timeout: float = 600.0,
     logs = bag_dir.parent / f"{bag_dir.name}_logs"
     logs.mkdir(parents=True, exist_ok=True)
     params = node_parameters(scenario, bag_dir)
-    procs: dict[str, subprocess.Popen] = {}
-    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    procs: dict[str, NodeProcess] = {}
     start = time.monotonic()
     try:
         for name in NODES:
-            pfile = logs / f"{name}.params.yaml"
-            pfile.write_text(yaml.safe_dump({"/**": {"ros__parameters": params[name]}}))
-            out = open(logs / f"{name}.log", "w")
-            procs[name] = subprocess.Popen(
-                [executable(name), "--ros-args", "--params-file", str(pfile)],
-                stdout=out, stderr=subprocess.STDOUT, env=env, start_new_session=True)
+            procs[name] = NodeProcess(name, logs, params=params[name])
         sim = procs["sim_node"]
-        while sim.poll() is None:
+        while sim.alive():
             if time.monotonic() - start > timeout:
                 raise QuadError(f"{scenario.name}: run did not finish within {timeout} s")
             for name, p in procs.items():
-                if p.poll() is not None and name != "sim_node":
+                if not p.alive() and name != "sim_node":
                     raise QuadError(f"{scenario.name}: {name} exited early with code "
-                                    f"{p.returncode} (see {logs / (name + '.log')})")
+                                    f"{p.returncode} (see {p.out_path})")
             if progress is not None:
                 progress(time.monotonic() - start)
             time.sleep(0.1)
@@ -142,16 +126,9 @@ def run_ros(scenario: Scenario, bag_dir: Path, timeout: float = 600.0,
         # the recorder last so it closes the bag with everything in it.
         for name in ("mpc_node", "reference_node", "recorder_node", "sim_node"):
             p = procs.get(name)
-            if p is None:
-                continue
-            if p.poll() is None:
-                p.send_signal(signal.SIGINT)
-                try:
-                    p.wait(10)
-                except subprocess.TimeoutExpired:
-                    p.kill()
-                    p.wait(5)
-            codes[name] = p.returncode
+            if p is not None:
+                codes[name] = p.stop()
+                p.close()
     return RosRun(scenario, bag_dir, time.monotonic() - start, codes, logs)
 
 

@@ -41,7 +41,6 @@ import math
 import os
 import shutil
 import signal
-import subprocess
 import sys
 import tempfile
 import threading
@@ -378,54 +377,29 @@ class _FreshController:
     """A fresh mpc_node process with the recorded parameters."""
 
     def __init__(self, params: dict[str, Any]) -> None:
-        from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+        from quad_mpc.ros.process import LaunchError, NodeProcess
 
-        try:
-            exe = Path(get_package_prefix("quad_mpc")) / "lib" / "quad_mpc" / "mpc_node"
-        except PackageNotFoundError:
-            raise _BadInput("package quad_mpc not found in the ament index (source the "
-                            "workspace's setup script)") from None
-        if not os.access(exe, os.X_OK):
-            raise _BadInput(f"{exe} is not an executable (build the workspace)")
         self.dir = Path(tempfile.mkdtemp(prefix="quad_replay_"))
-        params_file = self.dir / "mpc_node.params.yaml"
-        params_file.write_text(yaml.safe_dump({"/**": {"ros__parameters": params}},
-                                              sort_keys=False))
-        self.log_path = self.dir / "mpc_node.log"
-        self._log = open(self.log_path, "w")  # noqa: SIM115 - closed in stop()
-        env = dict(os.environ, PYTHONUNBUFFERED="1")
-        # Its own session: a Ctrl-C at the terminal reaches replay, which stops it in order.
-        self.popen = subprocess.Popen([str(exe), "--ros-args", "--params-file",
-                                       str(params_file)], stdout=self._log,
-                                      stderr=subprocess.STDOUT, env=env,
-                                      start_new_session=True)
+        try:
+            self.proc = NodeProcess("mpc_node", self.dir, params=params)
+        except LaunchError as exc:
+            shutil.rmtree(self.dir, ignore_errors=True)
+            raise _BadInput(str(exc)) from None
 
     def alive(self) -> bool:
-        return self.popen.poll() is None
+        return self.proc.alive()
 
     def last_lines(self, n: int = 3) -> str:
-        self._log.flush()
-        try:
-            lines = self.log_path.read_text(errors="replace").strip().splitlines()
-        except OSError:
-            return ""
-        return " | ".join(lines[-n:])
+        return self.proc.last_lines(n)
 
     def stop(self) -> int:
-        if self.popen.poll() is None:
-            self.popen.send_signal(signal.SIGINT)
-            try:
-                self.popen.wait(10)
-            except subprocess.TimeoutExpired:
-                self.popen.kill()
-                self.popen.wait(5)
-        self._log.close()
-        code = self.popen.returncode
+        code = self.proc.stop()
+        self.proc.close()
         if code == 0:   # its params file and log are only worth keeping after a failure
             shutil.rmtree(self.dir, ignore_errors=True)
         else:
             print(f"{PROG}: the fresh mpc_node exited with code {code}; its log: "
-                  f"{self.log_path}", file=sys.stderr)
+                  f"{self.proc.out_path}", file=sys.stderr)
         return code
 
 
@@ -536,7 +510,7 @@ def regression(reader, args: argparse.Namespace, runtime: _Runtime) -> int:
         while not predicate():
             runtime.check()
             if not controller.alive():
-                raise _BadInput(f"mpc_node exited with code {controller.popen.returncode} "
+                raise _BadInput(f"mpc_node exited with code {controller.proc.returncode} "
                                 f"{what}: {controller.last_lines()}")
             if time.monotonic() > deadline:
                 raise TimeoutError(what)

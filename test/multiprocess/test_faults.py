@@ -530,8 +530,7 @@ def finish(proc: Proc) -> tuple[str, str]:
     if proc.popen.poll() is None:
         proc.stop(signal.SIGKILL)
     out, err = proc.output()
-    proc.out.close()
-    proc.err.close()
+    proc.close()
     shutil.rmtree(proc.dir, ignore_errors=True)
     return out, err
 
