@@ -1,4 +1,4 @@
-"""Reliability campaigns of issue 8 at full count, printed as figures (not asserted).
+"""Reliability campaigns at full count, printed as figures (not asserted).
 
     scripts/run.sh python bench/reliability.py [--full] [--only NAME[,NAME...]] [--json FILE]
 
@@ -7,9 +7,9 @@ Campaigns (NAME): ``properties`` (hypothesis over the core, test/core/test_prope
 ``dropouts`` (measurement and reference dropouts against a realtime mpc_node), ``recording``
 (clean SIGINT stops and recorder SIGKILLs of sim_node + mpc_node + recorder_node),
 ``sigint`` (SIGINT to an mpc_node busy answering measurements) and ``corrupt`` (corrupted
-copies of bags/sample through the analyze CLI). The campaign code is the
-tests' (test/multiprocess/test_faults.py); the tests run the CI share, this script the full
-counts with ``--full`` (default: the CI share, a quick look).
+copies of bags/sample through the analyze CLI). The campaigns are the package
+bench/faults/ (one module each); test/multiprocess/test_faults.py runs their CI share and asserts
+the contract, this script runs the full counts with ``--full`` (default: the CI share, a quick look).
 
 Full counts: 10,000 hypothesis examples; 1,000 malformed messages per topic; 100 measurement
 dropouts and 100 reference dropouts; 100 clean stops (half orchestrated, half simultaneous)
@@ -40,9 +40,9 @@ FULL = {"properties": 10_000, "malformed": 1000, "dropouts": 100, "clean_stops":
 
 
 def _setup_paths() -> None:
-    for p in (ROOT, ROOT / "test", ROOT / "test" / "multiprocess"):
-        if str(p) not in sys.path:
-            sys.path.insert(0, str(p))
+    # The campaigns are the package ``bench.faults``: the repository root goes on the path.
+    if str(ROOT) not in sys.path:
+        sys.path.insert(0, str(ROOT))
 
 
 def _stats(values) -> str:
@@ -102,9 +102,9 @@ def properties(total: int) -> dict:
 
 
 def malformed(n: int) -> dict:
-    import test_faults as tf
+    from bench.faults.malformed import malformed_campaign
 
-    fig = tf.malformed_campaign(n)
+    fig = malformed_campaign(n)
     fig.pop("log_tail", None)
     alive = "node alive" if fig["alive"] else "NODE DIED"
     bad_m, bad_r = fig["bad measurements"], fig["bad references"]
@@ -121,11 +121,12 @@ def malformed(n: int) -> dict:
 
 
 def dropouts(n: int) -> dict:
-    import test_faults as tf
+    from bench.faults.common import TS
+    from bench.faults.dropouts import dropout_campaign
 
-    fig = tf.dropout_campaign(n)
+    fig = dropout_campaign(n)
     fig.pop("log_tail", None)
-    spec_state, spec_ref = 0.2 + tf.TS, tf.TS
+    spec_state, spec_ref = 0.2 + TS, TS
     over_state = sum(v > spec_state for v in fig["state latency"])
     over_ref = sum(v > spec_ref for v in fig["reference latency"])
     print(f"\nmeasurement dropouts (0.5 s, state_timeout 0.2 s): {fig['state detected']}/"
@@ -150,10 +151,10 @@ def dropouts(n: int) -> dict:
 
 
 def recording(n_clean: int, n_kill: int) -> dict:
-    import test_faults as tf
+    from bench.faults.recording import recording_campaign
 
     started = time.monotonic()
-    fig = tf.recording_campaign(n_clean, n_kill)
+    fig = recording_campaign(n_clean, n_kill)
     fig["seconds"] = time.monotonic() - started
     ends = fig["endings"]
     print(f"\nclean stops (SIGINT at random times, {ends.get('orchestrated', 0)} orchestrated, "
@@ -175,9 +176,9 @@ def recording(n_clean: int, n_kill: int) -> dict:
 
 
 def sigint(n: int) -> dict:
-    import test_faults as tf
+    from bench.faults.sigint import sigint_campaign
 
-    fig = tf.sigint_campaign(n)
+    fig = sigint_campaign(n)
     print(f"\nSIGINT to a busy lockstep mpc_node: {fig['clean']}/{fig['attempts']} exited 0 "
           f"within 2.5 s with the final safe command; {fig['ignored']} ignored (still running "
           f"5 s later, SIGKILLed), {fig['interrupted solves logged']} 'Solver interrupted' "
@@ -186,10 +187,10 @@ def sigint(n: int) -> dict:
 
 
 def corrupt(n: int) -> dict:
-    import test_faults as tf
+    from bench.faults.corrupt import corrupt_bag_campaign
 
     started = time.monotonic()
-    fig = tf.corrupt_bag_campaign(n)
+    fig = corrupt_bag_campaign(n)
     fig["seconds"] = time.monotonic() - started
     print(f"\ncorrupted bags ({n} copies of bags/sample: truncations, byte flips, absurd "
           f"lengths) through analyze: {fig['exit 0 (partial, warning)']} exit 0 (partial, with "
@@ -220,9 +221,9 @@ def main() -> int:
 
     configure_dds()   # loopback-only profile, inherited by every node this script starts
     os.environ["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(1, 100))
-    import test_faults as tf
+    from bench.faults.common import CI
 
-    counts = FULL if args.full else {"properties": 500, **tf.CI}
+    counts = FULL if args.full else {"properties": 500, **CI}
     print(f"reliability campaigns ({'full' if args.full else 'CI share'}), "
           f"{datetime.now():%Y-%m-%d %H:%M}, ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']}, "
           f"{os.cpu_count()} CPUs")

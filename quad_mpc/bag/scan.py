@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import io
 import os
+import struct
 import zlib
 from collections.abc import Iterator
 from pathlib import Path
@@ -441,3 +442,17 @@ def _check_summary_crc(f: io.BufferedReader, footer: Footer, pos: int,
     if actual != footer.summary_crc:
         raise _Corrupt(f"summary CRC mismatch (stored {footer.summary_crc:#010x}, computed "
                        f"{actual:#010x})")
+
+
+def top_level_records(data: bytes) -> list[tuple[int, int, int]]:
+    """(offset, opcode, length) of the top-level records of an intact MCAP file's bytes.
+
+    For taking a file apart (corruption campaigns and tests); it assumes an intact file and does
+    none of :func:`scan_file`'s checks.
+    """
+    out, pos = [], len(MCAP_MAGIC)
+    while pos + 9 <= len(data) - len(MCAP_MAGIC):
+        opcode, length = struct.unpack_from("<BQ", data, pos)
+        out.append((pos, opcode, length))
+        pos += 9 + length
+    return out

@@ -26,7 +26,7 @@ import pytest
 from quad_mpc import analysis
 from quad_mpc.bag import BagError, BagReader, BagWriter, message_encoder, recover
 from quad_mpc.tools import analyze
-from mcap_utils import top_records
+from quad_mpc.bag.scan import top_level_records as top_records
 
 REPO = Path(__file__).resolve().parents[3]
 PATHS = [str(REPO), sys.prefix]

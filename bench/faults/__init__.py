@@ -1,0 +1,31 @@
+"""Fault-injection campaigns against running nodes and the ``analyze`` CLI.
+
+Each campaign is a function returning its figures (a dict), one module per campaign; the tests
+(``test/multiprocess/test_faults.py``) run a CI-size share (:data:`common.CI`) and assert the
+contract, ``bench/reliability.py --full`` runs the full counts and prints them.
+
+2. Malformed messages: a lockstep ``mpc_node`` (its own process) gets malformed
+   ``/quad/measurement`` and ``/quad/reference`` messages interleaved with valid ones. It must
+   stay alive, answer every measurement (malformed ones with the safe command,
+   MODE_INVALID_INPUT), publish only finite commands inside the input bounds, and count every
+   rejection in ``MpcStatus.rejected_inputs_total``.
+3. Dropouts: a realtime ``mpc_node`` fed at 50 Hz. Measurements stop for 0.5 s ->
+   MODE_STALE_STATE with hover thrust within state_timeout + one control period of the last
+   measurement, normal mode again with fresh data; a reference whose samples end ->
+   MODE_STALE_REFERENCE once end + reference_timeout has passed.
+4. Recording integrity: sim_node + mpc_node + recorder_node stopped by SIGINT at random times
+   (complete bag, every grid topic a gap-free prefix from t = 0, consistent counts), and the
+   recorder killed by SIGKILL (bag readable, only the last unflushed chunk lost); SIGINT to an
+   mpc_node busy answering measurements (exit 0 with the final safe command within 2.5 s).
+5. Corrupted bags: truncated / bit-flipped / absurd-length copies of ``bags/sample`` through the
+   ``analyze`` executable: exit 0 (partial, with a warning) or 2 (one-line error), never a
+   traceback, never a hang (10 s cap each).
+
+(Campaign 1, property-based tests of the core, is test/core/test_properties.py.)
+
+Timing bounds: the dropout detection latency is checked against its specification (state_timeout
++ Ts after the last measurement; Ts after the reference's end + reference_timeout) plus
+:data:`JITTER` of scheduling allowance for a loaded 2-core CI machine; the bench prints the
+measured distribution.
+"""
+

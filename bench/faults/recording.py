@@ -1,0 +1,234 @@
+"""Recording integrity: runs stopped by SIGINT at random times and recorders killed by SIGKILL."""
+
+from __future__ import annotations
+
+import math
+import random
+import shutil
+import signal
+import struct
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+from quad_mpc.ros import conversions as cv
+from quad_mpc.bag import BagReader, recover
+from quad_mpc.topics import TOPICS
+from quad_mpc.ros.harness import Proc
+
+from bench.faults.common import MS
+
+
+def _stamps(reader: BagReader, topic: str) -> list[int]:
+    """header.stamp (or Clock.clock) of every message, read from the CDR bytes."""
+    out = []
+    for m in reader.messages(topic):
+        fmt = "<iI" if m.data[1] == 1 else ">iI"
+        sec, nsec = struct.unpack_from(fmt, m.data, 4)
+        out.append(sec * 1_000_000_000 + nsec)
+    return out
+
+
+def _is_grid(stamps: list[int], period_ns: int) -> bool:
+    return stamps == [k * period_ns for k in range(len(stamps))]
+
+
+def _wait_for_text(proc: Proc, text: str, timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if proc.popen.poll() is not None:
+            return False
+        out, err = proc.output()
+        if text in out + err:
+            return True
+        time.sleep(0.02)
+    return False
+
+
+def finish(proc: Proc) -> tuple[str, str]:
+    """Stop ``proc`` if it still runs (SIGKILL), return its output, remove its log files."""
+    if proc.popen.poll() is None:
+        proc.stop(signal.SIGKILL)
+    out, err = proc.output()
+    proc.close()
+    shutil.rmtree(proc.dir, ignore_errors=True)
+    return out, err
+
+
+def recording_run(directory: Path, rng: random.Random, ending: str) -> dict:
+    """One run of sim_node + mpc_node + recorder_node (lockstep), ended by ``ending``:
+    "orchestrated" (SIGINT to mpc_node, recorder_node, then sim_node, as ``reproduce`` does),
+    "simultaneous" (SIGINT to all three at once, like Ctrl-C on a launch) or "kill" (SIGKILL to
+    the recorder, then SIGINT to the others)."""
+    bag = directory / "bag"
+    rec = Proc("recorder_node", ["--ros-args", "-p", f"output_dir:={bag}"])
+    mpc = Proc("mpc_node", ["--ros-args", "-p", "mode:=lockstep"])
+    sim = Proc("sim_node", ["--ros-args", "-p", "min_state_subscribers:=1",
+                            "-p", "min_measurement_subscribers:=2", "-p", "start_delay:=0.5"])
+    procs = {"recorder_node": rec, "mpc_node": mpc, "sim_node": sim}
+    result = {"ending": ending, "codes": {}, "traceback": False, "started": False}
+    try:
+        result["started"] = _wait_for_text(sim, "starting the run", 60.0)
+        time.sleep(rng.uniform(0.1, 2.5) if ending != "kill" else rng.uniform(0.3, 3.0))
+        if ending == "orchestrated":
+            result["codes"]["mpc_node"] = mpc.stop(signal.SIGINT)
+            time.sleep(0.3)        # the lockstep sim now waits: nothing new is published
+            result["codes"]["recorder_node"] = rec.stop(signal.SIGINT)
+            result["codes"]["sim_node"] = sim.stop(signal.SIGINT)
+        elif ending == "simultaneous":
+            for p in procs.values():
+                p.popen.send_signal(signal.SIGINT)
+            for name, p in procs.items():
+                try:
+                    result["codes"][name] = p.popen.wait(10)
+                except subprocess.TimeoutExpired:
+                    result["codes"][name] = p.stop(signal.SIGKILL)
+        else:
+            result["kill_ns"] = time.time_ns()
+            result["codes"]["recorder_node"] = rec.stop(signal.SIGKILL)
+            result["codes"]["mpc_node"] = mpc.stop(signal.SIGINT)
+            result["codes"]["sim_node"] = sim.stop(signal.SIGINT)
+    finally:
+        logs = []
+        for name, p in procs.items():
+            out, err = finish(p)
+            logs.append(f"--- {name}\n{out}{err}")
+            if "Traceback" in out + err:
+                result["traceback"] = True
+        result["logs"] = "\n".join(logs)[-4000:]
+    result.update(check_bag(bag, ending))
+    return result
+
+
+def check_bag(bag: Path, ending: str) -> dict:
+    """Integrity figures of a recorded bag (no assertion: the caller judges)."""
+    out = {"readable": False, "complete": False, "problems": []}
+    try:
+        reader = BagReader(bag)
+    except Exception as exc:  # noqa: BLE001 - any failure to open is the finding
+        out["problems"].append(f"BagReader: {type(exc).__name__}: {exc}")
+        return out
+    out["readable"] = True
+    out["complete"] = not reader.truncated and not reader.warnings and (
+        bag / "metadata.yaml").is_file()
+    problems = out["problems"]
+    state = _stamps(reader, TOPICS["state"])
+    clock = _stamps(reader, TOPICS["clock"])
+    odom = _stamps(reader, TOPICS["odom"])
+    meas = _stamps(reader, TOPICS["measurement"])
+    controls = [m.decoded for m in reader.messages(TOPICS["control"])]
+    status = _stamps(reader, TOPICS["status"])
+    out["counts"] = {"state": len(state), "clock": len(clock), "odom": len(odom),
+                     "measurement": len(meas), "control": len(controls),
+                     "status": len(status)}
+    out["sim_seconds"] = state[-1] * 1e-9 if state else 0.0
+    for name, stamps, period in (("state", state, 10), ("clock", clock, 10),
+                                 ("odom", odom, 10), ("measurement", meas, 20)):
+        if not _is_grid(stamps, period * MS):
+            problems.append(f"{name} stamps are not a gap-free {period} ms grid from 0")
+    if not state:
+        problems.append("no /quad/state recorded")
+    answered = [cv.time_to_ns(c.header.stamp) for c in controls
+                if c.header.frame_id != "safe_stop"]
+    safe_stops = [c for c in controls if c.header.frame_id == "safe_stop"]
+    if len(set(answered)) != len(answered) or not set(answered) <= set(meas):
+        problems.append("a control answers no recorded measurement, or one twice")
+    shorter, longer = sorted((status, answered), key=len)
+    if longer[:len(shorter)] != shorter or len(longer) - len(shorter) > (
+            0 if ending == "orchestrated" else 1):
+        problems.append("status stamps differ from the answered control stamps")
+    if ending == "orchestrated":
+        # Nothing was in flight when the recorder stopped: everything the sim published is in.
+        if not (len(state) == len(clock) == len(odom) == 2 * len(meas) - 1):
+            problems.append(f"counts disagree: {out['counts']} (expected state = clock = "
+                            f"odom = 2 measurement - 1)")
+        if answered != meas[:len(answered)] or len(answered) + len(safe_stops) + 1 != len(meas):
+            problems.append("every measurement but the last must be answered exactly once")
+        if len(safe_stops) != 1:
+            problems.append(f"{len(safe_stops)} safe_stop commands recorded (expected 1)")
+    else:
+        # Stopped while data was in flight: each topic is a prefix; tails may differ by a step.
+        if state and max(len(state), len(clock), len(odom)) - min(len(state), len(clock),
+                                                                 len(odom)) > 1:
+            problems.append(f"state/clock/odom counts differ by more than one step: "
+                            f"{out['counts']}")
+        if state and abs(len(meas) - (len(state) + 1) // 2) > 1:
+            problems.append(f"measurement count {len(meas)} does not match state count "
+                            f"{len(state)}")
+        if len(meas) - len(answered) > 2:
+            problems.append(f"{len(meas) - len(answered)} recorded measurements unanswered")
+    if ending == "kill":
+        times = [m.log_time_ns for m in reader.messages()]
+        out["last_log_ns"] = max(times) if times else None
+        if state and len(state) > 1:
+            log_state = [m.log_time_ns for m in reader.messages(TOPICS["state"])]
+            wall = (log_state[-1] - log_state[0]) * 1e-9
+            out["real_time_factor"] = state[-1] * 1e-9 / wall if wall > 0 else math.nan
+    return out
+
+
+def recording_campaign(n_clean: int, n_kill: int, seed: int = 4,
+                       flush_period: float = 1.0) -> dict:
+    rng = random.Random(seed)
+    fig = {"clean runs": 0, "clean ok": 0, "kill runs": 0, "kill ok": 0, "not started": 0,
+           "tracebacks": 0, "bad exit codes": 0, "incomplete": 0, "problems": [],
+           "lost wall seconds": [], "lost sim seconds": [], "recovered": 0,
+           "sim seconds": [], "endings": {}}
+    work = Path(tempfile.mkdtemp(prefix="quad_recording_campaign_"))
+    try:
+        plan = ["orchestrated" if k % 2 == 0 else "simultaneous" for k in range(n_clean)]
+        plan += ["kill"] * n_kill
+        for k, ending in enumerate(plan):
+            run_dir = work / f"run{k:03d}"
+            run_dir.mkdir()
+            r = recording_run(run_dir, rng, ending)
+            fig["endings"][ending] = fig["endings"].get(ending, 0) + 1
+            problems = list(r["problems"])
+            if not r["started"]:
+                fig["not started"] += 1
+                problems.append("the run did not start")
+            if r["traceback"]:
+                fig["tracebacks"] += 1
+                problems.append("traceback in a node's output")
+            expected = {"recorder_node": -signal.SIGKILL if ending == "kill" else 0,
+                        "mpc_node": 0, "sim_node": 0}
+            if r["codes"] != expected:
+                fig["bad exit codes"] += 1
+                problems.append(f"exit codes {r['codes']}")
+            fig["sim seconds"].append(r.get("sim_seconds", 0.0))
+            if ending == "kill":
+                fig["kill runs"] += 1
+                if not r["readable"]:
+                    problems.append("killed recorder left an unreadable bag")
+                elif r.get("last_log_ns") is not None:
+                    lost = (r["kill_ns"] - r["last_log_ns"]) * 1e-9
+                    fig["lost wall seconds"].append(lost)
+                    fig["lost sim seconds"].append(lost * r.get("real_time_factor", math.nan))
+                    if lost > flush_period + 0.5:
+                        problems.append(f"lost {lost:.3f} s of data (flush_period "
+                                        f"{flush_period} s)")
+                    try:
+                        summary = recover(run_dir / "bag", run_dir / "recovered")
+                        fixed = BagReader(run_dir / "recovered")
+                        if not fixed.truncated and summary["messages"] == fixed.message_count:
+                            fig["recovered"] += 1
+                    except Exception as exc:  # noqa: BLE001 - reported as a problem
+                        problems.append(f"recover failed: {type(exc).__name__}: {exc}")
+                fig["kill ok"] += not problems
+            else:
+                fig["clean runs"] += 1
+                if not r["complete"]:
+                    fig["incomplete"] += 1
+                    problems.append("bag not complete after a clean stop")
+                fig["clean ok"] += not problems
+            if problems:
+                fig["problems"].append({"run": k, "ending": ending, "problems": problems,
+                                        "counts": r.get("counts"), "logs": r["logs"]})
+            else:
+                shutil.rmtree(run_dir, ignore_errors=True)
+    finally:
+        if not fig["problems"]:
+            shutil.rmtree(work, ignore_errors=True)
+        fig["work_dir"] = str(work)
+    return fig
