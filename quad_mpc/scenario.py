@@ -225,7 +225,10 @@ class Scenario:
         p = Path(path_or_name)
         if not p.suffix:
             p = config_dir() / "scenarios" / f"{path_or_name}.yaml"
-        return cls.from_mapping(load_yaml(p))
+        data = load_yaml(p)
+        if isinstance(data.get("trajectory"), Mapping):
+            data["trajectory"] = _resolve_files(data["trajectory"], p.resolve().parent)
+        return cls.from_mapping(data)
 
     def with_changes(self, **changes: Any) -> "Scenario":
         """A copy with some top-level fields replaced (validated again)."""
@@ -337,6 +340,21 @@ class Scenario:
 
     def to_yaml(self) -> str:
         return yaml.safe_dump(_plain(self.to_mapping()), sort_keys=False)
+
+
+def _resolve_files(spec: Any, base: Path) -> Any:
+    """``spec`` with every relative ``file:`` (at any depth, e.g. in switching segments) made
+    absolute against ``base``, the scenario file's folder, so that the scenario means the same
+    from any working directory and on the wire to reference_node."""
+    if isinstance(spec, Mapping):
+        out = {k: _resolve_files(v, base) for k, v in spec.items()}
+        f = out.get("file")
+        if isinstance(f, str) and f and not Path(f).expanduser().is_absolute():
+            out["file"] = str(base / f)
+        return out
+    if isinstance(spec, list):
+        return [_resolve_files(v, base) for v in spec]
+    return spec
 
 
 def _int(where: str, value: Any) -> int:

@@ -26,7 +26,8 @@ The bag goes to ``output_dir`` (default ``bags/<run_name>``, ``run_name`` defaul
 seconds so a SIGKILL loses at most that much. The MCAP metadata record ``run_config`` holds the
 ``run_config`` parameter (a YAML/JSON mapping from the orchestrator: every top-level key becomes
 one entry whose value is that key's value as JSON text) plus ``package_version``,
-``git_revision`` and ``recorder_node`` (this node's own parameters). ``scenario_file``, if set,
+``git_revision``, ``provenance`` (quad_mpc.bag.provenance.collect: git revision and dirty
+flag, package versions, hash of the run configuration, date, machine) and ``recorder_node`` (this node's own parameters). ``scenario_file``, if set,
 is attached to the MCAP file.
 
 On SIGINT/SIGTERM (or when ``stop_after_idle`` seconds passed without a message after the first
@@ -50,7 +51,7 @@ import yaml
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from quad_mpc.bag import BagWriter, message_class, qos_profile_yaml
-from quad_mpc.bag.provenance import git_revision, package_version
+from quad_mpc.bag.provenance import collect as collect_provenance, git_revision, package_version
 from quad_mpc.bag.stats import TopicStats, starts_with_stamp
 from quad_mpc.ros.node import QuadNode, main_for
 from quad_mpc.ros.qos import DATA, LATCHED, RECORD
@@ -163,7 +164,7 @@ class RecorderNode(QuadNode):
         self.writer = BagWriter(output_dir, compression=compression, chunk_size=chunk_size)
         self.writer.add_metadata("run_config", run_config_record(config, {
             "package_version": package_version(), "git_revision": git_revision(),
-            "recorder_node": own}))
+            "provenance": collect_provenance(config), "recorder_node": own}))
         if attachment is not None:
             media = ("application/yaml" if attachment[0].endswith((".yaml", ".yml"))
                      else "application/octet-stream")
