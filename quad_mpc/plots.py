@@ -68,8 +68,19 @@ def plot_trajectory_3d(position: Any, reference: Any | None, path: str | os.Path
     ax.set_ylabel("y [m]")
     ax.set_zlabel("altitude -z [m]")
     ax.legend(loc="upper left")
-    if title:
-        ax.set_title(title)
+    # Equal scales on all three axes: autoscaling each axis on its own turns a millimetre
+    # ripple in altitude into a loop the size of the circle.
+    pts = pos if reference is None else np.vstack([pos, ref])
+    pts = pts * np.array([1.0, 1.0, -1.0])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    half = max(float(np.max(hi - lo)) / 2.0, 1e-3) * 1.05
+    centre = (lo + hi) / 2.0
+    ax.set_xlim(centre[0] - half, centre[0] + half)
+    ax.set_ylim(centre[1] - half, centre[1] + half)
+    ax.set_zlim(centre[2] - half, centre[2] + half)
+    ax.set_box_aspect((1.0, 1.0, 1.0))
+    ax.set_title((title + "\n" if title else "") + "equal scales on x, y and altitude",
+                 fontsize=10)
     fig.tight_layout()
     return _save(fig, path)
 
@@ -136,11 +147,10 @@ def plot_controls(t: Any, u: Any, lower: Any, upper: Any, path: str | os.PathLik
     for j in range(4):
         ax = axes[j]
         ax.step(tt, uu[:, j], where="post", color="tab:blue", label=CHANNELS[j])
-        for b in (lo[j], hi[j]):
-            if np.isfinite(b):
-                ax.axhline(b, ls="--", color="tab:red", lw=1.0)
+        _mark_bounds(ax, uu[:, j], lo[j], hi[j], INPUT_LABELS[j].split()[-1].strip("[]"))
         ax.set_ylabel(INPUT_LABELS[j])
         ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8)
     if show_norm:
         axes[4].step(tt, np.linalg.norm(uu, axis=1), where="post", color="tab:purple")
         axes[4].set_ylabel("u_norm")
@@ -150,6 +160,27 @@ def plot_controls(t: Any, u: Any, lower: Any, upper: Any, path: str | os.PathLik
         fig.suptitle(title)
     fig.tight_layout()
     return _save(fig, path)
+
+
+def _mark_bounds(ax: Any, values: np.ndarray, lower: float, upper: float, unit: str) -> None:
+    """Scale ``ax`` to the signal (plus a margin), draw the bounds that fall in that view and
+    name those outside it, so that a command far from its bounds is not a flat line."""
+    vmin, vmax = float(np.min(values)), float(np.max(values))
+    span = max(vmax - vmin, 1e-3 * max(abs(vmin), abs(vmax), 1e-3))
+    y0, y1 = vmin - 0.15 * span, vmax + 0.15 * span
+    outside = []
+    for b, name in ((lower, "lower"), (upper, "upper")):
+        if not np.isfinite(b):
+            continue
+        if y0 - 0.5 * span <= b <= y1 + 0.5 * span:   # near the signal: include and draw it
+            y0, y1 = min(y0, b - 0.05 * span), max(y1, b + 0.05 * span)
+            ax.axhline(b, ls="--", color="tab:red", lw=1.0, label=f"{name} bound {b:.4g}")
+        else:
+            outside.append(f"{name} bound {b:.4g} {unit} ({'below' if b < y0 else 'above'})")
+    ax.set_ylim(y0, y1)
+    if outside:
+        ax.text(0.01, 0.95, "; ".join(outside) + " - off scale", transform=ax.transAxes,
+                fontsize=8, va="top", color="tab:red")
 
 
 def plot_solve_times(solve_times: Any, path: str | os.PathLike, *, budget: float | None = None,
@@ -197,7 +228,8 @@ def _series(name: str, values: Any, n: int) -> np.ndarray:
 
 
 def plot_sweep(x: Any, series: Mapping[str, Any], path: str | os.PathLike, *, xlabel: str,
-               ylabel: str = "", title: str | None = None, logx: bool = False) -> Path:
+               ylabel: str = "", title: str | None = None, logx: bool = False,
+               lost: Any = None, reference_lines: Mapping[str, Any] | None = None) -> Path:
     """Metric(s) vs a swept parameter (paper Figures 2 and 3).
 
     Parameters
@@ -212,6 +244,12 @@ def plot_sweep(x: Any, series: Mapping[str, Any], path: str | os.PathLike, *, xl
         Axis labels (``ylabel`` is used for the single-panel form).
     logx : bool
         Logarithmic x axis.
+    lost : array_like of bool, shape (m,), optional
+        Runs classified lost: left out of the lines and of the axis scaling, and marked by a
+        red "lost" cross at the bottom of each panel.
+    reference_lines : mapping, optional
+        ``{label: value}`` (first panel) or ``{panel: {label: value}}``: horizontal dashed
+        lines, e.g. the paper's values; a label equal to a series label shares its colour.
     """
     xx = as_array("x", x, 1)
     if not isinstance(series, Mapping) or not series:
@@ -219,18 +257,38 @@ def plot_sweep(x: Any, series: Mapping[str, Any], path: str | os.PathLike, *, xl
                           "(or panel -> {label: values})")
     nested = all(isinstance(v, Mapping) for v in series.values())
     panels = dict(series) if nested else {ylabel: series}
-    fig = _new_figure(7.0, 3.2 * len(panels) + 0.6)
+    lost_mask = (np.zeros(xx.size, bool) if lost is None
+                 else np.asarray(lost, dtype=bool).reshape(-1))
+    if lost_mask.size != xx.size:
+        raise ConfigError(f"lost must have one flag per x value ({xx.size}), got "
+                          f"{lost_mask.size}")
+    refs: dict[str, Any] = {}
+    if reference_lines:
+        nested_refs = all(isinstance(v, Mapping) for v in reference_lines.values())
+        refs = dict(reference_lines) if nested_refs else {next(iter(panels)): reference_lines}
+    fig = _new_figure(7.5, 3.2 * len(panels) + 0.8)
     axes = np.atleast_1d(fig.subplots(len(panels), 1, sharex=True))
     markers = "osd^v<>"
     for ax, (plabel, lines) in zip(axes, panels.items()):
         if not isinstance(lines, Mapping) or not lines:
             raise ConfigError(f"panel {plabel!r} must map labels to value arrays")
+        colours = {}
         for k, (label, vals) in enumerate(lines.items()):
-            yv = _series(f"series[{label!r}]", vals, xx.size)
-            ax.plot(xx, yv, marker=markers[k % len(markers)], label=str(label))
+            yv = _series(f"series[{label!r}]", vals, xx.size).copy()
+            yv[lost_mask] = np.nan          # lost runs never set the scale
+            (line,) = ax.plot(xx, yv, marker=markers[k % len(markers)], label=str(label))
+            colours[str(label)] = line.get_color()
+        for label, value in (refs.get(plabel) or {}).items():
+            ax.axhline(float(value), ls="--", lw=1.2, color=colours.get(str(label), "0.3"),
+                       label=f"paper {label}: {float(value):g}")
+        if np.any(lost_mask):
+            ax.autoscale_view()
+            bottom = ax.get_ylim()[0]
+            ax.plot(xx[lost_mask], np.full(int(lost_mask.sum()), bottom), "x", color="red",
+                    ms=10, mew=2.5, clip_on=False, label="lost run (value off scale)")
         ax.set_ylabel(str(plabel))
         ax.grid(True, alpha=0.3)
-        ax.legend(loc="best")
+        ax.legend(loc="best", fontsize=8)
         if logx:
             ax.set_xscale("log")
     axes[-1].set_xlabel(xlabel)
