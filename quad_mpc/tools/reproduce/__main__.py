@@ -1,0 +1,5 @@
+import sys
+
+from quad_mpc.tools.reproduce.cli import main
+
+sys.exit(main())

@@ -1,0 +1,162 @@
+"""The ``reproduce`` command line: cases -> runs (live progress) -> report, figures, table."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.table import Table
+
+from quad_sim.errors import QuadError
+
+__all__ = ["main"]
+
+
+def _worker(args: tuple) -> dict:
+    from quad_mpc.tools.reproduce.runner import run_case
+
+    case, out = args
+    return run_case(case, out, check=False)
+
+
+def _summary(results: list[dict]) -> Table:
+    from quad_mpc.tools.reproduce.runner import HEADLINE
+
+    table = Table(title="normalized RMSE = RMSE / RMS(reference) x 100 [%] (headline)")
+    for col in ("run", "path", "verdict", "nRMSE x", "y", "z", "RTF"):
+        table.add_column(col, justify="left" if col in ("run", "path", "verdict") else "right")
+    for r in results:
+        level = r["verdict"]["level"]
+        style = {"ok": "green", "degraded": "yellow"}.get(level, "bold red")
+        vals = (["-"] * 3 if "tracking" not in r else
+                [f"{r['tracking'][a][HEADLINE]:.2f}" if r["tracking"][a][HEADLINE] is not None
+                 else "n/a" for a in "xyz"])
+        rtf = r.get("real_time_factor")
+        table.add_row(r["name"], r["path"], f"[{style}]{level}[/]", *vals,
+                      f"{rtf:.1f}x" if rtf else "-")
+    return table
+
+
+def main(argv: list[str] | None = None) -> int:
+    from quad_mpc.tools import reproduce as pkg
+
+    parser = argparse.ArgumentParser(prog="reproduce", description=pkg.__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--full", action="store_true",
+                        help="run the Figure 2 and 3 sweeps through the ROS graph too")
+    parser.add_argument("--no-sweeps", action="store_true",
+                        help="Table 2 only (no Figure 2 / 3 sweeps)")
+    parser.add_argument("--scenario", action="append", default=[], metavar="FILE",
+                        help="run this scenario file instead of the paper's (repeatable)")
+    parser.add_argument("--in-process", action="store_true",
+                        help="every run in process, on all cores (no ROS, no bags)")
+    parser.add_argument("--quick", action="store_true",
+                        help="10 s runs (a smoke test; the report says so)")
+    parser.add_argument("--no-check", action="store_true",
+                        help="skip the in-process cross-check of each ROS run")
+    parser.add_argument("--strict", action="store_true",
+                        help="exit 1 also when a run is classified lost")
+    parser.add_argument("--verbose", action="store_true",
+                        help="per-run warnings, reasons and log locations")
+    parser.add_argument("--out", default=None, help="output directory (default bags/<run>)")
+    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
+                        help="processes for in-process runs")
+    args = parser.parse_args(argv)
+    console = Console(stderr=True)
+    try:
+        cases = pkg.build_cases(args.full, args.quick, args.scenario,
+                                sweeps=not args.no_sweeps)
+    except QuadError as exc:
+        console.print(f"reproduce: {exc}", markup=False)
+        return 2
+    if args.in_process:
+        for c in cases:
+            c.ros = False
+    out = Path(args.out or Path("bags") / time.strftime("reproduce_%Y%m%d_%H%M%S"))
+    out.mkdir(parents=True, exist_ok=True)
+    start = time.monotonic()
+    results: list[dict] = []
+    ros_cases = [c for c in cases if c.ros]
+    local_cases = [c for c in cases if not c.ros]
+    console.print(f"reproduce: {len(ros_cases)} run(s) through ROS, {len(local_cases)} in "
+                  f"process -> {out}", markup=False)
+    columns = (TextColumn("{task.description}"), BarColumn(bar_width=20),
+               TextColumn("{task.fields[info]}"), TimeElapsedColumn(), TextColumn("ETA"),
+               TimeRemainingColumn())
+    try:
+        with Progress(*columns, console=console, transient=False) as progress:
+            for case in ros_cases:
+                s = case.scenario
+                sim = s.n_steps * s.control_period
+                done_rtf = [r["real_time_factor"] for r in results if r.get("real_time_factor")]
+                guess = sum(done_rtf) / len(done_rtf) if done_rtf else None
+                task = progress.add_task(f"{s.name:<26}", total=sim,
+                                         info=f"{sim:.0f} s simulated, running")
+
+                def tick(elapsed, task=task, guess=guess, sim=sim):
+                    # The node processes do not report their simulated time; the bar moves at
+                    # the mean real-time factor of the runs already finished (none: no bar).
+                    if guess:
+                        progress.update(task, completed=min(elapsed * guess, 0.99 * sim))
+
+                rec = pkg.run_case(case, out, check=not args.no_check, progress=tick)
+                results.append(rec)
+                progress.update(task, completed=sim, info=_line(rec))
+                _verbose(console, rec, args.verbose)
+            if local_cases:
+                task = progress.add_task(f"{'in process':<26}", total=len(local_cases),
+                                         info=f"{len(local_cases)} runs")
+                with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+                    for rec in pool.map(_worker, [(c, out) for c in local_cases]):
+                        results.append(rec)
+                        progress.update(task, advance=1, info=f"{rec['name']}: {_line(rec)}")
+                        _verbose(console, rec, args.verbose)
+    except KeyboardInterrupt:
+        console.print("reproduce: interrupted; writing the report of the finished runs")
+    from quad_mpc.bag.provenance import collect
+    from quad_mpc.tools.reproduce.figures import sweep_figures
+    from quad_mpc.tools.reproduce.report import write_report
+    from quad_mpc.tools.reproduce.runner import HEADLINE
+
+    figs = sweep_figures(results, out / "figures", HEADLINE)
+    prov = collect([c.scenario.to_mapping() for c in cases])
+    report = write_report(out, results, time.monotonic() - start, prov, args.quick, figs)
+    Console().print(_summary(results))
+    incomplete = [r["name"] for r in results if r.get("error")]
+    lost = [r["name"] for r in results if r["verdict"]["level"] == "lost"]
+    print(f"report: {report}  (figures: {out / 'figures'}/, bags and analyses: {out}/)")
+    if len(results) < len(cases) or incomplete:
+        print(f"reproduce: {len(cases) - len(results) + len(incomplete)} of {len(cases)} runs "
+              f"did not complete or were not analysed: {', '.join(incomplete)}", file=sys.stderr)
+        return 1
+    if lost:
+        print(f"reproduce: {len(lost)} run(s) lost: {', '.join(lost)}"
+              + (" (--strict: failing)" if args.strict else ""), file=sys.stderr)
+        if args.strict:
+            return 1
+    return 0
+
+
+def _line(rec: dict) -> str:
+    level = rec["verdict"]["level"]
+    rtf = rec.get("real_time_factor")
+    return (f"{level}" + (f", {rec['sim_time']:.0f} s simulated" if "sim_time" in rec else "")
+            + (f", {rtf:.1f}x real time" if rtf else "")
+            + (f" - {rec['error']}" if rec.get("error") else ""))
+
+
+def _verbose(console: Console, rec: dict, verbose: bool) -> None:
+    if not verbose:
+        return
+    for reason in rec["verdict"]["reasons"]:
+        console.print(f"  {rec['name']}: {reason}", markup=False)
+    for w in rec.get("warnings", []):
+        console.print(f"  {rec['name']}: warning: {w}", markup=False)
+    if rec.get("logs"):
+        console.print(f"  {rec['name']}: node logs in {rec['logs']}", markup=False)

@@ -1,0 +1,93 @@
+"""One case -> one record: run it (ROS graph or in process), evaluate, judge, draw."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, Callable
+
+from quad_mpc.analysis.verdict import classify
+from quad_mpc.tools.reproduce.cases import Case
+from quad_mpc.tools.reproduce.figures import run_figures
+from quad_sim.errors import QuadError
+
+__all__ = ["HEADLINE", "SECONDARY", "run_case"]
+
+#: The headline normalization of every table, sentence and summary (stdout, report, README):
+#: RMSE / RMS(reference) x 100, defined on every axis of the paper's trajectories (the
+#: circle's constant z included, where the range normalization is undefined).
+HEADLINE = "nrmse_rms_pct"
+#: The secondary normalization, always named: RMSE / (max - min of the reference) x 100.
+SECONDARY = "nrmse_range_pct"
+
+
+def _rmse(track: dict) -> list[float]:
+    return [track[ax]["rmse"] for ax in "xyz"]
+
+
+def run_case(case: Case, out: Path, check: bool = True, figures: bool = True,
+             progress: Callable[[float], None] | None = None) -> dict[str, Any]:
+    """Run ``case`` and return its record (what report.json holds per run).
+
+    Parameters
+    ----------
+    case : Case
+        ``case.ros`` selects the ROS graph (bag under ``out/<name>/``) or the in-process loop.
+    out : Path
+        The reproduction's folder (figures go to ``out/figures/``).
+    check : bool
+        For a ROS run, also run it in process and store the largest RMSE difference.
+    figures : bool
+        Draw Fig. 5 and Fig. 4 of the run.
+    progress : callable, optional
+        Called with the elapsed wall time [s] while a ROS run flies.
+    """
+    from quad_mpc import closed_loop
+    from quad_mpc.analysis import evaluate, extract
+
+    s = case.scenario
+    rec: dict[str, Any] = {"name": s.name, "group": case.group, "labels": case.labels,
+                           "path": "ros" if case.ros else "in-process",
+                           "duration": s.duration, "preset": s.preset, "error": ""}
+    run = result = None
+    try:
+        if case.ros:
+            from quad_mpc.ros import launch
+
+            ros = launch.run_ros(s, out / s.name, progress=progress)
+            rec.update(wall_time=ros.wall_time, bag=str(ros.bag_dir), logs=str(ros.logs),
+                       exit_codes=ros.exit_codes)
+            if not ros.ok:
+                rec["error"] = f"node exit codes {ros.exit_codes} (logs in {ros.logs})"
+            run = extract(ros.bag_dir)
+        else:
+            run = closed_loop.run(s)
+            rec["wall_time"] = run.wall_time
+            if run.error:
+                rec["error"] = run.error
+        result = evaluate(run)
+        data = result.to_json()
+        if case.ros:
+            (out / s.name / "analysis.json").write_text(json.dumps(data, indent=2))
+        rec["sim_time"] = data["duration"]["sim"]
+        rec["real_time_factor"] = rec["sim_time"] / max(rec["wall_time"], 1e-9)
+        rec["tracking"] = data["tracking"]
+        rec["step"] = data["step"]
+        rec["control"] = data["control"]
+        rec["warnings"] = data["warnings"]
+        if case.ros and check:
+            local = evaluate(closed_loop.run(s)).to_json()["tracking"]
+            rec["in_process_max_diff"] = max(abs(a - b) for a, b in zip(
+                _rmse(rec["tracking"]), _rmse(local)))
+    except (QuadError, ValueError, OSError) as exc:
+        rec["error"] = rec["error"] or f"{type(exc).__name__}: {exc}"
+    err = None if result is None else result.position - result.reference
+    verdict = classify(run, rec["error"], err)
+    rec["verdict"] = verdict.to_json()
+    if figures and result is not None and case.group in ("table2", "user"):
+        try:
+            rec["figures"] = run_figures(result, out / "figures", s.name, verdict.level)
+        except (QuadError, ValueError, OSError) as exc:
+            rec["error"] = rec["error"] or f"figures: {type(exc).__name__}: {exc}"
+    return rec
+
