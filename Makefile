@@ -1,6 +1,6 @@
 # The README's two commands are `make demo` and `make test`; both set everything up by themselves
 # (scripts/bootstrap.sh: pinned .venv + colcon build, idempotent).
-.PHONY: demo full test test-core build bench clean
+.PHONY: demo full test test-core build bench clean sample
 
 demo:            ## the main job: paper Table 2 scenarios through the ROS graph, recorded + analysed
 	scripts/run.sh reproduce
@@ -22,3 +22,6 @@ bench:           ## speed figures (printed, not asserted); installs the CVXPY ba
 
 clean:
 	rm -rf build install log
+
+sample:          ## re-record bags/sample (paper configuration, step, disturbance 0.1, 20 s)
+	scripts/run.sh python -m quad_mpc.tools.reproduce.sample bags/sample

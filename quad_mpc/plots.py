@@ -147,7 +147,7 @@ def plot_controls(t: Any, u: Any, lower: Any, upper: Any, path: str | os.PathLik
     for j in range(4):
         ax = axes[j]
         ax.step(tt, uu[:, j], where="post", color="tab:blue", label=CHANNELS[j])
-        _mark_bounds(ax, uu[:, j], lo[j], hi[j], INPUT_LABELS[j].split()[-1].strip("[]"))
+        _mark_bounds(ax, uu[:, j], lo[j], hi[j], INPUT_LABELS[j].split("[")[1].rstrip("]"))
         ax.set_ylabel(INPUT_LABELS[j])
         ax.grid(True, alpha=0.3)
         ax.legend(loc="upper right", fontsize=8)

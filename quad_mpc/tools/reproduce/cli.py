@@ -127,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
     figs = sweep_figures(results, out / "figures", HEADLINE)
     prov = collect([c.scenario.to_mapping() for c in cases])
     report = write_report(out, results, time.monotonic() - start, prov, args.quick, figs)
-    Console().print(_summary(results))
+    Console(width=None if sys.stdout.isatty() else 140).print(_summary(results))
     incomplete = [r["name"] for r in results if r.get("error")]
     lost = [r["name"] for r in results if r["verdict"]["level"] == "lost"]
     print(f"report: {report}  (figures: {out / 'figures'}/, bags and analyses: {out}/)")
