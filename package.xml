@@ -12,8 +12,6 @@
   <maintainer email="maintainers@quad-mpc.dev">quad_mpc maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <buildtool_depend>ament_python</buildtool_depend>
-
   <exec_depend>rclpy</exec_depend>
   <exec_depend>quad_msgs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
@@ -28,8 +26,12 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- Not in rosdep's base keys on every distro: pip keys (rosdep resolves them via pip). -->
+  <exec_depend>python3-rich</exec_depend>
+  <!-- Keys rosdistro does not define (or, for pydantic, whose apt package may be 1.x): the
+       project's own rosdep source rosdep/quad_mpc.yaml defines them, see the README. -->
   <exec_depend>python3-osqp-pip</exec_depend>
+  <exec_depend>python3-daqp-pip</exec_depend>
+  <exec_depend>python3-pydantic2-pip</exec_depend>
   <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>python3-mcap-ros2-support-pip</exec_depend>
   <exec_depend>python3-zstandard</exec_depend>
@@ -37,6 +39,7 @@
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
+  <test_depend>python3-rosbags-pip</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
