@@ -28,6 +28,8 @@ setup(
         (f"share/{PACKAGE}/config/scenarios", glob("config/scenarios/*.yaml")),
     ],
     install_requires=["setuptools"],
+    # colcon test picks its pytest step from the "test" extra (ament_python convention).
+    extras_require={"test": ["pytest"]},
     zip_safe=False,
     maintainer="quad_mpc maintainers",
     maintainer_email="maintainers@quad-mpc.dev",
