@@ -17,7 +17,7 @@ from quad_mpc.bag import BagReader, recover
 from quad_mpc.topics import TOPICS
 from quad_mpc.ros.harness import Proc
 
-from bench.faults.common import MS
+from bench.faults.common import MS, wait_for_text
 
 
 def _stamps(reader: BagReader, topic: str) -> list[int]:
@@ -32,18 +32,6 @@ def _stamps(reader: BagReader, topic: str) -> list[int]:
 
 def _is_grid(stamps: list[int], period_ns: int) -> bool:
     return stamps == [k * period_ns for k in range(len(stamps))]
-
-
-def _wait_for_text(proc: Proc, text: str, timeout: float) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if proc.popen.poll() is not None:
-            return False
-        out, err = proc.output()
-        if text in out + err:
-            return True
-        time.sleep(0.02)
-    return False
 
 
 def finish(proc: Proc) -> tuple[str, str]:
@@ -69,7 +57,7 @@ def recording_run(directory: Path, rng: random.Random, ending: str) -> dict:
     procs = {"recorder_node": rec, "mpc_node": mpc, "sim_node": sim}
     result = {"ending": ending, "codes": {}, "traceback": False, "started": False}
     try:
-        result["started"] = _wait_for_text(sim, "starting the run", 60.0)
+        result["started"] = wait_for_text(sim, "starting the run", 60.0)
         time.sleep(rng.uniform(0.1, 2.5) if ending != "kill" else rng.uniform(0.3, 3.0))
         if ending == "orchestrated":
             result["codes"]["mpc_node"] = mpc.stop(signal.SIGINT)

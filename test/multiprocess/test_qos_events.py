@@ -25,7 +25,7 @@ from quad_mpc.ros.qos import DATA, with_deadline
 from quad_mpc.topics import TOPICS
 from quad_msgs.msg import Measurement, MpcStatus
 from ros_utils import Proc, ros_context
-from test_faults import HOVER, NORMAL, TS, Client, _wait_for_text, check_command
+from bench.faults.common import HOVER, NORMAL, TS, Client, check_command, wait_for_text
 
 pytestmark = pytest.mark.multiprocess
 
@@ -38,7 +38,7 @@ def _start_pair() -> tuple[Proc, Proc]:
     """A lockstep sim_node and mpc_node, running (the sim logged its start)."""
     sim = Proc("sim_node", SIM)
     mpc = Proc("mpc_node", ["--ros-args", "-p", "mode:=lockstep"])
-    assert _wait_for_text(sim, "starting the run", 30.0), sim.output()
+    assert wait_for_text(sim, "starting the run", 30.0), sim.output()
     time.sleep(0.5)
     assert sim.popen.poll() is None and mpc.popen.poll() is None, sim.output()
     return sim, mpc
@@ -73,7 +73,7 @@ def test_a_stopped_controller_is_not_a_lost_one():
     sim, mpc = _start_pair()
     try:
         assert mpc.stop(signal.SIGINT) == 0, mpc.output()
-        assert _wait_for_text(sim, "controller stopped", LEASE + 10.0), sim.output()
+        assert wait_for_text(sim, "controller stopped", LEASE + 10.0), sim.output()
         time.sleep(0.5)
         assert sim.popen.poll() is None, sim.output()     # the run was not ended as a failure
         assert sim.stop(signal.SIGINT) == 0
