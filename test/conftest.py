@@ -20,7 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from quad_mpc.ros.dds import configure_dds  # noqa: E402
 
 configure_dds()
-os.environ["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(1, 100))
+os.environ["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(1, 232))
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 try:  # hypothesis: derandomized, bounded profile in CI (HYPOTHESIS_PROFILE=ci)
