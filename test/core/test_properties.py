@@ -71,6 +71,27 @@ def counted(name: str) -> None:
     COUNTS[f"examples:{name}"] += 1
 
 
+def min_accepted(name: str, share: float):
+    """Run the hypothesis test and then require that at least ``share`` of its generated
+    inputs were accepted (``accepted(name)``): a strategy that only produces refusals would
+    pass every assertion without testing the accepted path at all."""
+    def wrap(hypothesis_test):
+        def test():
+            examples, ok = COUNTS[f"examples:{name}"], COUNTS[f"accepted:{name}"]
+            hypothesis_test()
+            examples, ok = COUNTS[f"examples:{name}"] - examples, COUNTS[f"accepted:{name}"] - ok
+            assert examples > 0 and ok >= share * examples, (
+                f"{name}: {ok} of {examples} generated inputs accepted, need >= {share:.0%}")
+        # Not functools.wraps: pytest would follow __wrapped__ and ask for a ``data`` fixture.
+        test.__name__, test.__doc__ = hypothesis_test.__name__, hypothesis_test.__doc__
+        return test
+    return wrap
+
+
+def accepted(name: str) -> None:
+    COUNTS[f"accepted:{name}"] += 1
+
+
 def core_call(fn, *args, **kwargs):
     """Call ``fn``; a QuadError is an allowed outcome (returns None), anything else escapes."""
     try:
@@ -331,12 +352,33 @@ bad_value = st.one_of(
                                                    st.lists(small, max_size=3)), max_size=3))
 
 
+def plausible(default):
+    """Values near a valid ``default`` (same type, scaled by 0.5..2): mostly accepted, so that
+    the accepted path is exercised as well as the refusals."""
+    factor = st.floats(0.5, 2.0)
+    if isinstance(default, bool):
+        return st.booleans()
+    if isinstance(default, int):
+        return st.integers(max(0, default // 2), max(1, 2 * default))
+    if isinstance(default, float):
+        return factor.map(lambda f: default * f)
+    if isinstance(default, (list, tuple)) and all(isinstance(v, (int, float))
+                                                  and not isinstance(v, bool) for v in default):
+        return factor.map(lambda f: [type(v)(v * f) if isinstance(v, float) else v
+                                     for v in default])
+    return st.just(default)
+
+
 def mutated(base: dict, keys: list[str], data, label: str) -> dict:
-    """``base`` with 1..3 keys (or an unknown one) replaced by generated bad values."""
+    """``base`` with 0..3 keys (or an unknown one) replaced by generated values: bad ones, or
+    plausible ones near the default (see :func:`plausible`)."""
     out = dict(base)
-    for i in range(data.draw(st.integers(1, 3), label=f"{label} changes")):
+    for i in range(data.draw(st.integers(0, 3), label=f"{label} changes")):
         key = data.draw(st.sampled_from(keys + ["no_such_key"]), label=f"{label} key {i}")
-        out[key] = data.draw(bad_value, label=f"{label} value {i}")
+        value = (plausible(base[key]) if key in base and data.draw(st.booleans(),
+                                                                    label=f"{label} plausible {i}")
+                 else bad_value)
+        out[key] = data.draw(value, label=f"{label} value {i}")
     return out
 
 
@@ -357,6 +399,7 @@ def buildable(cfg: MpcConfig) -> bool:
     return True
 
 
+@min_accepted("mpc_config", 0.2)
 @share(0.12)
 @given(data=st.data())
 def test_mpc_config_mappings(data):
@@ -367,7 +410,10 @@ def test_mpc_config_mappings(data):
         base["M"] = data.draw(st.integers(-2, 45), label="M")
     mapping = mutated(base, list(base), data, "mpc")
     cfg = core_call(MpcConfig.from_mapping, mapping)
-    if cfg is None or not buildable(cfg):
+    if cfg is None:
+        return
+    accepted("mpc_config")
+    if not buildable(cfg):
         return
     assert 1 <= cfg.M <= cfg.N
     pipeline = core_call(ControlPipeline, VEHICLE, cfg, EstimatorConfig(), MEASURED)
@@ -375,6 +421,7 @@ def test_mpc_config_mappings(data):
         step_and_check(pipeline)
 
 
+@min_accepted("estimator_config", 0.2)
 @share(0.08)
 @given(data=st.data())
 def test_estimator_config_mappings(data):
@@ -384,6 +431,7 @@ def test_estimator_config_mappings(data):
     cfg = core_call(EstimatorConfig.from_mapping, mapping)
     if cfg is None:
         return
+    accepted("estimator_config")
     pipeline = core_call(ControlPipeline, VEHICLE, MpcConfig(N=10, M=10), cfg, MEASURED)
     if pipeline is not None:
         step_and_check(pipeline)
@@ -394,6 +442,7 @@ vehicle_value = st.one_of(
     st.lists(st.one_of(st.floats(0.0, 1e6), nasty), min_size=3, max_size=3))
 
 
+@min_accepted("vehicle", 0.2)
 @share(0.12)
 @given(data=st.data())
 def test_vehicle_mappings(data):
@@ -402,12 +451,16 @@ def test_vehicle_mappings(data):
     counted("vehicle")
     base = VEHICLE.to_dict()
     mapping = dict(base)
-    for i in range(data.draw(st.integers(1, 3), label="changes")):
+    for i in range(data.draw(st.integers(0, 3), label="changes")):
         key = data.draw(st.sampled_from(list(base) + ["no_such_key"]), label=f"key {i}")
-        mapping[key] = data.draw(vehicle_value, label=f"value {i}")
+        value = (plausible(base[key]) if key in base and data.draw(st.booleans(),
+                                                                    label=f"plausible {i}")
+                 else vehicle_value)
+        mapping[key] = data.draw(value, label=f"value {i}")
     vehicle = core_call(VehicleParams.from_mapping, mapping)
     if vehicle is None:
         return
+    accepted("vehicle")
     bounds = core_call(vehicle.input_bounds)
     if bounds is None:
         return
@@ -441,6 +494,19 @@ scenario_value = st.one_of(
                      {"disturbance_model": "output"}]))
 
 
+#: Valid changes to the base scenario (section, key, value), drawn as often as bad ones.
+SCENARIO_VALID = [
+    ("controller", "preset", "paper"), ("controller", "estimator", {"measurement_noise": 0.01}),
+    ("plant", "mismatch", {"mass": 1.2}), ("plant", "dt_internal", 0.002),
+    ("plant", "input_disturbances", [{"kind": "constant", "value": [0.1] * 4}]),
+    ("sensor", "noise_std", [0.01] * 6), ("trajectory", "yaw", 0.5),
+    ("trajectory", "position", [0.0, 2.0, -3.0]), ("reference", "dt", 0.02),
+    ("timing", "output_dt", 0.01), ("", "seed", 7), ("", "duration", 0.5),
+    ("", "description", "generated"),
+]
+
+
+@min_accepted("scenario", 0.1)
 @share(0.12)
 @given(data=st.data())
 def test_scenario_mappings(data):
@@ -450,11 +516,14 @@ def test_scenario_mappings(data):
             "plant": {"initial_state": [0.0] * 12}, "sensor": {"indices": list(MEASURED)},
             "trajectory": {"type": "setpoint", "position": [1.0, 0.0, -1.0]}}
     mapping = {k: (dict(v) if isinstance(v, dict) else v) for k, v in base.items()}
-    for i in range(data.draw(st.integers(1, 3), label="changes")):
-        section = data.draw(st.sampled_from(sorted(SCENARIO_PATHS)), label=f"section {i}")
-        key = data.draw(st.sampled_from(SCENARIO_PATHS[section] + ["no_such_key"]),
-                        label=f"key {i}")
-        value = data.draw(scenario_value, label=f"value {i}")
+    for i in range(data.draw(st.integers(0, 3), label="changes")):
+        if data.draw(st.booleans(), label=f"valid {i}"):
+            section, key, value = data.draw(st.sampled_from(SCENARIO_VALID), label=f"change {i}")
+        else:
+            section = data.draw(st.sampled_from(sorted(SCENARIO_PATHS)), label=f"section {i}")
+            key = data.draw(st.sampled_from(SCENARIO_PATHS[section] + ["no_such_key"]),
+                            label=f"key {i}")
+            value = data.draw(scenario_value, label=f"value {i}")
         if section == "":
             mapping[key] = value
         else:
@@ -462,7 +531,10 @@ def test_scenario_mappings(data):
             mapping[section] = dict(inner) if isinstance(inner, dict) else {}
             mapping[section][key] = value
     scenario = core_call(Scenario.from_mapping, mapping)
-    if scenario is None or not buildable(scenario.mpc_config()):
+    if scenario is None:
+        return
+    accepted("scenario")
+    if not buildable(scenario.mpc_config()):
         return
     pipeline = core_call(scenario.build_pipeline)
     if pipeline is not None:
