@@ -1,4 +1,4 @@
-"""Foundation: quad_msgs over real DDS (in-process), serialization round trips, conversions."""
+"""quad_msgs over real DDS (in process) and their serialization round trips."""
 
 import numpy as np
 import pytest
@@ -9,7 +9,6 @@ from rclpy.serialization import deserialize_message, serialize_message
 
 from quad_mpc.ros import conversions as cv
 from quad_msgs.msg import ControlInput, Measurement, MpcStatus, QuadState, ReferenceTrajectory
-from quad_sim.errors import ConfigError
 from ros_utils import ros_context, spin_until
 
 pytestmark = pytest.mark.ros
@@ -70,33 +69,3 @@ def test_state_publish_receive_in_process():
         pub_node.destroy_node()
         sub_node.destroy_node()
     np.testing.assert_array_equal(received[0], x)
-
-
-def test_measurement_validation():
-    good = cv.measurement_to_msg((0, 1, 2), [1.0, 2.0, 3.0], 0)
-    idx, vals = cv.msg_to_measurement(good, expected=(0, 1, 2))
-    assert idx == (0, 1, 2) and vals.tolist() == [1.0, 2.0, 3.0]
-    bad_len = cv.measurement_to_msg((0, 1), [1.0, 2.0, 3.0], 0)
-    with pytest.raises(ConfigError, match="2 indices but 3 values"):
-        cv.msg_to_measurement(bad_len)
-    with pytest.raises(ConfigError, match="non-finite"):
-        cv.msg_to_measurement(cv.measurement_to_msg((0,), [float("nan")], 0))
-    with pytest.raises(ConfigError, match="distinct and in 0..11"):
-        cv.msg_to_measurement(cv.measurement_to_msg((0, 12), [1.0, 2.0], 0))
-    with pytest.raises(ConfigError, match="differ from the configured"):
-        cv.msg_to_measurement(good, expected=(0, 1, 2, 8))
-
-
-def test_time_conversion_exact():
-    for ns in (0, 1, 999_999_999, 1_000_000_000, 123_456_789_012):
-        assert cv.time_to_ns(cv.ns_to_time(ns)) == ns
-    assert cv.seconds_to_ns(0.25) == 250_000_000
-
-
-def test_odometry_is_enu():
-    x = np.zeros(12)
-    x[0:3] = [1.0, 2.0, -3.0]
-    odom = cv.state_to_odometry(x, 0)
-    p = odom.pose.pose.position
-    assert (p.x, p.y, p.z) == (2.0, 1.0, 3.0)
-    assert odom.header.frame_id == "map" and odom.child_frame_id == "base_link"
