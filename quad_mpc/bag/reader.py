@@ -89,6 +89,17 @@ class BagMessage:
 _UNSET = object()
 
 
+def as_bag_error(exc: Exception, path: Any) -> BagError:
+    """Any failure while reading ``path`` as the one error type the reader lets escape."""
+    if isinstance(exc, BagError):
+        return exc
+    if isinstance(exc, MemoryError):
+        return BagError(f"out of memory reading {path}")
+    if isinstance(exc, OSError):
+        return BagError(f"cannot read {path}: {exc.strerror or exc}")
+    return BagError(f"cannot read {path}: {type(exc).__name__}: {exc}")
+
+
 def _decoder(scan: FileScan, channel_id: int) -> Callable[[bytes], Any] | None:
     """A decode function for a channel's messages (None without schema), cached per scan."""
     if channel_id in scan.decoders:
@@ -191,14 +202,8 @@ class BagReader:
                 for _ in scan_file(scan, keep_attachments=True):
                     pass
                 self._scans.append(scan)
-        except BagError:
-            raise
-        except MemoryError:
-            raise BagError(f"out of memory reading {path}") from None
-        except OSError as exc:
-            raise BagError(f"cannot read {path}: {exc.strerror or exc}") from None
         except Exception as exc:  # noqa: BLE001 - the contract: only BagError escapes
-            raise BagError(f"cannot read {path}: {type(exc).__name__}: {exc}") from None
+            raise as_bag_error(exc, path) from None
         self.warnings: list[str] = list(warnings)
         for scan in self._scans:
             self.warnings.extend(scan.warnings)
@@ -325,14 +330,8 @@ class BagReader:
                     yield BagMessage(channel.topic, schema.name if schema is not None else "",
                                      log_time, publish_time, data, sequence,
                                      _decoder(replay, channel_id))
-        except BagError:
-            raise
-        except MemoryError:
-            raise BagError(f"out of memory reading {self.path}") from None
-        except OSError as exc:
-            raise BagError(f"cannot read {self.path}: {exc.strerror or exc}") from None
         except Exception as exc:  # noqa: BLE001 - the contract: only BagError escapes
-            raise BagError(f"cannot read {self.path}: {type(exc).__name__}: {exc}") from None
+            raise as_bag_error(exc, self.path) from None
 
     def summary(self) -> dict[str, Any]:
         """A JSON-friendly description: files, topics, counts, times, truncated, warnings."""

@@ -38,7 +38,6 @@ from mcap.opcode import Opcode
 from mcap.records import (Attachment, Channel, Chunk, DataEnd, Footer, Header, Message,
                           Metadata, Schema, Statistics)
 
-from quad_mpc.bag.errors import BagError
 
 
 __all__ = ["FileScan", "MAX_CHUNK_UNCOMPRESSED", "MCAP_MAGIC", "scan_file"]
@@ -147,30 +146,6 @@ class FileScan:
     def damage(self, text: str) -> None:
         self.damaged = True
         self.warnings.append(f"{self.path.name}: {text}")
-
-
-    def decoder(self, channel_id: int) -> Callable[[bytes], Any] | None:
-        if channel_id in self._decoders:
-            return self._decoders[channel_id]
-        channel = self.channels[channel_id]
-        schema = self.schemas.get(channel.schema_id)
-        decoder: Callable[[bytes], Any] | None = None
-        if schema is not None:
-            if self._factory is None:
-                from mcap_ros2.decoder import DecoderFactory
-
-                self._factory = DecoderFactory()
-            factory = self._factory
-
-            def decode_message(data: bytes, _ch: Any = channel, _schema: Any = schema) -> Any:
-                decode = factory.decoder_for(_ch.message_encoding, _schema)
-                if decode is None:
-                    raise BagError(f"no decoder for message encoding {_ch.message_encoding!r} "
-                                   f"with schema encoding {_schema.encoding!r} on {_ch.topic}")
-                return decode(data)
-            decoder = decode_message
-        self._decoders[channel_id] = decoder
-        return decoder
 
 
 def _decompress(compression: str, data: bytes, size: int) -> bytes:
