@@ -87,8 +87,12 @@ class RosRun:
 
 
 def run_ros(scenario: Scenario, bag_dir: Path, timeout: float = 600.0,
-            progress: Callable[[float], None] | None = None) -> RosRun:
+            progress: Callable[[float], None] | None = None,
+            domain_id: int | None = None) -> RosRun:
     """Fly ``scenario`` through separate node processes; the bag goes to ``bag_dir``.
+
+    ``domain_id`` puts the run's four processes on their own ROS_DOMAIN_ID (default: the
+    caller's), so that runs flown side by side never see each other's topics.
 
     Raises
     ------
@@ -105,10 +109,11 @@ def run_ros(scenario: Scenario, bag_dir: Path, timeout: float = 600.0,
     logs.mkdir(parents=True, exist_ok=True)
     params = node_parameters(scenario, bag_dir)
     procs: dict[str, NodeProcess] = {}
+    env = None if domain_id is None else {"ROS_DOMAIN_ID": str(int(domain_id))}
     start = time.monotonic()
     try:
         for name in NODES:
-            procs[name] = NodeProcess(name, logs, params=params[name])
+            procs[name] = NodeProcess(name, logs, params=params[name], env=env)
         sim = procs["sim_node"]
         while sim.alive():
             if time.monotonic() - start > timeout:

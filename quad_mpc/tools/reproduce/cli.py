@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import argparse
 import os
+import queue
+import random
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 from pathlib import Path
 
 from rich.console import Console
@@ -67,6 +69,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default=None, help="output directory (default bags/<run>)")
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
                         help="processes for in-process runs")
+    parser.add_argument("--ros-jobs", type=int, default=2,
+                        help="ROS runs flown side by side, each on its own ROS_DOMAIN_ID "
+                             "(default 2: a lockstep run waits on DDS round trips more than it "
+                             "computes, so two share 2 cores well; 1 = the caller's domain)")
     args = parser.parse_args(argv)
     console = Console(stderr=True)
     try:
@@ -91,7 +97,11 @@ def main(argv: list[str] | None = None) -> int:
                TimeRemainingColumn())
     try:
         with Progress(*columns, console=console, transient=False) as progress:
-            for case in ros_cases:
+            domains: queue.Queue = queue.Queue()
+            for d in _ros_domains(args.ros_jobs):
+                domains.put(d)
+
+            def fly(case):
                 s = case.scenario
                 sim = s.n_steps * s.control_period
                 done_rtf = [r["real_time_factor"] for r in results if r.get("real_time_factor")]
@@ -105,10 +115,19 @@ def main(argv: list[str] | None = None) -> int:
                     if guess:
                         progress.update(task, completed=min(elapsed * guess, 0.99 * sim))
 
-                rec = pkg.run_case(case, out, check=not args.no_check, progress=tick)
-                results.append(rec)
+                domain = domains.get()   # a free domain: no two flights share one
+                try:
+                    rec = pkg.run_case(case, out, check=not args.no_check, progress=tick,
+                                       domain_id=domain)
+                finally:
+                    domains.put(domain)
                 progress.update(task, completed=sim, info=_line(rec))
                 _verbose(console, rec, args.verbose)
+                return rec
+
+            with ThreadPoolExecutor(max_workers=max(1, args.ros_jobs)) as flights:
+                for rec in flights.map(fly, ros_cases):   # in case order
+                    results.append(rec)
             if local_cases:
                 task = progress.add_task(f"{'in process':<26}", total=len(local_cases),
                                          info=f"{len(local_cases)} runs")
@@ -141,6 +160,18 @@ def main(argv: list[str] | None = None) -> int:
         if args.strict:
             return 1
     return 0
+
+
+def _ros_domains(jobs: int) -> list[int | None]:
+    """One ROS_DOMAIN_ID per concurrent ROS run: the caller's when runs fly one at a time;
+    otherwise ``jobs`` distinct domains, never the caller's (a run meets neither nodes started by
+    hand nor its neighbour)."""
+    if jobs <= 1:
+        return [None]
+    own = int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
+    free = [d for d in range(1, 233) if d != own]
+    base = random.SystemRandom().randrange(len(free) - jobs)
+    return free[base:base + jobs]
 
 
 def _line(rec: dict) -> str:

@@ -26,7 +26,8 @@ def _rmse(track: dict) -> list[float]:
 
 
 def run_case(case: Case, out: Path, check: bool = True, figures: bool = True,
-             progress: Callable[[float], None] | None = None) -> dict[str, Any]:
+             progress: Callable[[float], None] | None = None,
+             domain_id: int | None = None) -> dict[str, Any]:
     """Run ``case`` and return its record (what report.json holds per run).
 
     Parameters
@@ -41,6 +42,8 @@ def run_case(case: Case, out: Path, check: bool = True, figures: bool = True,
         Draw Fig. 5 and Fig. 4 of the run.
     progress : callable, optional
         Called with the elapsed wall time [s] while a ROS run flies.
+    domain_id : int, optional
+        ROS_DOMAIN_ID of a ROS run's processes (default: this process's).
     """
     from quad_mpc import closed_loop
     from quad_mpc.analysis import evaluate, extract
@@ -54,7 +57,7 @@ def run_case(case: Case, out: Path, check: bool = True, figures: bool = True,
         if case.ros:
             from quad_mpc.ros import launch
 
-            ros = launch.run_ros(s, out / s.name, progress=progress)
+            ros = launch.run_ros(s, out / s.name, progress=progress, domain_id=domain_id)
             rec.update(wall_time=ros.wall_time, bag=str(ros.bag_dir), logs=str(ros.logs),
                        exit_codes=ros.exit_codes)
             if not ros.ok:
