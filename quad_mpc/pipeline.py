@@ -13,7 +13,8 @@ import numpy as np
 
 from quad_mpc.estimator import EstimatorConfig, KalmanEstimator, PassThroughEstimator
 from quad_mpc.linearization import hover_model
-from quad_mpc.mpc import MpcConfig, MpcController, MpcResult
+from quad_mpc.mpc import MpcConfig, MpcResult
+from quad_mpc.mpc.models import make_controller, uses_ekf
 from quad_sim.dynamics import hover_input
 from quad_sim.errors import ConfigError
 from quad_sim.params import VehicleParams
@@ -37,7 +38,9 @@ class StepOutput:
 
 
 class ControlPipeline:
-    """Estimator + MPC on the nominal vehicle, linearized at hover (yaw 0, origin).
+    """Estimator + MPC on the nominal vehicle; ``mpc.model`` selects the MPC
+    (:mod:`quad_mpc.mpc.models`) and with it the estimator (Kalman filter on the hover model,
+    or the EKF for ``ltv`` and ``nmpc``).
 
     Parameters
     ----------
@@ -72,9 +75,15 @@ class ControlPipeline:
         self.mode = mode
         self.model = hover_model(vehicle, mpc.Ts, measured=measured if mode == "kalman"
                                  else (0, 1, 2, 6, 7, 8))
-        self.estimator = (KalmanEstimator(self.model, estimator) if mode == "kalman"
-                          else PassThroughEstimator(self.model))
-        self.controller = MpcController(self.model, mpc, vehicle)
+        self.controller = make_controller(self.model, mpc, vehicle)
+        if mode != "kalman":
+            self.estimator = PassThroughEstimator(self.model)
+        elif uses_ekf(mpc):
+            from quad_mpc.ekf import ExtendedKalmanEstimator
+
+            self.estimator = ExtendedKalmanEstimator(self.model, estimator, vehicle)
+        else:
+            self.estimator = KalmanEstimator(self.model, estimator)
         # Lockstep / in-process: no wall-clock time limit, so results do not depend on load.
         self.controller.set_deterministic(deterministic)
         self.hover = hover_input(vehicle)

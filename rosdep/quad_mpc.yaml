@@ -35,6 +35,18 @@ python3-daqp-pip:
     pip:
       packages: [daqp]
 
+# CasADi with IPOPT (nonlinear MPC, symbolic model of the LTV MPC). No distribution package.
+python3-casadi-pip:
+  debian:
+    pip:
+      packages: [casadi]
+  osx:
+    pip:
+      packages: [casadi]
+  ubuntu:
+    pip:
+      packages: [casadi]
+
 # pydantic 2 (configuration schema). rosdistro's python3-pydantic resolves to the distribution's
 # apt package, whose major version it does not fix; quad_mpc is written against pydantic 2.
 # The specifier makes rosdep's "already installed?" probe (`pip show <package>`) miss, so

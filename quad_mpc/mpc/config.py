@@ -145,6 +145,9 @@ class MpcConfig:
         OSQP Ruiz equilibration iterations (0 = off).
     fallback_steps : int
         K: after a failed solve, apply the previous plan for up to K steps, then the LQR.
+    model : {"hover", "ltv", "nmpc"}
+        Prediction model (:mod:`quad_mpc.mpc.models`): the hover linearization, the
+        linear time-varying MPC or the nonlinear MPC; checked when the controller is built.
     """
 
     Ts: float = 0.02
@@ -172,6 +175,7 @@ class MpcConfig:
     rho: float = 0.1
     scaling: int = 1
     fallback_steps: int = 5
+    model: str = "hover"
 
     def __post_init__(self) -> None:
         def put(name: str, value: Any) -> None:

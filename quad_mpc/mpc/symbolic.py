@@ -1,0 +1,113 @@
+"""The plant's vector field as a CasADi expression: Jacobians for the LTV MPC, RK4 for the NMPC.
+
+:func:`quad_sim.dynamics.state_derivative` is written with ``math`` on floats (the plant must
+stay fast in NumPy), so it cannot be traced by CasADi; this module writes the same equations
+once more on CasADi symbols. ``test/core/mpc/test_symbolic.py`` checks that both agree (and
+that the Jacobians equal :func:`quad_mpc.linearization.jacobians`) at random states.
+
+Inside the motor limits (where the controllers operate) the saturation of
+:func:`quad_sim.dynamics.continuous_dynamics` is inactive; the residual rotor speed then is
+``-W1 + W2 - W3 + W4`` with ``W_i = sqrt(Omega_i^2(u))``, where ``Omega_i^2`` is floored at
+:data:`OMEGA_SQ_FLOOR` so that its derivative stays finite at a rotor at rest.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from quad_mpc.linearization import mixer_inverse_matrix
+from quad_sim.errors import ConfigError
+from quad_sim.params import VehicleParams
+from quad_sim.state import NU, NX
+
+#: Floor of Omega_i^2 inside the square root of the gyroscopic term [rad^2/s^2]: its gradient
+#: is then finite everywhere (the effect on the moment is below 1e-7 N m for this vehicle).
+OMEGA_SQ_FLOOR = 1.0
+#: Size of the acceleration disturbance (dvx, dvy, dvz [m/s^2], dp, dq, dr [rad/s^2]).
+ND_ACC = 6
+
+
+def casadi_module() -> Any:
+    """``import casadi`` with a ConfigError that says how to install it."""
+    try:
+        import casadi
+    except ImportError:  # pragma: no cover - casadi is in requirements.txt
+        raise ConfigError("mpc.model 'ltv' and 'nmpc' need CasADi (pip install casadi, "
+                          "pinned in constraints.txt); allowed without it: 'hover'") from None
+    return casadi
+
+
+def vector_field(params: VehicleParams) -> Any:
+    """CasADi Function ``f(x (12), u (4), d_in (4), d_acc (6)) -> dx/dt (12)``.
+
+    ``u + d_in`` is the input the motors see (the ``"input"`` disturbance model) and ``d_acc``
+    adds to the translational and rotational accelerations (the ``"acceleration"`` model).
+    """
+    ca = casadi_module()
+    x, u = ca.SX.sym("x", NX), ca.SX.sym("u", NU)
+    d_in, d_acc = ca.SX.sym("d_in", NU), ca.SX.sym("d_acc", ND_ACC)
+    ua = u + d_in
+    m, g, arm = params.mass, params.gravity, params.arm_length
+    ix, iy, iz = params.inertia
+    ktx, kty, ktz = params.kt
+    krx, kry, krz = params.kr
+    ir = params.rotor_inertia
+    w_sq = ca.mtimes(ca.DM(mixer_inverse_matrix(params)), ua)
+    w = ca.sqrt(ca.fmax(w_sq, OMEGA_SQ_FLOOR))
+    omega_r = -w[0] + w[1] - w[2] + w[3]
+    vx, vy, vz = x[3], x[4], x[5]
+    phi, theta, psi, p, q, r = x[6], x[7], x[8], x[9], x[10], x[11]
+    sphi, cphi = ca.sin(phi), ca.cos(phi)
+    sth, cth = ca.sin(theta), ca.cos(theta)
+    spsi, cpsi = ca.sin(psi), ca.cos(psi)
+    u1 = ua[0]
+    ax = (-u1 * (cphi * sth * cpsi + sphi * spsi) - ktx * vx) / m + d_acc[0]
+    ay = (-u1 * (cphi * sth * spsi - sphi * cpsi) - kty * vy) / m + d_acc[1]
+    az = (-u1 * cphi * cth - ktz * vz) / m + g + d_acc[2]
+    pdot = (arm * ua[1] + (iy - iz) * q * r - ir * q * omega_r - krx * p) / ix + d_acc[3]
+    qdot = (arm * ua[2] + (iz - ix) * p * r + ir * p * omega_r - kry * q) / iy + d_acc[4]
+    rdot = (ua[3] + (ix - iy) * p * q - krz * r) / iz + d_acc[5]
+    t = q * sphi + r * cphi
+    xdot = ca.vertcat(vx, vy, vz, ax, ay, az, p + t * sth / cth, q * cphi - r * sphi,
+                      t / cth, pdot, qdot, rdot)
+    return ca.Function("f", [x, u, d_in, d_acc], [xdot], ["x", "u", "d_in", "d_acc"],
+                       ["xdot"])
+
+
+def linearization_function(params: VehicleParams, horizon: int) -> Any:
+    """CasADi Function mapped over ``horizon`` points: ``(x (12, n), u (4, n), d_in (4, 1),
+    d_acc (6, 1)) -> (f (12, n), A (12, 12 n), B (12, 4 n))``, the vector field and its
+    Jacobians at each column (A, B stacked side by side)."""
+    ca = casadi_module()
+    f = vector_field(params)
+    x, u = ca.SX.sym("x", NX), ca.SX.sym("u", NU)
+    d_in, d_acc = ca.SX.sym("d_in", NU), ca.SX.sym("d_acc", ND_ACC)
+    xdot = f(x, u, d_in, d_acc)
+    one = ca.Function("lin", [x, u, d_in, d_acc],
+                      [xdot, ca.jacobian(xdot, x), ca.jacobian(xdot, u)])
+    return one.map(horizon, [False, False, True, True], [False, False, False], {})
+
+
+def rk4_step(f: Any, x: Any, u: Any, d_in: Any, d_acc: Any, ts: float) -> Any:
+    """One classical Runge-Kutta step of ``f`` over ``ts`` with the input held (symbolic)."""
+    k1 = f(x, u, d_in, d_acc)
+    k2 = f(x + 0.5 * ts * k1, u, d_in, d_acc)
+    k3 = f(x + 0.5 * ts * k2, u, d_in, d_acc)
+    k4 = f(x + ts * k3, u, d_in, d_acc)
+    return x + ts / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def split_disturbance(disturbance: np.ndarray | None, kind: str) -> tuple[np.ndarray, np.ndarray]:
+    """(d_in (4,), d_acc (6,)) of a disturbance estimate of model ``kind``."""
+    d_in, d_acc = np.zeros(NU), np.zeros(ND_ACC)
+    if kind == "input":
+        d_in = np.asarray(disturbance, dtype=float)
+    elif kind == "acceleration":
+        d_acc = np.asarray(disturbance, dtype=float)
+    return d_in, d_acc
+
+
+__all__ = ["ND_ACC", "OMEGA_SQ_FLOOR", "casadi_module", "linearization_function", "rk4_step",
+           "split_disturbance", "vector_field"]

@@ -1,0 +1,336 @@
+"""What the LTV and the nonlinear MPC share: full-state targets along the reference, the cost,
+the fallback ladder and the result.
+
+Both controllers work in world coordinates with the origin of the positions moved to the
+current position each step (the dynamics do not depend on position), on the absolute states
+and inputs; they need no heading frame, since they linearize (or integrate) at the actual yaw.
+Their cost is the hover MPC's (:mod:`quad_mpc.mpc.qp`) with the targets taken along the
+reference instead of from the hover model::
+
+    J = sum_{i=1..N}   |Wy (C x_i - r_i)|^2 + |Wv (vel_i - vel_ref_i)|^2
+      + sum_{i=0..N-1} |Wu (u_i - u_ref_i)|^2 + |Wdu (u_i - u_{i-1})|^2
+      + [xi_N - xi_ref]^T P_T [xi_N - xi_ref] + rho sum(s)
+
+where ``u_ref_i`` and the attitude of ``xi_ref`` follow from the reference's acceleration by
+differential flatness (thrust vector = m (a - g e3 - d_acc) + kt v), ``P_T`` is the hover
+model's DARE terminal weight turned to the reference's final yaw, and the slacks ``s`` soften
+the configured state limits. At hover, with the linearization at hover, this is exactly the
+hover MPC's QP (``test/core/mpc/test_ltv.py`` checks the first moves agree).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from quad_mpc.heading import HeadingFrame, wrap
+from quad_mpc.linearization import LinearModel, mixer_inverse_matrix
+from quad_mpc.mpc.config import MpcConfig, float_array
+from quad_mpc.mpc.cost import CostWeights, rate_augmented_dare
+from quad_mpc.mpc.disturbance import DisturbanceTerm
+from quad_mpc.mpc.fallback import FallbackLadder
+from quad_mpc.mpc.result import MpcResult, MpcStatus
+from quad_mpc.mpc.targets import govern_distance, govern_yaw
+from quad_mpc.mpc.symbolic import split_disturbance
+from quad_sim.dynamics import mixer
+from quad_sim.errors import ConfigError
+from quad_sim.params import VehicleParams
+from quad_sim.state import NU, NX, PHI, PSI, STATE_NAMES, THETA
+
+#: Largest |phi|, |theta| [rad] of a point the LTV MPC linearizes at (the Euler angles are
+#: singular at pi/2; a plan that leans further is linearized at this tilt).
+MAX_LINEARIZATION_TILT = 1.3
+#: Rotors of a linearization point are kept inside this fraction of [0, omega_max^2], where
+#: the motor saturation is inactive and the model differentiable.
+ROTOR_MARGIN = 0.01
+#: Largest |entry| of a state estimate the controllers accept (as the hover MPC's).
+MAX_STATE_MAGNITUDE = 1e9
+
+
+def yaw_turn(yaw: float) -> np.ndarray:
+    """T (16, 16) with ``xi_world = T xi_heading``: turns (x, y) and (vx, vy) by ``yaw``."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    t = np.eye(NX + NU)
+    for i, j in ((0, 1), (3, 4)):
+        t[i, i], t[i, j], t[j, i], t[j, j] = c, -s, s, c
+    return t
+
+
+class TrackingTargets:
+    """Reference preview at t + i Ts (i = 1..N) and the flat full-state and input targets.
+
+    Parameters
+    ----------
+    config : MpcConfig
+    params : VehicleParams
+    """
+
+    def __init__(self, config: MpcConfig, params: VehicleParams) -> None:
+        self.config, self.params = config, params
+        self._preview = config.Ts * np.arange(1, config.N + 1)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the hold point."""
+        self._hold: np.ndarray | None = None
+
+    def preview(self, t: float, x_hat: np.ndarray, reference: Any, disturbance: np.ndarray,
+                kind: str) -> tuple[np.ndarray, np.ndarray]:
+        """Full-state and input targets along the reference.
+
+        Parameters
+        ----------
+        t : float
+            Current time [s].
+        x_hat : ndarray, shape (12,)
+            State estimate (world, absolute).
+        reference : object with ``sample_many(times)``, or None (hold the first position and
+            yaw without a reference)
+        disturbance : ndarray, shape (nd,)
+        kind : {"none", "input", "acceleration"}
+
+        Returns
+        -------
+        x_ref : ndarray, shape (N, 12)
+            Targets of x_1..x_N (absolute world; yaw unwrapped around the current yaw).
+        u_ref : ndarray, shape (N, 4)
+            Targets of u_0..u_{N-1}: the input that flies the reference at steps 1..N.
+        """
+        cfg, prm, N = self.config, self.params, self.config.N
+        if reference is None:
+            if self._hold is None:
+                self._hold = np.array(x_hat)
+            pos = np.broadcast_to(self._hold[0:3], (N, 3))
+            vel = acc = np.zeros((N, 3))
+            yaw = np.full(N, self._hold[PSI])
+        else:
+            self._hold = None
+            s = reference.sample_many(t + self._preview)
+            pos, vel, acc, yaw = (float_array(f"reference {n} samples", getattr(s, n))
+                                  for n in ("position", "velocity", "acceleration", "yaw"))
+            if (pos.shape != (N, 3) or vel.shape != (N, 3) or acc.shape != (N, 3)
+                    or yaw.shape != (N,)):
+                raise ConfigError(f"reference.sample_many returned shapes {pos.shape}, "
+                                  f"{vel.shape}, {acc.shape}, {yaw.shape}; expected ({N}, 3)"
+                                  f" for position, velocity, acceleration and ({N},) for yaw")
+            if not math.isfinite(pos.sum() + vel.sum() + acc.sum() + yaw.sum()):
+                raise ConfigError("reference samples must be finite")
+        if cfg.max_reference_distance > 0.0:
+            pos = govern_distance(pos, x_hat[0:3], cfg.max_reference_distance)
+        yaw = x_hat[PSI] + govern_yaw(yaw, x_hat[PSI], cfg.max_yaw_error)
+        d_in, d_acc = split_disturbance(disturbance, kind)
+        # Thrust vector: -u1 R e3 = m (a - g e3 - d_acc) + kt v (NED, world).
+        force = prm.mass * (acc - d_acc[0:3]) + np.asarray(prm.kt) * vel
+        force[:, 2] -= prm.mass * prm.gravity
+        thrust = np.sqrt(np.einsum("ij,ij->i", force, force))
+        b = -force / np.maximum(thrust, 1e-9)[:, None]           # R e3, world
+        c, s_ = np.cos(yaw), np.sin(yaw)
+        bx, by = c * b[:, 0] + s_ * b[:, 1], -s_ * b[:, 0] + c * b[:, 1]   # turned by -yaw
+        x_ref = np.zeros((N, NX))
+        x_ref[:, 0:3], x_ref[:, 3:6] = pos, vel
+        x_ref[:, PHI] = -np.arcsin(np.clip(by, -1.0, 1.0))
+        x_ref[:, THETA] = np.arctan2(bx, b[:, 2])
+        x_ref[:, PSI] = yaw
+        u_ref = np.zeros((N, NU))
+        u_ref[:, 0] = thrust
+        ix, iy, iz = prm.inertia
+        u_ref[:, 1:] = -np.array([ix * d_acc[3] / prm.arm_length,
+                                  iy * d_acc[4] / prm.arm_length, iz * d_acc[5]])
+        u_ref -= d_in
+        return x_ref, u_ref
+
+
+class TrackingController:
+    """Base of :class:`~quad_mpc.mpc.ltv.LtvController` and
+    :class:`~quad_mpc.mpc.nmpc.NmpcController`: checks, targets, cost weights, fallback.
+
+    Parameters
+    ----------
+    model : LinearModel
+        The hover model (supplies the terminal weight, the LQR fallback and the disturbance
+        maps); ``model.Ts == config.Ts``, tracked outputs (x, y, z, psi).
+    config : MpcConfig
+    params : VehicleParams
+
+    Notes
+    -----
+    Subclasses implement ``_solve(x0, x_ref, u_ref, xi_ref, p_term, d_in, d_acc, guess_x,
+    guess_u)`` (positions relative to the current one; ``guess_*`` from :meth:`guess`)
+    returning ``(states (N+1, 12), inputs (N, 4), info)`` or ``(None, None, info)`` with
+    ``info = (solver_status, iterations, solve_time, cost, accurate, soft_violation)``.
+    """
+
+    def __init__(self, model: LinearModel, config: MpcConfig, params: VehicleParams) -> None:
+        if not isinstance(config, MpcConfig):
+            raise ConfigError(f"config must be an MpcConfig, got {type(config).__name__}")
+        if abs(model.Ts - config.Ts) > 1e-12 * config.Ts:
+            raise ConfigError(f"model Ts = {model.Ts} s differs from config Ts = {config.Ts} s")
+        if tuple(model.tracked) != (0, 1, 2, PSI) or len(config.output_weights) != 4:
+            raise ConfigError(f"mpc.model {config.model!r} tracks x, y, z, psi: output_weights "
+                              f"needs 4 entries, got {len(config.output_weights)}")
+        if config.M != config.N:
+            raise ConfigError(f"mpc.model {config.model!r} plans every move: it needs "
+                              f"M == N, got M = {config.M}, N = {config.N}")
+        self.model, self.config, self.params = model, config, params
+        self.weights = CostWeights.from_config(config, model)
+        gain, terminal = rate_augmented_dare(model, self.weights)
+        self._terminal = terminal if config.terminal_cost else np.zeros_like(terminal)
+        self._u_lb, self._u_ub = params.input_bounds()
+        self._clip_tol = 1e-3 * (self._u_ub - self._u_lb)
+        self._fallback = FallbackLadder(model, config.N, config.fallback_steps, gain,
+                                        self._u_lb, self._u_ub)
+        self._disturbance = DisturbanceTerm(model)
+        self._targets = TrackingTargets(config, params)
+        self.motor_matrix = mixer_inverse_matrix(params) / params.omega_max ** 2
+        self.soft = [(STATE_NAMES.index(n), lo, hi) for n, lo, hi in config.soft_limits]
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the previous input, plan and warm start."""
+        self._targets.reset()
+        self._fallback.reset()
+        self._u_prev = np.array(self.model.u_op)
+        self._plan: tuple[np.ndarray, np.ndarray] | None = None   # world states, inputs
+        self._forget()
+
+    def _forget(self) -> None:
+        """Subclasses: drop the solver's warm start."""
+
+    def set_deterministic(self, on: bool = True) -> None:
+        """Bound each solve by iterations only (lockstep runs); subclasses override."""
+
+    def terminal_weight(self, yaw: float) -> np.ndarray:
+        """P_T (16, 16) turned to ``yaw`` (the hover model's is for yaw 0)."""
+        t = yaw_turn(yaw)
+        return t @ self._terminal @ t.T
+
+    def guess(self, x_hat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Warm start / linearization trajectory (world): the last plan shifted one step, or
+        hover at ``x_hat``. States (N+1, 12) start at x_hat; inputs (N, 4)."""
+        N = self.config.N
+        if self._plan is None:
+            states = np.repeat(x_hat[None, :], N + 1, axis=0)
+            states[:, 3:] = 0.0
+            states[:, PSI] = x_hat[PSI]
+            states[0] = x_hat
+            inputs = np.repeat(self.model.u_op[None, :], N, axis=0)
+            return states, inputs
+        ps, pu = self._plan
+        states = np.vstack([ps[1:], ps[-1:]])
+        inputs = np.vstack([pu[1:], pu[-1:]])
+        states[0] = x_hat
+        # Linearized at the planned yaw, a tilted vehicle's thrust direction is linear in the
+        # yaw, and the QP steered with yaw far beyond where that holds (measured: the vehicle
+        # was lost on a 1 rad/s circle). The current yaw along the whole plan keeps yaw out
+        # of the translational model's first-order terms' reach; it tracked that circle to
+        # 26 mm.
+        states[:, PSI] = x_hat[PSI]
+        return states, inputs
+
+    def linearizable(self, states: np.ndarray, inputs: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """States with the tilt clipped to :data:`MAX_LINEARIZATION_TILT` and inputs whose
+        rotors are strictly inside their limits (see :data:`ROTOR_MARGIN`)."""
+        states = np.array(states)
+        np.clip(states[:, 6:8], -MAX_LINEARIZATION_TILT, MAX_LINEARIZATION_TILT,
+                out=states[:, 6:8])
+        w2 = self.params.omega_max ** 2
+        minv = mixer_inverse_matrix(self.params)
+        rotors = np.clip(inputs @ minv.T, ROTOR_MARGIN * w2, (1.0 - ROTOR_MARGIN) * w2)
+        inputs = np.array([mixer(r, self.params) for r in rotors])
+        return states, inputs
+
+    def update(self, t: float, x_hat: np.ndarray, reference: Any,
+               disturbance: np.ndarray | None = None,
+               disturbance_model: str = "none") -> MpcResult:
+        """One MPC step (same contract as :meth:`quad_mpc.mpc.MpcController.update`)."""
+        try:
+            t = float(t)
+        except (TypeError, ValueError, OverflowError):
+            raise ConfigError(f"t must be a number [s], got {t!r}") from None
+        x_hat = float_array("x_hat", x_hat)
+        if (x_hat.shape != (NX,) or not math.isfinite(x_hat.sum()) or not math.isfinite(t)
+                or not np.abs(x_hat).max() <= MAX_STATE_MAGNITUDE):
+            raise ConfigError(f"x_hat must be finite with shape ({NX},), entries within "
+                              f"+-{MAX_STATE_MAGNITUDE:g}, and t finite; got shape "
+                              f"{x_hat.shape}, t = {t}")
+        # Validates the disturbance (size, model) exactly as the hover MPC does.
+        self._disturbance(disturbance, disturbance_model)
+        d = np.zeros(0) if disturbance is None else np.asarray(disturbance, dtype=float)
+        x_ref, u_ref = self._targets.preview(t, x_hat, reference, d, disturbance_model)
+        origin = x_hat[0:3].copy()
+        x0 = x_hat.copy()
+        x0[0:3] = 0.0
+        x_ref[:, 0:3] -= origin
+        xi_ref = np.concatenate([x_ref[-1], u_ref[-1]])
+        d_in, d_acc = split_disturbance(d, disturbance_model)
+        guess_x, guess_u = self.guess(x_hat)
+        guess_x[:, 0:3] -= origin
+        states, inputs, info = self._solve(x0, x_ref, u_ref, xi_ref,
+                                           self.terminal_weight(x_ref[-1, PSI]), d_in, d_acc,
+                                           guess_x, guess_u)
+        status_text, iterations, solve_time, cost, accurate, soft = info
+        if states is None:
+            return self._fall_back(x_hat, x_ref, u_ref, d, disturbance_model, origin, info)
+        states = np.array(states)
+        states[:, 0:3] += origin
+        states[0] = x_hat
+        self._plan = (states, inputs)
+        self._fallback.remember(states, inputs)
+        status = (MpcStatus.NO_REFERENCE if reference is None else
+                  MpcStatus.OK if accurate else MpcStatus.INACCURATE)
+        return self._result(inputs[0], status, status_text, iterations, solve_time, cost,
+                            False, states, inputs, soft)
+
+    def _fall_back(self, x_hat: np.ndarray, x_ref: np.ndarray, u_ref: np.ndarray,
+                   d: np.ndarray, kind: str, origin: np.ndarray, info: tuple) -> MpcResult:
+        """The hover MPC's ladder (shifted plan, then LQR of the hover model at this yaw)."""
+        status_text, iterations, solve_time = info[0], info[1], info[2]
+        model = self.model
+        frame = HeadingFrame().followed(x_hat[PSI] - model.x_op[PSI], 1e-12)
+        x_h = frame.states_in(x_hat)
+        o = np.array(model.x_op)
+        o[0:3] = x_h[0:3]
+        dx0 = x_h - o
+        dx0[PSI] = wrap(dx0[PSI])
+        target = np.array(x_ref[0])
+        target[0:3] += origin
+        target = frame.states_in(target) - o
+        target[PSI] = wrap(target[PSI])
+        xi_target = np.concatenate([target, u_ref[0] - model.u_op])
+        w = self._disturbance.in_frame(d if d.size else None, kind, frame)
+        status, states, inputs, u_cmd = self._fallback.step(
+            x_hat, dx0, self._u_prev - model.u_op, xi_target, w, o, frame)
+        self._plan = None
+        self._forget()
+        return self._result(u_cmd, status, status_text, iterations, solve_time, math.nan,
+                            True, states, inputs, math.nan)
+
+    def _result(self, u_cmd: np.ndarray, status: MpcStatus, solver_status: str,
+                iterations: int, solve_time: float, cost: float, fallback: bool,
+                states: np.ndarray, inputs: np.ndarray, soft: float) -> MpcResult:
+        u_out = np.minimum(np.maximum(u_cmd, self._u_lb), self._u_ub)
+        change = np.abs(u_out - u_cmd)
+        self._u_prev = u_out
+        return MpcResult(u=u_out, status=status, solver_status=solver_status,
+                         iterations=int(iterations), solve_time=float(solve_time),
+                         cost=float(cost), fallback=fallback,
+                         clipped=bool((change > self._clip_tol).any()),
+                         predicted_states=states, predicted_inputs=inputs,
+                         clip_amount=float(change.max()), soft_violation=float(soft))
+
+    def _solve(self, x0: np.ndarray, x_ref: np.ndarray, u_ref: np.ndarray,
+               xi_ref: np.ndarray, p_term: np.ndarray, d_in: np.ndarray, d_acc: np.ndarray,
+               guess_x: np.ndarray, guess_u: np.ndarray) -> tuple[Any, Any, tuple]:
+        raise NotImplementedError
+
+    @property
+    def lqr_gain(self) -> np.ndarray:
+        """Gain K (4, 16) of the fallback LQR (hover model)."""
+        return self._fallback.gain.copy()
+
+
+__all__ = ["MAX_LINEARIZATION_TILT", "ROTOR_MARGIN", "TrackingController", "TrackingTargets",
+           "yaw_turn"]
