@@ -93,6 +93,7 @@ ros_packages:
     release: 5.3.8-1
 undefined:
 - ament_python
+- python3-casadi-pip
 - python3-daqp-pip
 - python3-lz4
 - python3-mcap-pip
