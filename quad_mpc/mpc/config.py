@@ -23,6 +23,8 @@ MAX_HORIZON = 1000
 #: Largest OSQP ``scaling`` (Ruiz iterations; OSQP's default is 10): setup time grows linearly
 #: with it (1.3 s at 1e5, ~20 min at 1e8).
 MAX_SCALING = 100
+#: QP backends (MpcConfig.solver).
+SOLVERS = ("osqp", "daqp")
 
 
 def float_array(name: str, value: Any) -> np.ndarray:
@@ -145,6 +147,10 @@ class MpcConfig:
         OSQP Ruiz equilibration iterations (0 = off).
     fallback_steps : int
         K: after a failed solve, apply the previous plan for up to K steps, then the LQR.
+    solver : {"osqp", "daqp"}
+        QP backend: OSQP on the sparse QP, or DAQP (dual active set) on the QP condensed onto
+        the moves (N <= 200). The OSQP settings above apply to OSQP only; DAQP takes
+        ``max_iter`` and ``time_limit`` and solves to rounding.
     """
 
     Ts: float = 0.02
@@ -172,6 +178,7 @@ class MpcConfig:
     rho: float = 0.1
     scaling: int = 1
     fallback_steps: int = 5
+    solver: str = "osqp"
 
     def __post_init__(self) -> None:
         def put(name: str, value: Any) -> None:
@@ -246,6 +253,8 @@ class MpcConfig:
         put("check_termination", integer("check_termination", 1))
         put("scaling", integer("scaling", 0, MAX_SCALING))
         put("fallback_steps", integer("fallback_steps", 0))
+        if self.solver not in SOLVERS:
+            raise ConfigError(f"solver must be one of {list(SOLVERS)}, got {self.solver!r}")
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any] | None) -> "MpcConfig":
@@ -273,4 +282,4 @@ class MpcConfig:
                     rho=self.rho, scaling=self.scaling, warm_starting=True, verbose=False)
 
 
-__all__ = ["MAX_HORIZON", "MAX_SCALING", "MpcConfig", "float_array"]
+__all__ = ["MAX_HORIZON", "MAX_SCALING", "MpcConfig", "SOLVERS", "float_array"]

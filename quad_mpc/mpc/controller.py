@@ -17,6 +17,7 @@ from quad_mpc.heading import HeadingFrame, HeadingReference, wrap
 from quad_mpc.linearization import LinearModel
 from quad_mpc.mpc.config import MpcConfig, float_array
 from quad_mpc.mpc.cost import CostWeights, rate_augmented_dare
+from quad_mpc.mpc.dense import DaqpSolver
 from quad_mpc.mpc.disturbance import DisturbanceTerm
 from quad_mpc.mpc.fallback import FallbackLadder
 from quad_mpc.mpc.qp import MpcQp
@@ -74,7 +75,7 @@ class MpcController:
         self._fallback = FallbackLadder(model, config.N, config.fallback_steps, gain,
                                         self._u_lb, self._u_ub)
         self._qp = MpcQp(model, config, params, weights, terminal)
-        self._solver = QpSolver(self._qp, config)
+        self._solver = (DaqpSolver if config.solver == "daqp" else QpSolver)(self._qp, config)
         self._forget_input_and_frame()
 
     def reset(self) -> None:

@@ -108,6 +108,7 @@ class MpcQp:
 
         self.P = self._hessian()
         self.A, self.l, self.u, n_motor, n_soft_blocks = self._constraints(u_lb, u_ub)
+        self.n_motor = n_motor              # rows of the motor limits (after the input box)
         # Linear cost pieces that do not change: the slack penalty.
         self.q = np.zeros(self.nz)
         self.q[nxv + nuv:] = config.soft_penalty
@@ -178,6 +179,8 @@ class MpcQp:
         row0 = sum(r.shape[0] for r in rows)
         # Limits on x, y, z depend on the moving origin (see set_step): (rows, state, bound).
         self._position_soft_rows: list[tuple[slice, bool, int, float]] = []
+        # Every (limit k, state j, lower side?, rows) block, for the condensed form.
+        self.soft_blocks: list[tuple[int, int, bool, slice]] = []
         for k, (j, l_k, u_k) in enumerate(zip(self._soft_idx, self._soft_lo, self._soft_hi)):
             for sign, bound in ((+1.0, l_k), (-1.0, u_k)):
                 if math.isinf(bound):
@@ -190,8 +193,9 @@ class MpcQp:
                 b = bound - model.x_op[j]
                 lo.append(np.full(N, b if sign > 0 else -_INF))
                 hi.append(np.full(N, _INF if sign > 0 else b))
+                rs = slice(row0 + n_soft_blocks * N, row0 + (n_soft_blocks + 1) * N)
+                self.soft_blocks.append((k, int(j), sign > 0, rs))
                 if j < 3:
-                    rs = slice(row0 + n_soft_blocks * N, row0 + (n_soft_blocks + 1) * N)
                     self._position_soft_rows.append((rs, sign > 0, int(j), float(bound)))
                 n_soft_blocks += 1
         if ns:

@@ -1,0 +1,283 @@
+"""DAQP behind the MPC: the sparse QP condensed once onto the moves, solved by an active set.
+
+The states of :class:`~quad_mpc.mpc.qp.MpcQp` are an affine function of the moves and of the
+dynamics right-hand side, ``X = G V + R0 rhs_0 + Rw w``, so the QP in ``z = [X; V; s]`` has the
+same solution as a dense QP in the 4 M moves alone::
+
+    min 1/2 V^T H V + f^T V   s.t.  box on V,  motor rows on V,  soft rows lo <= S V + c <= hi
+
+H, G, S and every map from the per-step data to f and to the soft rows' bounds are built once,
+so a step is a few small matrix-vector products, DAQP's ``update`` and its ``solve``. DAQP
+(a dual active-set method) keeps its factorization and the last step's working set, so a step
+whose active set did not change costs one back-substitution. The soft state limits are DAQP
+soft constraints with the QP's linear (exact L1) penalty per unit of violation, and a tiny
+quadratic one that DAQP needs (see :data:`SOFT_QUADRATIC`); the slacks of the sparse QP are
+read back as each soft row's violation.
+
+Same interface as :class:`~quad_mpc.mpc.solver.QpSolver`, so the controller, its fallback
+ladder and its status reporting are the same for both backends.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import daqp
+import numpy as np
+import scipy.linalg
+import scipy.sparse
+
+from quad_mpc.mpc.config import MpcConfig
+from quad_mpc.mpc.errors import SolverError
+from quad_mpc.mpc.qp import MpcQp
+from quad_mpc.mpc.solver import OSQP_DATA_LIMIT, QpSolution
+from quad_sim.errors import ConfigError
+
+#: Largest prediction horizon the dense backend condenses: its state map G has 48 N M
+#: entries (N = M = 200: 15 MB; the sparse OSQP backend goes to MAX_HORIZON).
+MAX_DENSE_HORIZON = 200
+#: Reciprocal quadratic weight (DAQP's ``rho``) on each soft row's violation: DAQP's soft
+#: constraints add ``v^2 / (2 rho)`` to the linear penalty. Large, so that the penalty is the
+#: sparse QP's exact L1 one to within ``v / rho`` per unit of violation.
+SOFT_QUADRATIC = 1e6
+#: DAQP's bound for "no bound" (it treats |b| >= 1e30 as infinite, like OSQP).
+DAQP_INF = 1e30
+#: DAQP exit flags (daqp/include/constants.h) -> status strings.
+EXIT_STATUS = {1: "solved", 2: "solved (soft limits violated)", -1: "primal infeasible",
+               -2: "cycling", -3: "unbounded", -4: "maximum iterations reached",
+               -5: "nonconvex", -6: "overdetermined initial working set",
+               -7: "run time limit reached"}
+#: Sense flags of DAQP's constraints.
+_SOFT = 8
+
+
+class DaqpSolver:
+    """DAQP on the condensed form of an :class:`MpcQp`.
+
+    Parameters
+    ----------
+    qp : MpcQp
+    config : MpcConfig
+        Supplies ``max_iter`` (DAQP's iteration limit) and ``time_limit``. The OSQP tolerances
+        do not apply: an active-set solution is exact to rounding.
+
+    Raises
+    ------
+    ConfigError
+        A horizon beyond :data:`MAX_DENSE_HORIZON`.
+    SolverError
+        DAQP refused the problem (e.g. a Hessian that is not positive definite).
+    """
+
+    def __init__(self, qp: MpcQp, config: MpcConfig) -> None:
+        n, N, M = qp._n, qp._N, qp._M
+        if N > MAX_DENSE_HORIZON:
+            raise ConfigError(f"mpc.solver 'daqp' condenses the QP densely and takes N <= "
+                              f"{MAX_DENSE_HORIZON}, got N = {N}; use 'osqp' for longer "
+                              "horizons")
+        self.qp, self.config = qp, config
+        nxv, nuv = qp._nxv, qp._nuv
+        self._n, self._nxv, self._nuv, self._nxu = n, nxv, nuv, nxv + nuv
+        # ---- states as a function of the moves and of the dynamics right-hand side
+        a = qp.A.tocsr()
+        a_xx = a[:nxv, :nxv].toarray()      # block lower bidiagonal, unit diagonal
+        a_xu = a[:nxv, nxv:nxv + nuv].toarray()
+        inv_rhs = scipy.linalg.solve_triangular(a_xx, np.eye(nxv), lower=True,
+                                                unit_diagonal=True)
+        g = -inv_rhs @ a_xu                                     # (nxv, nuv)
+        # The right-hand side is Ad dx_0 + w in block 0 and w in every later block.
+        r0 = np.ascontiguousarray(inv_rhs[:, :n])
+        rw = inv_rhs[:, n:].reshape(nxv, N - 1, n).sum(axis=1) if N > 1 else np.zeros((nxv, n))
+        self._g, self._r0, self._rw = np.ascontiguousarray(g), r0, np.ascontiguousarray(rw)
+        # ---- cost: z_xu = T V + [t_x; 0] with T = [G; I]
+        p = qp.P.toarray()[:self._nxu, :self._nxu]
+        p = p + np.triu(p, 1).T                                 # full symmetric P
+        t = np.vstack([g, np.eye(nuv)])
+        pt = p @ t
+        hessian = t.T @ pt
+        self._hessian = 0.5 * (hessian + hessian.T)
+        self._t_q = np.ascontiguousarray(t.T)                   # f = T^T q_xu + ...
+        k = pt[:nxv].T                                          # ... + T^T P [t_x; 0]
+        self._k_rhs = np.ascontiguousarray(np.hstack([k @ r0, k @ rw]))   # on [rhs_0; w]
+        p_full = qp.P[:self._nxu, :self._nxu]
+        self._p_sym = (p_full + scipy.sparse.triu(p_full, 1).T).tocsr()   # for the cost
+        # ---- constraints: the box on V is DAQP's simple bounds, then motor rows, soft rows
+        box = slice(nxv, nxv + nuv)
+        rows_a, lo, hi, sense = [], [qp.l[box]], [qp.u[box]], [np.zeros(nuv, dtype=np.intc)]
+        self._n_motor = qp.n_motor
+        if qp.n_motor:
+            motor = slice(nxv + nuv, nxv + nuv + qp.n_motor)
+            rows_a.append(a[motor, nxv:nxv + nuv].toarray())
+            lo.append(qp.l[motor])
+            hi.append(qp.u[motor])
+            sense.append(np.zeros(qp.n_motor, dtype=np.intc))
+        # One soft row per (limit, step): both sides of a limit share it, as they share a
+        # slack in the sparse QP (only one side can be violated).
+        n_soft = qp.ns
+        self._n_soft = n_soft
+        state_rows = np.zeros(n_soft, dtype=int)
+        self._soft_lo: list[tuple[slice, slice]] = []     # (soft rows, rows of qp.l)
+        self._soft_hi: list[tuple[slice, slice]] = []     # (soft rows, rows of qp.u)
+        for k_lim, j, lower, rs in qp.soft_blocks:
+            mine = slice(k_lim * N, (k_lim + 1) * N)
+            state_rows[mine] = np.arange(N) * n + j
+            (self._soft_lo if lower else self._soft_hi).append((mine, rs))
+        if n_soft:
+            rows_a.append(g[state_rows])
+            lo.append(np.full(n_soft, -DAQP_INF))
+            hi.append(np.full(n_soft, DAQP_INF))
+            sense.append(np.full(n_soft, _SOFT, dtype=np.intc))
+        self._soft_c = np.ascontiguousarray(np.hstack([r0[state_rows], rw[state_rows]]))
+        self._state_rows = state_rows
+        self._a = np.vstack(rows_a) if rows_a else np.zeros((0, nuv))
+        self._lo = np.concatenate(lo)
+        self._hi = np.concatenate(hi)
+        self._sense = np.concatenate(sense)
+        self._soft_slice = slice(len(self._lo) - n_soft, len(self._lo))
+        self._soft_lim_lo = np.full(n_soft, -DAQP_INF)
+        self._soft_lim_hi = np.full(n_soft, DAQP_INF)
+        self._f = np.zeros(nuv)
+        self._data = np.zeros(2 * n)
+        self._daqp = daqp.Model()
+        self._daqp.settings = {"iter_limit": config.max_iter, "time_limit": config.time_limit}
+        flag, _ = self._daqp.setup(self._hessian, self._f, self._a, self._hi.copy(),
+                                   self._lo.copy(), self._sense.copy())
+        if flag < 0:
+            raise SolverError(f"DAQP setup failed (exit flag {flag}): is the condensed "
+                              "Hessian positive definite?")
+        if n_soft:
+            m = len(self._lo)
+            rho = np.full(m, SOFT_QUADRATIC)
+            w = np.zeros(m)
+            w[self._soft_slice] = config.soft_penalty
+            self._daqp.soft_weights(rho_l=rho, rho_u=rho, w_l=w, w_u=w)
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self) -> None:
+        """Forget the last solution and start from an empty working set."""
+        self.forget()
+        self.cold_start()
+
+    def forget(self) -> None:
+        """Forget the last solution (DAQP's working set is kept: it is frame-free)."""
+        self._z: np.ndarray | None = None
+
+    @property
+    def solution(self) -> np.ndarray | None:
+        """The last good primal solution z of the sparse QP (None after :meth:`forget`)."""
+        return self._z
+
+    def cold_start(self) -> None:
+        """Start the next solve from an empty working set."""
+        self._cold = True
+
+    def update_settings(self, **settings: Any) -> None:
+        """Change ``max_iter`` or ``time_limit`` at run time (other OSQP settings do not
+        apply to DAQP and are refused).
+
+        Raises
+        ------
+        ConfigError
+            Another setting, or a time limit not below Ts.
+        """
+        mapped = {}
+        for name, value in settings.items():
+            if name == "time_limit":
+                if not 0.0 < float(value) < self.config.Ts:
+                    raise ConfigError(f"time_limit must be in (0, Ts = {self.config.Ts}) s")
+                mapped["time_limit"] = float(value)
+            elif name == "max_iter":
+                if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                    raise ConfigError(f"max_iter must be an integer >= 1, got {value!r}")
+                mapped["iter_limit"] = int(value)
+            else:
+                raise ConfigError(f"bad DAQP setting {name!r}: the dense backend takes "
+                                  "max_iter and time_limit")
+        self._daqp.settings = mapped
+
+    def set_deterministic(self, on: bool = True) -> None:
+        """Bound each solve by ``max_iter`` only (on) or also by ``config.time_limit``."""
+        self._daqp.settings = {"time_limit": 0.0 if on else self.config.time_limit}
+
+    # ------------------------------------------------------------------ per step
+    def load(self) -> bool:
+        """Condense the QP's current q, l, u and hand them to DAQP; False (nothing handed)
+        if they are beyond :data:`~quad_mpc.mpc.solver.OSQP_DATA_LIMIT` (the same limit as
+        OSQP, so that both backends fail on the same steps)."""
+        qp = self.qp
+        if not qp.data_below(OSQP_DATA_LIMIT):
+            return False
+        n = self._n
+        data = self._data
+        data[:n] = qp.l[:n]                                # Ad dx_0 + w
+        data[n:] = qp.l[n:2 * n] if qp._N > 1 else 0.0     # w
+        f = self._t_q @ qp.q[:self._nxu]
+        f += self._k_rhs @ data
+        if not math.isfinite(f.sum()):
+            return False
+        if self._n_soft:
+            lim_lo, lim_hi = self._soft_lim_lo, self._soft_lim_hi
+            for mine, rows in self._soft_lo:
+                lim_lo[mine] = qp.l[rows]
+            for mine, rows in self._soft_hi:
+                lim_hi[mine] = qp.u[rows]
+            c = self._soft_c @ data
+            self._c = c
+            self._lo[self._soft_slice] = lim_lo - c
+            self._hi[self._soft_slice] = lim_hi - c
+        self._f = f
+        if self._cold:
+            self._daqp.update(f=f, bupper=self._hi, blower=self._lo, sense=self._sense)
+            self._cold = False
+        else:
+            self._daqp.update(f=f, bupper=self._hi, blower=self._lo)
+        return True
+
+    def warm_start_shifted(self, origin: np.ndarray) -> bool:
+        """DAQP starts from the last step's working set by itself; False if there was no
+        good solution since the last :meth:`forget` (the controller then calls
+        :meth:`warm_start`)."""
+        return self._z is not None
+
+    def warm_start(self, z: np.ndarray) -> None:
+        """A primal guess means nothing to an active-set method: keep the working set."""
+
+    def solve(self, origin: np.ndarray) -> QpSolution:
+        """Solve the loaded QP; remember a good solution for the next step's status."""
+        t0 = time.perf_counter()
+        v, _, flag, info = self._daqp.solve()
+        run_time = time.perf_counter() - t0
+        iterations = int(info["iterations"])
+        status = EXIT_STATUS.get(flag, f"DAQP exit flag {flag}")
+        if flag < 0 or v is None or not math.isfinite(v.sum()):
+            self._cold = True               # do not let a failed working set seed the next
+            return QpSolution(z=None, accurate=False, status=status, iterations=iterations,
+                              run_time=run_time)
+        z = self._primal(v)
+        self._z = z
+        xu = z[:self._nxu]
+        objective = float(0.5 * (xu @ (self._p_sym @ xu)) + self.qp.q @ z)
+        return QpSolution(z=z, accurate=True, status=status, iterations=iterations,
+                          run_time=run_time, objective=objective)
+
+    def _primal(self, v: np.ndarray) -> np.ndarray:
+        """z of the sparse QP for the moves v: states from the dynamics, slacks = the soft
+        rows' violations."""
+        qp, nxv, nxu = self.qp, self._nxv, self._nxu
+        z = np.empty(qp.nz)
+        np.matmul(self._g, v, out=z[:nxv])
+        z[:nxv] += self._r0 @ self._data[:self._n]
+        z[:nxv] += self._rw @ self._data[self._n:]
+        z[nxv:nxu] = v
+        if self._n_soft:
+            x = z[:nxv][self._state_rows]
+            s = z[nxu:]
+            np.maximum(self._soft_lim_lo - x, x - self._soft_lim_hi, out=s)
+            np.maximum(s, 0.0, out=s)
+        return z
+
+
+__all__ = ["DAQP_INF", "DaqpSolver", "EXIT_STATUS", "MAX_DENSE_HORIZON", "SOFT_QUADRATIC"]
