@@ -14,6 +14,13 @@ soft constraints with the QP's linear (exact L1) penalty per unit of violation, 
 quadratic one that DAQP needs (see :data:`SOFT_QUADRATIC`); the slacks of the sparse QP are
 read back as each soft row's violation.
 
+Before calling DAQP a step tries the unconstrained optimum ``V = -H^-1 f`` (one precomputed
+map from the QP vectors): when it meets every bound and soft row it is the solution (the QP is
+strictly convex), and DAQP is not called. That is the usual step while tracking, and it saves
+DAQP's ``update`` (which transforms f and every bound into its LDP form) and ``solve``, together
+about 20 us of a 0.1 ms budget; the working set DAQP starts from on the next constrained step is
+then the empty one, which was this step's.
+
 Same interface as :class:`~quad_mpc.mpc.solver.QpSolver`, so the controller, its fallback
 ladder and its status reporting are the same for both backends.
 """
@@ -27,7 +34,6 @@ from typing import Any
 import daqp
 import numpy as np
 import scipy.linalg
-import scipy.sparse
 
 from quad_mpc.mpc.config import MpcConfig
 from quad_mpc.mpc.errors import SolverError
@@ -101,8 +107,15 @@ class DaqpSolver:
         self._t_q = np.ascontiguousarray(t.T)                   # f = T^T q_xu + ...
         k = pt[:nxv].T                                          # ... + T^T P [t_x; 0]
         self._k_rhs = np.ascontiguousarray(np.hstack([k @ r0, k @ rw]))   # on [rhs_0; w]
+        self._r_data = np.ascontiguousarray(np.hstack([r0, rw]))          # t_x = R data
+        # Unconstrained optimum V = -H^-1 f straight from q_xu and the data.
+        h_inv = np.linalg.inv(self._hessian)
+        self._unc_q = np.ascontiguousarray(-h_inv @ self._t_q)
+        self._unc_data = np.ascontiguousarray(-h_inv @ self._k_rhs)
+        # Cost of z: 1/2 V^T H V + f^T V + 1/2 t_x^T P_xx t_x + q_x^T t_x + q_s^T s.
+        p_xx = p[:nxv, :nxv]
+        self._cost_data = self._r_data.T @ p_xx @ self._r_data
         p_full = qp.P[:self._nxu, :self._nxu]
-        self._p_sym = (p_full + scipy.sparse.triu(p_full, 1).T).tocsr()   # for the cost
         # ---- constraints: the box on V is DAQP's simple bounds, then motor rows, soft rows
         box = slice(nxv, nxv + nuv)
         rows_a, lo, hi, sense = [], [qp.l[box]], [qp.u[box]], [np.zeros(nuv, dtype=np.intc)]
@@ -129,12 +142,16 @@ class DaqpSolver:
             lo.append(np.full(n_soft, -DAQP_INF))
             hi.append(np.full(n_soft, DAQP_INF))
             sense.append(np.full(n_soft, _SOFT, dtype=np.intc))
-        self._soft_c = np.ascontiguousarray(np.hstack([r0[state_rows], rw[state_rows]]))
         self._state_rows = state_rows
         self._a = np.vstack(rows_a) if rows_a else np.zeros((0, nuv))
+
         self._lo = np.concatenate(lo)
         self._hi = np.concatenate(hi)
         self._sense = np.concatenate(sense)
+        self._a_motor = self._a[:qp.n_motor]
+        self._box_lo, self._box_hi = self._lo[:nuv].copy(), self._hi[:nuv].copy()
+        self._motor_lo = self._lo[nuv:nuv + qp.n_motor].copy()
+        self._motor_hi = self._hi[nuv:nuv + qp.n_motor].copy()
         self._soft_slice = slice(len(self._lo) - n_soft, len(self._lo))
         self._soft_lim_lo = np.full(n_soft, -DAQP_INF)
         self._soft_lim_hi = np.full(n_soft, DAQP_INF)
@@ -204,9 +221,9 @@ class DaqpSolver:
 
     # ------------------------------------------------------------------ per step
     def load(self) -> bool:
-        """Condense the QP's current q, l, u and hand them to DAQP; False (nothing handed)
-        if they are beyond :data:`~quad_mpc.mpc.solver.OSQP_DATA_LIMIT` (the same limit as
-        OSQP, so that both backends fail on the same steps)."""
+        """Take the QP's current q, l, u; False (nothing taken) if they are beyond
+        :data:`~quad_mpc.mpc.solver.OSQP_DATA_LIMIT` (the same limit as OSQP, so that both
+        backends fail on the same steps)."""
         qp = self.qp
         if not qp.data_below(OSQP_DATA_LIMIT):
             return False
@@ -214,26 +231,13 @@ class DaqpSolver:
         data = self._data
         data[:n] = qp.l[:n]                                # Ad dx_0 + w
         data[n:] = qp.l[n:2 * n] if qp._N > 1 else 0.0     # w
-        f = self._t_q @ qp.q[:self._nxu]
-        f += self._k_rhs @ data
-        if not math.isfinite(f.sum()):
-            return False
+        self._t_x = self._r_data @ data                    # states with V = 0
         if self._n_soft:
             lim_lo, lim_hi = self._soft_lim_lo, self._soft_lim_hi
             for mine, rows in self._soft_lo:
                 lim_lo[mine] = qp.l[rows]
             for mine, rows in self._soft_hi:
                 lim_hi[mine] = qp.u[rows]
-            c = self._soft_c @ data
-            self._c = c
-            self._lo[self._soft_slice] = lim_lo - c
-            self._hi[self._soft_slice] = lim_hi - c
-        self._f = f
-        if self._cold:
-            self._daqp.update(f=f, bupper=self._hi, blower=self._lo, sense=self._sense)
-            self._cold = False
-        else:
-            self._daqp.update(f=f, bupper=self._hi, blower=self._lo)
         return True
 
     def warm_start_shifted(self, origin: np.ndarray) -> bool:
@@ -248,36 +252,76 @@ class DaqpSolver:
     def solve(self, origin: np.ndarray) -> QpSolution:
         """Solve the loaded QP; remember a good solution for the next step's status."""
         t0 = time.perf_counter()
-        v, _, flag, info = self._daqp.solve()
-        run_time = time.perf_counter() - t0
-        iterations = int(info["iterations"])
-        status = EXIT_STATUS.get(flag, f"DAQP exit flag {flag}")
-        if flag < 0 or v is None or not math.isfinite(v.sum()):
-            self._cold = True               # do not let a failed working set seed the next
-            return QpSolution(z=None, accurate=False, status=status, iterations=iterations,
-                              run_time=run_time)
-        z = self._primal(v)
-        self._z = z
-        xu = z[:self._nxu]
-        objective = float(0.5 * (xu @ (self._p_sym @ xu)) + self.qp.q @ z)
-        return QpSolution(z=z, accurate=True, status=status, iterations=iterations,
-                          run_time=run_time, objective=objective)
-
-    def _primal(self, v: np.ndarray) -> np.ndarray:
-        """z of the sparse QP for the moves v: states from the dynamics, slacks = the soft
-        rows' violations."""
         qp, nxv, nxu = self.qp, self._nxv, self._nxu
+        q_xu = qp.q[:nxu]
         z = np.empty(qp.nz)
-        np.matmul(self._g, v, out=z[:nxv])
-        z[:nxv] += self._r0 @ self._data[:self._n]
-        z[:nxv] += self._rw @ self._data[self._n:]
-        z[nxv:nxu] = v
+        v = z[nxv:nxu]
+        np.matmul(self._unc_q, q_xu, out=v)
+        v += self._unc_data @ self._data
+        iterations, flag = 0, 1
+        if not self._feasible(z):
+            f = self._t_q @ q_xu
+            f += self._k_rhs @ self._data
+            if not math.isfinite(f.sum()):
+                return self._failed("not solved: non-finite condensed cost", 0, t0)
+            if self._n_soft:
+                self._lo[self._soft_slice] = self._soft_lim_lo - self._t_x[self._state_rows]
+                self._hi[self._soft_slice] = self._soft_lim_hi - self._t_x[self._state_rows]
+            if self._cold:
+                self._daqp.update(f=f, bupper=self._hi, blower=self._lo, sense=self._sense)
+            else:
+                self._daqp.update(f=f, bupper=self._hi, blower=self._lo)
+            v_daqp, _, flag, info = self._daqp.solve()
+            iterations = int(info["iterations"])
+            status = EXIT_STATUS.get(flag, f"DAQP exit flag {flag}")
+            if flag < 0 or v_daqp is None or not math.isfinite(v_daqp.sum()):
+                return self._failed(status, iterations, t0)
+            self._cold = False
+            v[:] = v_daqp
+            self._states(z)
+        else:
+            self._cold = True     # this step's working set is the empty one
         if self._n_soft:
             x = z[:nxv][self._state_rows]
             s = z[nxu:]
             np.maximum(self._soft_lim_lo - x, x - self._soft_lim_hi, out=s)
             np.maximum(s, 0.0, out=s)
-        return z
+        self._z = z
+        # J = 1/2 z_xu^T P z_xu + q^T z with z_xu = T V + [t_x; 0], t_x = R data:
+        # 1/2 V^T H V + (K data)^T V + 1/2 data^T R^T P_xx R data + q^T z (no f needed).
+        data = self._data
+        objective = float(0.5 * (v @ (self._hessian @ v)) + (self._k_rhs @ data) @ v
+                          + 0.5 * (data @ self._cost_data @ data) + qp.q @ z)
+        return QpSolution(z=z, accurate=True, status=EXIT_STATUS[flag], iterations=iterations,
+                          run_time=time.perf_counter() - t0, objective=objective)
+
+    def _states(self, z: np.ndarray) -> None:
+        """z[:nxv] = the states for the moves in z (G V + t_x)."""
+        x = z[:self._nxv]
+        np.matmul(self._g, z[self._nxv:self._nxu], out=x)
+        x += self._t_x
+
+    def _feasible(self, z: np.ndarray) -> bool:
+        """Fill the states of z from its moves; True if z meets every constraint (box,
+        motor rows, soft rows: then it is the optimum, since no constraint is active)."""
+        v = z[self._nxv:self._nxu]
+        if not (np.all(v >= self._box_lo) and np.all(v <= self._box_hi)):
+            return False
+        if self._n_motor:
+            m = self._a_motor @ v
+            if not (np.all(m >= self._motor_lo) and np.all(m <= self._motor_hi)):
+                return False
+        self._states(z)
+        if self._n_soft:
+            x = z[:self._nxv][self._state_rows]
+            if not (np.all(x >= self._soft_lim_lo) and np.all(x <= self._soft_lim_hi)):
+                return False
+        return bool(math.isfinite(v.sum()))
+
+    def _failed(self, status: str, iterations: int, t0: float) -> QpSolution:
+        self._cold = True                   # do not let a failed working set seed the next
+        return QpSolution(z=None, accurate=False, status=status, iterations=iterations,
+                          run_time=time.perf_counter() - t0)
 
 
 __all__ = ["DAQP_INF", "DaqpSolver", "EXIT_STATUS", "MAX_DENSE_HORIZON", "SOFT_QUADRATIC"]

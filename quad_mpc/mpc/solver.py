@@ -3,6 +3,11 @@
 OSQP checks every update against its data limit and replaces the SIGINT handler during a
 solve; this wrapper turns both into an unsolved step instead of a stale "solved" result or a
 lost Ctrl-C.
+
+Per step it calls OSQP's extension object (``OSQP._solver``, osqp 1.x, pinned) directly: the
+Python wrapper's ``update`` allocates the clipped bounds and looks its constant up through
+importlib on every call, and its ``solve`` copies every info field into a namespace (together
+about 20 us of a 50 Hz step). The data handed over and the results are the same.
 """
 
 from __future__ import annotations
@@ -25,6 +30,9 @@ from quad_sim.errors import ConfigError
 #: "Problem data validation" and keeps the previous data, so that ``solve`` would report the
 #: previous step's solution as "solved". Such a step is handled as a failed solve instead.
 OSQP_DATA_LIMIT = 1e30
+_SOLVED_ACCURATE = int(osqp.SolverStatus.OSQP_SOLVED)
+_SOLVED = (_SOLVED_ACCURATE, int(osqp.SolverStatus.OSQP_SOLVED_INACCURATE))
+_NON_CVX = int(osqp.SolverStatus.OSQP_NON_CVX)
 
 
 @dataclass(eq=False, slots=True)   # made every step: slots (cheap), not frozen (slow)
@@ -77,6 +85,11 @@ class QpSolver:
                              **config.osqp_settings())
         except Exception as exc:  # osqp raises ValueError / OSQPException on bad data
             raise SolverError(f"OSQP setup failed: {exc}") from exc
+        self._ext = self._osqp._solver
+        # OSQP's infinity: what the wrapper's update clips the bounds to (into these buffers).
+        self._inf = float(osqp.constant("OSQP_INFTY"))
+        self._l = np.empty_like(qp.l)
+        self._u = np.empty_like(qp.u)
         self.reset()
 
     def reset(self) -> None:
@@ -127,7 +140,9 @@ class QpSolver:
         qp = self.qp
         if not qp.data_below(OSQP_DATA_LIMIT):
             return False
-        self._osqp.update(q=qp.q, l=qp.l, u=qp.u)
+        np.maximum(qp.l, -self._inf, out=self._l)
+        np.minimum(qp.u, self._inf, out=self._u)
+        self._ext.update_data_vec(q=qp.q, l=self._l, u=self._u)
         return True
 
     def warm_start_shifted(self, origin: np.ndarray) -> bool:
@@ -138,7 +153,7 @@ class QpSolver:
         if self._z is None:
             return False
         z_ws, y_ws = self.qp.shifted(self._z, self._y, origin[0:3] - self._origin)
-        self._osqp.warm_start(x=z_ws, y=y_ws)
+        self._ext.warm_start(z_ws, y_ws)
         return True
 
     def warm_start(self, z: np.ndarray) -> None:
@@ -147,8 +162,9 @@ class QpSolver:
 
     def solve(self, origin: np.ndarray) -> QpSolution:
         """Solve the loaded QP; remember a good solution (about ``origin``) for the next step."""
-        res = self._osqp.solve(raise_error=False)
-        info = res.info
+        ext = self._ext
+        ext.solve()
+        info = ext.info
         status_val = info.status_val
         if status_val == osqp.SolverStatus.OSQP_SIGINT:
             # OSQP replaced the SIGINT handler during the solve and swallowed the signal:
@@ -158,14 +174,16 @@ class QpSolver:
             # takes it in a dedicated waiting thread.
             os.kill(os.getpid(), signal.SIGINT)
         z = None
-        if status_val in (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE):
-            if (res.x is not None and math.isfinite(res.x.sum())
-                    and math.isfinite(res.y.sum())):
-                z = np.array(res.x)
-                self._z, self._y, self._origin = z, np.array(res.y), origin[0:3]
-        return QpSolution(z=z, accurate=status_val == osqp.SolverStatus.OSQP_SOLVED,
+        if status_val in _SOLVED:
+            sol = ext.solution
+            x, y = sol.x, sol.y                      # fresh copies, made by the extension
+            if x is not None and math.isfinite(x.sum()) and math.isfinite(y.sum()):
+                z = x
+                self._z, self._y, self._origin = x, y, origin[0:3]
+        objective = math.nan if status_val == _NON_CVX else float(info.obj_val)
+        return QpSolution(z=z, accurate=status_val == _SOLVED_ACCURATE,
                           status=str(info.status), iterations=int(info.iter),
-                          run_time=float(info.run_time), objective=float(info.obj_val))
+                          run_time=float(info.run_time), objective=objective)
 
 
 __all__ = ["OSQP_DATA_LIMIT", "QpSolution", "QpSolver"]

@@ -155,6 +155,11 @@ class SampledTrajectory(Trajectory):
         k_near = np.rint(kr)
         on_grid = (np.abs(t - (t0 + k_near * dt)) <= self.snap_tolerance) \
             & (k_near >= 0) & (k_near <= n - 1)
+        if on_grid.all():
+            # The usual case (an MPC preview on the reference's own grid): rows, as below.
+            k = k_near.astype(np.intp)
+            return pack(self._pos[k], self._vel[k], self._acc[k], self._yaw[k],
+                        self._yaw_rate[k])
         before = (t < t0) & ~on_grid
         after = (t > t0 + (n - 1) * dt) & ~on_grid
         between = ~(on_grid | before | after)

@@ -105,8 +105,8 @@ def test_fallback_ladder_shifted_plan_then_lqr_then_recovery():
     good = ctrl.update(0.0, x, ref)
     assert good.status == MpcStatus.OK and good.solver_status == "solved"
     ctrl.update_solver_settings(max_iter=1)
-    # A new reference needs a new working set: one iteration is not enough.
-    ref = Hold((-3.0, -2.0, -1.0))
+    # A far descent takes the thrust to zero: a new working set, more than one iteration.
+    ref = Hold((0.0, 0.0, 50.0))
     statuses = [ctrl.update(0.25 * k, x, ref).status for k in range(1, 6)]
     assert statuses == [MpcStatus.SHIFTED_PLAN] * 3 + [MpcStatus.FALLBACK_LQR] * 2
     ctrl.update_solver_settings(max_iter=4000)
@@ -121,6 +121,17 @@ def test_data_beyond_range_is_a_failed_solve(solver):
                       "input")
     assert res.status == MpcStatus.FALLBACK_LQR and "beyond" in res.solver_status
     assert np.all(np.isfinite(res.u))
+
+
+def test_unconstrained_step_skips_daqp_and_constrained_step_uses_it():
+    osqp_ctrl, daqp_ctrl = pair(FAST)
+    near, far = Hold((0.2, 0.1, -0.2)), Hold((0.0, 0.0, 50.0))
+    small = daqp_ctrl.update(0.0, np.zeros(12), near)
+    assert small.iterations == 0 and small.solver_status == "solved"
+    assert_same_step(osqp_ctrl.update(0.0, np.zeros(12), near), small)
+    big = daqp_ctrl.update(0.02, np.zeros(12), far)
+    assert big.iterations > 0 and big.u[0] == pytest.approx(LOWER[0], abs=1e-9)
+    assert_same_step(osqp_ctrl.update(0.02, np.zeros(12), far), big)
 
 
 def test_statuses_and_reset():
