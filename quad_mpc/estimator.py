@@ -26,7 +26,8 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 import scipy.linalg
 
-from quad_mpc.heading import HeadingFrame, check_measured, check_threshold, wrap_array
+from quad_mpc.heading import (HeadingFrame, check_measured, check_threshold, wrap_array,
+                              wrap_float)
 from quad_mpc.linearization import (DISTURBANCE_MODELS, LinearModel, disturbance_matrices,
                                     disturbance_size)
 from quad_sim.errors import ConfigError, ModelValidityError
@@ -252,6 +253,9 @@ class KalmanEstimator:
         self.gain.setflags(write=False)
         self.covariance.setflags(write=False)
         self._y_op = model.C_meas @ model.x_op
+        # Constants, read-only: a pipeline's snapshot then need not copy them.
+        for arr in (self._a, self._b, self._c, self._y_op):
+            arr.setflags(write=False)
         # Which measured output is the yaw: its innovation is wrapped to (-pi, pi].
         self._yaw_row = model.measured.index(PSI) if PSI in model.measured else None
         if config.yaw_frame_threshold > 0.0:
@@ -318,15 +322,20 @@ class KalmanEstimator:
         u = _check_vector("u", u, NU)
         y = _check_vector("y", y, self._ny)
         if self.config.yaw_frame_threshold > 0.0:
-            frame = self._frame.followed(self.x_hat[PSI] - self.model.x_op[PSI],
+            # x_hat's yaw alone, with x_hat's arithmetic (op + z, then + the frame's angle).
+            yaw = self.model.x_op[PSI] + self._z[PSI]
+            if not self._frame.identity:
+                yaw = yaw + self._frame.angle
+            frame = self._frame.followed(yaw - self.model.x_op[PSI],
                                          self.config.yaw_frame_threshold)
             if frame is not self._frame:
                 self._set(frame, self.x_hat, self.d_hat)
-            y = self._frame.measurement_in(y, self.model.measured)
+            if not self._frame.identity:    # (y itself is not written to below)
+                y = self._frame.measurement_in(y, self.model.measured)
         z_pred = self._a @ self._z + self._b @ (u - self.model.u_op)
         innovation = y - self._y_op - self._c @ z_pred
         if self._yaw_row is not None:
-            innovation[self._yaw_row] = wrap_array(innovation[self._yaw_row])
+            innovation[self._yaw_row] = wrap_float(innovation[self._yaw_row])
         z_new = z_pred + self.gain @ innovation
         if not math.isfinite(z_new.sum()):
             raise ModelValidityError("Kalman update produced a non-finite estimate; "

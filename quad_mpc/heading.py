@@ -39,6 +39,13 @@ def wrap_array(angle: np.ndarray | float) -> np.ndarray | float:
     return np.pi - np.mod(np.pi - angle, 2.0 * np.pi)
 
 
+def wrap_float(angle: float) -> float:
+    """:func:`wrap_array` of one angle on Python floats: the same numbers bit for bit
+    (Python's ``%`` and ``np.mod`` are both fmod with the divisor's sign), without numpy's
+    per-call overhead."""
+    return math.pi - (math.pi - float(angle)) % (2.0 * math.pi)
+
+
 @dataclass(frozen=True)
 class HeadingFrame:
     """Coordinates whose horizontal axes are turned by ``angle`` [rad] about the world z axis.

@@ -110,10 +110,10 @@ class ControlPipeline:
         except (TypeError, ValueError, OverflowError):
             raise ConfigError(f"measurement must be {len(self.measured)} numbers, got "
                               f"{type(y).__name__}") from None
-        if y.shape != (len(self.measured),) or not np.all(np.isfinite(y)):
+        if y.shape != (len(self.measured),) or not np.isfinite(y).all():
             raise ConfigError(f"measurement must be {len(self.measured)} finite values, got "
                               f"shape {y.shape}")
-        if np.any(np.abs(y) > MEASUREMENT_LIMIT):
+        if (np.abs(y) > MEASUREMENT_LIMIT).any():
             # Finite but absurd (e.g. 1e308): refuse before the estimator takes it, or the
             # estimate would overflow and disable the controller for good.
             raise ConfigError(f"measurement has absurd values (|y| > {MEASUREMENT_LIMIT:g}): "
@@ -138,7 +138,8 @@ class ControlPipeline:
 
     def _snapshot(self):
         est = self.estimator
-        state = {k: (v.copy() if isinstance(v, np.ndarray) else v)
+        # Read-only arrays (the filter's constant matrices) cannot change: not copied.
+        state = {k: (v.copy() if isinstance(v, np.ndarray) and v.flags.writeable else v)
                  for k, v in vars(est).items()}
         return self.initialized, self.u_prev.copy(), state
 

@@ -186,7 +186,8 @@ class MpcController:
                     solution: QpSolution, const: float, no_reference: bool) -> MpcResult:
         """The solved plan's first input; the plan is kept for the fallback."""
         states, inputs = self._qp.plan(solution.z, dx0, origin)
-        states = self._frame.states_out(states)   # the plan is kept in world coordinates
+        if not self._frame.identity:               # the plan is kept in world coordinates
+            states = self._frame.states_out(states)
         states[0] = x_world
         if no_reference:
             status = MpcStatus.NO_REFERENCE

@@ -305,16 +305,16 @@ class DaqpSolver:
         """Fill the states of z from its moves; True if z meets every constraint (box,
         motor rows, soft rows: then it is the optimum, since no constraint is active)."""
         v = z[self._nxv:self._nxu]
-        if not (np.all(v >= self._box_lo) and np.all(v <= self._box_hi)):
+        if not ((v >= self._box_lo).all() and (v <= self._box_hi).all()):
             return False
         if self._n_motor:
             m = self._a_motor @ v
-            if not (np.all(m >= self._motor_lo) and np.all(m <= self._motor_hi)):
+            if not ((m >= self._motor_lo).all() and (m <= self._motor_hi).all()):
                 return False
         self._states(z)
         if self._n_soft:
             x = z[:self._nxv][self._state_rows]
-            if not (np.all(x >= self._soft_lim_lo) and np.all(x <= self._soft_lim_hi)):
+            if not ((x >= self._soft_lim_lo).all() and (x <= self._soft_lim_hi).all()):
                 return False
         return bool(math.isfinite(v.sum()))
 

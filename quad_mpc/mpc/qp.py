@@ -113,6 +113,11 @@ class MpcQp:
         self.q = np.zeros(self.nz)
         self.q[nxv + nuv:] = config.soft_penalty
         self._shift_z, self._shift_y = self._shift_maps(n_motor, n_soft_blocks)
+        # Views and factors set_step uses every step (the same numbers as computed in place).
+        self._qx = self.q[:nxv].reshape(N, n)
+        self._qu = self.q[nxv:nxv + nuv].reshape(M, NU)
+        self._rhs = self.l[:nxv].reshape(N, n)
+        self._2wv2, self._m2wu2, self._2wdu2 = 2.0 * self._wv2, -2.0 * self._wu2, 2.0 * self._wdu2
 
     def _hessian(self) -> sp.csc_matrix:
         """Upper triangle of OSQP's P: J = z^T H z + g^T z + c  ->  P = 2 H, q = g."""
@@ -257,19 +262,17 @@ class MpcQp:
         """
         n, N, M, nxv, nuv = self._n, self._N, self._M, self._nxv, self._nuv
         # ---- linear cost: J = z^T H z + q^T z + const
-        q = self.q
-        qx = q[:nxv].reshape(N, n)
+        qx, qu = self._qx, self._qu
         qx[:] = 0.0
         if self._xyz_psi:
             np.multiply(r_dev[:, 0:3], self._m2wy2[0:3], out=qx[:, 0:3])
             np.multiply(r_dev[:, 3], self._m2wy2[3], out=qx[:, PSI])
         else:
             qx[:, self._tracked_idx] = self._m2wy2 * r_dev
-        qu = q[nxv:nxv + nuv].reshape(M, NU)
         const = float(np.einsum("ij,j,ij->", r_dev, self._wy2, r_dev)
                       + self._wdu2 @ (du_prev * du_prev))
         if self._use_wv:
-            qx[:, 3:6] -= 2.0 * self._wv2 * vel
+            qx[:, 3:6] -= self._2wv2 * vel
             const += float(np.einsum("ij,j,ij->", vel, self._wv2, vel))
         if self._use_wu:
             u_ref = np.empty((N, NU))
@@ -277,11 +280,11 @@ class MpcQp:
             u_ref[:, 0] += targets.ff[:, 2]
             # Moves used by several steps collect those steps' centres (identity when M == N).
             summed = u_ref if M == N else self._block_sum @ u_ref
-            np.multiply(summed, -2.0 * self._wu2, out=qu)
+            np.multiply(summed, self._m2wu2, out=qu)
             const += float(np.einsum("ij,j,ij->", u_ref, self._wu2, u_ref))
         else:
             qu[:] = 0.0
-        qu[0] -= 2.0 * self._wdu2 * du_prev
+        qu[0] -= self._2wdu2 * du_prev
         if self.config.terminal_cost:
             xi_end = targets.xi_end
             g = -2.0 * (self._p_term @ xi_end)
@@ -291,7 +294,7 @@ class MpcQp:
 
         # ---- dynamics right-hand side (l = u): Ad x_0 + w, then w
         l, u = self.l, self.u
-        rhs = l[:nxv].reshape(N, n)
+        rhs = self._rhs
         rhs[:] = w
         rhs[0] += self.model.Ad @ dx0
         u[:nxv] = l[:nxv]
@@ -343,6 +346,8 @@ class MpcQp:
         states[1:] = z[:nxv].reshape(N, n)
         states += origin
         v = z[nxv:nxv + nuv].reshape(self._M, NU)
+        if self._M == N:              # every step has its own move: no blocking to expand
+            return states, v + self.model.u_op
         return states, v[self.block] + self.model.u_op
 
     def max_slack(self, z: np.ndarray) -> float:

@@ -51,7 +51,8 @@ def govern_yaw(yaw: np.ndarray, yaw_now: float, yaw_max: float) -> np.ndarray:
     to +-``yaw_max`` [rad] (0 = no clip), shape (N,)."""
     err = wrap_array(yaw - yaw_now)
     if yaw_max:
-        np.clip(err, -yaw_max, yaw_max, out=err)
+        # np.clip's values, without its Python-level dispatch.
+        np.minimum(np.maximum(err, -yaw_max, out=err), yaw_max, out=err)
     return err
 
 

@@ -153,13 +153,14 @@ class SampledTrajectory(Trajectory):
         n, dt, t0 = self._pos.shape[0], self._dt, self._t0
         kr = (t - t0) / dt
         k_near = np.rint(kr)
-        on_grid = (np.abs(t - (t0 + k_near * dt)) <= self.snap_tolerance) \
-            & (k_near >= 0) & (k_near <= n - 1)
-        if on_grid.all():
-            # The usual case (an MPC preview on the reference's own grid): rows, as below.
+        near = np.abs(t - (t0 + k_near * dt)) <= self.snap_tolerance
+        if t.size and near.all() and k_near.min() >= 0 and k_near.max() <= n - 1:
+            # The usual case (an MPC preview on the reference's own grid): every time is
+            # on_grid below, so the samples are rows.
             k = k_near.astype(np.intp)
             return pack(self._pos[k], self._vel[k], self._acc[k], self._yaw[k],
                         self._yaw_rate[k])
+        on_grid = near & (k_near >= 0) & (k_near <= n - 1)
         before = (t < t0) & ~on_grid
         after = (t > t0 + (n - 1) * dt) & ~on_grid
         between = ~(on_grid | before | after)

@@ -74,7 +74,7 @@ def times_array(times: Any) -> np.ndarray:
         raise ConfigError(f"times must be a 1-D array of numbers, got {times!r}") from None
     if t.ndim != 1:
         raise ConfigError(f"times must be 1-D (n,), got shape {t.shape}")
-    if not np.all(np.isfinite(t)):
+    if not np.isfinite(t).all():
         raise ConfigError("times must be finite (found NaN or inf)")
     return t
 
