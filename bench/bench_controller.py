@@ -1,11 +1,14 @@
-"""Benchmark: one controller step (Kalman update + QP update + OSQP solve + extraction).
+"""Benchmark: one controller step (Kalman update + QP update + solve + extraction).
 
 For each configuration the closed loop (nonlinear plant, paper's constant input disturbance)
-runs a scenario; every step's ``estimator.update`` + ``controller.update`` time is measured
-with ``time.perf_counter`` (wall) and ``time.thread_time`` (CPU; it excludes the time the thread
-was preempted, so it shows how much of a wall-time tail is other load). At the same states the
-same MPC formulated with CVXPY (parameters, OSQP backend, same tolerances, warm start) is solved
-as the baseline, and the difference between the two first moves is reported.
+runs a scenario, driven by the OSQP backend (``mpc.solver: osqp``); at every state the DAQP
+backend (``mpc.solver: daqp``) and the same MPC formulated with CVXPY (parameters, OSQP
+through CVXPY, same tolerances, warm start) solve the same step from the same applied input.
+Each step's ``estimator.update`` + ``controller.update`` time is measured with
+``time.perf_counter`` (wall) and ``time.thread_time`` (CPU; it excludes the time the thread
+was preempted, so it shows how much of a wall-time tail is other load), and printed beside
+the targets (p50 <= 0.10 ms, p99 <= 0.25 ms, >= 20x faster than CVXPY at p50), with the
+largest difference of each first move from OSQP's.
 
 With ``--tracking`` it instead prints the closed-loop figures quoted in docs/controller.md
 (normalized RMSE on the paper's trajectories, step response, offset-free check, soft limits,
@@ -13,10 +16,16 @@ large steps); ``--design`` prints the measurements behind the tuning choices.
 
 Run from the repository root::
 
-    /tmp/v0/bin/python bench/bench_controller.py            # timing, all cases, with CVXPY
-    /tmp/v0/bin/python bench/bench_controller.py --no-cvxpy --scenario step
-    /tmp/v0/bin/python bench/bench_controller.py --tracking # closed-loop quality figures
-    /tmp/v0/bin/python bench/bench_controller.py --design   # why the weights/settings
+    scripts/run.sh python bench/bench_controller.py          # timing, all cases
+    scripts/run.sh python bench/bench_controller.py --quick --scenario circle
+    scripts/run.sh python bench/bench_controller.py --tracking  # closed-loop quality figures
+    scripts/run.sh python bench/bench_controller.py --design    # why the weights/settings
+
+CVXPY (requirements-bench.txt) is optional: without it that column is skipped with a note. To
+measure it without touching the project's environment::
+
+    .venv/bin/python -m pip install --target /tmp/cvx --no-deps cvxpy==1.9.3 clarabel scs qdldl
+    PYTHONPATH=/tmp/cvx scripts/run.sh python bench/bench_controller.py --quick
 
 Numbers depend on the machine and its load; docs/controller.md lists what was measured.
 """
@@ -25,8 +34,10 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import importlib.metadata
 import importlib.util
 import math
+import os
 import sys
 import time
 import warnings
@@ -222,66 +233,104 @@ def have_cvxpy() -> bool:
     return True
 
 
+#: Targets of issue "Speed" for the controller step (printed beside each figure).
+TARGET_P50_MS, TARGET_P99_MS, TARGET_VS_CVXPY = 0.10, 0.25, 20.0
+
+
+def _mark(ok: bool) -> str:
+    return "met" if ok else "NOT met"
+
+
 def run_case(label, mpc_cfg, est_cfg, scenario, duration, with_cvxpy):
+    """Closed loop driven by the OSQP backend; at every state the DAQP backend (and CVXPY)
+    solve the same step from the same applied input, timed the same way.
+
+    The reference is the discretized trajectory, as the ROS graph sends it and the in-process
+    loop uses it. Returns {backend: p50 [ms]}.
+    """
     model = hover_model(PARAMS, mpc_cfg.Ts)
     est = KalmanEstimator(model, est_cfg)
-    ctrl = MpcController(model, mpc_cfg, PARAMS)
+    ctrls = {name: MpcController(model, dataclasses.replace(mpc_cfg, solver=name), PARAMS)
+             for name in ("osqp", "daqp")}
+    for c in ctrls.values():
+        c.set_deterministic(True)       # timing, not time limits, is what is measured
     base = CvxpyMpc(model, mpc_cfg, PARAMS) if with_cvxpy else None
     plant = Plant(PARAMS, dt_internal=min(1e-3, mpc_cfg.Ts / 10),
                   input_disturbances=[{"kind": "constant", "value": [0.1, 0.1, 0.1, 0.1]}])
     sensor = Sensor()
+    span = duration + (mpc_cfg.N + 2) * mpc_cfg.Ts
     if scenario == "circle":
-        ref = Circle()
+        ref = Circle().discretize(mpc_cfg.Ts, duration=span)
         x = np.array([0.0, 1.0, -4.0] + [0.0] * 9)
     else:
-        ref = Setpoint(position=(3.0, 2.0, -5.0))
+        ref = Setpoint(position=(3.0, 2.0, -5.0)).discretize(mpc_cfg.Ts, duration=span)
         x = np.zeros(12)
     est.reset(x)
     u_prev = model.u_op.copy()
     steps = int(round(duration / mpc_cfg.Ts))
-    wall, cpu, osqp_time, iters, base_wall, base_solver, du = [], [], [], [], [], [], []
-    not_ok = 0
+    names = list(ctrls) + (["cvxpy"] if base is not None else [])
+    wall = {k: [] for k in names}
+    cpu = {k: [] for k in names}
+    solver_time = {k: [] for k in names}
+    iters = {k: [] for k in ctrls}
+    du = {k: [] for k in names if k != "osqp"}
+    not_ok = {k: 0 for k in ctrls}
     for k in range(steps):
         t = k * mpc_cfg.Ts
         y = sensor.measure(x, t)
-        c0 = time.thread_time()
-        t0 = time.perf_counter()
+        c0, t0 = time.thread_time(), time.perf_counter()
         x_hat = est.update(u_prev, y)
-        res = ctrl.update(t, x_hat, ref, est.d_hat, est.disturbance_model)
-        wall.append(time.perf_counter() - t0)
-        cpu.append(time.thread_time() - c0)
-        osqp_time.append(res.solve_time)
-        iters.append(res.iterations)
-        not_ok += res.status not in (MpcStatus.OK, MpcStatus.INACCURATE)
+        est_wall, est_cpu = time.perf_counter() - t0, time.thread_time() - c0
+        results = {}
+        for name, ctrl in ctrls.items():
+            ctrl._u_prev = np.array(u_prev)   # both continue from the input actually applied
+            c0, t0 = time.thread_time(), time.perf_counter()
+            res = ctrl.update(t, x_hat, ref, est.d_hat, est.disturbance_model)
+            wall[name].append(time.perf_counter() - t0 + est_wall)
+            cpu[name].append(time.thread_time() - c0 + est_cpu)
+            solver_time[name].append(res.solve_time)
+            iters[name].append(res.iterations)
+            not_ok[name] += res.status not in (MpcStatus.OK, MpcStatus.INACCURATE)
+            results[name] = res
+        u = results["osqp"].u
+        du["daqp"].append(np.abs(results["daqp"].u - u).max())
         if base is not None:
+            base.u_prev = u_prev
             t1 = time.perf_counter()
             u_base = base.update(t, x_hat, ref, est.d_hat, est.disturbance_model)
-            base_wall.append(time.perf_counter() - t1)
-            base_solver.append(base.solver_time)
-            du.append(np.abs(u_base - res.u).max())
-            base.u_prev = res.u          # both continue from the input actually applied
-        u_prev = res.u
-        x = plant.step(x, res.u, mpc_cfg.Ts)
+            wall["cvxpy"].append(time.perf_counter() - t1 + est_wall)
+            cpu["cvxpy"].append(math.nan)
+            solver_time["cvxpy"].append(base.solver_time)
+            du["cvxpy"].append(np.abs(u_base - u).max())
+        u_prev = u
+        x = plant.step(x, u, mpc_cfg.Ts)
     skip = 2                              # first solves include one-off work (factorisation)
-    wall, cpu, osqp_time, iters = (np.array(a[skip:]) for a in (wall, cpu, osqp_time, iters))
-
-    def q(a):
-        return np.percentile(a, 50) * 1e3, np.percentile(a, 99) * 1e3, a.max() * 1e3
-
-    p50, p99, mx = q(wall)
-    line = (f"{label:<22} {steps:>5} steps | step p50 {p50:6.3f}  p99 {p99:6.3f}  max {mx:6.2f} ms"
-            f" (CPU p99 {np.percentile(cpu, 99) * 1e3:6.3f})"
-            f" | OSQP p50 {np.percentile(osqp_time, 50) * 1e3:6.3f} ms | iter p50 "
-            f"{np.percentile(iters, 50):4.0f} p99 {np.percentile(iters, 99):5.0f} max "
-            f"{iters.max():5.0f} | fallbacks {not_ok}")
+    p50 = {}
+    print(f"{label} ({steps} steps; step = estimator.update + controller.update, wall)")
+    print(f"  {'backend':<7} {'p50 [ms]':>9} {'':7} {'p99 [ms]':>9} {'':7} {'max':>6}  "
+          f"{'CPU p99':>7}  {'solver p50':>10}  {'iter p50/max':>12}  {'fallbacks':>9}  "
+          f"{'max |du| vs OSQP':>16}")
+    for name in names:
+        w = np.array(wall[name][skip:]) * 1e3
+        p50[name] = float(np.percentile(w, 50))
+        p99 = float(np.percentile(w, 99))
+        c99 = float(np.nanpercentile(np.array(cpu[name][skip:]) * 1e3, 99)) \
+            if name != "cvxpy" else math.nan
+        it = (f"{np.percentile(iters[name][skip:], 50):4.0f}/{max(iters[name][skip:]):<5d}"
+              if name in iters else "")
+        fb = f"{not_ok[name]:9d}" if name in not_ok else f"{base.failures:9d}"
+        dmax = f"{max(du[name][skip:]):16.1e}" if name in du else f"{'':16}"
+        print(f"  {name:<7} {p50[name]:9.3f} {_mark(p50[name] <= TARGET_P50_MS):7} "
+              f"{p99:9.3f} {_mark(p99 <= TARGET_P99_MS):7} {w.max():6.2f}  {c99:7.3f}  "
+              f"{np.percentile(solver_time[name][skip:], 50) * 1e3:10.3f}  {it:>12}  {fb}  "
+              f"{dmax}")
     if base is not None:
-        bw = np.array(base_wall[skip:])
-        b50, b99, bmx = q(bw)
-        line += (f"\n{'':<22} {'CVXPY':>11} | step p50 {b50:6.3f}  p99 {b99:6.3f}  max {bmx:6.2f}"
-                 f" ms {'':19}| OSQP p50 {np.percentile(base_solver[skip:], 50) * 1e3:6.3f} ms | "
-                 f"speed-up p50 {b50 / p50:4.1f}x p99 {b99 / p99:4.1f}x | max |du| "
-                 f"{max(du[skip:]):.1e} | failed {base.failures}")
-    print(line, flush=True)
+        for name in ctrls:
+            ratio = p50["cvxpy"] / p50[name]
+            print(f"  {name} vs CVXPY at p50: {ratio:5.1f}x faster (target >= "
+                  f"{TARGET_VS_CVXPY:.0f}x: {_mark(ratio >= TARGET_VS_CVXPY)})")
+    print(f"  targets: p50 <= {TARGET_P50_MS} ms, p99 <= {TARGET_P99_MS} ms", flush=True)
+    return p50
 
 
 def closed_loop(mpc_cfg, est_cfg, ref, duration, x0, disturbance=True):
@@ -497,6 +546,8 @@ def main(argv=None) -> None:
     parser.add_argument("--no-cvxpy", action="store_true", help="skip the CVXPY baseline")
     parser.add_argument("--steps", type=int, default=1000,
                         help="timed steps per case (default 1000)")
+    parser.add_argument("--quick", action="store_true",
+                        help="only the fast configuration N = M = 30 (the targets' case)")
     parser.add_argument("--tracking", action="store_true",
                         help="print the closed-loop quality figures instead of timings")
     parser.add_argument("--design", action="store_true",
@@ -510,16 +561,21 @@ def main(argv=None) -> None:
         return
     paper, paper_est = load("paper")
     fast, fast_est = load("fast")
-    cases = [("paper Ts.25 N30 M2", paper, paper_est),
-             ("fast  Ts.02 N30 M30", fast, fast_est),
+    cases = [("fast  Ts.02 N30 M30", fast, fast_est),
+             ("paper Ts.25 N30 M2", paper, paper_est),
              ("fast  Ts.02 N50 M50", dataclasses.replace(fast, N=50, M=50), fast_est)]
+    if args.quick:
+        cases = cases[:1]
     import osqp
     import platform
     print(f"python {platform.python_version()}, numpy {np.__version__}, osqp {osqp.__version__}"
-          f", {platform.processor() or platform.machine()}")
+          f", daqp {importlib.metadata.version('daqp')}, {platform.processor() or platform.machine()}"
+          f", load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
     with_cvxpy = not args.no_cvxpy and have_cvxpy()
     if not args.no_cvxpy and not with_cvxpy:
-        print("cvxpy is not installed: the CVXPY baseline is skipped (pip install cvxpy)")
+        print("cvxpy is not importable: the CVXPY column (and the >= 20x target) is skipped; "
+              "requirements-bench.txt pins it (e.g. pip install --target DIR cvxpy, then "
+              "PYTHONPATH=DIR; see this script's docstring)")
     scenarios = ("circle", "step") if args.scenario == "both" else (args.scenario,)
     for scenario in scenarios:
         print(f"--- scenario: {scenario} (paper's input disturbance [0.1]*4, Kalman 'input')")
