@@ -17,8 +17,8 @@ test-core:       ## only the ROS-free core tests
 build:
 	scripts/bootstrap.sh
 
-bench:           ## speed figures (printed, not asserted); installs the CVXPY baseline first
-	scripts/run.sh sh -c 'pip install -q -r requirements-bench.txt && for b in bench/bench_*.py; do python "$$b" || exit 1; done'
+bench:           ## speed figures beside their targets (printed, not asserted; bench/bench_all.py)
+	scripts/run.sh python bench/bench_all.py
 
 clean:
 	rm -rf build install log

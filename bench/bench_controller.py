@@ -241,23 +241,13 @@ def _mark(ok: bool) -> str:
     return "met" if ok else "NOT met"
 
 
-def run_case(label, mpc_cfg, est_cfg, scenario, duration, with_cvxpy):
-    """Closed loop driven by the OSQP backend; at every state the DAQP backend (and CVXPY)
-    solve the same step from the same applied input, timed the same way.
-
-    The reference is the discretized trajectory, as the ROS graph sends it and the in-process
-    loop uses it. Returns {backend: p50 [ms]}.
-    """
+def _setup(mpc_cfg, est_cfg, scenario, duration):
+    """Model, estimator, plant, sensor, reference (discretized, as the ROS graph sends it and
+    the in-process loop uses it), initial state and step count of a timing case."""
     model = hover_model(PARAMS, mpc_cfg.Ts)
     est = KalmanEstimator(model, est_cfg)
-    ctrls = {name: MpcController(model, dataclasses.replace(mpc_cfg, solver=name), PARAMS)
-             for name in ("osqp", "daqp")}
-    for c in ctrls.values():
-        c.set_deterministic(True)       # timing, not time limits, is what is measured
-    base = CvxpyMpc(model, mpc_cfg, PARAMS) if with_cvxpy else None
     plant = Plant(PARAMS, dt_internal=min(1e-3, mpc_cfg.Ts / 10),
                   input_disturbances=[{"kind": "constant", "value": [0.1, 0.1, 0.1, 0.1]}])
-    sensor = Sensor()
     span = duration + (mpc_cfg.N + 2) * mpc_cfg.Ts
     if scenario == "circle":
         ref = Circle().discretize(mpc_cfg.Ts, duration=span)
@@ -266,70 +256,109 @@ def run_case(label, mpc_cfg, est_cfg, scenario, duration, with_cvxpy):
         ref = Setpoint(position=(3.0, 2.0, -5.0)).discretize(mpc_cfg.Ts, duration=span)
         x = np.zeros(12)
     est.reset(x)
-    u_prev = model.u_op.copy()
-    steps = int(round(duration / mpc_cfg.Ts))
-    names = list(ctrls) + (["cvxpy"] if base is not None else [])
-    wall = {k: [] for k in names}
-    cpu = {k: [] for k in names}
-    solver_time = {k: [] for k in names}
-    iters = {k: [] for k in ctrls}
-    du = {k: [] for k in names if k != "osqp"}
-    not_ok = {k: 0 for k in ctrls}
+    return model, est, plant, Sensor(), ref, x, int(round(duration / mpc_cfg.Ts))
+
+
+def _controllers(model, mpc_cfg):
+    ctrls = {name: MpcController(model, dataclasses.replace(mpc_cfg, solver=name), PARAMS)
+             for name in ("osqp", "daqp")}
+    for c in ctrls.values():
+        c.set_deterministic(True)       # timing, not time limits, is what is measured
+    return ctrls
+
+
+def _timed_loop(name, mpc_cfg, est_cfg, scenario, duration):
+    """One backend alone in its closed loop: per step wall and CPU time of
+    estimator.update + update, the solver's own time, iterations and non-OK steps."""
+    model, est, plant, sensor, ref, x, steps = _setup(mpc_cfg, est_cfg, scenario, duration)
+    if name == "cvxpy":
+        ctrl = CvxpyMpc(model, mpc_cfg, PARAMS)
+    else:
+        ctrl = _controllers(model, mpc_cfg)[name]
+    u = model.u_op.copy()
+    out = {"wall": [], "cpu": [], "solver": [], "iters": [], "not_ok": 0}
     for k in range(steps):
         t = k * mpc_cfg.Ts
         y = sensor.measure(x, t)
         c0, t0 = time.thread_time(), time.perf_counter()
-        x_hat = est.update(u_prev, y)
-        est_wall, est_cpu = time.perf_counter() - t0, time.thread_time() - c0
-        results = {}
-        for name, ctrl in ctrls.items():
-            ctrl._u_prev = np.array(u_prev)   # both continue from the input actually applied
-            c0, t0 = time.thread_time(), time.perf_counter()
-            res = ctrl.update(t, x_hat, ref, est.d_hat, est.disturbance_model)
-            wall[name].append(time.perf_counter() - t0 + est_wall)
-            cpu[name].append(time.thread_time() - c0 + est_cpu)
-            solver_time[name].append(res.solve_time)
-            iters[name].append(res.iterations)
-            not_ok[name] += res.status not in (MpcStatus.OK, MpcStatus.INACCURATE)
-            results[name] = res
-        u = results["osqp"].u
-        du["daqp"].append(np.abs(results["daqp"].u - u).max())
-        if base is not None:
-            base.u_prev = u_prev
-            t1 = time.perf_counter()
-            u_base = base.update(t, x_hat, ref, est.d_hat, est.disturbance_model)
-            wall["cvxpy"].append(time.perf_counter() - t1 + est_wall)
-            cpu["cvxpy"].append(math.nan)
-            solver_time["cvxpy"].append(base.solver_time)
-            du["cvxpy"].append(np.abs(u_base - u).max())
-        u_prev = u
+        x_hat = est.update(u, y)
+        res = ctrl.update(t, x_hat, ref, est.d_hat, est.disturbance_model)
+        out["wall"].append(time.perf_counter() - t0)
+        out["cpu"].append(time.thread_time() - c0)
+        if name == "cvxpy":
+            u = res
+            out["solver"].append(ctrl.solver_time)
+        else:
+            u = res.u
+            out["solver"].append(res.solve_time)
+            out["iters"].append(res.iterations)
+            out["not_ok"] += res.status not in (MpcStatus.OK, MpcStatus.INACCURATE)
         x = plant.step(x, u, mpc_cfg.Ts)
+    if name == "cvxpy":
+        out["not_ok"] = ctrl.failures
+    return out
+
+
+def _first_moves(mpc_cfg, est_cfg, scenario, duration, with_cvxpy):
+    """Largest difference of each first move from OSQP's, at the states of a closed loop
+    driven by OSQP (every backend continues from the input actually applied)."""
+    model, est, plant, sensor, ref, x, steps = _setup(mpc_cfg, est_cfg, scenario, duration)
+    ctrls = _controllers(model, mpc_cfg)
+    base = CvxpyMpc(model, mpc_cfg, PARAMS) if with_cvxpy else None
+    u = model.u_op.copy()
+    du = {"daqp": 0.0, "cvxpy": 0.0}
+    for k in range(steps):
+        t = k * mpc_cfg.Ts
+        x_hat = est.update(u, sensor.measure(x, t))
+        moves = {}
+        for name, ctrl in ctrls.items():
+            ctrl._u_prev = np.array(u)
+            moves[name] = ctrl.update(t, x_hat, ref, est.d_hat, est.disturbance_model).u
+        if base is not None:
+            base.u_prev = u
+            moves["cvxpy"] = base.update(t, x_hat, ref, est.d_hat, est.disturbance_model)
+        u = moves["osqp"]
+        for name in moves:
+            if name != "osqp" and k >= 2:
+                du[name] = max(du[name], float(np.abs(moves[name] - u).max()))
+        x = plant.step(x, u, mpc_cfg.Ts)
+    return du
+
+
+def run_case(label, mpc_cfg, est_cfg, scenario, duration, with_cvxpy):
+    """Time each backend (and CVXPY) alone in its own closed loop, then compare first moves
+    at the same states. Returns {backend: p50 [ms]}."""
+    names = ["osqp", "daqp"] + (["cvxpy"] if with_cvxpy else [])
+    timed = {name: _timed_loop(name, mpc_cfg, est_cfg, scenario, duration) for name in names}
+    du = _first_moves(mpc_cfg, est_cfg, scenario, duration, with_cvxpy)
     skip = 2                              # first solves include one-off work (factorisation)
     p50 = {}
-    print(f"{label} ({steps} steps; step = estimator.update + controller.update, wall)")
+    steps = len(timed["osqp"]["wall"])
+    print(f"{label} ({steps} steps; step = estimator.update + controller.update, wall; "
+          "each backend alone in its own loop)")
     print(f"  {'backend':<7} {'p50 [ms]':>9} {'':7} {'p99 [ms]':>9} {'':7} {'max':>6}  "
           f"{'CPU p99':>7}  {'solver p50':>10}  {'iter p50/max':>12}  {'fallbacks':>9}  "
           f"{'max |du| vs OSQP':>16}")
     for name in names:
-        w = np.array(wall[name][skip:]) * 1e3
+        r = timed[name]
+        w = np.array(r["wall"][skip:]) * 1e3
         p50[name] = float(np.percentile(w, 50))
         p99 = float(np.percentile(w, 99))
-        c99 = float(np.nanpercentile(np.array(cpu[name][skip:]) * 1e3, 99)) \
-            if name != "cvxpy" else math.nan
-        it = (f"{np.percentile(iters[name][skip:], 50):4.0f}/{max(iters[name][skip:]):<5d}"
-              if name in iters else "")
-        fb = f"{not_ok[name]:9d}" if name in not_ok else f"{base.failures:9d}"
-        dmax = f"{max(du[name][skip:]):16.1e}" if name in du else f"{'':16}"
+        c99 = float(np.percentile(np.array(r["cpu"][skip:]) * 1e3, 99))
+        it = (f"{np.percentile(r['iters'][skip:], 50):4.0f}/{max(r['iters'][skip:]):<5d}"
+              if r["iters"] else "")
+        dmax = f"{du[name]:16.1e}" if name in du else f"{'':16}"
         print(f"  {name:<7} {p50[name]:9.3f} {_mark(p50[name] <= TARGET_P50_MS):7} "
               f"{p99:9.3f} {_mark(p99 <= TARGET_P99_MS):7} {w.max():6.2f}  {c99:7.3f}  "
-              f"{np.percentile(solver_time[name][skip:], 50) * 1e3:10.3f}  {it:>12}  {fb}  "
-              f"{dmax}")
-    if base is not None:
-        for name in ctrls:
+              f"{np.percentile(r['solver'][skip:], 50) * 1e3:10.3f}  {it:>12}  "
+              f"{r['not_ok']:9d}  {dmax}")
+    if with_cvxpy:
+        for name in ("osqp", "daqp"):
             ratio = p50["cvxpy"] / p50[name]
             print(f"  {name} vs CVXPY at p50: {ratio:5.1f}x faster (target >= "
                   f"{TARGET_VS_CVXPY:.0f}x: {_mark(ratio >= TARGET_VS_CVXPY)})")
-    print(f"  targets: p50 <= {TARGET_P50_MS} ms, p99 <= {TARGET_P99_MS} ms", flush=True)
+    print(f"  targets: p50 <= {TARGET_P50_MS} ms, p99 <= {TARGET_P99_MS} ms; DAQP's solver "
+          "time includes its unconstrained check (0 iterations: DAQP not called)", flush=True)
     return p50
 
 
