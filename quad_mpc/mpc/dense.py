@@ -78,7 +78,7 @@ class DaqpSolver:
     """
 
     def __init__(self, qp: MpcQp, config: MpcConfig) -> None:
-        n, N, M = qp._n, qp._N, qp._M
+        n, N = qp._n, qp._N
         if N > MAX_DENSE_HORIZON:
             raise ConfigError(f"mpc.solver 'daqp' condenses the QP densely and takes N <= "
                               f"{MAX_DENSE_HORIZON}, got N = {N}; use 'osqp' for longer "
@@ -112,10 +112,9 @@ class DaqpSolver:
         h_inv = np.linalg.inv(self._hessian)
         self._unc_q = np.ascontiguousarray(-h_inv @ self._t_q)
         self._unc_data = np.ascontiguousarray(-h_inv @ self._k_rhs)
-        # Cost of z: 1/2 V^T H V + f^T V + 1/2 t_x^T P_xx t_x + q_x^T t_x + q_s^T s.
+        # The cost's term in t_x alone: 1/2 t_x^T P_xx t_x = 1/2 data^T (R^T P_xx R) data.
         p_xx = p[:nxv, :nxv]
         self._cost_data = self._r_data.T @ p_xx @ self._r_data
-        p_full = qp.P[:self._nxu, :self._nxu]
         # ---- constraints: the box on V is DAQP's simple bounds, then motor rows, soft rows
         box = slice(nxv, nxv + nuv)
         rows_a, lo, hi, sense = [], [qp.l[box]], [qp.u[box]], [np.zeros(nuv, dtype=np.intc)]
@@ -268,9 +267,13 @@ class DaqpSolver:
                 self._lo[self._soft_slice] = self._soft_lim_lo - self._t_x[self._state_rows]
                 self._hi[self._soft_slice] = self._soft_lim_hi - self._t_x[self._state_rows]
             if self._cold:
-                self._daqp.update(f=f, bupper=self._hi, blower=self._lo, sense=self._sense)
+                flag = self._daqp.update(f=f, bupper=self._hi, blower=self._lo,
+                                         sense=self._sense)
             else:
-                self._daqp.update(f=f, bupper=self._hi, blower=self._lo)
+                flag = self._daqp.update(f=f, bupper=self._hi, blower=self._lo)
+            if flag < 0:        # DAQP kept the previous data: do not solve that again
+                return self._failed(f"not solved: DAQP refused the update (exit flag {flag})",
+                                    0, t0)
             v_daqp, _, flag, info = self._daqp.solve()
             iterations = int(info["iterations"])
             status = EXIT_STATUS.get(flag, f"DAQP exit flag {flag}")

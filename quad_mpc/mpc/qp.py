@@ -260,7 +260,7 @@ class MpcQp:
         float
             c in ``J = z^T H z + q^T z + c``.
         """
-        n, N, M, nxv, nuv = self._n, self._N, self._M, self._nxv, self._nuv
+        n, N, M, nxv = self._n, self._N, self._M, self._nxv
         # ---- linear cost: J = z^T H z + q^T z + const
         qx, qu = self._qx, self._qu
         qx[:] = 0.0
