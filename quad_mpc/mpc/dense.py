@@ -202,7 +202,11 @@ class DaqpSolver:
         mapped = {}
         for name, value in settings.items():
             if name == "time_limit":
-                if not 0.0 < float(value) < self.config.Ts:
+                try:
+                    value = float(value)
+                except (TypeError, ValueError):
+                    raise ConfigError(f"time_limit must be a number [s], got {value!r}") from None
+                if not 0.0 < value < self.config.Ts:
                     raise ConfigError(f"time_limit must be in (0, Ts = {self.config.Ts}) s")
                 mapped["time_limit"] = float(value)
             elif name == "max_iter":
@@ -240,10 +244,9 @@ class DaqpSolver:
         return True
 
     def warm_start_shifted(self, origin: np.ndarray) -> bool:
-        """DAQP starts from the last step's working set by itself; False if there was no
-        good solution since the last :meth:`forget` (the controller then calls
-        :meth:`warm_start`)."""
-        return self._z is not None
+        """Always True: DAQP starts from the last step's working set by itself (or from the
+        empty one), so the controller need not roll the LQR out for a primal guess."""
+        return True
 
     def warm_start(self, z: np.ndarray) -> None:
         """A primal guess means nothing to an active-set method: keep the working set."""

@@ -151,6 +151,6 @@ def test_config_and_settings_are_checked():
     with pytest.raises(ConfigError, match="N <="):
         controller(dataclasses.replace(FAST, solver="daqp", N=MAX_DENSE_HORIZON + 1))
     ctrl = controller(dataclasses.replace(FAST, solver="daqp"))
-    for bad in ({"time_limit": 1.0}, {"rho": 0.1}, {"max_iter": 0}):
+    for bad in ({"time_limit": 1.0}, {"time_limit": "soon"}, {"rho": 0.1}, {"max_iter": 0}):
         with pytest.raises(ConfigError):
             ctrl.update_solver_settings(**bad)
