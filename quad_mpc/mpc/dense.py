@@ -17,9 +17,10 @@ read back as each soft row's violation.
 Before calling DAQP a step tries the unconstrained optimum ``V = -H^-1 f`` (one precomputed
 map from the QP vectors): when it meets every bound and soft row it is the solution (the QP is
 strictly convex), and DAQP is not called. That is the usual step while tracking, and it saves
-DAQP's ``update`` (which transforms f and every bound into its LDP form) and ``solve``, together
-about 20 us of a 0.1 ms budget; the working set DAQP starts from on the next constrained step is
-then the empty one, which was this step's.
+DAQP's ``update`` (which transforms f and every bound into its LDP form) and ``solve``: measured
+30 us and 20 us through daqp's Python interface at load average 4 on the 2-core development
+machine, against a 0.1 ms budget for the whole step. The working set DAQP starts from on the
+next constrained step is then the empty one, which was this step's.
 
 Same interface as :class:`~quad_mpc.mpc.solver.QpSolver`, so the controller, its fallback
 ladder and its status reporting are the same for both backends.
@@ -96,7 +97,7 @@ class DaqpSolver:
         # The right-hand side is Ad dx_0 + w in block 0 and w in every later block.
         r0 = np.ascontiguousarray(inv_rhs[:, :n])
         rw = inv_rhs[:, n:].reshape(nxv, N - 1, n).sum(axis=1) if N > 1 else np.zeros((nxv, n))
-        self._g, self._r0, self._rw = np.ascontiguousarray(g), r0, np.ascontiguousarray(rw)
+        self._g = np.ascontiguousarray(g)
         # ---- cost: z_xu = T V + [t_x; 0] with T = [G; I]
         p = qp.P.toarray()[:self._nxu, :self._nxu]
         p = p + np.triu(p, 1).T                                 # full symmetric P
