@@ -108,10 +108,16 @@ class MpcQp:
 
         self.P = self._hessian()
         self.A, self.l, self.u, n_motor, n_soft_blocks = self._constraints(u_lb, u_ub)
+        self.n_motor = n_motor              # rows of the motor limits (after the input box)
         # Linear cost pieces that do not change: the slack penalty.
         self.q = np.zeros(self.nz)
         self.q[nxv + nuv:] = config.soft_penalty
         self._shift_z, self._shift_y = self._shift_maps(n_motor, n_soft_blocks)
+        # Views and factors set_step uses every step (the same numbers as computed in place).
+        self._qx = self.q[:nxv].reshape(N, n)
+        self._qu = self.q[nxv:nxv + nuv].reshape(M, NU)
+        self._rhs = self.l[:nxv].reshape(N, n)
+        self._2wv2, self._m2wu2, self._2wdu2 = 2.0 * self._wv2, -2.0 * self._wu2, 2.0 * self._wdu2
 
     def _hessian(self) -> sp.csc_matrix:
         """Upper triangle of OSQP's P: J = z^T H z + g^T z + c  ->  P = 2 H, q = g."""
@@ -178,6 +184,8 @@ class MpcQp:
         row0 = sum(r.shape[0] for r in rows)
         # Limits on x, y, z depend on the moving origin (see set_step): (rows, state, bound).
         self._position_soft_rows: list[tuple[slice, bool, int, float]] = []
+        # Every (limit k, state j, lower side?, rows) block, for the condensed form.
+        self.soft_blocks: list[tuple[int, int, bool, slice]] = []
         for k, (j, l_k, u_k) in enumerate(zip(self._soft_idx, self._soft_lo, self._soft_hi)):
             for sign, bound in ((+1.0, l_k), (-1.0, u_k)):
                 if math.isinf(bound):
@@ -190,8 +198,9 @@ class MpcQp:
                 b = bound - model.x_op[j]
                 lo.append(np.full(N, b if sign > 0 else -_INF))
                 hi.append(np.full(N, _INF if sign > 0 else b))
+                rs = slice(row0 + n_soft_blocks * N, row0 + (n_soft_blocks + 1) * N)
+                self.soft_blocks.append((k, int(j), sign > 0, rs))
                 if j < 3:
-                    rs = slice(row0 + n_soft_blocks * N, row0 + (n_soft_blocks + 1) * N)
                     self._position_soft_rows.append((rs, sign > 0, int(j), float(bound)))
                 n_soft_blocks += 1
         if ns:
@@ -251,21 +260,19 @@ class MpcQp:
         float
             c in ``J = z^T H z + q^T z + c``.
         """
-        n, N, M, nxv, nuv = self._n, self._N, self._M, self._nxv, self._nuv
+        n, N, M, nxv = self._n, self._N, self._M, self._nxv
         # ---- linear cost: J = z^T H z + q^T z + const
-        q = self.q
-        qx = q[:nxv].reshape(N, n)
+        qx, qu = self._qx, self._qu
         qx[:] = 0.0
         if self._xyz_psi:
             np.multiply(r_dev[:, 0:3], self._m2wy2[0:3], out=qx[:, 0:3])
             np.multiply(r_dev[:, 3], self._m2wy2[3], out=qx[:, PSI])
         else:
             qx[:, self._tracked_idx] = self._m2wy2 * r_dev
-        qu = q[nxv:nxv + nuv].reshape(M, NU)
         const = float(np.einsum("ij,j,ij->", r_dev, self._wy2, r_dev)
                       + self._wdu2 @ (du_prev * du_prev))
         if self._use_wv:
-            qx[:, 3:6] -= 2.0 * self._wv2 * vel
+            qx[:, 3:6] -= self._2wv2 * vel
             const += float(np.einsum("ij,j,ij->", vel, self._wv2, vel))
         if self._use_wu:
             u_ref = np.empty((N, NU))
@@ -273,11 +280,11 @@ class MpcQp:
             u_ref[:, 0] += targets.ff[:, 2]
             # Moves used by several steps collect those steps' centres (identity when M == N).
             summed = u_ref if M == N else self._block_sum @ u_ref
-            np.multiply(summed, -2.0 * self._wu2, out=qu)
+            np.multiply(summed, self._m2wu2, out=qu)
             const += float(np.einsum("ij,j,ij->", u_ref, self._wu2, u_ref))
         else:
             qu[:] = 0.0
-        qu[0] -= 2.0 * self._wdu2 * du_prev
+        qu[0] -= self._2wdu2 * du_prev
         if self.config.terminal_cost:
             xi_end = targets.xi_end
             g = -2.0 * (self._p_term @ xi_end)
@@ -287,7 +294,7 @@ class MpcQp:
 
         # ---- dynamics right-hand side (l = u): Ad x_0 + w, then w
         l, u = self.l, self.u
-        rhs = l[:nxv].reshape(N, n)
+        rhs = self._rhs
         rhs[:] = w
         rhs[0] += self.model.Ad @ dx0
         u[:nxv] = l[:nxv]
@@ -339,6 +346,8 @@ class MpcQp:
         states[1:] = z[:nxv].reshape(N, n)
         states += origin
         v = z[nxv:nxv + nuv].reshape(self._M, NU)
+        if self._M == N:              # every step has its own move: no blocking to expand
+            return states, v + self.model.u_op
         return states, v[self.block] + self.model.u_op
 
     def max_slack(self, z: np.ndarray) -> float:
