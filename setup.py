@@ -11,6 +11,7 @@ EXECUTABLES = {
     "mpc_node": "quad_mpc.ros.entry:mpc_node",
     "reference_node": "quad_mpc.ros.entry:reference_node",
     "recorder_node": "quad_mpc.ros.entry:recorder_node",
+    "viewer_node": "quad_mpc.ros.entry:viewer_node",
     "replay": "quad_mpc.ros.replay:main",
     "analyze": "quad_mpc.tools.analyze:main",
     "reproduce": "quad_mpc.tools.reproduce:main",
@@ -26,6 +27,7 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
         (f"share/{PACKAGE}/config/scenarios", glob("config/scenarios/*.yaml")),
+        (f"share/{PACKAGE}/config/foxglove", glob("config/foxglove/*.json")),
     ],
     install_requires=["setuptools"],
     # colcon test picks its pytest step from the "test" extra (ament_python convention).

@@ -24,6 +24,11 @@ SAFE_STOP_FRAME = "safe_stop"
 measurement (analysis leaves it out), and it tells the simulator that the controller stopped on
 purpose rather than died."""
 
+WORLD_ENU = "map"
+"""``frame_id`` of the ENU world in standard messages and the live view (REP 105)."""
+BODY_FLU = "base_link"
+"""``frame_id`` of the FLU body (REP 105)."""
+
 #: NED -> ENU axis swap (a symmetric involution: also ENU -> NED).
 T_NED_ENU = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 #: FLU <-> FRD body axis flip (also an involution).

@@ -24,8 +24,8 @@ from quad_sim.errors import ConfigError
 from quad_sim.state import EULER, NX, POSITION, RATES, VELOCITY
 
 WORLD_NED = "world_ned"
-WORLD_ENU = "map"          # REP 105 world frame for viewers
-BODY_FLU = "base_link"     # REP 105 body frame
+WORLD_ENU = frames.WORLD_ENU   # REP 105 world frame for viewers
+BODY_FLU = frames.BODY_FLU     # REP 105 body frame
 
 #: Reject values beyond this magnitude as absurd (positions, rates, ...): far outside anything
 #: the simulated vehicle can reach, but well inside float range so arithmetic stays finite.
@@ -196,6 +196,14 @@ def status_to_msg(stamp_ns: int, **fields) -> MpcStatus:
     return msg
 
 
+def status_to_dict(msg: MpcStatus) -> dict:
+    """quad_msgs/MpcStatus -> the fields a viewer plots (``t`` = stamp [s], times in s)."""
+    return {"t": time_to_ns(msg.header.stamp) * 1e-9, "solve_time": float(msg.solve_time),
+            "step_time": float(msg.step_time), "iterations": int(msg.iterations),
+            "mode": int(msg.mode), "mode_text": str(msg.mode_text),
+            "fallback": bool(msg.fallback)}
+
+
 # ---------------------------------------------------------------------------- ENU mirrors
 def state_to_odometry(x: Sequence[float], stamp_ns: int) -> Odometry:
     """NED/FRD state -> nav_msgs/Odometry in ENU (``map``) with FLU child frame (REP 103/105)."""
@@ -247,3 +255,21 @@ def path_enu(positions_ned: np.ndarray, yaws_ned: Sequence[float] | None,
         poses.append(pose)
     msg.poses = poses
     return msg
+
+
+def pose_to_arrays(msg: PoseStamped) -> tuple[np.ndarray, np.ndarray]:
+    """geometry_msgs/PoseStamped -> (position (3,) [m], quaternion (4,) xyzw), frame as given."""
+    p, o = msg.pose.position, msg.pose.orientation
+    return (_finite("pose position", np.array([p.x, p.y, p.z], dtype=float)),
+            _finite("pose orientation", np.array([o.x, o.y, o.z, o.w], dtype=float)))
+
+
+def path_to_arrays(msg: Path) -> tuple[np.ndarray, np.ndarray]:
+    """nav_msgs/Path -> (positions (n, 3) [m], quaternions (n, 4) xyzw), validated finite."""
+    n = len(msg.poses)
+    pos, quat = np.empty((n, 3)), np.empty((n, 4))
+    for i, pose in enumerate(msg.poses):
+        p, o = pose.pose.position, pose.pose.orientation
+        pos[i] = (p.x, p.y, p.z)
+        quat[i] = (o.x, o.y, o.z, o.w)
+    return _finite("path positions", pos), _finite("path orientations", quat)

@@ -1,4 +1,4 @@
-"""Console-script entry points of the four node executables (what ``ros2 run`` starts).
+"""Console-script entry points of the node executables (what ``ros2 run`` starts).
 
 Each blocks SIGINT and SIGTERM *before* the node module (and so rclpy) is imported: loading
 rclpy's extension starts threads, and a thread that accepts these signals can take a Ctrl-C
@@ -39,3 +39,8 @@ def reference_node() -> int:
 def recorder_node() -> int:
     """``recorder_node``: the MCAP recorder."""
     return _run("recorder_node")
+
+
+def viewer_node() -> int:
+    """``viewer_node``: the live view over the Foxglove WebSocket protocol."""
+    return _run("viewer_node")

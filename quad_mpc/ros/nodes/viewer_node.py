@@ -1,0 +1,203 @@
+"""``viewer_node``: the run served live over the Foxglove WebSocket protocol (foxglove-sdk).
+
+Off unless started. Subscribes best effort (:data:`quad_mpc.ros.qos.VIEW`) to the vehicle's
+state, controls, controller status, setpoint and predicted path, and to the latched reference
+path, and serves on ``ws://<host>:<port>`` (default ``ws://127.0.0.1:8765``; the channels are
+:data:`quad_mpc.viewer.scene.CHANNELS`):
+
+- ``/tf``: the body pose as the transform ``map`` -> ``base_link`` (ENU world, FLU body);
+- the vehicle's arms and rotors as a scene entity locked to ``base_link`` (from
+  ``vehicle.arm_length``), the flown path (decimated), the reference and predicted paths;
+- plots: body pose, setpoint, controls (u1..u4) and solver time (JSON).
+
+Messages carry their simulated time (log time and stamps), and the server broadcasts the
+simulated time, so Foxglove's clock follows the run. Viewer clients only receive: the server
+offers no client-publish capability, and whatever a client sends or however it disconnects is
+the SDK's concern, never the run's (best-effort subscriptions: the run does not wait on us).
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import sys
+
+import foxglove
+from foxglove.channels import (FrameTransformsChannel, PoseInFrameChannel, PosesInFrameChannel,
+                               SceneUpdateChannel)
+from foxglove.websocket import Capability
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path
+from quad_msgs.msg import ControlInput, MpcStatus, QuadState
+
+from quad_mpc import frames
+from quad_mpc.ros import conversions as cv
+from quad_mpc.ros.node import QuadNode, main_for
+from quad_mpc.ros.qos import LATCHED, VIEW
+from quad_mpc.topics import TOPICS
+from quad_mpc.viewer import messages as fm
+from quad_mpc.viewer.scene import CHANNELS, Trail, body_geometry, decimate
+from quad_sim.errors import ConfigError
+from quad_sim.params import VEHICLE_DOCS, VehicleParams
+
+BODY_ENTITY = "body"
+
+
+class ViewerNode(QuadNode):
+    """Foxglove WebSocket server fed from the ROS graph."""
+
+    def __init__(self) -> None:
+        super().__init__("viewer_node")
+        d = self.declare
+        host = d("host", "127.0.0.1", "address the WebSocket server binds to; any other than "
+                 "127.0.0.1 exposes the run to that network", read_only=True)
+        port = d("port", 8765, "TCP port of the WebSocket server; 0 = a free port (logged)",
+                 read_only=True, low=0, high=65535)
+        arm = d("vehicle.arm_length", VehicleParams().arm_length,
+                VEHICLE_DOCS["arm_length"] + " (drawing only)", read_only=True,
+                low=1e-3, high=100.0)
+        self.pose_period_ns = cv.seconds_to_ns(d(
+            "pose_period", 0.02, "simulated time between forwarded poses [s]; 0 = every state",
+            read_only=True, low=0.0, high=10.0))
+        spacing = d("trail_spacing", 0.05, "minimum distance between flown-path points [m]",
+                    read_only=True, low=0.0, high=100.0)
+        trail_points = d("trail_max_points", 4000, "bound on the flown path's points (halved "
+                         "when reached)", read_only=True, low=4, high=1_000_000)
+        self.path_points = d("path_max_points", 2000, "bound on the reference path's points "
+                             "(decimated evenly)", read_only=True, low=2, high=1_000_000)
+        refresh = d("refresh_period", 0.5, "wall time between re-sends of the body drawing, "
+                    "flown path and reference path (for clients that join late) [s]",
+                    read_only=True, low=0.05, high=60.0)
+
+        self.geometry = body_geometry(arm)
+        self.trail = Trail(spacing, trail_points)
+        self.last_state_ns: int | None = None
+        self.next_pose_ns = 0
+        self.reference: tuple[int, object] | None = None   # (stamp, PosesInFrame)
+        self.ctx = foxglove.Context()
+        ch = CHANNELS
+        self.ch_tf = FrameTransformsChannel(ch["tf"], context=self.ctx)
+        self.ch_pose = PoseInFrameChannel(ch["pose"], context=self.ctx)
+        self.ch_body = SceneUpdateChannel(ch["body"], context=self.ctx)
+        self.ch_trail = PosesInFrameChannel(ch["flown_path"], context=self.ctx)
+        self.ch_ref = PosesInFrameChannel(ch["reference_path"], context=self.ctx)
+        self.ch_pred = PosesInFrameChannel(ch["predicted_path"], context=self.ctx)
+        self.ch_setpoint = PoseInFrameChannel(ch["setpoint"], context=self.ctx)
+        self.ch_control = foxglove.Channel(ch["control"], schema=fm.CONTROL_SCHEMA,
+                                           context=self.ctx)
+        self.ch_status = foxglove.Channel(ch["status"], schema=fm.STATUS_SCHEMA,
+                                          context=self.ctx)
+        self.server = self._serve(host, port)
+
+        self.create_subscription(QuadState, TOPICS["state"], self._on_state, VIEW)
+        self.create_subscription(Path, TOPICS["reference_path"], self._on_reference, LATCHED)
+        self.create_subscription(Path, TOPICS["predicted_path"], self._on_predicted, VIEW)
+        self.create_subscription(PoseStamped, TOPICS["setpoint"], self._on_setpoint, VIEW)
+        self.create_subscription(ControlInput, TOPICS["control"], self._on_control, VIEW)
+        self.create_subscription(MpcStatus, TOPICS["status"], self._on_status, VIEW)
+        self.create_timer(refresh, self._refresh)
+
+    def _serve(self, host: str, port: int):
+        try:
+            loopback = ipaddress.ip_address(host).is_loopback
+        except ValueError:
+            loopback = host == "localhost"
+        try:
+            server = foxglove.start_server(name="quad_mpc", host=host, port=port,
+                                           capabilities=[Capability.Time], context=self.ctx)
+        except Exception as exc:   # the SDK raises its own RuntimeError subclasses
+            raise ConfigError(f"cannot serve the live view on {host}:{port}: {exc} (another "
+                              "server on that port? choose one with -p port:=<n>, 0 = any "
+                              "free port)") from None
+        if not loopback:
+            self.get_logger().warning(f"the live view is served on {host}, not only on this "
+                                      "machine: anyone who can reach it can watch the run")
+        self.get_logger().info(f"live view on ws://{host}:{server.port} (Foxglove: Open "
+                               "connection -> Foxglove WebSocket)")
+        return server
+
+    # ------------------------------------------------------------------ ROS -> Foxglove
+    def _bad(self, what: str, exc: Exception) -> None:
+        self.get_logger().warning(f"ignored a bad {what} message: {exc}",
+                                  throttle_duration_sec=2.0)
+
+    def _on_state(self, msg: QuadState) -> None:
+        try:
+            x = cv.msg_to_state(msg)
+        except ConfigError as exc:
+            return self._bad("state", exc)
+        t_ns = cv.time_to_ns(msg.header.stamp)
+        if self.last_state_ns is not None and t_ns < self.last_state_ns:
+            self.get_logger().info("simulated time went back: a new run, flown path cleared")
+            self.trail.clear()
+            self.next_pose_ns = 0
+        self.last_state_ns = t_ns
+        enu = frames.state_to_enu(x)
+        self.trail.append(enu["position"])
+        if t_ns < self.next_pose_ns:
+            return
+        self.next_pose_ns = t_ns + self.pose_period_ns
+        p, q = enu["position"], enu["orientation"]
+        self.ch_tf.log(fm.frame_transform(t_ns, cv.WORLD_ENU, cv.BODY_FLU, p, q), log_time=t_ns)
+        self.ch_pose.log(fm.pose_in_frame(t_ns, cv.WORLD_ENU, p, q), log_time=t_ns)
+        self.server.broadcast_time(t_ns)
+
+    def _on_reference(self, msg: Path) -> None:
+        try:
+            pos, quat = cv.path_to_arrays(msg)
+        except ConfigError as exc:
+            return self._bad("reference path", exc)
+        keep = decimate(pos, self.path_points)
+        t_ns = cv.time_to_ns(msg.header.stamp)
+        self.reference = (t_ns, fm.poses_in_frame(t_ns, cv.WORLD_ENU, pos[keep], quat[keep]))
+        self.ch_ref.log(self.reference[1], log_time=t_ns)
+
+    def _on_predicted(self, msg: Path) -> None:
+        try:
+            pos, quat = cv.path_to_arrays(msg)
+        except ConfigError as exc:
+            return self._bad("predicted path", exc)
+        t_ns = cv.time_to_ns(msg.header.stamp)
+        self.ch_pred.log(fm.poses_in_frame(t_ns, cv.WORLD_ENU, pos, quat), log_time=t_ns)
+
+    def _on_setpoint(self, msg: PoseStamped) -> None:
+        try:
+            p, q = cv.pose_to_arrays(msg)
+        except ConfigError as exc:
+            return self._bad("setpoint", exc)
+        t_ns = cv.time_to_ns(msg.header.stamp)
+        self.ch_setpoint.log(fm.pose_in_frame(t_ns, cv.WORLD_ENU, p, q), log_time=t_ns)
+
+    def _on_control(self, msg: ControlInput) -> None:
+        try:
+            u = cv.msg_to_control(msg)
+        except ConfigError as exc:
+            return self._bad("control", exc)
+        t_ns = cv.time_to_ns(msg.header.stamp)
+        self.ch_control.log({"t": t_ns * 1e-9, **{f"u{i + 1}": float(v) for i, v in enumerate(u)}},
+                            log_time=t_ns)
+
+    def _on_status(self, msg: MpcStatus) -> None:
+        t_ns = cv.time_to_ns(msg.header.stamp)
+        self.ch_status.log(cv.status_to_dict(msg), log_time=t_ns)
+
+    def _refresh(self) -> None:
+        """Re-send what changes slowly or never: a client that joins mid-run gets it too."""
+        t_ns = self.last_state_ns or 0
+        self.ch_body.log(fm.body_scene(self.geometry, cv.BODY_FLU, t_ns, BODY_ENTITY),
+                         log_time=t_ns)
+        trail = self.trail.points()
+        if len(trail):
+            self.ch_trail.log(fm.poses_in_frame(t_ns, cv.WORLD_ENU, trail), log_time=t_ns)
+        if self.reference is not None:
+            self.ch_ref.log(self.reference[1], log_time=max(t_ns, self.reference[0]))
+
+    def on_stop(self) -> None:
+        self.server.stop()
+
+
+def main(args=None) -> int:
+    return main_for(ViewerNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
