@@ -90,3 +90,15 @@ python3-lz4:
     pip:
       packages: [lz4]
   ubuntu: [python3-lz4]
+
+# Foxglove SDK (viewer_node's WebSocket server). No distribution package.
+python3-foxglove-sdk-pip:
+  debian:
+    pip:
+      packages: [foxglove-sdk]
+  osx:
+    pip:
+      packages: [foxglove-sdk]
+  ubuntu:
+    pip:
+      packages: [foxglove-sdk]

@@ -49,6 +49,11 @@ rosdep_keys:
     ubuntu_noble:
       apt:
       - python3-scipy
+  python3-tornado:
+    file: rosdep/python.yaml
+    ubuntu_noble:
+      apt:
+      - python3-tornado
   python3-yaml:
     file: rosdep/python.yaml
     ubuntu_noble:
@@ -94,6 +99,7 @@ ros_packages:
 undefined:
 - ament_python
 - python3-daqp-pip
+- python3-foxglove-sdk-pip
 - python3-lz4
 - python3-mcap-pip
 - python3-mcap-ros2-support-pip
