@@ -31,7 +31,7 @@ RECORD = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000,
                     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 """What the recorder subscribes with (deep, so bursts in lockstep are not dropped)."""
 
-VIEW = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
+VIEW = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                   reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
 """What the live viewer subscribes with: best effort, so a slow viewer is never a reader that
 the reliable writers repair for or wait on (``wait_for_all_acked``); it may miss messages."""

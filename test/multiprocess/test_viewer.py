@@ -114,8 +114,11 @@ class _Clients:
 
 
 def test_live_poses_match_the_state_and_bad_clients_change_nothing(tmp_path):
-    scenario = reproduce._variant(Scenario.load("circle"), "circle_viewer", "fast", 0.1,
-                                  duration=4.0)
+    # The paper's Ts = 0.25 s leaves room for a solver time limit that a loaded machine does not
+    # reach: a solve cut short by the wall clock would differ from the in-process run for
+    # reasons that have nothing to do with the viewer.
+    scenario = reproduce._variant(Scenario.load("circle"), "circle_viewer", "paper", 0.1,
+                                  duration=4.0).with_mpc(time_limit=0.2)
     with Proc("viewer_node", ["--ros-args", "-p", "port:=0"]) as viewer:
         (_, port), = _listening(viewer)
         clients = _Clients(port)

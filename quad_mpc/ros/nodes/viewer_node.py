@@ -151,34 +151,31 @@ class ViewerNode(QuadNode):
         self.reference = (t_ns, fm.poses_in_frame(t_ns, cv.WORLD_ENU, pos[keep], quat[keep]))
         self.ch_ref.log(self.reference[1], log_time=t_ns)
 
-    def _on_predicted(self, msg: Path) -> None:
+    def _forward(self, what: str, msg, convert, channel, build) -> None:
+        """``channel.log(build(t_ns, convert(msg)))`` at the message's stamp; a message that
+        ``convert`` refuses is logged (throttled) and skipped."""
         try:
-            pos, quat = cv.path_to_arrays(msg)
+            values = convert(msg)
         except ConfigError as exc:
-            return self._bad("predicted path", exc)
+            return self._bad(what, exc)
         t_ns = cv.time_to_ns(msg.header.stamp)
-        self.ch_pred.log(fm.poses_in_frame(t_ns, cv.WORLD_ENU, pos, quat), log_time=t_ns)
+        channel.log(build(t_ns, values), log_time=t_ns)
+
+    def _on_predicted(self, msg: Path) -> None:
+        self._forward("predicted path", msg, cv.path_to_arrays, self.ch_pred,
+                      lambda t_ns, v: fm.poses_in_frame(t_ns, cv.WORLD_ENU, *v))
 
     def _on_setpoint(self, msg: PoseStamped) -> None:
-        try:
-            p, q = cv.pose_to_arrays(msg)
-        except ConfigError as exc:
-            return self._bad("setpoint", exc)
-        t_ns = cv.time_to_ns(msg.header.stamp)
-        self.ch_setpoint.log(fm.pose_in_frame(t_ns, cv.WORLD_ENU, p, q), log_time=t_ns)
+        self._forward("setpoint", msg, cv.pose_to_arrays, self.ch_setpoint,
+                      lambda t_ns, v: fm.pose_in_frame(t_ns, cv.WORLD_ENU, *v))
 
     def _on_control(self, msg: ControlInput) -> None:
-        try:
-            u = cv.msg_to_control(msg)
-        except ConfigError as exc:
-            return self._bad("control", exc)
-        t_ns = cv.time_to_ns(msg.header.stamp)
-        self.ch_control.log({"t": t_ns * 1e-9, **{f"u{i + 1}": float(v) for i, v in enumerate(u)}},
-                            log_time=t_ns)
+        self._forward("control", msg, cv.msg_to_control, self.ch_control,
+                      lambda t_ns, u: {"t": t_ns * 1e-9,
+                                       **{f"u{i + 1}": float(v) for i, v in enumerate(u)}})
 
     def _on_status(self, msg: MpcStatus) -> None:
-        t_ns = cv.time_to_ns(msg.header.stamp)
-        self.ch_status.log(cv.status_to_dict(msg), log_time=t_ns)
+        self._forward("status", msg, cv.status_to_dict, self.ch_status, lambda t_ns, d: d)
 
     def _refresh(self) -> None:
         """Re-send what changes slowly or never: a client that joins mid-run gets it too."""
