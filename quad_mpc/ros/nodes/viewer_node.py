@@ -105,9 +105,10 @@ class ViewerNode(QuadNode):
             server = foxglove.start_server(name="quad_mpc", host=host, port=port,
                                            capabilities=[Capability.Time], context=self.ctx)
         except Exception as exc:   # the SDK raises its own RuntimeError subclasses
-            raise ConfigError(f"cannot serve the live view on {host}:{port}: {exc} (another "
-                              "server on that port? choose one with -p port:=<n>, 0 = any "
-                              "free port)") from None
+            raise ConfigError(f"cannot serve the live view on {host}:{port}: {exc} (host must "
+                              "be an address of this machine, default 127.0.0.1; if the port "
+                              "is taken, choose another with -p port:=<n>, 0 = any free "
+                              "port)") from None
         if not loopback:
             self.get_logger().warning(f"the live view is served on {host}, not only on this "
                                       "machine: anyone who can reach it can watch the run")
