@@ -26,29 +26,13 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 import scipy.linalg
 
-from quad_mpc.heading import HeadingFrame, check_measured, check_threshold, wrap_array
-from quad_mpc.linearization import (DISTURBANCE_MODELS, LinearModel, disturbance_matrices,
+from quad_mpc.config.base import adopt, build, defaults, validate
+from quad_mpc.config.estimator import EstimatorSchema
+from quad_mpc.heading import HeadingFrame, check_measured, wrap_array
+from quad_mpc.linearization import (LinearModel, disturbance_matrices,
                                     disturbance_size)
 from quad_sim.errors import ConfigError, ModelValidityError
-from quad_sim.params import dataclass_from_mapping
 from quad_sim.state import NU, NX, PSI, STATE_NAMES
-
-
-def _variances(name: str, value: Any, allowed_sizes: Sequence[int] | None = None
-               ) -> tuple[float, ...]:
-    """A tuple of finite variances > 0 (a scalar is kept as a 1-tuple, broadcast later)."""
-    if np.isscalar(value):
-        value = (value,)
-    try:
-        v = tuple(float(x) for x in value)
-    except (TypeError, ValueError, OverflowError):
-        raise ConfigError(f"{name} must be a number or a list of numbers, got {value!r}") from None
-    if not v or any(not math.isfinite(x) or x <= 0.0 for x in v):
-        raise ConfigError(f"{name} must contain finite variances > 0, got {value!r}")
-    if allowed_sizes is not None and len(v) not in (1, *allowed_sizes):
-        raise ConfigError(f"{name} must have 1 or {' or '.join(map(str, allowed_sizes))} "
-                          f"entries, got {len(v)}")
-    return v
 
 
 def _broadcast(name: str, v: tuple[float, ...], size: int) -> np.ndarray:
@@ -60,6 +44,9 @@ def _broadcast(name: str, v: tuple[float, ...], size: int) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------- config
+_DEFAULTS = defaults(EstimatorSchema)
+
+
 @dataclass(frozen=True)
 class EstimatorConfig:
     """Settings of :class:`KalmanEstimator` (validated; build from YAML with ``from_mapping``).
@@ -87,30 +74,19 @@ class EstimatorConfig:
         as the defaults do.
     """
 
-    disturbance_model: str = "input"
-    process_noise: Any = (1e-6, 1e-6, 1e-6, 1e-4, 1e-4, 1e-4,
-                          1e-6, 1e-6, 1e-6, 1e-3, 1e-3, 1e-3)
-    disturbance_noise: Any = 1e-2
-    measurement_noise: Any = (1e-4, 1e-4, 1e-4, 1e-5, 1e-5, 1e-5)
-    yaw_frame_threshold: float = 0.1
+    disturbance_model: str = _DEFAULTS["disturbance_model"]
+    process_noise: Any = _DEFAULTS["process_noise"]
+    disturbance_noise: Any = _DEFAULTS["disturbance_noise"]
+    measurement_noise: Any = _DEFAULTS["measurement_noise"]
+    yaw_frame_threshold: float = _DEFAULTS["yaw_frame_threshold"]
 
     def __post_init__(self) -> None:
-        if self.disturbance_model not in DISTURBANCE_MODELS:
-            raise ConfigError(f"disturbance_model must be one of {list(DISTURBANCE_MODELS)}, "
-                              f"got {self.disturbance_model!r}")
-        object.__setattr__(self, "process_noise",
-                           _variances("process_noise", self.process_noise, (NX,)))
-        object.__setattr__(self, "disturbance_noise",
-                           _variances("disturbance_noise", self.disturbance_noise))
-        object.__setattr__(self, "measurement_noise",
-                           _variances("measurement_noise", self.measurement_noise))
-        object.__setattr__(self, "yaw_frame_threshold",
-                           check_threshold(self.yaw_frame_threshold))
+        adopt(self, EstimatorSchema, "estimator")
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any] | None) -> "EstimatorConfig":
         """Build from a dict (e.g. the YAML ``estimator:`` section); unknown keys are an error."""
-        return dataclass_from_mapping(cls, data, "estimator config", "estimator setting")
+        return build(cls, validate(EstimatorSchema, data, "estimator"))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict (lists for tuples), suitable for YAML."""

@@ -129,22 +129,6 @@ class HeadingFrame:
         return self.states_in(full)[list(measured)]
 
 
-def check_angle(name: str, value: Any) -> float:
-    """A valid angle setting [rad] within [0, pi] (0 = off), e.g. ``yaw_frame_threshold``."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError, OverflowError):
-        raise ConfigError(f"{name} must be a number [rad] (0 = off), got {value!r}") from None
-    if not 0.0 <= v <= math.pi:
-        raise ConfigError(f"{name} must be within [0, pi] rad (0 = off), got {value!r}")
-    return v
-
-
-def check_threshold(value: Any) -> float:
-    """A valid ``yaw_frame_threshold`` [rad]: 0 (off: the model's own yaw only) to pi."""
-    return check_angle("yaw_frame_threshold", value)
-
-
 def check_measured(measured: Sequence[int]) -> str | None:
     """Why a heading frame cannot turn these measured outputs, or None if it can."""
     for a, b in ((X, Y), (VX, VY)):

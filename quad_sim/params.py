@@ -1,75 +1,23 @@
-"""Vehicle parameters: frozen, validated dataclasses (SI units).
+"""Vehicle parameters: a frozen dataclass (SI units), the plant's runtime object.
 
-The defaults are Table 1 of Islam, Okasha and Idres, with the paper's motor limit
-``omega_max = 848 rad/s`` (section 4).
+Its fields, defaults, units, ranges and validation are those of the configuration schema
+(:class:`quad_mpc.config.vehicle.VehicleSchema`): the defaults are Table 1 of Islam, Okasha
+and Idres, with the paper's motor limit ``omega_max = 848 rad/s`` (section 4).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np
 
-from quad_sim.errors import ConfigError
+from quad_mpc.config.base import adopt, build, defaults, validate
+from quad_mpc.config.vehicle import MismatchSchema, VehicleSchema
 
 
-def _check_positive(name: str, value: Any, allow_zero: bool = False) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(v) or v < 0.0 or (v == 0.0 and not allow_zero):
-        bound = ">= 0" if allow_zero else "> 0"
-        raise ConfigError(f"{name} must be finite and {bound}, got {value!r}")
-    return v
-
-
-def _check_triple(name: str, value: Any, allow_zero: bool = False) -> tuple[float, float, float]:
-    try:
-        seq = tuple(value)
-    except TypeError:
-        raise ConfigError(f"{name} must be a sequence of 3 numbers, got {value!r}") from None
-    if len(seq) != 3:
-        raise ConfigError(f"{name} must have 3 elements (x, y, z), got {len(seq)}")
-    return tuple(_check_positive(f"{name}[{i}]", v, allow_zero) for i, v in enumerate(seq))
-
-
-def dataclass_from_mapping(cls: type, data: Mapping[str, Any] | None, what: str,
-                           item: str) -> Any:
-    """Build the dataclass ``cls`` from a mapping (e.g. a YAML section), strictly.
-
-    ``None`` gives the defaults; a non-mapping or unknown keys raise :class:`ConfigError`
-    naming ``what`` (e.g. "mpc config") and listing the allowed keys; the values themselves are
-    validated by ``cls.__post_init__``.
-    """
-    if data is None:
-        return cls()
-    if not isinstance(data, Mapping):
-        raise ConfigError(f"{what} must be a mapping, got {type(data).__name__}")
-    allowed = [f.name for f in dataclasses.fields(cls)]
-    unknown = sorted(set(data) - set(allowed))
-    if unknown:
-        raise ConfigError(f"unknown {item}(s) {unknown}; allowed: {allowed}")
-    return cls(**dict(data))
-
-
-#: One-line description with unit of every VehicleParams field (ROS parameter docs).
-VEHICLE_DOCS = {
-    "mass": "vehicle mass m [kg]",
-    "gravity": "gravitational acceleration g [m/s^2]",
-    "arm_length": "arm length l [m]",
-    "inertia": "principal inertia (Ix, Iy, Iz) [kg m^2]",
-    "rotor_inertia": "rotor inertia Ir [kg m^2]",
-    "kf": "thrust coefficient kf [N s^2]",
-    "km": "drag-moment coefficient kM [N m s^2]",
-    "kt": "translational drag (x, y, z) [N s/m]",
-    "kr": "rotational drag (x, y, z) [N m s]",
-    "omega_max": "rotor speed limit [rad/s]",
-    "motor_time_constant": "first-order motor lag [s]; 0 = off (the paper)",
-}
+_DEFAULTS = defaults(VehicleSchema)
 
 
 @dataclass(frozen=True)
@@ -102,44 +50,21 @@ class VehicleParams:
         First-order motor lag on Omega_i^2 [s]; 0 disables it (the paper's configuration).
     """
 
-    mass: float = 0.65
-    gravity: float = 9.81
-    arm_length: float = 0.23
-    inertia: tuple[float, float, float] = (7.5e-3, 7.5e-3, 1.3e-2)
-    rotor_inertia: float = 6e-5
-    kf: float = 3.13e-5
-    km: float = 7.5e-7
-    kt: tuple[float, float, float] = (0.1, 0.1, 0.1)
-    kr: tuple[float, float, float] = (0.1, 0.1, 0.1)
-    omega_max: float = 848.0
-    motor_time_constant: float = 0.0
+    mass: float = _DEFAULTS["mass"]
+    gravity: float = _DEFAULTS["gravity"]
+    arm_length: float = _DEFAULTS["arm_length"]
+    inertia: tuple[float, float, float] = _DEFAULTS["inertia"]
+    rotor_inertia: float = _DEFAULTS["rotor_inertia"]
+    kf: float = _DEFAULTS["kf"]
+    km: float = _DEFAULTS["km"]
+    kt: tuple[float, float, float] = _DEFAULTS["kt"]
+    kr: tuple[float, float, float] = _DEFAULTS["kr"]
+    omega_max: float = _DEFAULTS["omega_max"]
+    motor_time_constant: float = _DEFAULTS["motor_time_constant"]
 
     def __post_init__(self) -> None:
-        # Validate and normalise to plain floats / tuples so the object is hashable and exact.
-        def put(name: str, value: Any) -> None:
-            object.__setattr__(self, name, value)
-
-        put("mass", _check_positive("mass", self.mass))
-        put("gravity", _check_positive("gravity", self.gravity, allow_zero=True))
-        put("arm_length", _check_positive("arm_length", self.arm_length))
-        put("inertia", _check_triple("inertia", self.inertia))
-        put("rotor_inertia", _check_positive("rotor_inertia", self.rotor_inertia, True))
-        put("kf", _check_positive("kf", self.kf))
-        put("km", _check_positive("km", self.km))
-        put("kt", _check_triple("kt", self.kt, allow_zero=True))
-        put("kr", _check_triple("kr", self.kr, allow_zero=True))
-        put("omega_max", _check_positive("omega_max", self.omega_max))
-        put("motor_time_constant",
-            _check_positive("motor_time_constant", self.motor_time_constant, True))
-        # Individually finite values can still overflow what the model derives from them.
-        derived = [self.mass * self.gravity, 4.0 * self.kf * self.omega_max ** 2
-                   if self.omega_max < 1e150 else math.inf,
-                   2.0 * self.km * self.omega_max ** 2 if self.omega_max < 1e150 else math.inf]
-        if not all(math.isfinite(v) for v in derived):
-            raise ConfigError("vehicle parameters overflow: m g, 4 kf omega_max^2 and "
-                              "2 kM omega_max^2 must be finite; got mass="
-                              f"{self.mass!r}, kf={self.kf!r}, km={self.km!r}, "
-                              f"omega_max={self.omega_max!r}")
+        # Normalised to plain floats / tuples so the object is hashable and exact.
+        adopt(self, VehicleSchema, "vehicle")
 
     # ------------------------------------------------------------------ derived values
     @property
@@ -164,12 +89,8 @@ class VehicleParams:
     # ------------------------------------------------------------------ construction
     def replace(self, **changes: Any) -> "VehicleParams":
         """Return a copy with some fields changed (validated again)."""
-        unknown = set(changes) - {f.name for f in dataclasses.fields(self)}
-        if unknown:
-            raise ConfigError(
-                f"unknown vehicle parameter(s) {sorted(unknown)}; allowed: "
-                f"{[f.name for f in dataclasses.fields(self)]}")
-        return dataclasses.replace(self, **changes)
+        return build(VehicleParams, validate(VehicleSchema, {**self.to_dict(), **changes},
+                                             "vehicle"))
 
     def scaled(self, mass: float = 1.0, inertia: float = 1.0, kf: float = 1.0,
                km: float = 1.0, drag: float = 1.0) -> "VehicleParams":
@@ -180,9 +101,8 @@ class VehicleParams:
         mass, inertia, kf, km, drag : float
             Positive scale factors (1.0 = nominal). ``drag`` scales both kt and kr.
         """
-        for name, s in (("mass", mass), ("inertia", inertia), ("kf", kf), ("km", km),
-                        ("drag", drag)):
-            _check_positive(f"scale factor {name}", s)
+        validate(MismatchSchema, dict(mass=mass, inertia=inertia, kf=kf, km=km, drag=drag),
+                 "scale factor")
         return self.replace(
             mass=self.mass * mass,
             inertia=tuple(i * inertia for i in self.inertia),
@@ -195,11 +115,7 @@ class VehicleParams:
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any] | None) -> "VehicleParams":
         """Build from a dict (e.g. a YAML ``vehicle:`` section); unknown keys are an error."""
-        if data is None:
-            return cls()
-        if not isinstance(data, Mapping):
-            raise ConfigError(f"vehicle parameters must be a mapping, got {type(data).__name__}")
-        return cls().replace(**dict(data))
+        return build(cls, validate(VehicleSchema, data, "vehicle"))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict (lists for the triples), suitable for YAML/JSON."""

@@ -29,9 +29,10 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from quad_mpc.config.base import adopt, build, validate
+from quad_mpc.config.sensor import SensorSchema
 from quad_sim.disturbances import GaussianStream
 from quad_sim.errors import ConfigError, ModelValidityError
-from quad_sim.params import dataclass_from_mapping
 from quad_sim.plant import as_float_list, wrap_angle
 from quad_sim.state import NX, PHI, PSI
 
@@ -62,54 +63,16 @@ class SensorConfig:
     period: float | None = None
 
     def __post_init__(self) -> None:
-        try:
-            idx = tuple(self.indices)
-        except TypeError:
-            raise ConfigError(f"indices must be a sequence of state indices, "
-                              f"got {self.indices!r}") from None
-        if not idx:
-            raise ConfigError("indices must not be empty")
-        for i in idx:
-            if isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not 0 <= i < NX:
-                raise ConfigError(f"indices must be integers in 0..{NX - 1}, got {idx!r}")
-        if len(set(idx)) != len(idx):
-            raise ConfigError(f"indices must be distinct, got {idx!r}")
-        idx = tuple(int(i) for i in idx)
-        object.__setattr__(self, "indices", idx)
-
-        std = self.noise_std
-        if std is None:
-            std = 0.0
-        if isinstance(std, (int, float, np.number)) and not isinstance(std, bool):
-            std = (std,) * len(idx)
-        try:
-            std = tuple(float(s) for s in std)
-        except (TypeError, ValueError):
-            raise ConfigError(f"noise_std must be a number or {len(idx)} numbers, "
-                              f"got {self.noise_std!r}") from None
-        if len(std) != len(idx) or not all(math.isfinite(s) and s >= 0.0 for s in std):
-            raise ConfigError(f"noise_std must be {len(idx)} finite numbers >= 0 (one per "
-                              f"measured index), got {self.noise_std!r}")
-        object.__setattr__(self, "noise_std", std)
-
-        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) \
-                or self.seed < 0:
-            raise ConfigError(f"seed must be a non-negative integer, got {self.seed!r}")
-        object.__setattr__(self, "seed", int(self.seed))
-        if self.period is not None:
-            try:
-                period = float(self.period)
-            except (TypeError, ValueError):
-                raise ConfigError(f"period must be a number [s] or None, "
-                                  f"got {self.period!r}") from None
-            if not (math.isfinite(period) and period > 0.0):
-                raise ConfigError(f"period must be finite and > 0 [s], got {self.period!r}")
-            object.__setattr__(self, "period", period)
+        valid = adopt(self, SensorSchema, "sensor")
+        object.__setattr__(self, "noise_std", valid.std_vector())
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any] | None) -> "SensorConfig":
         """Build from a mapping (e.g. a YAML ``sensor:`` section); unknown keys are an error."""
-        return dataclass_from_mapping(cls, data, "sensor spec", "sensor key")
+        valid = validate(SensorSchema, data, "sensor")
+        config = build(cls, valid)
+        object.__setattr__(config, "noise_std", valid.std_vector())
+        return config
 
 
 class Sensor:

@@ -33,9 +33,9 @@ def test_config_defaults_and_round_trip():
 @pytest.mark.parametrize("changes,match", [
     ({"disturbance_model": "wind"}, "disturbance_model"),
     ({"process_noise": [1e-3] * 5}, "process_noise"),
-    ({"process_noise": [0.0] * 12}, "variances > 0"),
-    ({"measurement_noise": [-1.0]}, "variances > 0"),
-    ({"disturbance_noise": float("nan")}, "variances > 0"),
+    ({"process_noise": [0.0] * 12}, r"estimator\.process_noise\[0\]: must be greater than 0"),
+    ({"measurement_noise": [-1.0]}, r"measurement_noise\[0\]: must be greater than 0"),
+    ({"disturbance_noise": float("nan")}, r"disturbance_noise\[0\]: must be a finite number"),
     ({"measurement_noise": "abc"}, "measurement_noise"),
 ])
 def test_config_rejects_bad_values(changes, match):

@@ -21,22 +21,22 @@ def test_config_files_load_and_default_is_fast():
 
 
 @pytest.mark.parametrize("changes,match", [
-    ({"N": 0}, "N must be an integer >= 1"),
-    ({"M": 0}, "M must be an integer >= 1"),
+    ({"N": 0}, r"mpc\.N: must be greater than or equal to 1"),
+    ({"M": 0}, r"mpc\.M: must be greater than or equal to 1"),
     ({"N": 5, "M": 6}, "M = 6 must be <= prediction horizon"),
-    ({"N": 5.0}, "N must be an integer"),
-    ({"Ts": 0.0}, "Ts must be finite and > 0"),
+    ({"N": 5.0}, r"mpc\.N: must be a valid integer, got 5\.0"),
+    ({"Ts": 0.0}, r"mpc\.Ts: must be greater than 0"),
     ({"time_limit": 0.02}, "time_limit"),
     ({"output_weights": [1.0, -1.0, 1.0, 1.0]}, "output_weights"),
     ({"output_weights": [0.0, 0.0, 0.0, 0.0]}, "at least one"),
-    ({"input_weights": [1.0, 1.0]}, "input_weights must have 4"),
-    ({"velocity_weights": [1.0, 1.0]}, "velocity_weights must have 3"),
+    ({"input_weights": [1.0, 1.0]}, r"mpc\.input_weights: .*at least 4 items"),
+    ({"velocity_weights": [1.0, 1.0]}, r"mpc\.velocity_weights: .*at least 3 items"),
     ({"input_weights": [0.0] * 4, "input_rate_weights": [0.0, 1.0, 1.0, 1.0]}, "u1 needs"),
     ({"soft_limits": {"roll": [-1, 1]}}, "unknown state"),
     ({"soft_limits": {"phi": [1, -1]}}, "lower < upper"),
     ({"soft_limits": {"phi": [None, None]}}, "at least one"),
     ({"soft_penalty": 0.0}, "soft_penalty"),
-    ({"terminal_cost": "yes"}, "true or false"),
+    ({"terminal_cost": "yes"}, r"mpc\.terminal_cost: must be a valid boolean"),
     ({"fallback_steps": -1}, "fallback_steps"),
     ({"max_iter": 0}, "max_iter"),
 ])
@@ -46,7 +46,7 @@ def test_config_validation(changes, match):
 
 
 def test_from_mapping_rejects_unknown_keys_listing_allowed():
-    with pytest.raises(ConfigError, match="unknown mpc setting.*'horizon'.*allowed.*'N'"):
+    with pytest.raises(ConfigError, match=r"mpc\.horizon: unknown key 'horizon'.*allowed: Ts, N, M"):
         MpcConfig.from_mapping({"horizon": 30})
 
 
