@@ -2,27 +2,15 @@
 trajectory, controller, timing); both the ROS nodes and the in-process loop build their core
 objects from it through the same functions, so both paths compute the same numbers.
 
-Schema (every key optional except ``name``; unknown keys are an error)::
+The keys, types, units, ranges and defaults are those of
+:class:`quad_mpc.config.scenario.ScenarioSchema`; their reference is ``docs/configuration.md``
+(generated from it). Example::
 
-    name: circle_paper                  # identifier, [A-Za-z0-9_.-]
-    description: free text
-    duration: 62.83                     # simulated time [s], > 0
-    seed: 0                             # plant/sensor randomness, >= 0
-    controller:
-      preset: paper                     # config/<preset>.yaml supplies mpc: and estimator:
-      mpc: {N: 30}                      # overrides of the preset (quad_mpc.mpc.MpcConfig keys)
-      estimator: {disturbance_model: input}
-    vehicle: {mass: 0.65, ...}          # nominal vehicle = the controller's model (VehicleParams)
-    plant:
-      mismatch: {mass: 1.1, inertia: 1.0, kf: 1.0, km: 1.0, drag: 1.0}  # true = nominal x factor
-      dt_internal: 0.001                # RK4 step [s]
-      initial_state: [12 numbers]       # default: at rest at the origin
-      input_disturbances: [{kind: constant, value: [0.1, 0.1, 0.1, 0.1]}]
-      external: [{kind: constant_force, force: [0.5, 0, 0]}]
-    sensor: {indices: [0, 1, 2, 6, 7, 8], noise_std: [0, 0, 0, 0, 0, 0]}
-    trajectory: {type: circle}          # quad_mpc.trajectories.make_trajectory spec
-    reference: {dt: 0.01}               # grid of the published reference [s]
-    timing: {output_dt: 0.01}           # state publication grid [s]; divides the control period
+    name: circle_paper
+    duration: 62.83
+    controller: {preset: paper, mpc: {N: 30}}
+    plant: {mismatch: {mass: 1.1}, input_disturbances: [{kind: constant, value: 0.1}]}
+    trajectory: {type: circle}
 """
 
 from __future__ import annotations
@@ -37,16 +25,10 @@ from typing import Any, Mapping
 import numpy as np
 import yaml
 
-from quad_sim.errors import ConfigError, QuadError
+from quad_mpc.config.base import build, validate
+from quad_mpc.config.scenario import ScenarioSchema
+from quad_sim.errors import ConfigError
 from quad_sim.params import VehicleParams
-
-_TOP_KEYS = {"name", "description", "duration", "seed", "controller", "vehicle", "plant",
-             "sensor", "trajectory", "reference", "timing"}
-_PLANT_KEYS = {"mismatch", "dt_internal", "initial_state", "input_disturbances", "external"}
-_MISMATCH_KEYS = {"mass", "inertia", "kf", "km", "drag"}
-_SENSOR_KEYS = {"indices", "noise_std"}
-_CONTROLLER_KEYS = {"preset", "mpc", "estimator"}
-
 
 def config_dir() -> Path:
     """The project's ``config/`` directory (source tree, else the installed share dir)."""
@@ -59,31 +41,6 @@ def config_dir() -> Path:
         return Path(get_package_share_directory("quad_mpc")) / "config"
     except Exception as exc:  # noqa: BLE001 - any lookup failure means "not installed"
         raise ConfigError(f"cannot find quad_mpc's config directory: {exc}") from None
-
-
-def _check_keys(where: str, data: Any, allowed: set[str]) -> dict:
-    if data is None:
-        return {}
-    if not isinstance(data, Mapping):
-        raise ConfigError(f"{where} must be a mapping, got {type(data).__name__}")
-    unknown = set(data) - allowed
-    if unknown:
-        raise ConfigError(f"{where}: unknown key(s) {sorted(unknown)}; allowed: {sorted(allowed)}")
-    return dict(data)
-
-
-def _number(where: str, value: Any, positive: bool = True, minimum: float = -math.inf) -> float:
-    if isinstance(value, bool):
-        raise ConfigError(f"{where} must be a number, got {value!r}")
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{where} must be a number, got {value!r}") from None
-    if not math.isfinite(v) or (positive and v <= 0.0):
-        raise ConfigError(f"{where} must be finite{' and > 0' if positive else ''}, got {value!r}")
-    if v < minimum:
-        raise ConfigError(f"{where} must be >= {minimum:g}, got {value!r}")
-    return v
 
 
 def load_yaml(path: str | Path) -> dict:
@@ -138,85 +95,43 @@ class Scenario:
     # ------------------------------------------------------------------ construction
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any]) -> "Scenario":
-        """Validate a scenario mapping (e.g. parsed YAML) and build it.
+        """Validate a scenario mapping (e.g. parsed YAML) against
+        :class:`~quad_mpc.config.scenario.ScenarioSchema` and build it.
 
         Raises
         ------
         ConfigError
-            For anything wrong, with the offending key where known; type errors deep inside
-            (a list where a number belongs, ...) are reported as ConfigError too.
+            One line naming the key path, the value and what is allowed.
         """
-        try:
-            return cls._from_mapping(data)
-        except QuadError:
-            raise
-        except (TypeError, ValueError, OverflowError, ArithmeticError, KeyError) as exc:
-            name = data.get("name") if isinstance(data, Mapping) else None
-            raise ConfigError(f"scenario {name!r}: a value has the wrong type or range "
-                              f"({type(exc).__name__}: {exc}); see the schema in "
-                              "quad_mpc/scenario.py") from None
+        if not isinstance(data, Mapping):
+            raise ConfigError(f"a scenario must be a mapping, got {type(data).__name__}")
+        return cls.from_schema(validate(ScenarioSchema, data, ""))
 
     @classmethod
-    def _from_mapping(cls, data: Mapping[str, Any]) -> "Scenario":
-        top = _check_keys("scenario", data, _TOP_KEYS)
-        name = top.get("name")
-        if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9_.-]+", name):
-            raise ConfigError(f"scenario name must match [A-Za-z0-9_.-]+, got {name!r}")
-        ctrl = _check_keys("controller", top.get("controller"), _CONTROLLER_KEYS)
-        preset = str(ctrl.get("preset", "fast"))
-        base = load_preset(preset)
-        for key in ("mpc", "estimator"):
-            if ctrl.get(key) is not None and not isinstance(ctrl.get(key), Mapping):
-                raise ConfigError(f"controller.{key} must be a mapping of settings, got "
-                                  f"{ctrl.get(key)!r}")
-        mpc = {**base["mpc"], **(ctrl.get("mpc") or {})}
-        est = {**base["estimator"], **(ctrl.get("estimator") or {})}
-        plant = _check_keys("plant", top.get("plant"), _PLANT_KEYS)
-        mismatch = _check_keys("plant.mismatch", plant.get("mismatch"), _MISMATCH_KEYS)
-        mismatch = {k: _number(f"plant.mismatch.{k}", v) for k, v in mismatch.items()}
-        x0 = plant.get("initial_state", [0.0] * 12)
-        if not isinstance(x0, (list, tuple)) or len(x0) != 12:
-            raise ConfigError(f"plant.initial_state must be a list of 12 numbers, got {x0!r}")
-        x0 = tuple(_number(f"plant.initial_state[{i}]", v, positive=False)
-                   for i, v in enumerate(x0))
-        sensor = _check_keys("sensor", top.get("sensor"), _SENSOR_KEYS)
-        indices = sensor.get("indices", (0, 1, 2, 6, 7, 8))
-        if not isinstance(indices, (list, tuple)) or not all(
-                isinstance(i, int) and not isinstance(i, bool) for i in indices):
-            raise ConfigError(f"sensor.indices must be a list of integers 0..11, got "
-                              f"{indices!r}")
-        indices = tuple(indices)
-        noise = sensor.get("noise_std")
-        noise = None if noise is None else tuple(
-            _number(f"sensor.noise_std[{i}]", v, positive=False) for i, v in enumerate(noise))
-        timing = _check_keys("timing", top.get("timing"), {"output_dt"})
-        ref = _check_keys("reference", top.get("reference"), {"dt"})
-        for key in ("input_disturbances", "external"):
-            if not isinstance(plant.get(key, []), (list, tuple)):
-                raise ConfigError(f"plant.{key} must be a list of mappings")
+    def from_schema(cls, valid: ScenarioSchema) -> "Scenario":
+        """The scenario of a validated schema (the core objects are built once, here)."""
+        plant, ctrl = valid.plant, valid.controller
+        noise = valid.sensor.noise_std
+        from quad_mpc.estimator import EstimatorConfig
+        from quad_mpc.mpc import MpcConfig
+
+        configs = (build(MpcConfig, valid.mpc), build(EstimatorConfig, valid.estimator))
         scenario = cls(
-            name=name,
-            description=str(top.get("description", "")),
-            duration=_number("duration", top.get("duration", 10.0)),
-            seed=_int("seed", top.get("seed", 0)),
-            preset=preset,
-            mpc=mpc,
-            estimator=est,
-            vehicle=VehicleParams.from_mapping(top.get("vehicle")),
-            mismatch=mismatch,
-            dt_internal=_number("plant.dt_internal", plant.get("dt_internal", 1e-3),
-                                minimum=1e-6),
-            initial_state=x0,
-            input_disturbances=tuple(dict(d) for d in plant.get("input_disturbances", [])),
-            external=tuple(dict(d) for d in plant.get("external", [])),
-            sensor_indices=indices,
-            sensor_noise_std=noise,
-            trajectory=dict(_check_keys("trajectory", top.get("trajectory", {"type": "hover"}),
-                                        set(top.get("trajectory") or {"type": 0}))),
-            reference_dt=_number("reference.dt", ref.get("dt", 0.01), minimum=1e-4),
-            output_dt=_number("timing.output_dt", timing.get("output_dt", 0.01), minimum=1e-4),
-        )
-        scenario.validate()
+            name=valid.name, description=valid.description, duration=valid.duration,
+            seed=valid.seed, preset=ctrl.preset, mpc=configs[0].to_dict(),
+            estimator=configs[1].to_dict(),
+            vehicle=build(VehicleParams, valid.vehicle),
+            mismatch=plant.mismatch.model_dump(exclude_unset=True),
+            dt_internal=plant.dt_internal, initial_state=plant.initial_state,
+            input_disturbances=tuple(dict(d) for d in plant.input_disturbances),
+            external=tuple(dict(d) for d in plant.external),
+            sensor_indices=valid.sensor.indices,
+            sensor_noise_std=(noise,) * len(valid.sensor.indices)
+            if isinstance(noise, float) else noise,
+            trajectory=valid.trajectory.model_dump(),
+            reference_dt=valid.reference.dt, output_dt=valid.timing.output_dt)
+        object.__setattr__(scenario, "_configs", configs)
+        scenario._build_core()
         return scenario
 
     @classmethod
@@ -231,40 +146,36 @@ class Scenario:
         """A copy with some top-level fields replaced (validated again)."""
         import dataclasses
 
-        new = dataclasses.replace(self, **changes)
-        new.validate()
-        return new
+        return self.from_mapping(dataclasses.replace(self, **changes).to_mapping())
 
     def with_mpc(self, **overrides: Any) -> "Scenario":
         return self.with_changes(mpc={**self.mpc, **overrides})
 
     def validate(self) -> None:
+        """Validate against the schema again (from_mapping already did)."""
+        self.from_mapping(self.to_mapping())
+
+    def _build_core(self) -> None:
         """Build every core object once so a bad scenario fails here, with the reason."""
-        self.mpc_config()
-        self.estimator_config()
         self.build_plant()
         self.build_sensor()
         self.build_trajectory()
-        ts = self.control_period
-        steps = ts / self.output_dt
-        if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
-            raise ConfigError(f"timing.output_dt ({self.output_dt}) must divide the control "
-                              f"period Ts ({ts})")
-        int_steps = self.output_dt / self.dt_internal
-        if abs(int_steps - round(int_steps)) > 1e-9:
-            raise ConfigError(f"plant.dt_internal ({self.dt_internal}) must divide "
-                              f"timing.output_dt ({self.output_dt})")
 
     # ------------------------------------------------------------------ core objects
-    def mpc_config(self):
-        from quad_mpc.mpc import MpcConfig
+    def _validated(self) -> tuple:
+        configs = self.__dict__.get("_configs")
+        if configs is None:   # built directly, not through from_mapping: validate once
+            configs = self.from_mapping(self.to_mapping())._configs
+            object.__setattr__(self, "_configs", configs)
+        return configs
 
-        return MpcConfig.from_mapping(self.mpc)
+    def mpc_config(self):
+        """The validated :class:`~quad_mpc.mpc.MpcConfig` (built once, not per call)."""
+        return self._validated()[0]
 
     def estimator_config(self):
-        from quad_mpc.estimator import EstimatorConfig
-
-        return EstimatorConfig.from_mapping(self.estimator)
+        """The validated :class:`~quad_mpc.estimator.EstimatorConfig` (built once)."""
+        return self._validated()[1]
 
     @property
     def control_period(self) -> float:
@@ -337,12 +248,6 @@ class Scenario:
 
     def to_yaml(self) -> str:
         return yaml.safe_dump(_plain(self.to_mapping()), sort_keys=False)
-
-
-def _int(where: str, value: Any) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
-        raise ConfigError(f"{where} must be a non-negative integer, got {value!r}")
-    return int(value)
 
 
 def _plain(obj: Any) -> Any:

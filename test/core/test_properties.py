@@ -583,8 +583,8 @@ FOUND = {
         lambda c: Scenario.from_mapping(_scenario("sensor.indices", [0.5, 1, 2, 6, 7, 8])),
     "scenario sensor.noise_std false": lambda c: Scenario.from_mapping(
         _scenario("sensor.noise_std", False)),
-    "scenario sensor.noise_std 0.1": lambda c: Scenario.from_mapping(
-        _scenario("sensor.noise_std", 0.1)),
+    "scenario sensor.noise_std -0.1": lambda c: Scenario.from_mapping(
+        _scenario("sensor.noise_std", -0.1)),
     "scenario plant.input_disturbances [0.0]": lambda c: Scenario.from_mapping(
         _scenario("plant.input_disturbances", [0.0])),
     "scenario plant.external [null]": lambda c: Scenario.from_mapping(
@@ -672,3 +672,8 @@ def test_a_sigint_that_interrupts_a_solve_reaches_python(controller):
     finally:
         signal.signal(signal.SIGINT, old)
     assert lost == 0, f"{lost} of {interrupted} SIGINTs that interrupted a solve were lost"
+
+
+def test_one_noise_std_applies_to_every_measured_index():
+    scenario = Scenario.from_mapping(_scenario("sensor.noise_std", 0.1))
+    assert scenario.sensor_noise_std == (0.1,) * len(scenario.sensor_indices)
