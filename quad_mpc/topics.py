@@ -39,6 +39,10 @@ GRAPH: dict[str, Topic] = {
     "status": Topic("/quad/mpc/status", "quad_msgs/msg/MpcStatus"),
     "predicted_path": Topic("/quad/mpc/predicted_path", "nav_msgs/msg/Path"),
     "clock": Topic("/clock", "rosgraph_msgs/msg/Clock"),
+    # The start handshake (JSON in std_msgs/String, latched): the simulator's run
+    # configuration, and the controller's confirmation of it.
+    "run_config": Topic("/quad/run_config", "std_msgs/msg/String", latched=True),
+    "controller": Topic("/quad/controller_ready", "std_msgs/msg/String", latched=True),
 }
 """Every topic of the graph, by role."""
 

@@ -1,22 +1,89 @@
 """Console-script entry points of the four node executables (what ``ros2 run`` starts).
 
-Each blocks SIGINT and SIGTERM *before* the node module (and so rclpy) is imported: loading
-rclpy's extension starts threads, and a thread that accepts these signals can take a Ctrl-C
-while OSQP has its own SIGINT handler installed during a solve, which then swallows it (the
-node would keep running). Blocked everywhere, the signals wait for the one thread that
-``main_for`` starts to take them with ``sigwait``; a signal that arrives while the node is still
-importing stays pending and stops it as soon as it is up.
+Before anything of ROS is loaded, the command line is checked: ``-h``/``--help`` prints the
+node's usage, parameters (description, default, range; from the configuration schema) and
+topics and exits 0, starting no DDS participant and creating no file; a ROS argument
+(``-p``, ``--params-file``, ...) outside ``--ros-args`` exits 2 with one line.
+
+Each then blocks SIGINT and SIGTERM *before* the node module (and so rclpy) is imported:
+loading rclpy's extension starts threads, and a thread that accepts these signals can take a
+Ctrl-C while OSQP has its own SIGINT handler installed during a solve, which then swallows it
+(the node would keep running). Blocked everywhere, the signals wait for the one thread that
+``main_for`` starts to take them with ``sigwait``; a signal that arrives while the node is
+still importing stays pending and stops it as soon as it is up.
 """
 
 from __future__ import annotations
 
 import importlib
 import signal
+import sys
+from typing import Sequence
 
 STOP_SIGNALS = frozenset({signal.SIGINT, signal.SIGTERM})
 
+#: ROS arguments that only mean something after --ros-args.
+ROS_FLAGS = ("-p", "--param", "--params-file", "-r", "--remap", "--log-level", "-e",
+             "--enclave")
+
+
+def help_text(node: str) -> str:
+    """Usage, parameters and topics of ``node`` (ROS-free: from the schema and topic table)."""
+    from quad_mpc.config.nodes import NODES
+    from quad_mpc.config.params import flatten
+    from quad_mpc.topics import TOPICS
+
+    spec = NODES[node]
+    lines = [f"usage: {node} [--ros-args [-p NAME:=VALUE]... [--params-file FILE] "
+             "[-r FROM:=TO]...]", "",
+             f"{node}: {spec.summary}.", "",
+             "Examples:",
+             f"  {node} --ros-args --params-file config/ros/fast.yaml",
+             f"  {node} --ros-args -p NAME:=VALUE   (arrays: -p NAME:='[1.0, 2.0]')", "",
+             "Every node follows the simulator's /clock unless -p use_sim_time:=false is given "
+             "(sim_node is the clock).", "",
+             "Parameters (ro = read-only at run time):"]
+    for p in flatten(spec.schema, writable=spec.writable):
+        default = "" if p.dynamic else f"  default {p.default!r}"
+        rng = f"  range {p.range_text}" if p.range_text else ""
+        flag = "" if p.dynamic else ("  ro" if p.read_only else "  rw")
+        name = f"{p.name}<key>" if p.dynamic else p.name
+        lines.append(f"  {name}{flag}{default}{rng}")
+        lines.append(f"      {p.description}")
+    lines += ["", "Topics:"]
+    for kind, roles in (("publishes", spec.publishes), ("subscribes", spec.subscribes)):
+        for role in roles:
+            lines.append(f"  {kind:10s} {TOPICS.get(role, role)}")
+    return "\n".join(lines)
+
+
+def check_command_line(node: str, argv: Sequence[str]) -> int | None:
+    """Exit code for ``--help`` (0) or a misplaced ROS argument (2); None = go on."""
+    args = list(argv[1:])
+    ros = args.index("--ros-args") if "--ros-args" in args else len(args)
+    before = args[:ros]
+    if "-h" in before or "--help" in before:
+        try:
+            print(help_text(node))
+        except BrokenPipeError:   # e.g. piped into head
+            pass
+        return 0
+    for arg in before:
+        if arg in ROS_FLAGS or arg.startswith(tuple(f + "=" for f in ROS_FLAGS)):
+            print(f"{node}: {arg} must come after --ros-args, e.g. {node} --ros-args -p "
+                  "NAME:=VALUE", file=sys.stderr)
+            return 2
+        if ":=" in arg:
+            print(f"{node}: {arg!r} is not an argument; parameters go after --ros-args -p, "
+                  f"e.g. {node} --ros-args -p {arg}", file=sys.stderr)
+            return 2
+    return None
+
 
 def _run(module: str) -> int:
+    code = check_command_line(module, sys.argv)
+    if code is not None:
+        return code
     signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
     return importlib.import_module(f"quad_mpc.ros.nodes.{module}").main()
 

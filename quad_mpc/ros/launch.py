@@ -16,7 +16,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 import yaml
 
@@ -34,51 +34,55 @@ def executable(name: str) -> str:
     return str(Path(get_package_prefix("quad_mpc")) / "lib" / "quad_mpc" / name)
 
 
-def node_parameters(scenario: Scenario, bag_dir: Path) -> dict[str, dict]:
-    """ROS parameters of every node for ``scenario`` (one ``ros__parameters`` dict each)."""
-    from quad_mpc.ros.node import to_param_value
+def node_models(scenario: Scenario, bag_dir: Path) -> dict[str, Any]:
+    """The validated parameters (quad_mpc.config.nodes schemas) of every node for
+    ``scenario``."""
+    from quad_mpc.config.nodes import (MpcNodeParams, RecorderNodeParams, ReferenceNodeParams,
+                                       SimNodeParams)
     from quad_mpc.trajectories import reference_duration
 
     cfg = scenario.mpc_config()
-    vehicle = {f"vehicle.{k}": ([float(x) for x in v] if isinstance(v, list) else float(v))
-               for k, v in scenario.vehicle.to_dict().items()}
-    duration = scenario.n_steps * cfg.Ts
-    ref_duration = reference_duration(scenario.duration, cfg.N, cfg.Ts)
-    traj = dict(scenario.trajectory)
-    sim = {
-        "mode": "lockstep", "control_period": float(cfg.Ts),
-        "output_period": float(scenario.output_dt), "duration": float(duration),
-        "lockstep_timeout": 10.0, "on_timeout": "stop", "min_state_subscribers": 1,
-        "min_measurement_subscribers": 2,
-        "start_delay": 1.0, "seed": int(scenario.seed), **vehicle,
-        **{f"mismatch.{k}": float(scenario.mismatch.get(k, 1.0))
-           for k in ("mass", "inertia", "kf", "km", "drag")},
-        "plant.dt_internal": float(scenario.dt_internal),
-        "plant.initial_state": [float(v) for v in scenario.initial_state],
-        "plant.input_disturbances": json.dumps(_plain(list(scenario.input_disturbances))),
-        "plant.external": json.dumps(_plain(list(scenario.external))),
-        "sensor.indices": [int(i) for i in scenario.sensor_indices],
-        "sensor.noise_std": ([0.0] if scenario.sensor_noise_std is None
-                             else [float(v) for v in scenario.sensor_noise_std]),
-    }
-    mpc = {"mode": "lockstep", "measured_indices": [int(i) for i in scenario.sensor_indices],
-           "wait_for_reference": True, **vehicle,
-           **{f"mpc.{k}": to_param_value(v) for k, v in cfg.to_dict().items()},
-           **{f"estimator.{k}": to_param_value(v)
-              for k, v in scenario.estimator_config().to_dict().items()}}
-    ref = {"trajectory.type": str(traj.pop("type")),
-           "trajectory.params_yaml": json.dumps(_plain(traj)),
-           "sample_dt": float(scenario.reference_dt), "duration": float(ref_duration),
-           "start_time": 0.0, "use_sim_time": True}
+    vehicle = scenario.vehicle.to_dict()
+    sim = SimNodeParams(
+        mode="lockstep", control_period=cfg.Ts, output_period=scenario.output_dt,
+        duration=scenario.n_steps * cfg.Ts, lockstep_timeout=10.0, on_timeout="stop",
+        min_state_subscribers=1, min_measurement_subscribers=2, start_delay=1.0,
+        seed=scenario.seed, vehicle=vehicle,
+        plant={"mismatch": dict(scenario.mismatch), "dt_internal": scenario.dt_internal,
+               "initial_state": scenario.initial_state,
+               "input_disturbances": _plain(list(scenario.input_disturbances)),
+               "external": _plain(list(scenario.external))},
+        sensor={"indices": scenario.sensor_indices, "noise_std": scenario.sensor_noise_std})
+    mpc = MpcNodeParams(mode="lockstep", measured_indices=scenario.sensor_indices,
+                        wait_for_reference=True, vehicle=vehicle, mpc=cfg.to_dict(),
+                        estimator=scenario.estimator_config().to_dict())
+    ref = ReferenceNodeParams(
+        trajectory=_plain(dict(scenario.trajectory)), sample_dt=scenario.reference_dt,
+        duration=reference_duration(scenario.duration, cfg.N, cfg.Ts), start_time=0.0)
+    return {"sim_node": sim, "mpc_node": mpc, "reference_node": ref,
+            "recorder_node": RecorderNodeParams(output_dir=str(bag_dir), compression="zstd")}
+
+
+def node_parameters(scenario: Scenario, bag_dir: Path) -> dict[str, dict]:
+    """ROS parameters of every node for ``scenario`` (one ``ros__parameters`` dict each),
+    flattened from :func:`node_models` by :func:`quad_mpc.config.params.parameters`."""
+    from quad_mpc.config.params import parameters
+
+    params = {name: parameters(model) for name, model in node_models(scenario,
+                                                                      bag_dir).items()}
     rec = {"output_dir": str(bag_dir), "compression": "zstd"}
-    params = {"sim_node": sim, "mpc_node": mpc, "reference_node": ref, "recorder_node": rec}
     lower, upper = scenario.vehicle.input_bounds()
     rec["run_config"] = json.dumps(_plain({
         "scenario": scenario.to_mapping(), "seed": scenario.seed,
-        "vehicle": scenario.vehicle.to_dict(), "control_period": float(cfg.Ts),
+        "vehicle": scenario.vehicle.to_dict(), "control_period": float(scenario.control_period),
         "input_bounds_lower": lower.tolist(), "input_bounds_upper": upper.tolist(),
-        **{k: v for k, v in params.items() if k != "recorder_node"}}))
+        **{k: v for k, v in params.items() if k != "recorder_node"}}), default=_json_default)
+    params["recorder_node"] = rec
     return params
+
+
+def _json_default(value: Any) -> Any:
+    return str(value)
 
 
 @dataclass

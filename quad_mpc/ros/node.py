@@ -9,43 +9,110 @@ before ``destroy_node`` and ``rclpy.try_shutdown``. Exit code 0, no traceback.
 
 from __future__ import annotations
 
-import dataclasses
 import os
 import signal
 import sys
 import threading
+from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import rclpy
-import yaml
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from quad_mpc.ros.dds import configure_dds
+from quad_sim.errors import ConfigError
 
 #: Executor used by the nodes: "events" (rclpy.experimental.EventsExecutor, measured ~2.5x faster
 #: round trips here, see bench/) or "single" (SingleThreadedExecutor).
 EXECUTOR_ENV = "QUAD_MPC_EXECUTOR"
 
 
-def to_param_value(value: Any) -> Any:
-    """Config value -> ROS parameter value (mappings as YAML text, numeric lists as floats)."""
-    if isinstance(value, dict):
-        return yaml.safe_dump(value, default_flow_style=True).strip()
-    if isinstance(value, (list, tuple)):
-        return [float(v) for v in value]
-    return value
+def descriptor(p: Any) -> ParameterDescriptor:
+    """The ParameterDescriptor of a :class:`quad_mpc.config.params.ParamSpec`.
+
+    A float parameter is dynamically typed so that ``-p duration:=10`` (an integer) is
+    accepted; the schema then checks and converts it.
+    """
+    is_float = isinstance(p.default, float)
+    desc = ParameterDescriptor(description=p.description, read_only=p.read_only,
+                               additional_constraints=p.range_text, dynamic_typing=is_float)
+    if p.low is not None and not isinstance(p.default, bool):
+        if isinstance(p.default, int):
+            desc.integer_range = [IntegerRange(from_value=int(p.low), to_value=int(p.high),
+                                               step=0)]
+        elif is_float:
+            desc.floating_point_range = [FloatingPointRange(
+                from_value=float(p.low), to_value=float(p.high), step=0.0)]
+    return desc
+
+
+def cli_parameter_names(args: Sequence[str]) -> set[str]:
+    """Names given with ``-p``/``--param`` inside ``--ros-args`` (``node:name`` -> name)."""
+    names, inside = set(), False
+    it = iter(args)
+    for arg in it:
+        if arg == "--ros-args":
+            inside = True
+        elif arg == "--":
+            inside = False
+        elif inside and arg in ("-p", "--param"):
+            rule = next(it, "")
+            name = rule.split(":=", 1)[0]
+            names.add(name.rsplit(":", 1)[-1])
+    return names
+
+
+def check_overrides(node: str, overrides: set[str], declared: set[str],
+                    args: Sequence[str]) -> None:
+    """Refuse parameters nobody declares, and ``-p`` of parameters this node does not.
+
+    A params file with the ``/**:`` wildcard holds every node's parameters, so a name another
+    node declares is ignored when it comes from a file (as ROS does), but refused when given
+    to this node with ``-p``.
+    """
+    import difflib
+
+    from quad_mpc.config.nodes import NODES
+    from quad_mpc.config.params import flatten
+    from quad_sim.errors import ConfigError
+
+    everyone = {p.name for spec in NODES.values() for p in flatten(spec.schema)}
+    prefixes = tuple(p.name for spec in NODES.values() for p in flatten(spec.schema)
+                     if p.dynamic)
+    cli = cli_parameter_names(args)
+    for name in sorted(overrides - declared):
+        known_elsewhere = name in everyone or name.startswith(prefixes)
+        if known_elsewhere and name not in cli:
+            continue
+        close = difflib.get_close_matches(name, sorted(declared), n=3, cutoff=0.5)
+        where = ("is not a parameter of " + node) if known_elsewhere else "is not a parameter"
+        hint = f"; closest: {', '.join(close)}" if close else ""
+        raise ConfigError(f"{name!r} {where}{hint} (all of them: {node} --help)")
 
 
 class QuadNode(Node):
     """Base class: parameter helpers, a stop hook and an exit code."""
 
+    #: The command line the node was started with (for the -p checks).
+    cli_args: Sequence[str] = ()
+
+    #: Follow the simulator's /clock unless use_sim_time is given (sim_node: it is the clock).
+    sim_time_default = True
+
     def __init__(self, name: str, **kwargs: Any) -> None:
         super().__init__(name, **kwargs)
+        self.schema: Any = None
+        self.open_prefixes: tuple[str, ...] = ()
+        if self.sim_time_default and "use_sim_time" not in self._parameter_overrides:
+            from rclpy.parameter import Parameter
+
+            self.set_parameters([Parameter("use_sim_time", value=True)])
         self.finished = False      # set True to end spinning (e.g. a run reached its duration)
         self.exit_code = 0
         self.qos_events: dict[str, int] = {}   # "<topic> <event>" -> count (logged at stop)
@@ -100,28 +167,60 @@ class QuadNode(Node):
                     from_value=float(low), to_value=float(high), step=float(step))]
         return self.declare_parameter(name, default, desc).value
 
-    def declare_dataclass(self, prefix: str, obj: Any, descriptions: dict[str, str],
-                          read_only: bool = True) -> dict[str, Any]:
-        """Declare one parameter per field of a (frozen) dataclass instance, defaults from it.
+    def declare_schema(self, node: str | None = None, values: Any = None) -> Any:
+        """Declare every parameter of the node's schema (quad_mpc.config.nodes.NODES) and
+        return the validated parameters (a schema instance).
 
-        Tuples become arrays; ``None`` fields are skipped (they keep the dataclass default).
-        Returns {field: value} with arrays as lists, ready for ``Dataclass.from_mapping``.
+        Descriptions, units, ranges and read-only flags come from the schema; nested
+        overrides under an open prefix (``trajectory.<key>``,
+        ``plant.input_disturbances.<i>.<key>``) are declared as given. An override no node
+        declares, or a ``-p`` of a parameter this node does not declare, is a ConfigError
+        naming the closest declared parameters.
         """
-        out: dict[str, Any] = {}
-        for f in dataclasses.fields(obj):
-            default = getattr(obj, f.name)
-            if default is None:
+        from quad_mpc.config.base import validate
+        from quad_mpc.config.nodes import NODES
+        from quad_mpc.config.params import flatten, unflatten
+
+        spec = NODES[node or self.get_name()]
+        specs = flatten(spec.schema, values=values, writable=spec.writable)
+        static = {p.name for p in specs if not p.dynamic}
+        self.open_prefixes = tuple(p.name for p in specs if p.dynamic)
+        self.schema = spec.schema
+        declared: dict[str, Any] = {}
+        for p in specs:
+            if not p.dynamic:
+                declared[p.name] = self._declare_checked(p.name, p.default, descriptor(p))
                 continue
-            if isinstance(default, tuple):
-                default = list(default)
-                if default and all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                                   for v in default) and any(isinstance(v, float)
-                                                             for v in default):
-                    default = [float(v) for v in default]
-            desc = descriptions.get(f.name, f"{prefix}{f.name} (see the dataclass docs)")
-            value = self.declare(f"{prefix}{f.name}", default, desc, read_only=read_only)
-            out[f.name] = list(value) if isinstance(value, (list, tuple)) else value
-        return out
+            for name in sorted(self._parameter_overrides):
+                if name.startswith(p.name) and name not in static:
+                    declared[name] = self._declare_checked(name, None, ParameterDescriptor(
+                        description=p.description, read_only=p.read_only,
+                        dynamic_typing=True))
+        check_overrides(self.get_name(), set(self._parameter_overrides),
+                        set(declared) | {"use_sim_time"}, self.cli_args)
+        return validate(spec.schema, unflatten(declared, spec.schema), "")
+
+    def _declare_checked(self, name: str, default: Any, desc: ParameterDescriptor) -> Any:
+        from rclpy.exceptions import ParameterException
+
+        from quad_sim.errors import ConfigError
+
+        try:
+            return self.declare_parameter(name, default, desc).value
+        except (ParameterException, TypeError, ValueError) as exc:
+            given = self._parameter_overrides.get(name)
+            shown = given.value if given is not None else default
+            allowed = desc.additional_constraints or "see --help"
+            raise ConfigError(f"{name}: {exc} (got {shown!r}; allowed: {allowed})") from None
+
+    def schema_values(self, changes: dict[str, Any]) -> Any:
+        """The node's parameters with ``changes`` applied, validated by its schema."""
+        from quad_mpc.config.base import validate
+        from quad_mpc.config.params import unflatten
+
+        current = {name: p.value for name, p in self._parameters.items()}
+        current.update(changes)
+        return validate(self.schema, unflatten(current, self.schema), "")
 
     def refuse(self, reason: str) -> SetParametersResult:
         """A failed SetParametersResult, logged, for set-parameters callbacks."""
@@ -164,9 +263,15 @@ def main_for(factory: Callable[[], QuadNode], args: Sequence[str] | None = None)
     threading.Thread(target=_wait_for_stop, name="stop-signals", daemon=True).start()
     node: QuadNode | None = None
     code = 0
+    argv = list(sys.argv if args is None else args)
+    QuadNode.cli_args = argv
     try:
-        rclpy.init(args=list(sys.argv if args is None else args),
-                   signal_handler_options=SignalHandlerOptions.NO)
+        try:
+            rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+        except RCLError as exc:   # a malformed -p rule or params file
+            print(f"{Path(argv[0]).name if argv else 'node'}: invalid --ros-args: "
+                  f"{str(exc).splitlines()[0]}", file=sys.stderr)
+            return 2
         node = factory()
         executor = make_executor()
         executor.add_node(node)
@@ -175,6 +280,12 @@ def main_for(factory: Callable[[], QuadNode], args: Sequence[str] | None = None)
         code = node.exit_code
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except ConfigError as exc:   # a wrong parameter: one line, exit 2, nothing started
+        name = node.get_name() if node is not None else Path(argv[0]).name if argv else "node"
+        print(f"{name}: {exc}", file=sys.stderr)
+        code = 2
+        if os.environ.get("QUAD_MPC_DEBUG"):
+            raise
     except Exception as exc:  # a clear one-line error instead of a traceback
         name = node.get_name() if node is not None else "node"
         print(f"{name}: fatal error: {type(exc).__name__}: {exc}", file=sys.stderr)

@@ -34,42 +34,30 @@ next measurement) or are refused with the reason, leaving the running configurat
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 import time
-from typing import Any
-
 import numpy as np
-import yaml
 from rclpy.duration import Duration
 from nav_msgs.msg import Path
 from quad_msgs.msg import ControlInput, Measurement, MpcStatus, QuadState, ReferenceTrajectory
 from rcl_interfaces.msg import SetParametersResult
+from std_msgs.msg import String
 
+from quad_mpc.config.base import build
 from quad_mpc.ros import conversions as cv
 from quad_mpc.frames import SAFE_STOP_FRAME
 from quad_mpc.estimator import EstimatorConfig
 from quad_mpc.mpc import MpcConfig
 from quad_mpc.modes import ControlMode, mode_of
 from quad_mpc.mpc import MpcStatus as CoreStatus
-from quad_mpc.ros.node import QuadNode, main_for, to_param_value
+from quad_mpc.ros.node import QuadNode, main_for
 from quad_mpc.pipeline import ControlPipeline
 from quad_mpc.ros.qos import DATA, LATCHED, with_deadline
 from quad_mpc.topics import TOPICS
-from quad_sim.errors import ConfigError, QuadError
-from quad_sim.params import VEHICLE_DOCS, VehicleParams
-
-def _from_param(value: Any, default: Any) -> Any:
-    if isinstance(default, dict):
-        try:
-            parsed = yaml.safe_load(value) if isinstance(value, str) else value
-        except yaml.YAMLError as exc:
-            raise ConfigError(f"invalid YAML {value!r}: {exc}") from None
-        return parsed or {}
-    if isinstance(value, (list, tuple)):
-        return list(value)
-    return value
-
+from quad_sim.errors import QuadError
+from quad_sim.params import VehicleParams
 
 class ShiftedReference:
     """A reference whose trajectory time zero is at ROS time ``offset`` [s]."""
@@ -86,37 +74,18 @@ class MpcNode(QuadNode):
 
     def __init__(self) -> None:
         super().__init__("mpc_node")
-        d = self.declare
-        self.mode = d("mode", "lockstep", "lockstep | realtime", read_only=True)
-        self.est_mode = d("estimator_mode", "kalman", "kalman | passthrough (full state from "
-                          "/quad/state)", read_only=True)
-        self.measured = tuple(d("measured_indices", [0, 1, 2, 6, 7, 8],
-                                "state indices in /quad/measurement", read_only=True))
-        self.wait_for_reference = d("wait_for_reference", False,
-                                    "lockstep: defer answers until a reference arrived")
-        self.ref_wait = d("reference_wait_timeout", 10.0, "max wall wait for the reference [s]",
-                          low=0.0, high=3600.0)
-        self.state_timeout = d("state_timeout", 0.2, "realtime: measurement age limit [s]",
-                               low=1e-3, high=60.0)
-        self.ref_timeout = d("reference_timeout", 0.5,
-                             "realtime: how long past its end a reference may be used [s]",
-                             low=0.0, high=3600.0)
-        deadline = d("measurement_deadline", 0.0,
-                     "realtime: QoS deadline requested on the measurement [s] (0 = none); a "
-                     "miss means stale state at once. Publishers must offer <= this",
-                     read_only=True, low=0.0, high=60.0)
-        self.publish_path = d("publish_predicted_path", True, "publish the predicted path")
-        self.path_period_ns = cv.seconds_to_ns(d(
-            "predicted_path_period", 0.1, "min simulated time between predicted paths [s] "
-            "(viewers need ~10 Hz; building a Path costs ~1 ms)", low=0.0, high=60.0))
+        cfg = self.declare_schema()
+        self.mode, self.est_mode = cfg.mode, cfg.estimator_mode
+        self.measured = cfg.measured_indices
+        self.wait_for_reference = cfg.wait_for_reference
+        self.ref_wait = cfg.reference_wait_timeout
+        self.state_timeout, self.ref_timeout = cfg.state_timeout, cfg.reference_timeout
+        deadline = cfg.measurement_deadline
+        self.publish_path = cfg.publish_predicted_path
+        self.path_period_ns = cv.seconds_to_ns(cfg.predicted_path_period)
         self.last_path_ns = None
-        vehicle = self.declare_dataclass("vehicle.", VehicleParams(), VEHICLE_DOCS)
-        self.vehicle = VehicleParams.from_mapping(vehicle)
-        self.mpc_defaults = MpcConfig().to_dict()
-        self.est_defaults = EstimatorConfig().to_dict()
-        self.mpc_values = self._declare_config("mpc.", self.mpc_defaults, {"Ts"})
-        self.est_values = self._declare_config("estimator.", self.est_defaults, set())
-        self.pipeline = self._build(self.mpc_values, self.est_values)
+        self.vehicle = build(VehicleParams, cfg.vehicle)
+        self.pipeline = self._build(cfg)
         self.ts_ns = cv.seconds_to_ns(self.pipeline.mpc_config.Ts)
         self.lower, self.upper = self.vehicle.input_bounds()
         self.safe_u = np.array([self.vehicle.hover_thrust, 0.0, 0.0, 0.0])
@@ -130,6 +99,9 @@ class MpcNode(QuadNode):
         self.stale_since = -math.inf       # realtime: deadline miss / source lost (monotonic)
         self.counters = {"solver_failures": 0, "fallbacks": 0, "rejected": 0}
 
+        self.run_config = None
+        self.confirmed = False
+        self.pub_ready = self.create_publisher(String, TOPICS["controller"], LATCHED)
         self.pub_u = self.create_publisher(ControlInput, TOPICS["control"], DATA)
         self.pub_status = self.create_publisher(MpcStatus, TOPICS["status"], DATA)
         self.pub_path = self.create_publisher(Path, TOPICS["predicted_path"], DATA)
@@ -145,10 +117,11 @@ class MpcNode(QuadNode):
         self.create_subscription(ReferenceTrajectory, TOPICS["reference"], self._on_reference,
                                  LATCHED, event_callbacks=self.watch(
                                      TOPICS["reference"], self._on_reference_source_lost))
+        # Last: the announced configuration may arrive at once (latched) and is checked
+        # against everything above.
+        self.create_subscription(String, TOPICS["run_config"], self._on_run_config, LATCHED)
         if self.mode == "realtime":
             self.create_timer(self.pipeline.mpc_config.Ts, self._on_timer)
-        elif self.mode != "lockstep":
-            raise ConfigError(f"mode must be 'lockstep' or 'realtime', got {self.mode!r}")
         self.create_timer(0.02, self._check_pending, clock=None)
         cfg = self.pipeline.mpc_config
         self.get_logger().info(f"mpc_node ready: {self.mode}, Ts={cfg.Ts} s, N={cfg.N}, "
@@ -156,41 +129,74 @@ class MpcNode(QuadNode):
                                f"{self.pipeline.disturbance_model}")
 
     # ------------------------------------------------------------------ configuration
-    def _declare_config(self, prefix: str, defaults: dict, read_only: set) -> dict:
-        values = {}
-        for key, default in defaults.items():
-            value = self.declare(f"{prefix}{key}", to_param_value(default),
-                                 f"{prefix}{key}: see docs/controller.md",
-                                 read_only=key in read_only)
-            values[key] = _from_param(value, default)
-        return values
-
-    def _build(self, mpc_values: dict, est_values: dict) -> ControlPipeline:
-        return ControlPipeline(self.vehicle, MpcConfig.from_mapping(mpc_values),
-                               EstimatorConfig.from_mapping(est_values),
+    def _build(self, cfg) -> ControlPipeline:
+        return ControlPipeline(self.vehicle, build(MpcConfig, cfg.mpc),
+                               build(EstimatorConfig, cfg.estimator),
                                tuple(range(12)) if self.est_mode == "passthrough"
                                else self.measured, self.est_mode,
                                deterministic=self.mode == "lockstep")
 
     def _on_set_parameters(self, params) -> SetParametersResult:
-        mpc_values, est_values = dict(self.mpc_values), dict(self.est_values)
-        touched = False
+        changes = {p.name: p.value for p in params}
+        if not any(n.startswith(("mpc.", "estimator.")) for n in changes):
+            try:
+                self.schema_values(changes)
+            except QuadError as exc:
+                return self.refuse(str(exc))
+            return SetParametersResult(successful=True)
         try:
-            for p in params:
-                for prefix, values, defaults in (("mpc.", mpc_values, self.mpc_defaults),
-                                                 ("estimator.", est_values, self.est_defaults)):
-                    if p.name.startswith(prefix):
-                        key = p.name[len(prefix):]
-                        values[key] = _from_param(p.value, defaults.get(key))
-                        touched = True
-            if not touched:
-                return SetParametersResult(successful=True)
-            pipeline = self._build(mpc_values, est_values)
+            pipeline = self._build(self.schema_values(changes))
         except (QuadError, ValueError, TypeError) as exc:
             return self.refuse(str(exc))
-        self.pipeline, self.mpc_values, self.est_values = pipeline, mpc_values, est_values
+        self.pipeline = pipeline
         self.get_logger().info("controller rebuilt with the new parameters")
         return SetParametersResult(successful=True)
+
+    # ------------------------------------------------------------------ start handshake
+    def _on_run_config(self, msg: String) -> None:
+        """The simulator's announced configuration: agree (and confirm it once a reference
+        is held), or refuse the run with one clear error naming both values."""
+        try:
+            run = json.loads(msg.data)
+            ts, vehicle = float(run["control_period"]), dict(run["vehicle"])
+        except (ValueError, KeyError, TypeError) as exc:
+            self._reject("run configuration", exc)
+            return
+        mine = self.pipeline.mpc_config.Ts
+        problems = []
+        if cv.seconds_to_ns(ts) != self.ts_ns:
+            problems.append(f"control period: simulator {ts} s, controller mpc.Ts {mine} s")
+        own = self.vehicle.to_dict()
+        for key in own:
+            if key in vehicle and vehicle[key] != own[key]:
+                problems.append(f"vehicle.{key}: simulator {vehicle[key]}, controller "
+                                f"{own[key]}")
+        if problems:
+            self.get_logger().error(
+                "configuration mismatch with the simulator, refusing the run: "
+                + "; ".join(problems) + " (set the same values on both nodes, e.g. with one "
+                "--params-file; a deliberate model mismatch is plant.mismatch on sim_node)")
+            self.exit_code = 2
+            self.finished = True
+            return
+        if run.get("mismatch"):
+            self.get_logger().warning(f"the simulator runs a deliberate model mismatch "
+                                      f"(plant.mismatch {run['mismatch']}): the true vehicle "
+                                      "differs from this controller's model")
+        self.run_config = run
+        self._confirm()
+
+    def _confirm(self) -> None:
+        if self.confirmed or self.run_config is None:
+            return
+        if self.reference is None and self.mode == "lockstep" and self.wait_for_reference:
+            return   # confirmed once the reference arrives
+        msg = String()
+        msg.data = json.dumps({"node": self.get_fully_qualified_name(),
+                               "control_period": self.pipeline.mpc_config.Ts})
+        self.pub_ready.publish(msg)
+        self.confirmed = True
+        self.get_logger().info("configuration agreed with the simulator; ready")
 
     # ------------------------------------------------------------------ inputs
     def _reject(self, what: str, exc: Exception) -> None:
@@ -209,6 +215,7 @@ class MpcNode(QuadNode):
         self.reference_end = offset + traj.t0 + traj.dt * (len(traj.positions) - 1)
         self.get_logger().info(f"reference '{msg.name}' revision {msg.revision} received "
                                f"({len(traj.positions)} samples)")
+        self._confirm()
         self._check_pending()
 
     def _on_measurement(self, msg: Measurement) -> None:

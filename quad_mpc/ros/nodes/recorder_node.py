@@ -51,7 +51,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from quad_mpc.bag import BagWriter, message_class, qos_profile_yaml
 from quad_mpc.bag.provenance import git_revision, package_version
-from quad_mpc.bag.stats import TopicStats, starts_with_stamp
+from quad_mpc.bag.stats import TopicStats, cdr_stamp_ns, starts_with_stamp
 from quad_mpc.ros.node import QuadNode, main_for
 from quad_mpc.ros.qos import DATA, LATCHED, RECORD
 from quad_mpc.topics import LATCHED_TOPICS, TOPIC_TYPES, TOPICS
@@ -69,7 +69,6 @@ LATCHED_RECORD = QoSProfile(history=LATCHED.history, depth=RECORD.depth,
 #: Watchdog period [s]: idle detection and the queue-overflow estimate.
 WATCH_PERIOD = 0.05
 
-COMPRESSIONS = ("zstd", "lz4", "none")
 
 
 def parse_run_config(text: str) -> dict[str, Any]:
@@ -116,35 +115,12 @@ class RecorderNode(QuadNode):
 
     def __init__(self) -> None:
         super().__init__("recorder_node")
-        d = self.declare
-        topics = d("topics", list(TOPICS.values()), "topics to record (names are resolved "
-                   "with the node's namespace and remappings)", read_only=True)
-        run_name = d("run_name", "", "bag name under bags/ when output_dir is empty; "
-                     "default run_YYYYmmdd_HHMMSS", read_only=True)
-        output_dir = d("output_dir", "", "bag directory to create (must not exist or be "
-                       "empty); default bags/<run_name>", read_only=True)
-        compression = d("compression", "zstd", "MCAP chunk compression: zstd | lz4 | none",
-                        read_only=True, constraints="zstd, lz4 or none")
-        self.flush_period = d("flush_period", 1.0, "write the open chunk at least this often "
-                              "[s] (bounds what a SIGKILL loses)", read_only=True,
-                              low=0.01, high=3600.0)
-        chunk_size = d("chunk_size", 1 << 20, "uncompressed chunk size [bytes]",
-                       read_only=True, low=1024, high=1 << 30)
-        run_config = d("run_config", "", "YAML/JSON mapping describing the run (all nodes' "
-                       "parameters, scenario, seed), stored as MCAP metadata 'run_config'",
-                       read_only=True)
-        scenario_file = d("scenario_file", "", "file attached to the bag (optional)",
-                          read_only=True)
-        self.stop_after_idle = d("stop_after_idle", 0.0, "stop by itself after this many "
-                                 "seconds without a message, once one arrived [s]; 0 = off",
-                                 read_only=True, low=0.0, high=1e6)
-        discovery = d("discovery_period", 0.5, "how often topics of unknown type are looked "
-                      "up in the graph [s]", read_only=True, low=0.01, high=60.0)
-        self.drain_timeout = d("drain_timeout", 1.0, "on stop: at most this long [s] to take "
-                               "messages still queued", read_only=True, low=0.0, high=10.0)
-        if compression not in COMPRESSIONS:
-            raise ConfigError(f"compression must be one of {COMPRESSIONS}, got "
-                              f"{compression!r}")
+        cfg = self.declare_schema()
+        topics, run_name, output_dir = cfg.topics, cfg.run_name, cfg.output_dir
+        compression, self.flush_period = cfg.compression, cfg.flush_period
+        chunk_size, run_config, scenario_file = cfg.chunk_size, cfg.run_config, cfg.scenario_file
+        self.stop_after_idle, discovery = cfg.stop_after_idle, cfg.discovery_period
+        self.drain_timeout = cfg.drain_timeout
         config = parse_run_config(run_config)
         attachment = None
         if scenario_file:
@@ -173,6 +149,7 @@ class RecorderNode(QuadNode):
         self.pending: list[str] = []          # topics whose type is not known yet
         self.subscriptions_raw: list[Any] = []
         self.first_rx: float | None = None
+        self.first_state_stamp: int | None = None   # joined late if > 0
         self.last_rx = 0.0
         self.stopped = False
         for topic in dict.fromkeys(topics):
@@ -202,8 +179,12 @@ class RecorderNode(QuadNode):
         self.stats[topic] = stats
         writer = self.writer
 
+        first_state = topic == self.resolve_topic_name(TOPICS["state"])
+
         def on_message(data: bytes) -> None:
             now = time.time_ns()
+            if first_state and self.first_state_stamp is None:
+                self.first_state_stamp = cdr_stamp_ns(data)
             if not stats.registered:
                 writer.add_topic(topic, type_name, self._offered_qos(topic))
                 stats.registered = True
@@ -289,6 +270,16 @@ class RecorderNode(QuadNode):
             self.finished = True
 
     # ------------------------------------------------------------------ stop
+    def _report_join(self) -> None:
+        """Metadata 'recording': whether the recording holds the run from its start."""
+        first = self.first_state_stamp
+        late = first is not None and first > 0
+        self.writer.add_metadata("recording", {
+            "first_state_stamp_ns": json.dumps(first), "joined_late": json.dumps(late)})
+        if late:
+            self.get_logger().warning(f"joined the run late: the first recorded state is at "
+                                      f"t = {first * 1e-9:.3f} s (metadata 'recording')")
+
     def _drain(self) -> int:
         """Take what the subscriptions still hold (the executor no longer spins)."""
         deadline = time.monotonic() + self.drain_timeout
@@ -314,6 +305,8 @@ class RecorderNode(QuadNode):
         self.stopped = True
         log = self.get_logger()
         drained = self._drain() if not self.writer.closed else 0
+        if not self.writer.closed:
+            self._report_join()
         self.writer.close()
         counts = self.writer.counts
         total = sum(counts.values())

@@ -41,6 +41,8 @@ from nav_msgs.msg import Path
 from quad_msgs.msg import ReferenceTrajectory
 from rcl_interfaces.msg import SetParametersResult
 
+from quad_mpc.config.nodes import ReferenceNodeParams
+from quad_mpc.config.params import unflatten
 from quad_mpc.ros import conversions as cv
 from quad_mpc.ros.node import QuadNode, main_for
 from quad_mpc.ros.qos import DATA, LATCHED
@@ -57,7 +59,8 @@ MAX_PATH_POSES = 2000
 """Most poses in /quad/reference_path (RViz stays responsive; the grid itself is not cut)."""
 
 TRAJECTORY_KEYS = ("trajectory.type", "trajectory.params_yaml", "trajectory.file")
-"""Parameters that select the trajectory; changing any of them publishes a new revision."""
+"""Parameters that select the trajectory, beside the type's own ``trajectory.<key>``; changing
+any ``trajectory.*`` parameter publishes a new revision."""
 
 
 # ============================================================================ ROS-free helpers
@@ -124,36 +127,11 @@ class ReferenceNode(QuadNode):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("reference_node", **kwargs)
-        d = self.declare
-        types = ", ".join(sorted(TRAJECTORY_TYPES))
-        d("trajectory.type", "circle", f"trajectory type: one of {types}",
-          constraints=f"one of {types}")
-        d("trajectory.params_yaml", "",
-          "YAML/JSON mapping of the type's parameters, e.g. '{radius: 2.0, omega: 0.2}'; "
-          "empty = the type's defaults (the paper's values); see docs/trajectories.md")
-        d("trajectory.file", "",
-          "waypoint YAML file for trajectory.type 'waypoints' (relative to the working "
-          "directory); ignored by the other types")
-        self.sample_dt = d("sample_dt", 0.01, "grid step of the published samples [s]",
-                           read_only=True, low=1e-4, high=1.0)
-        self.duration = d("duration", 0.0,
-                          "seconds of trajectory to publish; 0 = the trajectory's own duration "
-                          "(default_duration if that is infinite)",
-                          read_only=True, low=0.0, high=1e6)
-        self.default_duration = d("default_duration", 120.0,
-                                  "seconds published for unbounded trajectories when "
-                                  "duration is 0", read_only=True, low=1e-3, high=1e6)
-        start_time = d("start_time", 0.0,
-                       "ROS time [s] of trajectory time zero; 0 = the run's start (sim time 0 "
-                       "with use_sim_time, else the node's start time)",
-                       read_only=True, low=0.0, high=1e10)
-        switch_time = d("switch_time", -1.0,
-                        "trajectory time [s] at which a run-time trajectory change takes "
-                        "effect; -1 = immediately (the current node-clock time)",
-                        low=-1.0, high=1e7, constraints="-1 or >= 0")
-        rate = d("setpoint_rate", 20.0, "rate of /quad/setpoint [Hz] on the node clock; 0 = off",
-                 read_only=True, low=0.0, high=1000.0)
-        self.switch_time = self._check_switch_time(switch_time)
+        cfg = self.declare_schema()
+        self.sample_dt, self.duration = cfg.sample_dt, cfg.duration
+        self.default_duration, start_time = cfg.default_duration, cfg.start_time
+        rate = cfg.setpoint_rate
+        self.switch_time = self._check_switch_time(cfg.switch_time)
 
         use_sim_time = bool(self.get_parameter("use_sim_time").value)
         if start_time == 0.0 and not use_sim_time:
@@ -182,9 +160,17 @@ class ReferenceNode(QuadNode):
 
     # ------------------------------------------------------------------ building
     def _current_spec(self, changes: dict[str, Any]) -> dict[str, Any]:
-        value = {k: changes.get(k, self.get_parameter(k).value) for k in TRAJECTORY_KEYS}
-        return build_spec(value["trajectory.type"], value["trajectory.params_yaml"],
-                          value["trajectory.file"])
+        value = {name: p.value for name, p in self._parameters.items()
+                 if name.startswith("trajectory.")}
+        value.update({k: v for k, v in changes.items() if k.startswith("trajectory.")})
+        spec = build_spec(value.pop("trajectory.type"), value.pop("trajectory.params_yaml"),
+                          value.pop("trajectory.file"))
+        nested = unflatten(value, ReferenceNodeParams, "trajectory.")
+        both = sorted(set(nested) & set(spec))
+        if both:
+            raise ConfigError(f"trajectory parameter(s) {both} given both as trajectory.<key> "
+                              "and inside trajectory.params_yaml; give each once")
+        return {**spec, **nested}
 
     @staticmethod
     def _build(spec: dict[str, Any]) -> Trajectory:
@@ -218,7 +204,7 @@ class ReferenceNode(QuadNode):
             switch_time = self._check_switch_time(changes.get("switch_time", self.switch_time))
         except ConfigError as exc:
             return self.refuse(str(exc))
-        if not set(changes) & set(TRAJECTORY_KEYS):
+        if not any(name.startswith("trajectory.") for name in changes):
             return SetParametersResult(successful=True)
         try:
             traj = self._build(self._current_spec(changes))

@@ -29,111 +29,57 @@ reason is logged.
 
 from __future__ import annotations
 
+import json
 import sys
 import time
 
 import numpy as np
-import yaml
 from rclpy.duration import Duration
 from nav_msgs.msg import Odometry
 from quad_msgs.msg import ControlInput, Measurement, QuadState
 from rosgraph_msgs.msg import Clock
+from std_msgs.msg import String
 
+from quad_mpc.config.base import build
 from quad_mpc.ros import conversions as cv
 from quad_mpc.frames import SAFE_STOP_FRAME
 from quad_mpc.ros.node import QuadNode, main_for
-from quad_mpc.ros.qos import DATA, with_deadline
+from quad_mpc.ros.qos import DATA, LATCHED, with_deadline
 from quad_mpc.topics import TOPICS
 from quad_sim.dynamics import hover_input
 from quad_sim.errors import ConfigError, ModelValidityError
-from quad_sim.params import VEHICLE_DOCS, VehicleParams
+from quad_sim.params import VehicleParams
 from quad_sim.plant import Plant
 from quad_sim.sensor import Sensor
-
-MISMATCH = ("mass", "inertia", "kf", "km", "drag")
-
-
-def _yaml_list(name: str, text: str) -> list:
-    try:
-        data = yaml.safe_load(text) if text.strip() else []
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{name}: invalid YAML: {exc}") from None
-    if data is None:
-        return []
-    if not isinstance(data, list):
-        raise ConfigError(f"{name} must be a YAML list of mappings, got {text!r}")
-    return data
-
 
 class SimNode(QuadNode):
     """Holds a :class:`quad_sim.plant.Plant` and a :class:`quad_sim.sensor.Sensor`."""
 
+    sim_time_default = False   # the simulator is the clock
+
     def __init__(self) -> None:
         super().__init__("sim_node")
-        d = self.declare
-        self.mode = d("mode", "lockstep", "lockstep | realtime", read_only=True,
-                      constraints="lockstep or realtime")
-        ts = d("control_period", 0.02, "control period Ts [s] (measurement rate)",
-               read_only=True, low=1e-3, high=10.0)
-        out = d("output_period", 0.01, "state/clock publication grid [s]; divides Ts",
-                read_only=True, low=1e-3, high=10.0)
-        self.duration = d("duration", 0.0, "simulated run length [s]; 0 = until stopped",
-                          read_only=True, low=0.0, high=1e7)
-        self.timeout = d("lockstep_timeout", 5.0, "wall seconds to wait for a control",
-                         low=0.01, high=3600.0)
-        self.on_timeout = d("on_timeout", "hold", "hold (last input) | stop (end the run)",
-                            constraints="hold or stop")
-        self.min_subs = d("min_state_subscribers", 0,
-                          "start only when /quad/state has this many subscribers (recorder)",
-                          read_only=True, low=0, high=100)
-        self.min_meas_subs = d("min_measurement_subscribers", 1,
-                               "lockstep: start only when /quad/measurement has this many "
-                               "subscribers (controller, recorder)", read_only=True, low=1,
-                               high=100)
-        self.start_delay = d("start_delay", 0.0, "wall seconds to wait once ready",
-                             read_only=True, low=0.0, high=60.0)
-        deadline = d("measurement_deadline", 0.0,
-                     "QoS deadline offered on /quad/measurement [s] (0 = none); realtime runs "
-                     "with a controller that requests one (mpc_node measurement_deadline) "
-                     "must offer one at most as long", read_only=True, low=0.0, high=60.0)
-        self.publish_odom = d("publish_odom", True, "mirror the state as ENU nav_msgs/Odometry")
-        seed = d("seed", 0, "seed of every random disturbance and the sensor noise",
-                 read_only=True, low=0, high=2 ** 31 - 1)
-        vehicle = self.declare_dataclass("vehicle.", VehicleParams(), VEHICLE_DOCS)
-        mismatch = {k: d(f"mismatch.{k}", 1.0, f"true/nominal factor on {k}", read_only=True,
-                         low=1e-3, high=1e3) for k in MISMATCH}
-        dt_int = d("plant.dt_internal", 1e-3, "RK4 step [s]", read_only=True, low=1e-5,
-                   high=0.1)
-        x0 = d("plant.initial_state", [0.0] * 12, "initial state (x..r), NED/FRD, SI",
-               read_only=True)
-        dist = d("plant.input_disturbances", "[]",
-                 "YAML list of input disturbances, e.g. [{kind: constant, value: [0.1,0.1,0.1,"
-                 "0.1]}] (kinds: constant, step, white, sine)", read_only=True)
-        ext = d("plant.external", "[]",
-                "YAML list of external force/torque specs (wind), see quad_sim.disturbances",
-                read_only=True)
-        indices = d("sensor.indices", [0, 1, 2, 6, 7, 8], "measured state indices (0..11)",
-                    read_only=True)
-        noise = d("sensor.noise_std", [0.0], "noise std per measured index (one value = all)",
-                  read_only=True)
-
-        if self.mode not in ("lockstep", "realtime"):
-            raise ConfigError(f"mode must be 'lockstep' or 'realtime', got {self.mode!r}")
-        if self.on_timeout not in ("hold", "stop"):
-            raise ConfigError(f"on_timeout must be 'hold' or 'stop', got {self.on_timeout!r}")
+        cfg = self.declare_schema()
+        self.config = cfg
+        self.mode, self.duration = cfg.mode, cfg.duration
+        self.timeout, self.on_timeout = cfg.lockstep_timeout, cfg.on_timeout
+        self.min_subs, self.start_delay = cfg.min_state_subscribers, cfg.start_delay
+        self.min_meas_subs = cfg.min_measurement_subscribers
+        self.publish_odom = cfg.publish_odom
+        ts, out = cfg.control_period, cfg.output_period
         self.ts_ns, self.out_ns = cv.seconds_to_ns(ts), cv.seconds_to_ns(out)
-        if self.ts_ns % self.out_ns:
-            raise ConfigError(f"output_period ({out}) must divide control_period ({ts})")
-        if len(x0) != 12:
-            raise ConfigError(f"plant.initial_state needs 12 values, got {len(x0)}")
-        nominal = VehicleParams.from_mapping(vehicle)
-        self.plant = Plant(nominal.scaled(**mismatch), dt_internal=dt_int,
-                           input_disturbances=_yaml_list("plant.input_disturbances", dist),
-                           external=_yaml_list("plant.external", ext), seed=seed)
-        noise = noise[0] if len(noise) == 1 else list(noise)
-        self.sensor = Sensor(indices=tuple(indices), noise_std=noise, seed=seed)
+        nominal = build(VehicleParams, cfg.vehicle)
+        plant = cfg.plant
+        self.plant = Plant(nominal.scaled(**dict(plant.mismatch)),
+                           dt_internal=plant.dt_internal,
+                           input_disturbances=plant.input_disturbances,
+                           external=plant.external, seed=cfg.seed)
+        self.sensor = Sensor(indices=cfg.sensor.indices, noise_std=cfg.sensor.noise_std,
+                             seed=cfg.seed)
         self.duration_ns = cv.seconds_to_ns(self.duration)
         self.hover = hover_input(nominal)
+        x0 = plant.initial_state
+        deadline = cfg.measurement_deadline
 
         self.x = np.array(x0, dtype=float)
         self.t_ns = 0
@@ -146,6 +92,7 @@ class SimNode(QuadNode):
         self.timeouts = 0
         self.rejected = 0
         self.controller_stopped = False   # its final safe command arrived
+        self.controller_node = None       # fully qualified name of the confirmed controller
 
         self.pub_state = self.create_publisher(QuadState, TOPICS["state"], DATA)
         self.pub_meas = self.create_publisher(Measurement, TOPICS["measurement"],
@@ -155,11 +102,16 @@ class SimNode(QuadNode):
         self.create_subscription(ControlInput, TOPICS["control"], self._on_control, DATA,
                                  event_callbacks=self.watch(TOPICS["control"],
                                                             self._on_controller_lost))
+        self.pub_run_config = self.create_publisher(String, TOPICS["run_config"], LATCHED)
+        self.create_subscription(String, TOPICS["controller"], self._on_controller_ready,
+                                 LATCHED)
+        self._announce()
         period = out if self.mode == "realtime" else 0.005
         self.timer = self.create_timer(period, self._tick)
         self.get_logger().info(
             f"sim_node ready: mode={self.mode} Ts={ts} s output={out} s duration="
-            f"{self.duration or 'unbounded'} s, waiting for a controller")
+            f"{self.duration or 'unbounded'} s, waiting for a controller to confirm the "
+            "configuration (it does once it holds a reference)")
 
     # ------------------------------------------------------------------ publishing
     def _publish_grid(self, points: list) -> None:
@@ -251,9 +203,13 @@ class SimNode(QuadNode):
     def _maybe_start(self) -> None:
         ready = self.pub_state.get_subscription_count() >= self.min_subs
         if self.mode == "lockstep":
-            # The controller itself must be there: a recorder alone also subscribes to the
-            # measurement, and starting without the controller would lose t = 0.
-            ready = (ready and self.pub_meas.get_subscription_count() >= self.min_meas_subs
+            # The start handshake: the controller confirmed the announced configuration
+            # (which it only does once it holds a reference), and its own measurement
+            # subscription is matched. A recorder alone also subscribes to the measurement,
+            # and starting without the controller would lose t = 0.
+            ready = (ready and self.controller_node is not None
+                     and self._controller_subscribed()
+                     and self.pub_meas.get_subscription_count() >= self.min_meas_subs
                      and self.count_publishers(TOPICS["control"]) > 0)
         if not ready:
             self.ready_since = None
@@ -266,6 +222,37 @@ class SimNode(QuadNode):
         self.started = True
         self.get_logger().info("controller connected: starting the run")
         self._publish_outputs(measure=True)
+
+    def _controller_subscribed(self) -> bool:
+        for info in self.get_subscriptions_info_by_topic(self.pub_meas.topic_name):
+            name = f"{info.node_namespace.rstrip('/')}/{info.node_name}"
+            if name == self.controller_node:
+                return True
+        return False
+
+    def _announce(self) -> None:
+        """The run configuration, latched: what a controller must agree with."""
+        cfg = self.config
+        mismatch = {k: v for k, v in dict(cfg.plant.mismatch).items() if v != 1.0}
+        msg = String()
+        msg.data = json.dumps({
+            "control_period": cfg.control_period, "output_period": cfg.output_period,
+            "mode": cfg.mode, "vehicle": cfg.vehicle.model_dump(mode="json"),
+            "mismatch": mismatch, "duration": cfg.duration})
+        self.pub_run_config.publish(msg)
+
+    def _on_controller_ready(self, msg: String) -> None:
+        try:
+            data = json.loads(msg.data)
+            node, ts = str(data["node"]), float(data["control_period"])
+        except (ValueError, KeyError, TypeError) as exc:
+            self.get_logger().warning(f"ignored a malformed controller confirmation: {exc}")
+            return
+        if cv.seconds_to_ns(ts) != self.ts_ns:
+            return   # a controller that refused (it says why itself)
+        if self.controller_node is None:
+            self.get_logger().info(f"controller {node} confirmed the configuration")
+        self.controller_node = node
 
     def _on_controller_lost(self) -> None:
         if not self.started or self.finished:

@@ -1,0 +1,190 @@
+"""The ROS parameters of the four nodes, as schema sections (ROS-free).
+
+Each node's parameters are its own settings (mode, timeouts, ...) plus the shared sections of
+the scenario schema (``vehicle``, ``plant``, ``sensor``, ``mpc``, ``estimator``,
+``trajectory``), so the names, defaults, units and ranges of a params file, of ``--help`` and
+of ``ros2 param describe`` all come from one declaration. :data:`NODES` lists them with the
+parameters that may change at run time (all others are read-only).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+from pydantic import model_validator
+
+from quad_mpc.config.base import Flag, Integer, Real, Schema, quantity
+from quad_mpc.config.estimator import EstimatorSchema
+from quad_mpc.config.mpc import MpcSchema
+from quad_mpc.config.scenario import PlantSection, TrajectorySection
+from quad_mpc.config.sensor import SensorOutputs, StateIndex
+from quad_mpc.config.vehicle import VehicleSchema
+from quad_mpc.topics import TOPICS
+
+Mode = Literal["lockstep", "realtime"]
+_MODE = ("lockstep: simulated time advances when the control for the current instant has "
+         "arrived (deterministic, as fast as possible); realtime: paced by the wall clock")
+
+
+class SimNodeParams(Schema):
+    """sim_node: the plant and its sensor."""
+
+    mode: Mode = quantity("lockstep", _MODE)
+    control_period: Real = quantity(0.02, "control period Ts (measurement rate); must equal "
+                                    "the controller's mpc.Ts", "s", ge=1e-3, le=10.0)
+    output_period: Real = quantity(0.01, "state and /clock publication grid; divides "
+                                   "control_period", "s", ge=1e-4, le=10.0)
+    duration: Real = quantity(0.0, "simulated run length; 0 = until stopped", "s", ge=0.0,
+                              le=1e7)
+    lockstep_timeout: Real = quantity(5.0, "wall time to wait for a control before "
+                                      "on_timeout applies", "s", ge=0.01, le=3600.0)
+    on_timeout: Literal["hold", "stop"] = quantity(
+        "hold", "lockstep, no control in time: hold (the last input) or stop (end the run, "
+        "exit code 3)")
+    min_state_subscribers: Integer = quantity(
+        0, "start only when /quad/state has this many subscribers (e.g. 1: the recorder)",
+        "1", ge=0, le=100)
+    min_measurement_subscribers: Integer = quantity(
+        1, "lockstep: start only when /quad/measurement has this many subscribers (the "
+        "confirmed controller is one; 2 = controller and recorder)", "1", ge=1, le=100)
+    start_delay: Real = quantity(0.0, "wall time to wait once ready", "s", ge=0.0, le=60.0)
+    measurement_deadline: Real = quantity(
+        0.0, "QoS deadline offered on /quad/measurement (0 = none); must be at most the "
+        "controller's measurement_deadline", "s", ge=0.0, le=60.0)
+    publish_odom: Flag = quantity(True, "mirror the state as ENU nav_msgs/Odometry")
+    seed: Integer = quantity(0, "seed of every random disturbance and of the sensor noise",
+                             "1", ge=0, le=2 ** 31 - 1)
+    vehicle: VehicleSchema = quantity(VehicleSchema(), "nominal vehicle (the controller's "
+                                      "model; the plant applies plant.mismatch to it)")
+    plant: PlantSection = quantity(PlantSection(), "the simulated plant")
+    sensor: SensorOutputs = quantity(SensorOutputs(), "the sensor")
+
+    @model_validator(mode="after")
+    def _grid(self) -> "SimNodeParams":
+        ts, out = round(self.control_period * 1e9), round(self.output_period * 1e9)
+        if ts % out:
+            raise ValueError(f"output_period ({self.output_period} s) must divide "
+                             f"control_period ({self.control_period} s)")
+        return self
+
+
+class MpcNodeParams(Schema):
+    """mpc_node: the estimator and the MPC."""
+
+    mode: Mode = quantity("lockstep", _MODE)
+    estimator_mode: Literal["kalman", "passthrough"] = quantity(
+        "kalman", "kalman (from /quad/measurement) or passthrough (true state from "
+        "/quad/state)")
+    measured_indices: tuple[StateIndex, ...] = quantity(
+        (0, 1, 2, 6, 7, 8), "state indices in /quad/measurement (sim_node sensor.indices)",
+        "index", min_length=1)
+    wait_for_reference: Flag = quantity(
+        True, "lockstep: answer the first measurement only once a reference arrived")
+    reference_wait_timeout: Real = quantity(10.0, "longest wall wait for the reference "
+                                            "before hovering", "s", ge=0.0, le=3600.0)
+    state_timeout: Real = quantity(0.2, "realtime: measurement age limit", "s", ge=1e-3,
+                                   le=60.0)
+    reference_timeout: Real = quantity(0.5, "realtime: how long past its end a reference "
+                                       "may be used", "s", ge=0.0, le=3600.0)
+    measurement_deadline: Real = quantity(
+        0.0, "realtime: QoS deadline requested on the measurement (0 = none); a miss means "
+        "stale state at once. Publishers must offer <= this", "s", ge=0.0, le=60.0)
+    publish_predicted_path: Flag = quantity(True, "publish the predicted path")
+    predicted_path_period: Real = quantity(0.1, "least simulated time between predicted "
+                                           "paths (viewers need ~10 Hz)", "s", ge=0.0,
+                                           le=60.0)
+    vehicle: VehicleSchema = quantity(VehicleSchema(), "nominal vehicle (the MPC's model); "
+                                      "must equal sim_node's")
+    mpc: MpcSchema = quantity(MpcSchema(), "the MPC (docs/controller.md)")
+    estimator: EstimatorSchema = quantity(EstimatorSchema(), "the Kalman estimator")
+
+
+class ReferenceTrajectory(TrajectorySection):
+    """reference_node's trajectory selection: the type, its parameters, or a waypoint file."""
+
+    params_yaml: str = quantity("", "alternative to trajectory.<key>: the type's parameters "
+                                "as one YAML/JSON mapping text (e.g. in a params file)")
+    file: str = quantity("", "waypoint YAML file for type waypoints (relative to the working "
+                         "directory)")
+
+
+class ReferenceNodeParams(Schema):
+    """reference_node: the trajectory publisher."""
+
+    trajectory: ReferenceTrajectory = quantity(ReferenceTrajectory(type="circle"),
+                                               "the trajectory")
+    sample_dt: Real = quantity(0.01, "grid step of the published samples", "s", ge=1e-4,
+                               le=1.0)
+    duration: Real = quantity(0.0, "trajectory time to publish; 0 = the trajectory's own "
+                              "duration (default_duration if unbounded)", "s", ge=0.0, le=1e6)
+    default_duration: Real = quantity(120.0, "published for unbounded trajectories when "
+                                      "duration is 0", "s", ge=1e-3, le=1e6)
+    start_time: Real = quantity(0.0, "ROS time of trajectory time zero; 0 = the run's start "
+                                "(sim time 0 on the simulator's clock, else the node's start)",
+                                "s", ge=0.0, le=1e10)
+    switch_time: Real = quantity(-1.0, "trajectory time at which a run-time trajectory change "
+                                 "takes effect; -1 = immediately", "s", ge=-1.0, le=1e7)
+    setpoint_rate: Real = quantity(20.0, "rate of /quad/setpoint on the node clock; 0 = off",
+                                   "Hz", ge=0.0, le=1000.0)
+
+
+class RecorderNodeParams(Schema):
+    """recorder_node: the MCAP recorder."""
+
+    topics: tuple[str, ...] = quantity(
+        tuple(TOPICS.values()), "topics to record (resolved with the node's namespace and remappings)", min_length=1)
+    run_name: str = quantity("", "bag name under bags/ when output_dir is empty; default "
+                             "run_YYYYmmdd_HHMMSS")
+    output_dir: str = quantity("", "bag directory to create (must not exist or be empty); "
+                               "default bags/<run_name>")
+    compression: Literal["zstd", "lz4", "none"] = quantity("zstd", "MCAP chunk compression")
+    flush_period: Real = quantity(1.0, "write the open chunk at least this often (bounds what "
+                                  "a SIGKILL loses)", "s", ge=0.01, le=3600.0)
+    chunk_size: Integer = quantity(1 << 20, "uncompressed chunk size", "bytes", ge=1024,
+                                   le=1 << 30)
+    run_config: str = quantity("", "YAML/JSON mapping describing the run, stored as MCAP "
+                               "metadata 'run_config'")
+    scenario_file: str = quantity("", "file attached to the bag (optional)")
+    stop_after_idle: Real = quantity(0.0, "stop after this long without a message, once one "
+                                     "arrived; 0 = off", "s", ge=0.0, le=1e6)
+    discovery_period: Real = quantity(0.5, "how often topics of unknown type are looked up",
+                                      "s", ge=0.01, le=60.0)
+    drain_timeout: Real = quantity(1.0, "on stop: longest time to take messages still queued",
+                                   "s", ge=0.0, le=10.0)
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """A node's parameter schema, what may change at run time, and its topics."""
+
+    schema: type[Schema]
+    summary: str
+    writable: tuple[str, ...] = ()
+    publishes: tuple[str, ...] = ()
+    subscribes: tuple[str, ...] = ()
+
+
+NODES: dict[str, NodeSpec] = {
+    "sim_node": NodeSpec(
+        SimNodeParams, "the nonlinear 6-DOF plant and its sensor; the run's clock",
+        ("lockstep_timeout", "on_timeout", "publish_odom"),
+        ("state", "measurement", "odom", "clock", "run_config"), ("control", "controller")),
+    "mpc_node": NodeSpec(
+        MpcNodeParams, "Kalman estimator + linear MPC (OSQP)",
+        ("wait_for_reference", "reference_wait_timeout", "state_timeout", "reference_timeout",
+         "publish_predicted_path", "predicted_path_period", "mpc.", "!mpc.Ts", "estimator."),
+        ("control", "status", "predicted_path", "controller"),
+        ("measurement", "state", "reference", "run_config", "clock")),
+    "reference_node": NodeSpec(
+        ReferenceNodeParams, "publishes the reference trajectory (latched) and setpoints",
+        ("trajectory.", "switch_time"), ("reference", "reference_path", "setpoint"),
+        ("clock",)),
+    "recorder_node": NodeSpec(
+        RecorderNodeParams, "records the graph into a rosbag2-compatible MCAP bag", (),
+        (), ("every topic of the topics parameter",)),
+}
+"""Node name -> its parameters and topics (roles of quad_mpc.topics.TOPICS)."""
+
+__all__ = ["MpcNodeParams", "NODES", "NodeSpec", "RecorderNodeParams",
+           "ReferenceNodeParams", "SimNodeParams"]
