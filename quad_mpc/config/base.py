@@ -103,7 +103,7 @@ def error_line(exc: ValidationError, where: str, model: type[BaseModel]) -> str:
     errors = exc.errors(include_url=False)
     first = errors[0]
     loc = tuple(first["loc"])
-    path = _location(where, loc) or model.__name__
+    path = _location(where, loc)
     kind = first["type"]
     if kind == "extra_forbidden":
         allowed = _allowed_keys(model, loc) or []
@@ -120,9 +120,10 @@ def error_line(exc: ValidationError, where: str, model: type[BaseModel]) -> str:
                 msg = msg[len(prefix):]
         if msg.startswith("Input should be "):
             msg = "must be " + msg[len("Input should be "):]
-        shown = first.get("input")
-        line = f"{path}: {msg}" + ("" if kind == "value_error" and not loc else
-                                  f", got {shown!r}")
+        whole = kind == "value_error" and not loc     # a check across several keys
+        line = msg if whole and not path else f"{path or model.__name__}: {msg}"
+        if not whole:
+            line += f", got {first.get('input')!r}"
     if len(errors) > 1:
         line += f" (and {len(errors) - 1} more problem{'s' if len(errors) > 2 else ''})"
     return line

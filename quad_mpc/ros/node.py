@@ -107,6 +107,7 @@ class QuadNode(Node):
 
     def __init__(self, name: str, **kwargs: Any) -> None:
         super().__init__(name, **kwargs)
+        self.kind = name              # the executable's node name (before any remapping)
         self.schema: Any = None
         self.open_prefixes: tuple[str, ...] = ()
         if self.sim_time_default and "use_sim_time" not in self._parameter_overrides:
@@ -181,7 +182,7 @@ class QuadNode(Node):
         from quad_mpc.config.nodes import NODES
         from quad_mpc.config.params import flatten, unflatten
 
-        spec = NODES[node or self.get_name()]
+        spec = NODES[node or self.kind]
         specs = flatten(spec.schema, values=values, writable=spec.writable)
         static = {p.name for p in specs if not p.dynamic}
         self.open_prefixes = tuple(p.name for p in specs if p.dynamic)
