@@ -80,7 +80,8 @@ class MpcNodeParams(Schema):
         (0, 1, 2, 6, 7, 8), "state indices in /quad/measurement (sim_node sensor.indices)",
         "index", min_length=1)
     wait_for_reference: Flag = quantity(
-        True, "lockstep: answer the first measurement only once a reference arrived")
+        False, "lockstep: answer a measurement that comes before any reference only once one "
+        "arrived (sim_node's start handshake already waits for the reference)")
     reference_wait_timeout: Real = quantity(10.0, "longest wall wait for the reference "
                                             "before hovering", "s", ge=0.0, le=3600.0)
     state_timeout: Real = quantity(0.2, "realtime: measurement age limit", "s", ge=1e-3,
@@ -147,7 +148,8 @@ class RecorderNodeParams(Schema):
                                "metadata 'run_config'")
     scenario_file: str = quantity("", "file attached to the bag (optional)")
     stop_after_idle: Real = quantity(0.0, "stop after this long without a message, once one "
-                                     "arrived; 0 = off", "s", ge=0.0, le=1e6)
+                                     "arrived (latched ones do not count); 0 = off", "s",
+                                     ge=0.0, le=1e6)
     discovery_period: Real = quantity(0.5, "how often topics of unknown type are looked up",
                                       "s", ge=0.01, le=60.0)
     drain_timeout: Real = quantity(1.0, "on stop: longest time to take messages still queued",

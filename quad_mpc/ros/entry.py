@@ -77,6 +77,53 @@ def check_command_line(node: str, argv: Sequence[str]) -> int | None:
             print(f"{node}: {arg!r} is not an argument; parameters go after --ros-args -p, "
                   f"e.g. {node} --ros-args -p {arg}", file=sys.stderr)
             return 2
+    return _check_ros_args(node, args[ros + 1:])
+
+
+def _check_ros_args(node: str, args: list[str]) -> int | None:
+    """Params files and -p values that rcl would refuse with a multi-line log: one line."""
+    import yaml
+
+    it = iter(args)
+    for arg in it:
+        if arg == "--":
+            break
+        if arg in ("-p", "--param"):
+            rule = next(it, "")
+            name, sep, value = rule.partition(":=")
+            problem = None if sep and name else "expected NAME:=VALUE"
+            if problem is None:
+                try:
+                    parsed = yaml.safe_load(value)
+                except yaml.YAMLError:
+                    parsed = None
+                if isinstance(parsed, dict) or (isinstance(parsed, list) and any(
+                        isinstance(v, (list, dict)) for v in parsed)):
+                    problem = ("a parameter value is a number, a string, a bool or a flat "
+                               "array; give a structured value as nested parameters, e.g. "
+                               "-p trajectory.radius:=2.0")
+            if problem:
+                print(f"{node}: -p {rule!r}: {problem}", file=sys.stderr)
+                return 2
+        elif arg == "--params-file":
+            path = next(it, "")
+            problem = None
+            try:
+                with open(path) as f:
+                    data = yaml.safe_load(f)
+            except OSError as exc:
+                problem = exc.strerror or str(exc)
+            except yaml.YAMLError as exc:
+                problem = f"invalid YAML ({str(exc).splitlines()[0]})"
+            else:
+                if not isinstance(data, dict) or not all(
+                        isinstance(v, dict) and isinstance(v.get("ros__parameters"), dict)
+                        for v in data.values()):
+                    problem = ("not a ROS params file: expected '<node name or /**>: "
+                               "ros__parameters: {name: value, ...}' (see config/ros/*.yaml)")
+            if problem:
+                print(f"{node}: --params-file {path}: {problem}", file=sys.stderr)
+                return 2
     return None
 
 

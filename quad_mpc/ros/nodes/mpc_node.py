@@ -39,6 +39,7 @@ import math
 import sys
 import time
 import numpy as np
+from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from nav_msgs.msg import Path
 from quad_msgs.msg import ControlInput, Measurement, MpcStatus, QuadState, ReferenceTrajectory
@@ -122,7 +123,9 @@ class MpcNode(QuadNode):
         self.create_subscription(String, TOPICS["run_config"], self._on_run_config, LATCHED)
         if self.mode == "realtime":
             self.create_timer(self.pipeline.mpc_config.Ts, self._on_timer)
-        self.create_timer(0.02, self._check_pending, clock=None)
+        # Wall time: the reference wait must expire even while /clock stands still.
+        self.create_timer(0.02, self._check_pending,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         cfg = self.pipeline.mpc_config
         self.get_logger().info(f"mpc_node ready: {self.mode}, Ts={cfg.Ts} s, N={cfg.N}, "
                                f"M={cfg.M}, estimator={self.est_mode}/"
@@ -189,8 +192,8 @@ class MpcNode(QuadNode):
     def _confirm(self) -> None:
         if self.confirmed or self.run_config is None:
             return
-        if self.reference is None and self.mode == "lockstep" and self.wait_for_reference:
-            return   # confirmed once the reference arrives
+        if self.reference is None:
+            return   # confirmed once the reference arrives: the run starts on it
         msg = String()
         msg.data = json.dumps({"node": self.get_fully_qualified_name(),
                                "control_period": self.pipeline.mpc_config.Ts})

@@ -113,6 +113,8 @@ def _policy(value: Any, allowed: tuple[str, ...], default: str) -> str:
 class RecorderNode(QuadNode):
     """Raw subscriptions -> :class:`BagWriter`; see the module docstring."""
 
+    sim_time_default = False   # its timers (flush, idle watch) run on wall time
+
     def __init__(self) -> None:
         super().__init__("recorder_node")
         cfg = self.declare_schema()
@@ -180,6 +182,7 @@ class RecorderNode(QuadNode):
         writer = self.writer
 
         first_state = topic == self.resolve_topic_name(TOPICS["state"])
+        latched = qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
 
         def on_message(data: bytes) -> None:
             now = time.time_ns()
@@ -193,9 +196,10 @@ class RecorderNode(QuadNode):
             stats.tick_count += 1
             if stats.has_stamp:
                 stats.note_stamp(data)
-            self.last_rx = time.monotonic()
-            if self.first_rx is None:
-                self.first_rx = self.last_rx
+            if not latched:   # a latched message comes on joining: no sign of a run
+                self.last_rx = time.monotonic()
+                if self.first_rx is None:
+                    self.first_rx = self.last_rx
 
         sub = self.create_subscription(cls, topic, on_message, qos, raw=True)
         self.subscriptions_raw.append((sub, on_message))
