@@ -82,6 +82,9 @@ class MpcNodeParams(Schema):
     wait_for_reference: Flag = quantity(
         False, "lockstep: answer a measurement that comes before any reference only once one "
         "arrived (sim_node's start handshake already waits for the reference)")
+    start_without_reference: Flag = quantity(
+        False, "lockstep: confirm the simulator's configuration (which starts the run) before "
+        "holding a reference; the vehicle then hovers until one arrives")
     reference_wait_timeout: Real = quantity(10.0, "longest wall wait for the reference "
                                             "before hovering", "s", ge=0.0, le=3600.0)
     state_timeout: Real = quantity(0.2, "realtime: measurement age limit", "s", ge=1e-3,

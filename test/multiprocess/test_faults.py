@@ -390,7 +390,9 @@ def dropout_campaign(n_cycles: int, state_timeout: float = 0.2,
            "reference early": 0, "reference resumed": 0, "reference resume latency": [],
            "commands": 0, "non_finite": 0, "out_of_bounds": 0, "alive": False,
            "exit_code": None, "traceback": False}
-    args = ["--ros-args", "-p", "mode:=realtime", "-p", f"state_timeout:={state_timeout}",
+    # Fed with wall-clock stamps and no simulator: the controller runs on wall time.
+    args = ["--ros-args", "-p", "mode:=realtime", "-p", "use_sim_time:=false",
+            "-p", f"state_timeout:={state_timeout}",
             "-p", f"reference_timeout:={reference_timeout}"]
     with Proc("mpc_node", args) as proc, ros_context() as ctx:
         client = Client(ctx, "dropout_injector")
@@ -543,7 +545,8 @@ def recording_run(directory: Path, rng: random.Random, ending: str) -> dict:
     the recorder, then SIGINT to the others)."""
     bag = directory / "bag"
     rec = Proc("recorder_node", ["--ros-args", "-p", f"output_dir:={bag}"])
-    mpc = Proc("mpc_node", ["--ros-args", "-p", "mode:=lockstep"])
+    mpc = Proc("mpc_node", ["--ros-args", "-p", "mode:=lockstep",
+                            "-p", "start_without_reference:=true"])
     sim = Proc("sim_node", ["--ros-args", "-p", "min_state_subscribers:=1",
                             "-p", "min_measurement_subscribers:=2", "-p", "start_delay:=0.5"])
     procs = {"recorder_node": rec, "mpc_node": mpc, "sim_node": sim}

@@ -37,7 +37,8 @@ SIM = ["--ros-args", "-p", "on_timeout:=stop", "-p", f"lockstep_timeout:={TIMEOU
 def _start_pair() -> tuple[Proc, Proc]:
     """A lockstep sim_node and mpc_node, running (the sim logged its start)."""
     sim = Proc("sim_node", SIM)
-    mpc = Proc("mpc_node", ["--ros-args", "-p", "mode:=lockstep"])
+    mpc = Proc("mpc_node", ["--ros-args", "-p", "mode:=lockstep",
+                            "-p", "start_without_reference:=true"])
     assert _wait_for_text(sim, "starting the run", 30.0), sim.output()
     time.sleep(0.5)
     assert sim.popen.poll() is None and mpc.popen.poll() is None, sim.output()
@@ -85,7 +86,9 @@ def test_a_stopped_controller_is_not_a_lost_one():
 
 def test_measurement_deadline_detects_a_dropout_before_state_timeout():
     deadline, state_timeout = 0.05, 1.0
-    args = ["--ros-args", "-p", "mode:=realtime", "-p", f"state_timeout:={state_timeout}",
+    # Fed with wall-clock stamps and no simulator: the controller runs on wall time.
+    args = ["--ros-args", "-p", "mode:=realtime", "-p", "use_sim_time:=false",
+            "-p", f"state_timeout:={state_timeout}",
             "-p", f"measurement_deadline:={deadline}"]
     fig = {"commands": 0, "non_finite": 0, "out_of_bounds": 0}
     with Proc("mpc_node", args) as proc, ros_context() as ctx:

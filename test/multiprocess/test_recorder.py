@@ -54,7 +54,7 @@ def run(tmp_path_factory):
     """recorder_node + mpc_node + sim_node (2 s lockstep run), stopped like an orchestrator."""
     d = tmp_path_factory.mktemp("recorded_run")
     (d / "scenario.yaml").write_text(SCENARIO)
-    mpc_params = {"wait_for_reference": False}
+    mpc_params = {"wait_for_reference": False, "start_without_reference": True}
     run_config = {"scenario": {"name": "recorder_test"}, "seed": 7, "mpc_node": mpc_params,
                   "sim_node": {"duration": DURATION}}
     rec = recorder(d, output_dir=str(d / "bag"), run_config=json.dumps(run_config),
@@ -107,6 +107,8 @@ def test_nothing_lost_and_our_reader_decodes_everything(run):
     last_log = 0
     for message in reader.messages():
         msg = message.decoded
+        if message.topic in ("/quad/run_config", "/quad/controller_ready"):
+            continue   # the start handshake (JSON text, no stamp)
         stamp = msg.clock if message.topic == "/clock" else msg.header.stamp
         stamps[message.topic].append(stamp.sec * 10**9 + stamp.nanosec)
         assert message.publish_time_ns == message.log_time_ns >= last_log
@@ -303,5 +305,5 @@ def test_bad_parameters_fail_with_one_line(tmp_path):
         with proc:
             code = proc.wait(30)
             out, err = proc.output()
-        assert code == 1 and needle in err, (params, out, err)
+        assert code == 2 and needle in err, (params, out, err)
         assert "Traceback" not in out + err

@@ -79,6 +79,7 @@ class MpcNode(QuadNode):
         self.mode, self.est_mode = cfg.mode, cfg.estimator_mode
         self.measured = cfg.measured_indices
         self.wait_for_reference = cfg.wait_for_reference
+        self.start_without_reference = cfg.start_without_reference
         self.ref_wait = cfg.reference_wait_timeout
         self.state_timeout, self.ref_timeout = cfg.state_timeout, cfg.reference_timeout
         deadline = cfg.measurement_deadline
@@ -192,7 +193,7 @@ class MpcNode(QuadNode):
     def _confirm(self) -> None:
         if self.confirmed or self.run_config is None:
             return
-        if self.reference is None:
+        if self.reference is None and not self.start_without_reference:
             return   # confirmed once the reference arrives: the run starts on it
         msg = String()
         msg.data = json.dumps({"node": self.get_fully_qualified_name(),
