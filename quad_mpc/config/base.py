@@ -52,7 +52,8 @@ def quantity(default: Any, description: str, unit: str = "", *, keys: list[str] 
              **constraints: Any) -> Any:
     """A field with its description, unit (``json_schema_extra['unit']``) and constraints.
 
-    ``keys`` names the allowed keys of a mapping-valued field. ``constraints`` are pydantic's (``ge``, ``gt``, ``le``, ``lt``, ``min_length``, ...); they
+    ``keys`` names the allowed keys of a mapping-valued field. ``constraints`` are pydantic's
+    (``ge``, ``gt``, ``le``, ``lt``, ``min_length``, ...); they
     become the ROS parameter ranges and the documented ranges.
     """
     extra: dict[str, Any] = {"unit": unit}

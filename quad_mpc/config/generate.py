@@ -135,7 +135,8 @@ def reference_text() -> str:
            "the same list.", ""]
     for node, spec in NODES.items():
         out += [f"### {node}", "", f"{spec.summary}.", "",
-                "| parameter | default | range | read-only | description |", "|---|---|---|---|---|"]
+                "| parameter | default | range | read-only | description |",
+                "|---|---|---|---|---|"]
         for p in flatten(spec.schema, writable=spec.writable):
             name = f"{p.name}&lt;key&gt;" if p.dynamic else p.name
             default = "" if p.dynamic else f"`{_default(p.default)}`"

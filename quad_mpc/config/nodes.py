@@ -137,7 +137,8 @@ class RecorderNodeParams(Schema):
     """recorder_node: the MCAP recorder."""
 
     topics: tuple[str, ...] = quantity(
-        tuple(TOPICS.values()), "topics to record (resolved with the node's namespace and remappings)", min_length=1)
+        tuple(TOPICS.values()), "topics to record (resolved with the node's namespace and "
+        "remappings)", min_length=1)
     run_name: str = quantity("", "bag name under bags/ when output_dir is empty; default "
                              "run_YYYYmmdd_HHMMSS")
     output_dir: str = quantity("", "bag directory to create (must not exist or be empty); "

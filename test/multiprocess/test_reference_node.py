@@ -108,7 +108,8 @@ def client():
 
 @pytest.fixture(scope="module")
 def wall_node():
-    args = ["--ros-args", "-r", f"__node:={WALL_NAME}",
+    # Wall time: sim time is the default.
+    args = ["--ros-args", "-r", f"__node:={WALL_NAME}", "-p", "use_sim_time:=false",
             "-p", "trajectory.type:=circle",
             "-p", "trajectory.params_yaml:='{radius: 2.0, omega: 0.2}'",
             "-p", f"sample_dt:={DT}", "-p", f"duration:={DURATION}",

@@ -4,6 +4,13 @@ Publishes ``/quad/state`` (true state, quad_msgs/QuadState) and ``/clock`` on a 
 (``output_period``), ``/quad/odom`` (ENU mirror) and ``/quad/measurement`` (noisy sensor output,
 at every control instant); subscribes to ``/quad/control``.
 
+Start handshake (lockstep): the node announces its configuration on ``/quad/run_config``
+(latched JSON: control period, output period, mode, nominal vehicle, deliberate mismatch) and
+starts the run only once a controller has confirmed it on ``/quad/controller_ready`` (mpc_node
+does so once it agrees and holds a reference), that controller's measurement subscription is
+matched, and ``min_state_subscribers`` / ``min_measurement_subscribers`` are met. So the nodes
+can be started in any order and at any pace without losing the t = 0 measurement.
+
 Modes (parameter ``mode``, read-only):
 
 lockstep (default)
