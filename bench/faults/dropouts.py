@@ -23,7 +23,9 @@ def dropout_campaign(n_cycles: int, state_timeout: float = 0.2,
            "reference early": 0, "reference resumed": 0, "reference resume latency": [],
            "commands": 0, "non_finite": 0, "out_of_bounds": 0, "alive": False,
            "exit_code": None, "traceback": False}
-    args = ["--ros-args", "-p", "mode:=realtime", "-p", f"state_timeout:={state_timeout}",
+    # Fed with wall-clock stamps and no simulator: the controller runs on wall time.
+    args = ["--ros-args", "-p", "mode:=realtime", "-p", "use_sim_time:=false",
+            "-p", f"state_timeout:={state_timeout}",
             "-p", f"reference_timeout:={reference_timeout}"]
     with Proc("mpc_node", args) as proc, ros_context() as ctx:
         client = Client(ctx, "dropout_injector")

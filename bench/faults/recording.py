@@ -51,7 +51,8 @@ def recording_run(directory: Path, rng: random.Random, ending: str) -> dict:
     the recorder, then SIGINT to the others)."""
     bag = directory / "bag"
     rec = Proc("recorder_node", ["--ros-args", "-p", f"output_dir:={bag}"])
-    mpc = Proc("mpc_node", ["--ros-args", "-p", "mode:=lockstep"])
+    mpc = Proc("mpc_node", ["--ros-args", "-p", "mode:=lockstep",
+                            "-p", "start_without_reference:=true"])
     sim = Proc("sim_node", ["--ros-args", "-p", "min_state_subscribers:=1",
                             "-p", "min_measurement_subscribers:=2", "-p", "start_delay:=0.5"])
     procs = {"recorder_node": rec, "mpc_node": mpc, "sim_node": sim}
