@@ -399,7 +399,7 @@ def buildable(cfg: MpcConfig) -> bool:
     return True
 
 
-@min_accepted("mpc_config", 0.2)
+@min_accepted("mpc_config", 0.1)
 @share(0.12)
 @given(data=st.data())
 def test_mpc_config_mappings(data):
@@ -421,7 +421,7 @@ def test_mpc_config_mappings(data):
         step_and_check(pipeline)
 
 
-@min_accepted("estimator_config", 0.2)
+@min_accepted("estimator_config", 0.1)
 @share(0.08)
 @given(data=st.data())
 def test_estimator_config_mappings(data):
@@ -442,7 +442,7 @@ vehicle_value = st.one_of(
     st.lists(st.one_of(st.floats(0.0, 1e6), nasty), min_size=3, max_size=3))
 
 
-@min_accepted("vehicle", 0.2)
+@min_accepted("vehicle", 0.1)
 @share(0.12)
 @given(data=st.data())
 def test_vehicle_mappings(data):

@@ -146,7 +146,7 @@ def test_statuses_and_reset():
 
 
 def test_config_and_settings_are_checked():
-    with pytest.raises(ConfigError, match="solver must be one of"):
+    with pytest.raises(ConfigError, match="mpc.solver: must be .osqp. or .daqp."):
         MpcConfig(solver="qpoases")
     with pytest.raises(ConfigError, match="N <="):
         controller(dataclasses.replace(FAST, solver="daqp", N=MAX_DENSE_HORIZON + 1))

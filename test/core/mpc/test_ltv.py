@@ -55,9 +55,9 @@ def test_ltv_holds_the_setpoint_it_is_given():
 
 
 def test_unknown_model_is_one_config_error():
-    with pytest.raises(ConfigError, match="mpc.model must be one of"):
+    with pytest.raises(ConfigError, match="mpc.model: must be .hover., .ltv. or .nmpc."):
         make_controller(hover_model(P, 0.02), MpcConfig(model="mpc9000"), P)
-    with pytest.raises(ConfigError, match="mpc.model must be one of"):
+    with pytest.raises(ConfigError, match="mpc.model: must be .hover., .ltv. or .nmpc."):
         ControlPipeline(P, MpcConfig(model="Hover"), EstimatorConfig())
 
 
