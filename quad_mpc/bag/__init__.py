@@ -8,11 +8,12 @@ module             role
 ``writer``         :class:`BagWriter`: rosbag2 directory, one MCAP file, metadata.yaml
 ``scan``           one damage-tolerant pass over an MCAP file
 ``reader``         :class:`BagReader`, :class:`BagMessage`, :class:`BagAttachment`
-``recovery``       :func:`recover`: the readable part of a damaged bag into a complete one
+``recovery``       :func:`recover`: the readable part of a damaged bag into a complete one;
+                   :func:`reindex`: the same in place for a killed recorder's bag
 ``stats``          recorder statistics: stamp gaps of a topic
 ``provenance``     package version and git revision of a recording
 ``encoding``       :func:`message_encoder`: CDR without rclpy (tests, benches)
-``cli``            ``python -m quad_mpc.bag {info,recover}``
+``cli``            ``python -m quad_mpc.bag {info,recover,reindex}``
 =================  ==========================================================================
 """
 
@@ -22,7 +23,7 @@ from quad_mpc.bag.encoding import message_encoder
 from quad_mpc.bag.errors import BagError
 from quad_mpc.bag.qos import qos_profile_yaml
 from quad_mpc.bag.reader import BagAttachment, BagMessage, BagReader
-from quad_mpc.bag.recovery import recover
+from quad_mpc.bag.recovery import recover, reindex, unclosed
 from quad_mpc.bag.scan import MAX_CHUNK_UNCOMPRESSED, MCAP_MAGIC
 from quad_mpc.bag.writer import COMPRESSIONS, METADATA_VERSION, BagWriter
 from quad_mpc.bag.cli import main  # noqa: E402 - after the modules it uses
@@ -31,5 +32,5 @@ __all__ = [
     "BagAttachment", "BagError", "BagMessage", "BagReader", "BagWriter", "COMPRESSIONS",
     "DEFINITION_SEPARATOR", "MAX_CHUNK_UNCOMPRESSED", "MCAP_MAGIC", "METADATA_VERSION", "main",
     "message_class", "message_definition", "message_encoder", "qos_profile_yaml", "recover",
-    "type_description_hash",
+    "reindex", "type_description_hash", "unclosed",
 ]

@@ -1,4 +1,4 @@
-"""Command line: ``python -m quad_mpc.bag {info,recover}``."""
+"""Command line: ``python -m quad_mpc.bag {info,recover,reindex}``."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from collections.abc import Sequence
 
 from quad_mpc.bag.errors import BagError
 from quad_mpc.bag.reader import BagReader
-from quad_mpc.bag.recovery import recover
+from quad_mpc.bag.recovery import recover, reindex
 from quad_mpc.bag.writer import COMPRESSIONS
 from quad_sim.errors import ConfigError
 
@@ -16,7 +16,8 @@ __all__ = ["main"]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m quad_mpc.bag info BAG`` | ``recover SRC DST``; returns the exit code.
+    """``python -m quad_mpc.bag info BAG`` | ``recover SRC DST`` | ``reindex BAG``; returns the
+    exit code.
 
     Exit codes: 0 done (``info`` of a damaged bag too: it says so), 2 unusable input.
     """
@@ -32,10 +33,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     rec.add_argument("src")
     rec.add_argument("dst", help="new bag directory")
     rec.add_argument("--compression", choices=COMPRESSIONS, default="zstd")
+    rei = sub.add_parser("reindex", help="complete a bag whose recorder was killed, in place "
+                         "(summary, footer, metadata.yaml), like `ros2 bag reindex`")
+    rei.add_argument("bag", help="bag directory")
     args = parser.parse_args(argv)
     try:
         if args.command == "info":
             result = BagReader(args.bag).summary()
+        elif args.command == "reindex":
+            result = reindex(args.bag)
         else:
             result = recover(args.src, args.dst, compression=args.compression)
     except (BagError, ConfigError) as exc:

@@ -76,8 +76,12 @@ class BagWriter:
     compression : {"zstd", "lz4", "none"}
         Chunk compression.
     chunk_size : int
-        A chunk is written when its uncompressed size exceeds this [bytes]. Call
-        :meth:`flush` periodically to bound what a crash can lose.
+        A chunk is written when its uncompressed size exceeds this [bytes].
+    flush_period : float, optional
+        Also write the open chunk (and flush it to the OS) once its oldest message is this old
+        [s, wall clock], checked on every :meth:`write` and :meth:`flush_due`. Bounds what a
+        killed process loses whatever the message rate; ``None`` = size-based chunks only
+        (call :meth:`flush` yourself).
     metadata_extra : mapping of str to str, optional
         Goes into metadata.yaml's ``custom_data``.
     search_paths : sequence of str, optional
@@ -85,15 +89,24 @@ class BagWriter:
     fsync : bool
         Also ``os.fsync`` the file on every :meth:`flush` (survives power loss, not just a
         killed process).
+    basename : str, optional
+        File name stem: the MCAP file is ``<basename>_0.mcap`` (default: the directory's
+        name, as rosbag2 names it).
 
     Notes
     -----
-    Thread-safe: every public method takes an internal lock.
+    Thread-safe: every public method takes an internal lock. While the writer is open it holds
+    an exclusive advisory lock (``flock``) on the MCAP file, released by the kernel when the
+    process ends however it ends, so :func:`~quad_mpc.bag.recovery.reindex` can tell a bag
+    being recorded from one whose recorder was killed.
     """
 
     def __init__(self, directory: str | os.PathLike[str], compression: str = "zstd",
                  chunk_size: int = 1 << 20, metadata_extra: Mapping[str, str] | None = None,
-                 search_paths: Sequence[str] | None = None, fsync: bool = False) -> None:
+                 search_paths: Sequence[str] | None = None, fsync: bool = False,
+                 flush_period: float | None = None, basename: str | None = None) -> None:
+        import fcntl
+
         from mcap.writer import CompressionType, Writer
 
         if compression not in COMPRESSIONS:
@@ -101,6 +114,12 @@ class BagWriter:
         if not isinstance(chunk_size, int) or isinstance(chunk_size, bool) or chunk_size < 1:
             raise ConfigError(f"chunk_size must be a positive integer [bytes], got "
                               f"{chunk_size!r}")
+        if flush_period is not None and not (isinstance(flush_period, (int, float))
+                                             and 0.0 < flush_period < float("inf")):
+            raise ConfigError(f"flush_period must be a positive number of seconds or None, "
+                              f"got {flush_period!r}")
+        self._flush_period = flush_period
+        self._pending_since: float | None = None   # monotonic time of the open chunk's first
         self._custom_data = _check_str_dict("metadata_extra", metadata_extra or {})
         self._compression = compression
         self._search_paths = search_paths
@@ -110,11 +129,12 @@ class BagWriter:
                                         or any(self.directory.iterdir())):
             raise ConfigError(f"bag directory {self.directory} already exists and is not an "
                               "empty directory; choose a new path")
-        basename = self.directory.resolve().name or "bag"
+        basename = basename or self.directory.resolve().name or "bag"
         self.path = self.directory / f"{basename}_0.mcap"
         try:
             self.directory.mkdir(parents=True, exist_ok=True)
             self._stream = open(self.path, "wb")  # noqa: SIM115 - closed in close()
+            fcntl.flock(self._stream.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError as exc:
             raise ConfigError(f"cannot create bag {self.path}: {exc}") from exc
         kind = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
@@ -136,6 +156,7 @@ class BagWriter:
         self._schemas: dict[str, int] = {}
         self._start_ns: int | None = None
         self._end_ns: int | None = None
+        self._wall_ns: list[int] = []            # [first, last] publish time written
         self._closed = False
 
     # -- context manager ---------------------------------------------------------------------
@@ -227,9 +248,11 @@ class BagWriter:
             The serialized message (as ``rclpy.serialization.serialize_message`` returns it,
             or a raw subscription delivers it).
         log_time_ns : int
-            Receive time [ns] (rosbag2: the recorder's clock when the message arrived).
+            Log time [ns]: what players pace by (the recorder: simulated time, see
+            :mod:`quad_mpc.ros.nodes.recorder_node`; rosbag2: the receive time).
         publish_time_ns : int, optional
-            Send time [ns]; default ``log_time_ns``.
+            Publish time [ns]; default ``log_time_ns`` (the recorder: wall-clock receive
+            time).
         """
         with self._lock:
             self._check_open()
@@ -245,6 +268,16 @@ class BagWriter:
                                      publish_time=publish_time_ns,
                                      sequence=entry.count & 0xFFFFFFFF)
             entry.count += 1
+            if not self._wall_ns:
+                self._wall_ns = [publish_time_ns, publish_time_ns]
+            self._wall_ns = [min(self._wall_ns[0], publish_time_ns),
+                             max(self._wall_ns[1], publish_time_ns)]
+            if self._flush_period is not None:
+                now = time.monotonic()
+                if self._pending_since is None:
+                    self._pending_since = now
+                elif now - self._pending_since >= self._flush_period:
+                    self._flush_locked()
             if self._start_ns is None or log_time_ns < self._start_ns:
                 self._start_ns = log_time_ns
             if self._end_ns is None or log_time_ns > self._end_ns:
@@ -296,11 +329,23 @@ class BagWriter:
         killed (SIGKILL) before :meth:`close`. With ``fsync=True`` also forces it to disk.
         """
         with self._lock:
-            if self._closed:
-                return
-            self._writer.flush()
-            if self._fsync:
-                os.fsync(self._stream.fileno())
+            if not self._closed:
+                self._flush_locked()
+
+    def flush_due(self) -> None:
+        """:meth:`flush` if the open chunk's oldest message is ``flush_period`` s old (call it
+        from a timer: :meth:`write` checks only when a message comes)."""
+        with self._lock:
+            if (not self._closed and self._pending_since is not None
+                    and self._flush_period is not None
+                    and time.monotonic() - self._pending_since >= self._flush_period):
+                self._flush_locked()
+
+    def _flush_locked(self) -> None:
+        self._writer.flush()
+        self._pending_since = None
+        if self._fsync:
+            os.fsync(self._stream.fileno())
 
     def bag_info(self) -> dict[str, Any]:
         """The ``rosbag2_bagfile_information`` mapping (metadata.yaml content) as of now."""
@@ -310,6 +355,12 @@ class BagWriter:
             total = sum(t.count for t in self._topics.values())
             custom = dict(self._custom_data)
             custom.setdefault("mcap_chunk_compression", self._compression)
+            if self._wall_ns:
+                # The publish times' span (the recorder: wall-clock receive times), next to
+                # duration/starting_time, which follow the log times (simulated time).
+                custom.setdefault("publish_time_start_ns", str(self._wall_ns[0]))
+                custom.setdefault("publish_time_duration_ns",
+                                  str(self._wall_ns[1] - self._wall_ns[0]))
             return {
                 "version": METADATA_VERSION,
                 "storage_identifier": "mcap",

@@ -104,18 +104,57 @@ def test_nothing_lost_and_our_reader_decodes_everything(run):
     assert counts["/quad/control"] == N_MEASUREMENTS + 1
     assert counts["/quad/mpc/status"] == N_MEASUREMENTS
     stamps = {topic: [] for topic in counts}
-    last_log = 0
+    last_receive = 0
     for message in reader.messages():
         msg = message.decoded
         stamp = msg.clock if message.topic == "/clock" else msg.header.stamp
         stamps[message.topic].append(stamp.sec * 10**9 + stamp.nanosec)
-        assert message.publish_time_ns == message.log_time_ns >= last_log
-        last_log = message.log_time_ns
+        # publish_time: the wall-clock reception time, in reception (= file) order
+        assert message.publish_time_ns >= last_receive
+        last_receive = message.publish_time_ns
     np.testing.assert_array_equal(stamps["/quad/state"], np.arange(N_STATES) * 10**7)
     np.testing.assert_array_equal(stamps["/quad/measurement"],
                                   np.arange(N_MEASUREMENTS) * 2 * 10**7)
     assert reader.topics["/quad/state"] == "quad_msgs/msg/QuadState"
     assert reader.topics["/clock"] == "rosgraph_msgs/msg/Clock"
+
+
+def test_the_bag_is_in_simulated_time_and_keeps_its_order(run):
+    """Log times are the simulated times: the run's span is its simulated duration (to one
+    control period), each stamped message is logged at its stamp, the latched reference
+    (received before the first /clock) at 0, and sorting by log time keeps every topic's
+    reception order. Wall-clock reception times remain as publish times."""
+    reader = BagReader(run["bag"])
+    messages = list(reader.messages())
+    logs = [m.log_time_ns for m in messages]
+    assert min(logs) == 0
+    assert abs((max(logs) - min(logs)) * 1e-9 - DURATION) <= 0.02, (min(logs), max(logs))
+    assert reader.start_time_ns == 0 and reader.end_time_ns == max(logs)
+    per_topic: dict[str, list] = {}
+    for m in messages:
+        per_topic.setdefault(m.topic, []).append(m)
+        if m.topic in ("/quad/state", "/quad/measurement", "/clock", "/quad/odom",
+                       "/quad/mpc/status"):
+            msg = m.decoded
+            stamp = msg.clock if m.topic == "/clock" else msg.header.stamp
+            assert m.log_time_ns == stamp.sec * 10**9 + stamp.nanosec, m
+    for topic, items in per_topic.items():
+        assert [m.log_time_ns for m in items] == sorted(m.log_time_ns for m in items), topic
+    wall = [m.publish_time_ns for m in messages]
+    assert max(wall) - min(wall) > 0 and min(wall) > 10**18      # epoch nanoseconds
+    info = yaml.safe_load((run["bag"] / "metadata.yaml").read_text())[
+        "rosbag2_bagfile_information"]
+    assert info["starting_time"]["nanoseconds_since_epoch"] == 0
+    assert info["duration"]["nanoseconds"] == max(logs)
+    assert int(info["custom_data"]["publish_time_duration_ns"]) == max(wall) - min(wall)
+    # python mcap's indexed reader in log-time order: every topic in its reception order
+    from mcap.reader import make_reader
+
+    with open(reader.files[0], "rb") as f:
+        seqs: dict[str, list[int]] = {}
+        for _schema, channel, message in make_reader(f).iter_messages(log_time_order=True):
+            seqs.setdefault(channel.topic, []).append(message.sequence)
+    assert all(seq == sorted(seq) for seq in seqs.values()), seqs
 
 
 def test_rosbags_decodes_everything_with_the_bags_own_definitions(run):
@@ -245,7 +284,20 @@ def _wait_for(predicate, timeout: float) -> bool:
     return bool(predicate())
 
 
+def _on_disk(bag: Path) -> int:
+    """Messages a reader finds in the (unclosed) bag right now."""
+    try:
+        return BagReader(bag).message_count
+    except Exception:  # noqa: BLE001 - not even the header written yet
+        return 0
+
+
 def test_sigkill_leaves_a_bag_readable_up_to_the_last_flushed_chunk(tmp_path):
+    """Messages reach the file by themselves (time-based chunks, no stop needed); a SIGKILLed
+    recorder's bag is refused by nobody once reindexed, by ``recorder_node --reindex``."""
+    from mcap.reader import make_reader
+    from rosbags.rosbag2 import Reader
+
     bag = tmp_path / "bag"
     n = 80
     with recorder(tmp_path, output_dir=str(bag), topics=["/quad/state"], flush_period=0.1,
@@ -255,7 +307,8 @@ def test_sigkill_leaves_a_bag_readable_up_to_the_last_flushed_chunk(tmp_path):
         for k in range(n):
             pub.publish(cv.state_to_msg(np.zeros(12), k * 10**7))
         assert pub.wait_for_all_acked(Duration(seconds=5.0))
-        time.sleep(0.6)     # several flush periods: every message is in a written chunk
+        # on disk without a stop or a further message (the speed is bench/faults' figure)
+        assert _wait_for(lambda: _on_disk(bag) == n, 30.0), _on_disk(bag)
         code = rec.stop(signal.SIGKILL)
     assert code == -signal.SIGKILL
     assert not (bag / "metadata.yaml").exists()
@@ -267,6 +320,31 @@ def test_sigkill_leaves_a_bag_readable_up_to_the_last_flushed_chunk(tmp_path):
     assert summary["messages"] == n
     fixed = BagReader(tmp_path / "recovered")
     assert not fixed.truncated and fixed.counts == {"/quad/state": n}
+    # in place, as `ros2 bag reindex` does: then rosbags and python mcap's indexed reader
+    # (they need metadata.yaml and the summary) read it
+    rei = Proc("recorder_node", ["--reindex", str(bag)])
+    assert rei.wait(60) == 0, rei.output()
+    assert f"reindexed {bag}: {n} messages" in rei.output()[0]
+    assert BagReader(bag).counts == {"/quad/state": n} and not BagReader(bag).truncated
+    with Reader(bag) as rb:
+        assert sum(1 for _ in rb.messages()) == n
+    (mcap_file,) = bag.glob("*.mcap")
+    with open(mcap_file, "rb") as f:
+        mcap_reader = make_reader(f)
+        assert mcap_reader.get_summary().statistics.message_count == n
+        assert sum(1 for _ in mcap_reader.iter_messages()) == n
+
+
+def test_reindex_refuses_a_bag_being_recorded(tmp_path):
+    bag = tmp_path / "bag"
+    with recorder(tmp_path, output_dir=str(bag), topics=["/quad/state"]) as rec:
+        assert _wait_for(lambda: any(bag.glob("*.mcap")), 30.0), rec.output()
+        rei = Proc("recorder_node", ["--reindex", str(bag)])
+        assert rei.wait(60) == 2
+        assert "still being recorded" in rei.output()[1]
+        assert rec.alive()
+        assert rec.stop(signal.SIGINT) == 0
+    assert (bag / "metadata.yaml").is_file()
 
 
 def test_stop_after_idle_ends_the_recording_by_itself(tmp_path):
@@ -293,7 +371,8 @@ def test_bad_parameters_fail_with_one_line(tmp_path):
     cases = [({"output_dir": str(tmp_path / "taken")}, "already exists"),
              ({"output_dir": str(tmp_path / "b1"), "compression": "gzip"}, "compression"),
              ({"output_dir": str(tmp_path / "b2"), "run_config": "[1, 2]"},
-              "run_config must be a mapping")]
+              "run_config must be a mapping"),
+             ({"output_dir": str(tmp_path / "b3"), "time_axis": "wall"}, "time_axis")]
     procs = []
     for i, (params, _) in enumerate(cases):   # in parallel: each start costs ~1 s
         sub = tmp_path / f"case{i}"

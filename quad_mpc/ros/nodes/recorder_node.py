@@ -10,11 +10,25 @@ started late still gets them; the other project topics use :data:`~quad_mpc.ros.
 (reliable, 5000 deep); discovered topics adapt to their publishers (best effort / transient
 local if all publishers are).
 
-Times (rosbag2 semantics for ``log_time``): ``log_time`` is the reception time, on the system
-clock in nanoseconds since the epoch, taken when the message reaches the callback;
-``publish_time`` is the same value, because rclpy's EventsExecutor cannot hand message info
-(the source timestamp) to a callback. The messages' own ``header.stamp`` (simulation time) is
-untouched inside the CDR bytes.
+Times: the bag is in simulated time, so ``ros2 bag play``, Foxglove and ``replay`` play a run
+at its real pace (``time_axis: sim``, the default). ``log_time`` of a message is
+
+- for a message that starts with a stamp (``header.stamp``, ``Clock.clock``): that stamp, the
+  simulated time it belongs to, unless it is negative or more than :data:`SIM_STAMP_LEAD`
+  ahead of the latest ``/clock`` received (a stamp on another time axis, or a forged one);
+- otherwise (no stamp, or one refused above): the latest ``/clock`` received, 0 before the
+  first one. So messages received before the run's first ``/clock`` (e.g. the latched
+  ``/quad/reference``) are logged at simulated time 0, the start of the run;
+- never earlier than the topic's previous message, so each topic's order is its reception
+  order under any log-time sort.
+
+If ``/clock`` is not among the recorded topics, stamps are taken as they are (no lead check).
+``publish_time`` is the wall-clock reception time (system clock, ns since the epoch, taken
+when the message reaches the callback), so drop and latency analyses still have it;
+metadata.yaml's ``duration``/``starting_time`` follow the log times (simulated), its
+``custom_data`` holds ``publish_time_start_ns``/``publish_time_duration_ns`` (wall).
+``time_axis: receive`` logs the wall-clock reception time instead (rosbag2's default). The
+messages' CDR bytes are untouched.
 
 A topic is added to the bag (MCAP schema + channel) when its first message arrives; its
 ``offered_qos_profiles`` are those of the publishers discovered then (reliability and
@@ -36,6 +50,12 @@ one) the node takes what is still queued (at most ``drain_timeout`` s), closes t
 checks: missing messages inferred from gaps in the ``header.stamp`` sequence of regularly
 stamped topics, and a warning when so many messages were taken between two 50 ms watchdog ticks
 that a subscription queue (depth 5000) may have overflowed.
+
+Crash safety: the open chunk is written and flushed to the OS once its oldest message is
+``flush_period`` s old (checked on every message and by a timer), so a SIGKILL loses at most
+that much and the first messages are on disk that soon. Such a bag has no summary and no
+metadata.yaml; ``recorder_node --reindex BAG`` (or ``python -m quad_mpc.bag reindex BAG``, or
+just ``analyze``/``replay``, which do it by themselves) completes it in place.
 """
 
 from __future__ import annotations
@@ -52,7 +72,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from quad_mpc.bag import BagWriter, message_class, qos_profile_yaml
 from quad_mpc.bag.provenance import collect as collect_provenance, git_revision, package_version
-from quad_mpc.bag.stats import TopicStats, starts_with_stamp
+from quad_mpc.bag.stats import TopicStats, cdr_stamp_ns, starts_with_stamp
 from quad_mpc.ros.node import QuadNode, main_for
 from quad_mpc.ros.qos import DATA, LATCHED, RECORD
 from quad_mpc.topics import LATCHED_TOPICS, TOPIC_TYPES, TOPICS
@@ -71,6 +91,13 @@ LATCHED_RECORD = QoSProfile(history=LATCHED.history, depth=RECORD.depth,
 WATCH_PERIOD = 0.05
 
 COMPRESSIONS = ("zstd", "lz4", "none")
+
+#: How far [ns] a stamp may lead the latest /clock received and still be its message's log time
+#: (topics are taken in no fixed order, so a state can arrive before the /clock of its step).
+SIM_STAMP_LEAD = 2_000_000_000
+
+#: ``time_axis`` values: simulated time (stamps and /clock) or the wall-clock reception time.
+TIME_AXES = ("sim", "receive")
 
 
 def parse_run_config(text: str) -> dict[str, Any]:
@@ -126,8 +153,8 @@ class RecorderNode(QuadNode):
                        "empty); default bags/<run_name>", read_only=True)
         compression = d("compression", "zstd", "MCAP chunk compression: zstd | lz4 | none",
                         read_only=True, constraints="zstd, lz4 or none")
-        self.flush_period = d("flush_period", 1.0, "write the open chunk at least this often "
-                              "[s] (bounds what a SIGKILL loses)", read_only=True,
+        self.flush_period = d("flush_period", 0.1, "write the open chunk once its oldest "
+                              "message is this old [s] (bounds a SIGKILL's loss)", read_only=True,
                               low=0.01, high=3600.0)
         chunk_size = d("chunk_size", 1 << 20, "uncompressed chunk size [bytes]",
                        read_only=True, low=1024, high=1 << 30)
@@ -161,7 +188,13 @@ class RecorderNode(QuadNode):
                "flush_period": self.flush_period, "chunk_size": chunk_size,
                "scenario_file": scenario_file, "stop_after_idle": self.stop_after_idle}
 
-        self.writer = BagWriter(output_dir, compression=compression, chunk_size=chunk_size)
+        self.time_axis = d("time_axis", "sim", "MCAP log time: sim (stamps, /clock) | receive "
+                           "(wall clock)", read_only=True, constraints="sim or receive")
+        if self.time_axis not in TIME_AXES:
+            raise ConfigError(f"time_axis must be one of {TIME_AXES}, got {self.time_axis!r}")
+        own["time_axis"] = self.time_axis
+        self.writer = BagWriter(output_dir, compression=compression, chunk_size=chunk_size,
+                                flush_period=self.flush_period)
         self.writer.add_metadata("run_config", run_config_record(config, {
             "package_version": package_version(), "git_revision": git_revision(),
             "provenance": collect_provenance(config), "recorder_node": own}))
@@ -176,6 +209,9 @@ class RecorderNode(QuadNode):
         self.first_rx: float | None = None
         self.last_rx = 0.0
         self.stopped = False
+        self.clock_topic = self.resolve_topic_name(TOPICS["clock"])
+        self.clock_recorded = self.clock_topic in {self.resolve_topic_name(t) for t in topics}
+        self.sim_ns = 0                       # latest /clock received [ns]
         for topic in dict.fromkeys(topics):
             full = self.resolve_topic_name(topic)
             if full in self.stats or full in self.pending:
@@ -189,7 +225,7 @@ class RecorderNode(QuadNode):
         if self.pending:
             self.discovery_timer = self.create_timer(discovery, self._discover)
             self._discover()
-        self.create_timer(self.flush_period, self.writer.flush)
+        self.create_timer(self.flush_period / 2.0, self.writer.flush_due)
         self.create_timer(WATCH_PERIOD, self._watch)
         self.get_logger().info(
             f"recording {len(self.stats) + len(self.pending)} topics to {self.writer.path} "
@@ -202,13 +238,20 @@ class RecorderNode(QuadNode):
         stats = TopicStats(topic, type_name, starts_with_stamp(cls))
         self.stats[topic] = stats
         writer = self.writer
+        is_clock = topic == self.clock_topic
+        last_log = [0]
 
         def on_message(data: bytes) -> None:
             now = time.time_ns()
             if not stats.registered:
                 writer.add_topic(topic, type_name, self._offered_qos(topic))
                 stats.registered = True
-            writer.write(topic, data, now)
+            if self.time_axis == "receive":
+                log_ns = now
+            else:
+                log_ns = last_log[0] = max(last_log[0], self._sim_log_time(
+                    cdr_stamp_ns(data) if stats.has_stamp else None, is_clock))
+            writer.write(topic, data, log_ns, now)
             stats.count += 1
             stats.tick_count += 1
             if stats.has_stamp:
@@ -219,6 +262,15 @@ class RecorderNode(QuadNode):
 
         sub = self.create_subscription(cls, topic, on_message, qos, raw=True)
         self.subscriptions_raw.append((sub, on_message))
+
+    def _sim_log_time(self, stamp: int | None, is_clock: bool) -> int:
+        """A message's log time on the simulated time axis (rules in the module docstring)."""
+        if stamp is None or stamp < 0 or (self.clock_recorded and not is_clock
+                                          and stamp > self.sim_ns + SIM_STAMP_LEAD):
+            return self.sim_ns
+        if is_clock:
+            self.sim_ns = max(self.sim_ns, stamp)
+        return stamp
 
     def _offered_qos(self, topic: str) -> str:
         """offered_qos_profiles of the topic's publishers, as rosbag2 records them."""
@@ -336,7 +388,30 @@ class RecorderNode(QuadNode):
                             f"{RECORD.depth}) may have overflowed")
 
 
+def reindex_main(argv: list[str]) -> int:
+    """``recorder_node --reindex BAG``: complete a killed recorder's bag in place (no ROS)."""
+    from quad_mpc.bag import BagError, reindex
+
+    if len(argv) != 1 or argv[0].startswith("-"):
+        print("usage: recorder_node --reindex BAG_DIRECTORY", file=sys.stderr)
+        return 2
+    try:
+        result = reindex(argv[0])
+    except (BagError, ConfigError) as exc:
+        print(f"recorder_node: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 2
+    print(f"recorder_node: reindexed {result['destination']}: {result['messages']} messages "
+          + ("(the damaged tail after the last complete chunk is dropped)"
+             if result["truncated"] else "(nothing was damaged)"))
+    return 0
+
+
 def main(args=None) -> int:
+    argv = list(sys.argv if args is None else args)
+    if "--reindex" in argv[1:]:
+        rest = argv[1:]
+        rest.remove("--reindex")
+        return reindex_main(rest)
     return main_for(RecorderNode, args)
 
 
