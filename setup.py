@@ -13,7 +13,7 @@ EXECUTABLES = {
     "recorder_node": "quad_mpc.ros.entry:recorder_node",
     "replay": "quad_mpc.ros.replay:main",
     "analyze": "quad_mpc.tools.analyze:main",
-    "reproduce": "quad_mpc.tools.reproduce:main",
+    "reproduce": "quad_mpc.tools.entry:reproduce",
 }
 
 setup(

@@ -6,15 +6,18 @@ Campaigns (NAME): ``properties`` (hypothesis over the core, test/core/test_prope
 ``malformed`` (malformed /quad/measurement and /quad/reference to a running lockstep mpc_node),
 ``dropouts`` (measurement and reference dropouts against a realtime mpc_node), ``recording``
 (clean SIGINT stops and recorder SIGKILLs of sim_node + mpc_node + recorder_node),
-``sigint`` (SIGINT to an mpc_node busy answering measurements) and ``corrupt`` (corrupted
-copies of bags/sample through the analyze CLI). The campaigns are the package
+``sigint`` (SIGINT to an mpc_node busy answering measurements), ``corrupt`` (corrupted
+copies of bags/sample through the analyze CLI), ``kills`` (recorder SIGKILLs at random moments
+beside two CPU hogs: loss, time to disk, readability by rosbags and python mcap after reindex)
+and ``interrupts`` (Ctrl-C / SIGTERM to ``reproduce`` at random moments: orphans, unclosed
+bags, exit codes, stop time). The campaigns are the package
 bench/faults/ (one module each); test/multiprocess/test_faults.py runs their CI share and asserts
 the contract, this script runs the full counts with ``--full`` (default: the CI share, a quick look).
 
 Full counts: 10,000 hypothesis examples; 1,000 malformed messages per topic; 100 measurement
 dropouts and 100 reference dropouts; 100 clean stops (half orchestrated, half simultaneous)
-and 20 SIGKILLs; 50 SIGINTs to a busy mpc_node; 1,000 corrupted bags. About 30 min on 2
-cores.
+and 20 SIGKILLs; 50 SIGINTs to a busy mpc_node; 1,000 corrupted bags; 100 recorder SIGKILLs
+under load; 50 signals to reproduce (every 5th a SIGTERM). About 60 min on 2 cores.
 """
 
 from __future__ import annotations
@@ -34,9 +37,13 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-CAMPAIGNS = ("properties", "malformed", "dropouts", "recording", "sigint", "corrupt")
+CAMPAIGNS = ("properties", "malformed", "dropouts", "recording", "sigint", "corrupt", "kills",
+             "interrupts")
 FULL = {"properties": 10_000, "malformed": 1000, "dropouts": 100, "clean_stops": 100,
-        "kills": 20, "sigint": 50, "corrupt_bags": 1000}
+        "kills": 20, "sigint": 50, "corrupt_bags": 1000, "loaded_kills": 100,
+        "interrupts": 50}
+#: CPU-bound processes beside the ``kills`` campaign (the machine has 2 cores).
+HOGS = 2
 
 
 def _setup_paths() -> None:
@@ -164,10 +171,7 @@ def recording(n_clean: int, n_kill: int) -> dict:
           f"{fig['bad exit codes']} bad exit codes ({fig['seconds']:.0f} s)")
     lost = fig["lost wall seconds"]
     sim_lost = fig["lost sim seconds"]
-    print(f"recorder SIGKILL (flush_period 1 s): {fig['kill ok']}/{fig['kill runs']} bags "
-          f"readable with a gap-free prefix, {fig['recovered']} recovered complete; lost "
-          f"(kill -> last recorded message): {_stats(lost)} wall"
-          + (f", max {np.nanmax(sim_lost):.2f} s simulated" if sim_lost else ""))
+    _print_kills(fig, lost, sim_lost)
     for p in fig["problems"][:10]:
         print(f"  run {p['run']} ({p['ending']}): {'; '.join(p['problems'])} {p['counts']}")
     if fig["problems"]:
@@ -203,6 +207,51 @@ def corrupt(n: int) -> dict:
     return fig
 
 
+def _print_kills(fig: dict, lost: list, sim_lost: list) -> None:
+    print(f"recorder SIGKILL ({fig['hogs']} CPU hogs beside): {fig['kill ok']}/"
+          f"{fig['kill runs']} bags readable with a gap-free prefix and loss <= "
+          f"{fig['loss limit']} s; {fig['recovered']} reindexed complete, "
+          f"{fig['readable elsewhere']} then read whole by rosbags and python mcap; lost "
+          f"(kill -> last message on disk, wall): {_stats(lost)}"
+          + (f", max {np.nanmax(sim_lost):.2f} s simulated" if sim_lost else "")
+          + f"; first message on disk after its reception: "
+          f"{_stats(fig['first on disk seconds'])}")
+
+
+def kills(n: int) -> dict:
+    from bench.faults.recording import recording_campaign
+
+    started = time.monotonic()
+    fig = recording_campaign(0, n, seed=6, hogs=HOGS)
+    fig["seconds"] = time.monotonic() - started
+    print()
+    _print_kills(fig, fig["lost wall seconds"], fig["lost sim seconds"])
+    print(f"  ({fig['seconds']:.0f} s)")
+    for p in fig["problems"][:10]:
+        print(f"  run {p['run']} ({p['ending']}): {'; '.join(p['problems'])} {p['counts']}")
+    if fig["problems"]:
+        print(f"  (bags and logs kept in {fig['work_dir']})")
+    return fig
+
+
+def interrupts(n: int) -> dict:
+    from bench.faults.interrupt import interrupt_campaign
+
+    started = time.monotonic()
+    fig = interrupt_campaign(n)
+    fig["seconds"] = time.monotonic() - started
+    print(f"\nsignals to reproduce at random moments: {fig['signalled']} signalled "
+          f"({fig['finished first']} finished first): {fig['orphans']} orphan processes, "
+          f"{fig['unclosed bags']} unclosed bags, {fig['bad exit']} bad exit codes "
+          f"{fig['codes']}, {fig['tracebacks']} tracebacks, {fig['over 5 s']} over 5 s; "
+          f"signal -> exit {_stats(fig['stop seconds'])} ({fig['seconds']:.0f} s)")
+    for p in fig["problems"][:10]:
+        print(f"  attempt {p['attempt']} (at {p['delay']} s): {'; '.join(p['problems'])}")
+    if fig["problems"]:
+        print(f"  (logs kept in {fig['work_dir']})")
+    return fig
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -223,7 +272,7 @@ def main() -> int:
     os.environ["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(1, 100))
     from bench.faults.common import CI
 
-    counts = FULL if args.full else {"properties": 500, **CI}
+    counts = FULL if args.full else {"properties": 500, **CI, "loaded_kills": CI["kills"]}
     print(f"reliability campaigns ({'full' if args.full else 'CI share'}), "
           f"{datetime.now():%Y-%m-%d %H:%M}, ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']}, "
           f"{os.cpu_count()} CPUs")
@@ -240,6 +289,10 @@ def main() -> int:
         figures["sigint"] = sigint(counts["sigint"])
     if "corrupt" in wanted:
         figures["corrupt"] = corrupt(counts["corrupt_bags"])
+    if "kills" in wanted:
+        figures["kills"] = kills(counts["loaded_kills"])
+    if "interrupts" in wanted:
+        figures["interrupts"] = interrupts(counts["interrupts"])
     if args.json:
         Path(args.json).write_text(json.dumps(figures, indent=1, default=str) + "\n")
     return 0

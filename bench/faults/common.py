@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
 import shutil
 import signal
+import subprocess
+import sys
 import time
 from pathlib import Path
+from typing import Iterator
 
 import numpy as np
 from rclpy.executors import SingleThreadedExecutor
@@ -23,7 +27,7 @@ REPO = Path(__file__).resolve().parents[2]
 SAMPLE_BAG = REPO / "bags" / "sample"
 #: CI shares of the campaigns (bench/reliability.py --full: 1000 / 100 / 100 + 20 / 50 / 1000).
 CI = {"malformed": 100, "dropouts": 5, "clean_stops": 3, "kills": 2, "sigint": 4,
-      "corrupt_bags": 100}
+      "corrupt_bags": 100, "interrupts": 3}
 
 VEHICLE = VehicleParams()
 LOWER, UPPER = VEHICLE.input_bounds()
@@ -35,6 +39,18 @@ MS = 1_000_000                 # ns per ms
 NORMAL = {MpcStatus.MODE_MPC, MpcStatus.MODE_SHIFTED_PLAN, MpcStatus.MODE_FALLBACK_LQR}
 #: Scheduling allowance [s] on top of a specified detection latency (CI machines are loaded).
 JITTER = 0.1
+
+
+@contextlib.contextmanager
+def cpu_hogs(n: int) -> Iterator[list[subprocess.Popen]]:
+    """``n`` CPU-bound processes (busy loops) while the block runs; killed by pid after it."""
+    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
+    try:
+        yield procs
+    finally:
+        for p in procs:
+            p.kill()
+            p.wait()
 
 
 def stop_and_report(proc: Proc, fig: dict) -> None:

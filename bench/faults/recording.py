@@ -1,4 +1,6 @@
-"""Recording integrity: runs stopped by SIGINT at random times and recorders killed by SIGKILL."""
+"""Recording integrity: runs stopped by SIGINT at random times and recorders killed by SIGKILL
+(optionally beside CPU hogs): what a kill loses, how soon messages are on disk, and whether the
+killed bag, once reindexed, is read by rosbags and python ``mcap``'s indexed reader."""
 
 from __future__ import annotations
 
@@ -13,11 +15,14 @@ import time
 from pathlib import Path
 
 from quad_mpc.ros import conversions as cv
-from quad_mpc.bag import BagReader, recover
+from quad_mpc.bag import BagReader, reindex
 from quad_mpc.topics import TOPICS
 from quad_mpc.ros.harness import Proc
 
-from bench.faults.common import MS, wait_for_text
+from bench.faults.common import MS, cpu_hogs, wait_for_text
+
+#: What a SIGKILL may lose [s, wall clock]: messages received in the last LOSS_LIMIT seconds.
+LOSS_LIMIT = 0.25
 
 
 def _stamps(reader: BagReader, topic: str) -> list[int]:
@@ -58,7 +63,11 @@ def recording_run(directory: Path, rng: random.Random, ending: str) -> dict:
     result = {"ending": ending, "codes": {}, "traceback": False, "started": False}
     try:
         result["started"] = wait_for_text(sim, "starting the run", 60.0)
-        time.sleep(rng.uniform(0.1, 2.5) if ending != "kill" else rng.uniform(0.3, 3.0))
+        wait = rng.uniform(0.1, 2.5) if ending != "kill" else rng.uniform(0.3, 3.0)
+        if ending == "kill":
+            result["first_on_disk_ns"] = _first_on_disk(bag, time.monotonic() + wait)
+        else:
+            time.sleep(wait)
         if ending == "orchestrated":
             result["codes"]["mpc_node"] = mpc.stop(signal.SIGINT)
             time.sleep(0.3)        # the lockstep sim now waits: nothing new is published
@@ -87,6 +96,48 @@ def recording_run(directory: Path, rng: random.Random, ending: str) -> dict:
         result["logs"] = "\n".join(logs)[-4000:]
     result.update(check_bag(bag, ending))
     return result
+
+
+def _first_on_disk(bag: Path, until: float) -> int | None:
+    """Poll the bag being recorded until ``until`` (monotonic); the wall time [ns] at which a
+    reader first found a message in it (None: not before ``until``)."""
+    seen = None
+    while time.monotonic() < until:
+        if seen is None:
+            try:
+                if BagReader(bag).message_count:
+                    seen = time.time_ns()
+            except Exception:  # noqa: BLE001 - not even the header written yet
+                pass
+        time.sleep(0.01 if seen is None else min(0.05, max(0.0, until - time.monotonic())))
+    return seen
+
+
+def readable_elsewhere(bag: Path) -> list[str]:
+    """Problems rosbags and python mcap's indexed (summary) reader have with ``bag``."""
+    from mcap.reader import make_reader
+    from rosbags.rosbag2 import Reader
+
+    problems = []
+    expected = BagReader(bag).message_count
+    try:
+        with Reader(bag) as rb:
+            n = sum(1 for _ in rb.messages())
+        if n != expected:
+            problems.append(f"rosbags read {n} of {expected} messages")
+    except Exception as exc:  # noqa: BLE001 - the finding
+        problems.append(f"rosbags: {type(exc).__name__}: {exc}")
+    try:
+        (mcap_file,) = bag.glob("*.mcap")
+        with open(mcap_file, "rb") as f:
+            reader = make_reader(f)
+            summary = reader.get_summary()
+            n = sum(1 for _ in reader.iter_messages())
+        if summary is None or summary.statistics.message_count != expected or n != expected:
+            problems.append(f"python mcap: summary {summary is not None}, {n} of {expected}")
+    except Exception as exc:  # noqa: BLE001 - the finding
+        problems.append(f"python mcap: {type(exc).__name__}: {exc}")
+    return problems
 
 
 def check_bag(bag: Path, ending: str) -> dict:
@@ -147,23 +198,36 @@ def check_bag(bag: Path, ending: str) -> dict:
         if len(meas) - len(answered) > 2:
             problems.append(f"{len(meas) - len(answered)} recorded measurements unanswered")
     if ending == "kill":
-        times = [m.log_time_ns for m in reader.messages()]
-        out["last_log_ns"] = max(times) if times else None
+        # publish_time: the wall-clock reception time (log times are simulated)
+        times = [m.publish_time_ns for m in reader.messages()]
+        out["last_receive_ns"] = max(times) if times else None
+        out["first_receive_ns"] = min(times) if times else None
         if state and len(state) > 1:
-            log_state = [m.log_time_ns for m in reader.messages(TOPICS["state"])]
-            wall = (log_state[-1] - log_state[0]) * 1e-9
+            wall_state = [m.publish_time_ns for m in reader.messages(TOPICS["state"])]
+            wall = (wall_state[-1] - wall_state[0]) * 1e-9
             out["real_time_factor"] = state[-1] * 1e-9 / wall if wall > 0 else math.nan
     return out
 
 
 def recording_campaign(n_clean: int, n_kill: int, seed: int = 4,
-                       flush_period: float = 1.0) -> dict:
+                       loss_limit: float = LOSS_LIMIT, hogs: int = 0) -> dict:
+    """``n_clean`` SIGINT-stopped runs and ``n_kill`` recorder SIGKILLs, beside ``hogs``
+    CPU-bound processes. A kill losing more than ``loss_limit`` wall seconds of received
+    messages is a problem (tests pass a generous limit: the 0.25 s figure is the bench's)."""
     rng = random.Random(seed)
     fig = {"clean runs": 0, "clean ok": 0, "kill runs": 0, "kill ok": 0, "not started": 0,
            "tracebacks": 0, "bad exit codes": 0, "incomplete": 0, "problems": [],
            "lost wall seconds": [], "lost sim seconds": [], "recovered": 0,
-           "sim seconds": [], "endings": {}}
+           "readable elsewhere": 0, "first on disk seconds": [], "sim seconds": [],
+           "endings": {}, "hogs": hogs, "loss limit": loss_limit}
     work = Path(tempfile.mkdtemp(prefix="quad_recording_campaign_"))
+    with cpu_hogs(hogs):
+        _campaign(fig, work, rng, n_clean, n_kill, loss_limit)
+    return fig
+
+
+def _campaign(fig: dict, work: Path, rng: random.Random, n_clean: int, n_kill: int,
+              loss_limit: float) -> None:
     try:
         plan = ["orchestrated" if k % 2 == 0 else "simultaneous" for k in range(n_clean)]
         plan += ["kill"] * n_kill
@@ -189,20 +253,25 @@ def recording_campaign(n_clean: int, n_kill: int, seed: int = 4,
                 fig["kill runs"] += 1
                 if not r["readable"]:
                     problems.append("killed recorder left an unreadable bag")
-                elif r.get("last_log_ns") is not None:
-                    lost = (r["kill_ns"] - r["last_log_ns"]) * 1e-9
+                elif r.get("last_receive_ns") is not None:
+                    lost = (r["kill_ns"] - r["last_receive_ns"]) * 1e-9
                     fig["lost wall seconds"].append(lost)
                     fig["lost sim seconds"].append(lost * r.get("real_time_factor", math.nan))
-                    if lost > flush_period + 0.5:
-                        problems.append(f"lost {lost:.3f} s of data (flush_period "
-                                        f"{flush_period} s)")
+                    if lost > loss_limit:
+                        problems.append(f"lost {lost:.3f} s of data (limit {loss_limit} s)")
+                    if r.get("first_on_disk_ns") is not None:
+                        fig["first on disk seconds"].append(
+                            (r["first_on_disk_ns"] - r["first_receive_ns"]) * 1e-9)
                     try:
-                        summary = recover(run_dir / "bag", run_dir / "recovered")
-                        fixed = BagReader(run_dir / "recovered")
+                        summary = reindex(run_dir / "bag")
+                        fixed = BagReader(run_dir / "bag")
                         if not fixed.truncated and summary["messages"] == fixed.message_count:
                             fig["recovered"] += 1
+                        elsewhere = readable_elsewhere(run_dir / "bag")
+                        fig["readable elsewhere"] += not elsewhere
+                        problems.extend(elsewhere)
                     except Exception as exc:  # noqa: BLE001 - reported as a problem
-                        problems.append(f"recover failed: {type(exc).__name__}: {exc}")
+                        problems.append(f"reindex failed: {type(exc).__name__}: {exc}")
                 fig["kill ok"] += not problems
             else:
                 fig["clean runs"] += 1
@@ -219,4 +288,3 @@ def recording_campaign(n_clean: int, n_kill: int, seed: int = 4,
         if not fig["problems"]:
             shutil.rmtree(work, ignore_errors=True)
         fig["work_dir"] = str(work)
-    return fig

@@ -162,19 +162,26 @@ def _open(bag: str | os.PathLike[str] | BagReader) -> tuple[BagReader, list[str]
     return reader, warnings
 
 
-def _decode(reader: BagReader, warnings: list[str]) -> dict[str, list[Any]]:
-    """The decoded messages of every topic of :data:`TOPICS`, by key, in recorded order."""
+def _decode(reader: BagReader, warnings: list[str]
+            ) -> tuple[dict[str, list[Any]], float]:
+    """The decoded messages of every topic of :data:`TOPICS`, by key, in recorded order, and
+    the span of their publish times [s] (the recorder's wall-clock reception times; its log
+    times are simulated)."""
     wanted = {topic: key for key, (topic, _type) in TOPICS.items()}
     decoded: dict[str, list[Any]] = {key: [] for key in TOPICS}
     undecodable: dict[str, int] = {}
+    first = last = None
     for message in reader.messages(list(wanted)):
+        wall = message.publish_time_ns
+        first = wall if first is None else min(first, wall)
+        last = wall if last is None else max(last, wall)
         try:
             decoded[wanted[message.topic]].append(message.decoded)
         except BagError:
             undecodable[message.topic] = undecodable.get(message.topic, 0) + 1
     for topic, n in undecodable.items():
         warnings.append(f"{topic}: {n} message(s) could not be decoded and were skipped")
-    return decoded
+    return decoded, (last - first) * 1e-9 if first is not None else 0.0
 
 
 def _states(messages: list[Any], path: Any, warnings: list[str]
@@ -243,7 +250,8 @@ def extract(bag: str | os.PathLike[str] | BagReader) -> RunData:
     Returns
     -------
     RunData
-        ``wall_time`` is the log-time span of the bag; ``warnings`` lists its damage and the
+        ``wall_time`` is the publish-time span of the bag (the recorder's wall-clock
+        reception times); ``warnings`` lists its damage and the
         data dropped.
 
     Raises
@@ -253,7 +261,7 @@ def extract(bag: str | os.PathLike[str] | BagReader) -> RunData:
         damaged bag is read up to where it is readable; ``source.truncated`` says so).
     """
     reader, warnings = _open(bag)
-    decoded = _decode(reader, warnings)
+    decoded, wall_time = _decode(reader, warnings)
     config = reader.metadata.get("run_config", {})
     t_ns, states = _states(decoded["state"], reader.path, warnings)
     revisions = _reference_revisions(decoded["reference"], warnings)
@@ -265,13 +273,12 @@ def extract(bag: str | os.PathLike[str] | BagReader) -> RunData:
     # measurement.
     controls = [m for m in decoded["control"] if m.header.frame_id != SAFE_STOP_FRAME]
     control_t, control_u = _controls(controls, warnings)
-    start_ns, end_ns = reader.start_time_ns, reader.end_time_ns
     return RunData(
         t_ns=t_ns, states=states, control_t=control_t, controls=control_u,
         status=_status_log(decoded["status"]), references=revisions, vehicle=vehicle,
         lower=np.asarray(lower, float), upper=np.asarray(upper, float),
         bounds_source=bounds_source, config=config, warnings=warnings,
-        wall_time=(end_ns - start_ns) * 1e-9 if start_ns is not None else 0.0,
+        wall_time=wall_time,
         source=RunSource(path=str(reader.path), truncated=bool(reader.truncated),
                          counts=dict(sorted(reader.counts.items())), library=reader.library),
         reference_messages=len(decoded["reference"]), control_messages=len(controls))

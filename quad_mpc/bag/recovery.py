@@ -15,7 +15,7 @@ from quad_mpc.bag.reader import BagReader
 from quad_mpc.bag.writer import BagWriter
 from quad_sim.errors import ConfigError
 
-__all__ = ["being_recorded", "recover", "reindex", "unclosed"]
+__all__ = ["being_recorded", "recover", "reindex", "reindex_if_unclosed", "unclosed"]
 
 
 def recover(src: str | os.PathLike[str], dst: str | os.PathLike[str],
@@ -163,3 +163,26 @@ def reindex(path: str | os.PathLike[str]) -> dict[str, Any]:
         shutil.rmtree(work, ignore_errors=True)
     summary["destination"] = str(bag)
     return summary
+
+
+def reindex_if_unclosed(path: str | os.PathLike[str]) -> str | None:
+    """:func:`reindex` ``path`` if it is :func:`unclosed`; the sentence a tool prints about it.
+
+    Returns None for a closed bag (or a lone .mcap file: nothing is changed). A bag that cannot
+    be rewritten (read-only, disk full) is left as it is, and the sentence says so: the
+    damage-tolerant reader still reads it.
+
+    Raises
+    ------
+    BagError
+        Nothing of the bag is readable.
+    """
+    if not unclosed(path):
+        return None
+    try:
+        result = reindex(path)
+    except OSError as exc:
+        return (f"{path} was never closed (its recorder was killed?) and cannot be reindexed "
+                f"in place ({exc.strerror or exc}): reading it as it is")
+    return (f"{path} was never closed (its recorder was killed?): reindexed in place, "
+            f"{result['messages']} messages kept (see `python -m quad_mpc.bag reindex`)")

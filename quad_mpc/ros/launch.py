@@ -9,6 +9,7 @@ in-process run (:mod:`quad_mpc.closed_loop`) are built from the same values.
 from __future__ import annotations
 
 import json
+import signal
 import sys
 import time
 from dataclasses import dataclass
@@ -17,11 +18,46 @@ from typing import Callable
 
 
 from quad_mpc.ros.dds import configure_dds
-from quad_mpc.ros.process import NodeProcess
+from quad_mpc.ros.process import Interrupted, NodeProcess, signals_deferred, signals_raising
 from quad_mpc.scenario import Scenario, _plain
 from quad_sim.errors import QuadError
 
 NODES = ("reference_node", "recorder_node", "mpc_node", "sim_node")
+
+#: Stop phases (the controller's final safe command is recorded; the recorder then closes the
+#: bag with everything in it; the lockstep sim, waiting for a control, publishes nothing
+#: meanwhile) and, after an interruption, each phase's grace [s] before SIGKILL: 4.5 s in all,
+#: so a Ctrl-C ends every child within 5 s.
+STOP_PHASES = ((("mpc_node", "reference_node"), 2.0), (("recorder_node",), 2.0),
+               (("sim_node",), 0.5))
+
+
+def stop_nodes(procs: dict[str, NodeProcess], interrupted: bool, bag_dir: Path) -> dict:
+    """Stop every node by :data:`STOP_PHASES` (SIGINT, then SIGKILL); returns the exit codes.
+
+    A finished run gives each phase 10 s; an interrupted one the grace of
+    :data:`STOP_PHASES`. A recorder that had to be killed leaves an unclosed bag, which is
+    reindexed here (it is complete afterwards).
+    """
+    from quad_mpc.bag import reindex_if_unclosed
+
+    codes = {}
+    for names, grace in STOP_PHASES:
+        phase = [(name, procs[name]) for name in names if name in procs]
+        for _, p in phase:
+            p.send_signal(signal.SIGINT)
+        deadline = time.monotonic() + (grace if interrupted else 10.0)
+        for name, p in phase:
+            codes[name] = p.stop(timeout=max(0.05, deadline - time.monotonic()))
+            p.close()
+    if "recorder_node" in procs and codes.get("recorder_node") != 0:
+        try:
+            note = reindex_if_unclosed(bag_dir)
+        except QuadError as exc:
+            note = f"{bag_dir}: unreadable after the recorder ended: {exc}"
+        if note:
+            print(f"launch: {note}", file=sys.stderr)
+    return codes
 
 
 def node_parameters(scenario: Scenario, bag_dir: Path) -> dict[str, dict]:
@@ -94,6 +130,9 @@ def run_ros(scenario: Scenario, bag_dir: Path, timeout: float = 600.0,
     ------
     QuadError
         A node failed to start or the run did not finish within ``timeout`` wall seconds.
+    Interrupted
+        SIGINT or SIGTERM arrived: every node was stopped within 5 s (the bag is closed, or
+        reindexed if the recorder had to be killed) before this is raised.
     """
     configure_dds()
     bag_dir = Path(bag_dir)
@@ -104,11 +143,21 @@ def run_ros(scenario: Scenario, bag_dir: Path, timeout: float = 600.0,
     logs = bag_dir.parent / f"{bag_dir.name}_logs"
     logs.mkdir(parents=True, exist_ok=True)
     params = node_parameters(scenario, bag_dir)
+    with signals_raising():      # SIGTERM too ends the run cleanly (its default: no cleanup)
+        return _fly(scenario, bag_dir, timeout, progress, params, logs)
+
+
+def _fly(scenario: Scenario, bag_dir: Path, timeout: float,
+         progress: Callable[[float], None] | None, params: dict, logs: Path) -> RosRun:
     procs: dict[str, NodeProcess] = {}
     start = time.monotonic()
+    interrupted = False
     try:
         for name in NODES:
-            procs[name] = NodeProcess(name, logs, params=params[name])
+            with signals_deferred() as got:      # a child started is a child stopped
+                procs[name] = NodeProcess(name, logs, params=params[name])
+            if got:
+                raise Interrupted(got[0])
         sim = procs["sim_node"]
         while sim.alive():
             if time.monotonic() - start > timeout:
@@ -120,15 +169,14 @@ def run_ros(scenario: Scenario, bag_dir: Path, timeout: float = 600.0,
             if progress is not None:
                 progress(time.monotonic() - start)
             time.sleep(0.1)
+    except KeyboardInterrupt:
+        interrupted = True
+        raise
     finally:
-        codes = {}
-        # Controller and reference first (the controller's final safe command is recorded),
-        # the recorder last so it closes the bag with everything in it.
-        for name in ("mpc_node", "reference_node", "recorder_node", "sim_node"):
-            p = procs.get(name)
-            if p is not None:
-                codes[name] = p.stop()
-                p.close()
+        with signals_deferred() as got:          # a second Ctrl-C must not leave orphans
+            codes = stop_nodes(procs, interrupted or bool(got), bag_dir)
+        if got and not interrupted:
+            raise Interrupted(got[0])
     return RosRun(scenario, bag_dir, time.monotonic() - start, codes, logs)
 
 

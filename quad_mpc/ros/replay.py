@@ -9,9 +9,11 @@ Usage::
 
 Playback publishes every recorded message's CDR bytes unchanged, in the order they are stored
 (file order: for our recorder, reception order), each at its recorded log time relative to the
-start, scaled by ``1/rate`` (``--fast``: no waiting). Works for quad_mpc bags and for bags
-recorded by rosbag2 with MCAP storage, for any message type installed here (the class is
-imported from the recorded type name, ``quad_msgs/msg/QuadState`` -> ``quad_msgs.msg``). Each
+start, scaled by ``1/rate`` (``--fast``: no waiting). quad_mpc bags are logged in simulated time
+(see recorder_node), so ``--rate 1`` plays a run at its real, simulated pace. Works for
+quad_mpc bags and for bags recorded by rosbag2 with MCAP storage, for any message type installed
+here (the class is imported from the recorded type name, ``quad_msgs/msg/QuadState`` ->
+``quad_msgs.msg``). Each
 publisher's QoS follows the recorded ``offered_qos_profiles``: reliable unless a publisher was
 best effort, transient local if every publisher was (latched topics such as /quad/reference),
 depth as recorded (default 10). Nothing is published before the subscribers are discovered
@@ -26,6 +28,9 @@ answer on ``/quad/control``, and compares the answers with the recorded controls
 stamp. Measurements the recorded controller never answered (no control or status of their
 stamp was recorded) are not fed. Both run in the current ROS environment: nothing else may
 publish on the controller's input topics meanwhile (use another ROS_DOMAIN_ID to be sure).
+
+A bag its recorder never closed (killed: no metadata.yaml) is first reindexed in place, as
+``python -m quad_mpc.bag reindex`` does, and a note on stderr says so.
 
 Exit codes: 0 success (regression: every compared step within ``--tolerance``), 1 regression
 differences (or the fresh controller stopped answering), 2 unusable input (bad options, bag
@@ -110,7 +115,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("bag", help="bag directory or .mcap file")
     speed = parser.add_mutually_exclusive_group()
     speed.add_argument("--rate", type=_number("rate", positive=True), default=1.0,
-                       help="playback speed factor (default 1.0 = recorded timing)")
+                       help="playback speed relative to the log times (quad_mpc bags: "
+                       "simulated time; default 1.0 = the run's real pace)")
     speed.add_argument("--fast", action="store_true", help="publish as fast as possible")
     parser.add_argument("--clock", type=_number("clock rate", positive=True), nargs="?",
                         const=40.0, default=None, metavar="HZ",
@@ -227,8 +233,11 @@ class _Runtime:
 
 
 def _read_bag(path: str):
-    from quad_mpc.bag import BagReader
+    from quad_mpc.bag import BagReader, reindex_if_unclosed
 
+    note = reindex_if_unclosed(path)
+    if note:
+        print(f"{PROG}: note: {note}", file=sys.stderr)
     reader = BagReader(path)     # raises BagError only
     for warning in reader.warnings:
         print(f"{PROG}: warning: {warning}", file=sys.stderr)
@@ -393,7 +402,9 @@ class _FreshController:
         return self.proc.last_lines(n)
 
     def stop(self) -> int:
-        code = self.proc.stop()
+        # mpc_node ends within 2.5 s of a SIGINT (its final command waits <= 1 s for acks);
+        # a replay interrupted by Ctrl-C then exits within 5 s however the node behaves.
+        code = self.proc.stop(timeout=3.0)
         self.proc.close()
         if code == 0:   # its params file and log are only worth keeping after a failure
             shutil.rmtree(self.dir, ignore_errors=True)
@@ -456,7 +467,10 @@ def regression(reader, args: argparse.Namespace, runtime: _Runtime) -> int:
     references: list[tuple[int, bytes]] = []
     inputs: list[tuple[int, bytes, int]] = []
     recorded_status: dict[int, tuple[str, int]] = {}   # stamp -> (OSQP status, iterations)
-    for message in reader.messages([input_topic, ref_topic, control_topic, status_topic]):
+    # Orders are file positions (reception order), not log times: on the simulated time axis
+    # a reference received before the run's first /clock and the first control share time 0.
+    for order, message in enumerate(reader.messages([input_topic, ref_topic, control_topic,
+                                                     status_topic])):
         if message.topic == status_topic:
             status = deserialize_message(message.data, MpcStatus)
             recorded_status.setdefault(_ns(status.header.stamp),
@@ -465,13 +479,11 @@ def regression(reader, args: argparse.Namespace, runtime: _Runtime) -> int:
             msg = deserialize_message(message.data, ControlInput)
             stamp = _ns(msg.header.stamp)
             if stamp not in recorded:
-                recorded[stamp] = (np.array([msg.u1, msg.u2, msg.u3, msg.u4]),
-                                   message.log_time_ns)
+                recorded[stamp] = (np.array([msg.u1, msg.u2, msg.u3, msg.u4]), order)
         elif message.topic == ref_topic:
-            references.append((message.log_time_ns, message.data))
+            references.append((order, message.data))
         else:
-            inputs.append((stamp_of(message.data, input_type), message.data,
-                           message.log_time_ns))
+            inputs.append((stamp_of(message.data, input_type), message.data, order))
     # An input with neither a recorded control nor a recorded status of its stamp never
     # reached the recorded controller (e.g. published before it had matched the simulator):
     # feeding it would start the fresh one from a different estimate. In passthrough mode
@@ -529,10 +541,10 @@ def regression(reader, args: argparse.Namespace, runtime: _Runtime) -> int:
         diffs: list[np.ndarray] = []
         compared_stamps: list[int] = []
         unanswered = 0
-        for stamp, data, log_ns in inputs:
+        for stamp, data, order in inputs:
             # References reach the controller as they did in the recorded run: every one
             # recorded before this step's recorded answer is sent (and acknowledged) first.
-            answered_at = recorded.get(stamp, (None, log_ns))[1]
+            answered_at = recorded.get(stamp, (None, order))[1]
             while next_ref < len(references) and references[next_ref][0] < answered_at:
                 pub_ref.publish(references[next_ref][1])
                 pub_ref.wait_for_all_acked(Duration(seconds=args.step_timeout))
@@ -623,6 +635,7 @@ def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     from quad_mpc.bag import BagError
+    from quad_mpc.ros.process import signals_raising
     from quad_sim.errors import QuadError
 
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -637,15 +650,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     runtime = None
     try:
-        reader = _read_bag(args.bag)
+        with signals_raising():      # until the runtime's own handlers are up
+            reader = _read_bag(args.bag)
         runtime = _Runtime([PROG, *ros])
         if args.regression:
             return regression(reader, args, runtime)
         return play(reader, args, runtime)
     except _Interrupted:
         return 128 + (runtime.signum if runtime is not None else signal.SIGINT)
-    except KeyboardInterrupt:
-        return EXIT_INTERRUPTED
+    except KeyboardInterrupt as exc:
+        return 128 + getattr(exc, "signum", signal.SIGINT)
     except (BagError, _BadInput) as exc:
         _err(exc)
         return EXIT_BAD_INPUT

@@ -8,6 +8,9 @@ Prints tables of tracking RMSE (per axis, normalized both ways), step response, 
 and constraint usage and solver statistics (see docs/bags.md). ``--json`` prints the JSON report
 instead; ``--json-out`` also writes it to a file; ``--plots`` writes PNG figures.
 
+A bag its recorder never closed (killed: no metadata.yaml) is first reindexed in place, as
+``python -m quad_mpc.bag reindex`` does, and a note on stderr says so.
+
 Exit codes: 0 success (also for a damaged bag analysed up to where it is readable: a warning
 on stderr says so), 1 an output could not be written or an unexpected error, 2 unusable input
 (missing file, not MCAP, no /quad/state or /quad/reference, bad options), 130 interrupted.
@@ -116,10 +119,13 @@ def _main(argv: Sequence[str] | None) -> int:
         return int(exc.code or 0)
 
     from quad_mpc.analysis import compute, format_report
-    from quad_mpc.bag import BagError
+    from quad_mpc.bag import BagError, reindex_if_unclosed
     from quad_sim.errors import QuadError
 
     try:
+        note = reindex_if_unclosed(args.bag)
+        if note:
+            _err(f"note: {note}")
         result = compute(args.bag, start=args.start, end=args.end)
     except (BagError, QuadError) as exc:
         _err(exc)

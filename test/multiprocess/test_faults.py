@@ -16,6 +16,7 @@ import pytest
 from bench.faults.common import CI, JITTER, REPO, SAMPLE_BAG, TS
 from bench.faults.corrupt import corrupt_bag_campaign, run_analyze
 from bench.faults.dropouts import dropout_campaign
+from bench.faults.interrupt import interrupt_campaign
 from bench.faults.malformed import MEASUREMENT_FAULTS, REFERENCE_FAULTS, malformed_campaign
 from bench.faults.recording import recording_campaign
 from bench.faults.sigint import sigint_campaign
@@ -62,11 +63,28 @@ def test_measurement_and_reference_dropouts_in_realtime_mode():
 
 
 def test_recording_survives_clean_stops_and_a_killed_recorder():
-    fig = recording_campaign(CI["clean_stops"], CI["kills"])
+    """A killed recorder's bag holds what it received up to shortly before the kill (the
+    0.25 s figure under CPU load is bench/reliability.py's; the bound here only says that
+    chunks are written while the run goes, not at the stop) and, reindexed, is read by
+    rosbags and python mcap's indexed reader."""
+    fig = recording_campaign(CI["clean_stops"], CI["kills"], loss_limit=3.0)
     print({k: v for k, v in fig.items() if k != "problems"})
     assert fig["problems"] == [], json.dumps(fig["problems"], indent=1)[-6000:]
     assert fig["clean ok"] == CI["clean_stops"] and fig["kill ok"] == CI["kills"]
-    assert fig["recovered"] == CI["kills"]
+    assert fig["recovered"] == fig["readable elsewhere"] == CI["kills"]
+
+
+def test_ctrl_c_and_sigterm_to_reproduce_leave_nothing_behind():
+    """Signalled at random moments (starting, flying, analysing, reporting): no child left,
+    every bag closed, exit 130 / 143; the 5 s stop bound holds on an idle machine, so the
+    test allows 15 s (bench/reliability.py prints the distribution)."""
+    fig = interrupt_campaign(CI["interrupts"])
+    print({k: v for k, v in fig.items() if k != "problems"})
+    problems = [p for p in fig["problems"]
+                if any(not text.startswith("stopped in") for text in p["problems"])]
+    assert problems == [], json.dumps(fig["problems"], indent=1)[-6000:]
+    assert fig["orphans"] == fig["unclosed bags"] == fig["bad exit"] == fig["hung"] == 0
+    assert max(fig["stop seconds"], default=0.0) < 15.0, fig["stop seconds"]
 
 
 def test_sigint_stops_a_busy_mpc_node():

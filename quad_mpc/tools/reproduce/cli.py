@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -13,6 +14,7 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
+from quad_mpc.ros.process import signals_raising
 from quad_sim.errors import QuadError
 
 __all__ = ["main"]
@@ -89,8 +91,10 @@ def main(argv: list[str] | None = None) -> int:
     columns = (TextColumn("{task.description}"), BarColumn(bar_width=20),
                TextColumn("{task.fields[info]}"), TimeElapsedColumn(), TextColumn("ETA"),
                TimeRemainingColumn())
+    interrupted = 0
     try:
-        with Progress(*columns, console=console, transient=False) as progress:
+        with Progress(*columns, console=console, transient=False) as progress, \
+                signals_raising():
             for case in ros_cases:
                 s = case.scenario
                 sim = s.n_steps * s.control_period
@@ -117,20 +121,23 @@ def main(argv: list[str] | None = None) -> int:
                         results.append(rec)
                         progress.update(task, advance=1, info=f"{rec['name']}: {_line(rec)}")
                         _verbose(console, rec, args.verbose)
-    except KeyboardInterrupt:
-        console.print("reproduce: interrupted; writing the report of the finished runs")
-    from quad_mpc.bag.provenance import collect
-    from quad_mpc.tools.reproduce.figures import sweep_figures
-    from quad_mpc.tools.reproduce.report import write_report
-    from quad_mpc.tools.reproduce.runner import HEADLINE
-
-    figs = sweep_figures(results, out / "figures", HEADLINE)
-    prov = collect([c.scenario.to_mapping() for c in cases])
-    report = write_report(out, results, time.monotonic() - start, prov, args.quick, figs)
-    Console(width=None if sys.stdout.isatty() else 140).print(_summary(results))
+    except KeyboardInterrupt as exc:
+        # run_ros stopped every node and closed (or reindexed) the bag before this arrives
+        signum = getattr(exc, "signum", signal.SIGINT)
+        interrupted = 128 + signum
+        console.print(f"reproduce: interrupted ({signal.Signals(signum).name}); writing the "
+                      "report of the finished runs", markup=False)
+    try:
+        with signals_raising():
+            report = _write_outputs(out, cases, results, start, args.quick)
+    except KeyboardInterrupt as exc:
+        console.print("reproduce: interrupted while writing the report", markup=False)
+        return 128 + getattr(exc, "signum", signal.SIGINT)
     incomplete = [r["name"] for r in results if r.get("error")]
     lost = [r["name"] for r in results if r["verdict"]["level"] == "lost"]
     print(f"report: {report}  (figures: {out / 'figures'}/, bags and analyses: {out}/)")
+    if interrupted:
+        return interrupted
     if len(results) < len(cases) or incomplete:
         print(f"reproduce: {len(cases) - len(results) + len(incomplete)} of {len(cases)} runs "
               f"did not complete or were not analysed: {', '.join(incomplete)}", file=sys.stderr)
@@ -141,6 +148,21 @@ def main(argv: list[str] | None = None) -> int:
         if args.strict:
             return 1
     return 0
+
+
+def _write_outputs(out: Path, cases: list, results: list[dict], start: float,
+                   quick: bool) -> Path:
+    """Sweep figures, report and summary table of ``results``; returns the report's path."""
+    from quad_mpc.bag.provenance import collect
+    from quad_mpc.tools.reproduce.figures import sweep_figures
+    from quad_mpc.tools.reproduce.report import write_report
+    from quad_mpc.tools.reproduce.runner import HEADLINE
+
+    figs = sweep_figures(results, out / "figures", HEADLINE)
+    prov = collect([c.scenario.to_mapping() for c in cases])
+    report = write_report(out, results, time.monotonic() - start, prov, quick, figs)
+    Console(width=None if sys.stdout.isatty() else 140).print(_summary(results))
+    return report
 
 
 def _line(rec: dict) -> str:

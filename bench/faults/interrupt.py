@@ -1,0 +1,164 @@
+"""Ctrl-C (SIGINT) and SIGTERM to ``reproduce`` at random moments: every child stopped, every
+bag closed, the right exit code.
+
+Each attempt runs ``reproduce --scenario step.yaml --quick --no-check`` (one short run through
+the ROS graph: four node processes, a bag, its analysis, the report) and signals it at a random
+moment between its start and its expected end, so the signal lands while the nodes start, while
+the run flies, during the analysis or while the report is written. Afterwards:
+
+- orphans: processes still alive that carry the attempt's tag in their environment (every child
+  inherits it), checked right after ``reproduce`` has exited;
+- unclosed bags: bag directories under the output folder with an MCAP file but without
+  ``metadata.yaml``, or whose MCAP file has no footer (BagReader ``truncated``);
+- the exit code: 130 for SIGINT, 143 for SIGTERM (``-2``/``-15``, death by the signal itself,
+  only if it arrived while Python was still importing, before any child existed);
+- the stop time: signal -> ``reproduce`` exited (its children are stopped before it exits).
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import shutil
+import signal
+import subprocess
+import tempfile
+import time
+import uuid
+from pathlib import Path
+
+from quad_mpc.bag import BagReader
+from quad_mpc.ros.process import executable
+
+from bench.faults.common import REPO
+
+SCENARIO = REPO / "config" / "scenarios" / "step.yaml"
+TAG = "QUAD_INTERRUPT_CAMPAIGN_TAG"
+#: Exit codes accepted per signal (see the module docstring).
+EXIT_CODES = {signal.SIGINT: (130, -signal.SIGINT), signal.SIGTERM: (143, -signal.SIGTERM)}
+
+
+def tagged_processes(tag: str) -> list[int]:
+    """PIDs of live processes whose environment holds ``TAG=tag`` (ours: same user)."""
+    needle = f"{TAG}={tag}".encode()
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            env = (entry / "environ").read_bytes()
+            state = (entry / "stat").read_text().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            continue
+        if needle in env.split(b"\0") and state != "Z":
+            found.append(int(entry.name))
+    return found
+
+
+def unclosed_bags(out: Path) -> list[str]:
+    """Bag directories under ``out`` that are not closed complete bags."""
+    bad = []
+    for mcap in out.rglob("*.mcap"):
+        bag = mcap.parent
+        if not (bag / "metadata.yaml").is_file():
+            bad.append(f"{bag}: no metadata.yaml")
+            continue
+        try:
+            if BagReader(bag).truncated:
+                bad.append(f"{bag}: MCAP file not finished")
+        except Exception as exc:  # noqa: BLE001 - the finding
+            bad.append(f"{bag}: unreadable: {type(exc).__name__}")
+    return bad
+
+
+def interrupt_attempt(work: Path, rng: random.Random, sig: int, window: float) -> dict:
+    """One ``reproduce`` signalled ``sig`` at a uniform moment in [0.2, ``window``] s."""
+    out = work / "out"
+    tag = uuid.uuid4().hex
+    env = {**os.environ, TAG: tag}
+    argv = [str(executable("reproduce")), "--scenario", str(SCENARIO), "--quick",
+            "--no-check", "--out", str(out)]
+    log = open(work / "reproduce.log", "w+")  # noqa: SIM115 - closed below
+    p = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=env, cwd=REPO)
+    delay = rng.uniform(0.2, window)
+    result = {"signal": signal.Signals(sig).name, "delay": delay, "exited_by_itself": False}
+    try:
+        p.wait(delay)
+        result["exited_by_itself"] = True
+    except subprocess.TimeoutExpired:
+        sent = time.monotonic()
+        p.send_signal(sig)
+        try:
+            p.wait(30)
+        except subprocess.TimeoutExpired:
+            result["hung"] = True
+            p.kill()
+            p.wait()
+        result["stop_seconds"] = time.monotonic() - sent
+    result["code"] = p.returncode
+    result["orphans"] = tagged_processes(tag)
+    for pid in result["orphans"]:      # clean up what the finding left behind
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except OSError:
+            pass
+    result["unclosed"] = unclosed_bags(out)
+    log.seek(0)
+    text = log.read()
+    log.close()
+    result["traceback"] = "Traceback" in text
+    result["log_tail"] = text[-1500:]
+    return result
+
+
+def interrupt_campaign(n: int, seed: int = 5, window: float = 12.0,
+                       sigterm_every: int = 5) -> dict:
+    """``n`` attempts; every ``sigterm_every``-th gets SIGTERM, the others SIGINT (Ctrl-C)."""
+    rng = random.Random(seed)
+    fig = {"attempts": 0, "signalled": 0, "finished first": 0, "orphans": 0,
+           "unclosed bags": 0, "bad exit": 0, "tracebacks": 0, "over 5 s": 0, "hung": 0,
+           "stop seconds": [], "codes": {}, "problems": []}
+    work = Path(tempfile.mkdtemp(prefix="quad_interrupt_campaign_"))
+    try:
+        for k in range(n):
+            sig = signal.SIGTERM if sigterm_every and k % sigterm_every == sigterm_every - 1 \
+                else signal.SIGINT
+            run_dir = work / f"attempt{k:03d}"
+            run_dir.mkdir()
+            r = interrupt_attempt(run_dir, rng, sig, window)
+            fig["attempts"] += 1
+            problems = []
+            if r["exited_by_itself"]:
+                fig["finished first"] += 1
+            else:
+                fig["signalled"] += 1
+                fig["stop seconds"].append(r["stop_seconds"])
+                key = f"{r['signal']} -> {r['code']}"
+                fig["codes"][key] = fig["codes"].get(key, 0) + 1
+                if r["code"] not in EXIT_CODES[sig]:
+                    fig["bad exit"] += 1
+                    problems.append(f"exit code {r['code']} after {r['signal']}")
+                if r["stop_seconds"] > 5.0:
+                    fig["over 5 s"] += 1
+                    problems.append(f"stopped in {r['stop_seconds']:.2f} s")
+                if r.get("hung"):
+                    fig["hung"] += 1
+            if r["orphans"]:
+                fig["orphans"] += len(r["orphans"])
+                problems.append(f"{len(r['orphans'])} orphan process(es)")
+            if r["unclosed"]:
+                fig["unclosed bags"] += len(r["unclosed"])
+                problems.extend(r["unclosed"])
+            if r["traceback"]:
+                fig["tracebacks"] += 1
+                problems.append("traceback in reproduce's output")
+            if problems:
+                fig["problems"].append({"attempt": k, "delay": round(r["delay"], 3),
+                                        "problems": problems, "log": r["log_tail"]})
+            else:
+                shutil.rmtree(run_dir, ignore_errors=True)
+    finally:
+        if not fig["problems"]:
+            shutil.rmtree(work, ignore_errors=True)
+        fig["work_dir"] = str(work)
+    return fig
