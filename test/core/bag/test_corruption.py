@@ -244,7 +244,17 @@ def test_killed_writer_is_readable_up_to_the_last_complete_chunk(tmp_path):
         assert any("without a footer" in w for w in reader.warnings), reader.warnings
         assert reader.counts == flushed
         assert reader.metadata["run_config"]["scenario"] == "corruption"
-    assert check_analyze(snapshot) == 0
+    # analyze completes a killed recorder's bag in place (on a copy: the cut below needs it
+    # unclosed) and says so
+    analyzed = tmp_path / "analyzed"
+    shutil.copytree(snapshot, analyzed)
+    err = io.StringIO()
+    with watchdog(), contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        assert analyze.main([str(analyzed), "--json"]) == 0
+    assert "reindexed in place" in err.getvalue() and "Traceback" not in err.getvalue()
+    fixed = BagReader(analyzed)
+    assert not fixed.truncated and fixed.counts == flushed
+    assert (analyzed / "metadata.yaml").is_file()
 
     # a chunk cut in the middle of being written: everything before it survives
     mcap_file = snapshot / "live_0.mcap"

@@ -207,7 +207,10 @@ def test_metadata_yaml_matches_rosbag2_jazzy_schema(bag):
     assert info["starting_time"]["nanoseconds_since_epoch"] == T0
     assert info["duration"]["nanoseconds"] == END - T0
     assert info["compression_format"] == "" and info["compression_mode"] == ""
-    assert info["custom_data"] == {"scenario": "unit", "mcap_chunk_compression": "zstd"}
+    custom = dict(info["custom_data"])
+    span = int(custom.pop("publish_time_duration_ns")), int(custom.pop("publish_time_start_ns"))
+    assert custom == {"scenario": "unit", "mcap_chunk_compression": "zstd"}
+    assert span == (END - T0 + 5, T0 - 5)     # the publish times' span (/pose: log time - 5)
     assert info["ros_distro"]
     (file_info,) = info["files"]
     assert list(file_info) == ["path", "starting_time", "duration", "message_count"]

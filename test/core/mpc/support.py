@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -59,13 +58,14 @@ class Jump(Hold):
         return s
 
 
-def controller(cfg, ts=None, generous_time_limit=True):
-    """An MPC for cfg. Tests are about outcomes, not speed: unless told otherwise the OSQP time
-    limit is raised to 0.9 Ts, so a loaded test machine cannot turn a solve into a fallback."""
-    if generous_time_limit:
-        cfg = dataclasses.replace(cfg, time_limit=max(cfg.time_limit, 0.9 * cfg.Ts))
+def controller(cfg, ts=None, deterministic=True):
+    """An MPC for cfg. Tests are about outcomes, not speed: unless told otherwise each solve is
+    bounded by ``max_iter`` only (the controller's deterministic mode, as in lockstep runs),
+    so a loaded test machine cannot turn a solve into a time-limit fallback."""
     model = hover_model(PARAMS, cfg.Ts if ts is None else ts)
-    return MpcController(model, cfg, PARAMS)
+    ctrl = MpcController(model, cfg, PARAMS)
+    ctrl.set_deterministic(deterministic)
+    return ctrl
 
 
 def closed_loop(ctrl, ref, steps, x0=None):

@@ -13,7 +13,7 @@ from quad_sim.errors import ConfigError
 from .support import FAST, Hold, controller
 
 def test_time_limit_is_reported_and_falls_back():
-    ctrl = controller(dataclasses.replace(FAST, time_limit=1e-7), generous_time_limit=False)
+    ctrl = controller(dataclasses.replace(FAST, time_limit=1e-7), deterministic=False)
     res = ctrl.update(0.0, np.zeros(12), Hold((3.0, 2.0, -5.0)))
     assert res.status == MpcStatus.FALLBACK_LQR
     assert "time limit" in res.solver_status
