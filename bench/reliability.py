@@ -212,8 +212,11 @@ def _print_kills(fig: dict, lost: list, sim_lost: list) -> None:
           f"{fig['kill runs']} bags readable with a gap-free prefix and loss <= "
           f"{fig['loss limit']} s; {fig['recovered']} reindexed complete, "
           f"{fig['readable elsewhere']} then read whole by rosbags and python mcap; lost "
-          f"(kill -> last message on disk, wall): {_stats(lost)}"
+          f"(first state missing from the bag, as a second subscriber received it -> kill, "
+          f"wall): {_stats(lost)}"
           + (f", max {np.nanmax(sim_lost):.2f} s simulated" if sim_lost else "")
+          + f"; kill - last message on disk (upper bound, includes pauses of the run): "
+          f"{_stats(fig.get('kill after last on disk seconds', []))}"
           + f"; first message on disk after its reception: "
           f"{_stats(fig['first on disk seconds'])}")
 

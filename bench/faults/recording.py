@@ -11,13 +11,19 @@ import signal
 import struct
 import subprocess
 import tempfile
+import threading
 import time
 from pathlib import Path
+
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
 
 from quad_mpc.ros import conversions as cv
 from quad_mpc.bag import BagReader, reindex
 from quad_mpc.topics import TOPICS
-from quad_mpc.ros.harness import Proc
+from quad_mpc.ros.harness import Proc, ros_context
+from quad_mpc.ros.qos import RECORD
+from quad_msgs.msg import QuadState
 
 from bench.faults.common import MS, cpu_hogs, wait_for_text
 
@@ -54,10 +60,55 @@ def recording_run(directory: Path, rng: random.Random, ending: str) -> dict:
     "orchestrated" (SIGINT to mpc_node, recorder_node, then sim_node, as ``reproduce`` does),
     "simultaneous" (SIGINT to all three at once, like Ctrl-C on a launch) or "kill" (SIGKILL to
     the recorder, then SIGINT to the others)."""
+    if ending == "kill":
+        with _StateObserver() as observer:
+            result = _recording_run(directory, rng, ending)
+        result["observed"] = dict(observer.seen)
+        return result
+    return _recording_run(directory, rng, ending)
+
+
+class _StateObserver:
+    """A second subscriber to /quad/state in this process: the wall time each stamp arrived.
+    What a kill lost is judged against it (the recorder's own bag cannot show what it never
+    wrote)."""
+
+    def __init__(self) -> None:
+        self.seen: dict[int, int] = {}
+        self._stop = threading.Event()
+
+    def __enter__(self) -> "_StateObserver":
+        self._ctx = ros_context()
+        ctx = self._ctx.__enter__()
+        self._node = Node("kill_observer", context=ctx)
+        self._node.create_subscription(
+            QuadState, TOPICS["state"],
+            lambda m: self.seen.setdefault(cv.time_to_ns(m.header.stamp), time.time_ns()),
+            RECORD)
+        self._executor = SingleThreadedExecutor(context=ctx)
+        self._executor.add_node(self._node)
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+        return self
+
+    def _spin(self) -> None:
+        while not self._stop.is_set():
+            self._executor.spin_once(timeout_sec=0.02)
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        self._thread.join(5.0)
+        self._executor.shutdown()
+        self._node.destroy_node()
+        self._ctx.__exit__(None, None, None)
+
+
+def _recording_run(directory: Path, rng: random.Random, ending: str) -> dict:
     bag = directory / "bag"
     rec = Proc("recorder_node", ["--ros-args", "-p", f"output_dir:={bag}"])
     mpc = Proc("mpc_node", ["--ros-args", "-p", "mode:=lockstep"])
-    sim = Proc("sim_node", ["--ros-args", "-p", "min_state_subscribers:=1",
+    sim = Proc("sim_node", ["--ros-args", "-p",
+                            f"min_state_subscribers:={2 if ending == 'kill' else 1}",
                             "-p", "min_measurement_subscribers:=2", "-p", "start_delay:=0.5"])
     procs = {"recorder_node": rec, "mpc_node": mpc, "sim_node": sim}
     result = {"ending": ending, "codes": {}, "traceback": False, "started": False}
@@ -96,6 +147,15 @@ def recording_run(directory: Path, rng: random.Random, ending: str) -> dict:
         result["logs"] = "\n".join(logs)[-4000:]
     result.update(check_bag(bag, ending))
     return result
+
+
+def kill_loss(result: dict) -> float:
+    """Wall seconds lost to the kill: from the arrival (at the observer) of the first state the
+    bag lacks, among those that arrived before the kill, to the kill; 0 if none is missing."""
+    kill_ns, recorded = result["kill_ns"], set(result.get("state_stamps", ()))
+    missing = [t for stamp, t in result["observed"].items()
+               if t < kill_ns and stamp not in recorded]
+    return (kill_ns - min(missing)) * 1e-9 if missing else 0.0
 
 
 def _first_on_disk(bag: Path, until: float) -> int | None:
@@ -202,6 +262,7 @@ def check_bag(bag: Path, ending: str) -> dict:
         times = [m.publish_time_ns for m in reader.messages()]
         out["last_receive_ns"] = max(times) if times else None
         out["first_receive_ns"] = min(times) if times else None
+        out["state_stamps"] = state
         if state and len(state) > 1:
             wall_state = [m.publish_time_ns for m in reader.messages(TOPICS["state"])]
             wall = (wall_state[-1] - wall_state[0]) * 1e-9
@@ -218,7 +279,8 @@ def recording_campaign(n_clean: int, n_kill: int, seed: int = 4,
     fig = {"clean runs": 0, "clean ok": 0, "kill runs": 0, "kill ok": 0, "not started": 0,
            "tracebacks": 0, "bad exit codes": 0, "incomplete": 0, "problems": [],
            "lost wall seconds": [], "lost sim seconds": [], "recovered": 0,
-           "readable elsewhere": 0, "first on disk seconds": [], "sim seconds": [],
+           "readable elsewhere": 0, "first on disk seconds": [],
+           "kill after last on disk seconds": [], "sim seconds": [],
            "endings": {}, "hogs": hogs, "loss limit": loss_limit}
     work = Path(tempfile.mkdtemp(prefix="quad_recording_campaign_"))
     with cpu_hogs(hogs):
@@ -254,8 +316,11 @@ def _campaign(fig: dict, work: Path, rng: random.Random, n_clean: int, n_kill: i
                 if not r["readable"]:
                     problems.append("killed recorder left an unreadable bag")
                 elif r.get("last_receive_ns") is not None:
-                    lost = (r["kill_ns"] - r["last_receive_ns"]) * 1e-9
+                    lost = kill_loss(r)
                     fig["lost wall seconds"].append(lost)
+                    # an upper bound: also counts any pause of the run before the kill
+                    fig["kill after last on disk seconds"].append(
+                        (r["kill_ns"] - r["last_receive_ns"]) * 1e-9)
                     fig["lost sim seconds"].append(lost * r.get("real_time_factor", math.nan))
                     if lost > loss_limit:
                         problems.append(f"lost {lost:.3f} s of data (limit {loss_limit} s)")

@@ -80,8 +80,8 @@ class BagWriter:
     flush_period : float, optional
         Also write the open chunk (and flush it to the OS) once its oldest message is this old
         [s, wall clock], checked on every :meth:`write` and :meth:`flush_due`. Bounds what a
-        killed process loses whatever the message rate; ``None`` = size-based chunks only
-        (call :meth:`flush` yourself).
+        killed process loses whatever the message rate; the bag's first message is flushed at
+        once. ``None`` = size-based chunks only (call :meth:`flush` yourself).
     metadata_extra : mapping of str to str, optional
         Goes into metadata.yaml's ``custom_data``.
     search_paths : sequence of str, optional
@@ -120,6 +120,7 @@ class BagWriter:
                               f"got {flush_period!r}")
         self._flush_period = flush_period
         self._pending_since: float | None = None   # monotonic time of the open chunk's first
+        self._wrote_chunk = False
         self._custom_data = _check_str_dict("metadata_extra", metadata_extra or {})
         self._compression = compression
         self._search_paths = search_paths
@@ -274,7 +275,10 @@ class BagWriter:
                              max(self._wall_ns[1], publish_time_ns)]
             if self._flush_period is not None:
                 now = time.monotonic()
-                if self._pending_since is None:
+                if not self._wrote_chunk:
+                    self._flush_locked()     # the bag's first message: on disk at once
+                    self._wrote_chunk = True
+                elif self._pending_since is None:
                     self._pending_since = now
                 elif now - self._pending_since >= self._flush_period:
                     self._flush_locked()
