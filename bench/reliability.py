@@ -247,7 +247,8 @@ def interrupts(n: int) -> dict:
           f"({fig['finished first']} finished first): {fig['orphans']} orphan processes, "
           f"{fig['unclosed bags']} unclosed bags, {fig['bad exit']} bad exit codes "
           f"{fig['codes']}, {fig['tracebacks']} tracebacks, {fig['over 5 s']} over 5 s; "
-          f"signal -> exit {_stats(fig['stop seconds'])} ({fig['seconds']:.0f} s)")
+          f"signal -> last child gone {_stats(fig['children seconds'])}; signal -> "
+          f"reproduce exited {_stats(fig['stop seconds'])} ({fig['seconds']:.0f} s)")
     for p in fig["problems"][:10]:
         print(f"  attempt {p['attempt']} (at {p['delay']} s): {'; '.join(p['problems'])}")
     if fig["problems"]:

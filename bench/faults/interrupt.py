@@ -12,7 +12,8 @@ the run flies, during the analysis or while the report is written. Afterwards:
   ``metadata.yaml``, or whose MCAP file has no footer (BagReader ``truncated``);
 - the exit code: 130 for SIGINT, 143 for SIGTERM (``-2``/``-15``, death by the signal itself,
   only if it arrived while Python was still importing, before any child existed);
-- the stop time: signal -> ``reproduce`` exited (its children are stopped before it exits).
+- the stop time: signal -> the last child gone (bound: 5 s), and signal -> ``reproduce``
+  exited (it writes the report of the finished runs after its children are stopped).
 """
 
 from __future__ import annotations
@@ -88,8 +89,14 @@ def interrupt_attempt(work: Path, rng: random.Random, sig: int, window: float) -
     except subprocess.TimeoutExpired:
         sent = time.monotonic()
         p.send_signal(sig)
+        # the children (every tagged process but reproduce itself) must be gone within 5 s;
+        # reproduce then still writes the report of the finished runs
+        while time.monotonic() - sent < 30.0 and p.poll() is None and [
+                pid for pid in tagged_processes(tag) if pid != p.pid]:
+            time.sleep(0.05)
+        result["children_seconds"] = time.monotonic() - sent
         try:
-            p.wait(30)
+            p.wait(60)
         except subprocess.TimeoutExpired:
             result["hung"] = True
             p.kill()
@@ -117,7 +124,7 @@ def interrupt_campaign(n: int, seed: int = 5, window: float = 12.0,
     rng = random.Random(seed)
     fig = {"attempts": 0, "signalled": 0, "finished first": 0, "orphans": 0,
            "unclosed bags": 0, "bad exit": 0, "tracebacks": 0, "over 5 s": 0, "hung": 0,
-           "stop seconds": [], "codes": {}, "problems": []}
+           "stop seconds": [], "children seconds": [], "codes": {}, "problems": []}
     work = Path(tempfile.mkdtemp(prefix="quad_interrupt_campaign_"))
     try:
         for k in range(n):
@@ -133,14 +140,15 @@ def interrupt_campaign(n: int, seed: int = 5, window: float = 12.0,
             else:
                 fig["signalled"] += 1
                 fig["stop seconds"].append(r["stop_seconds"])
+                fig["children seconds"].append(r["children_seconds"])
                 key = f"{r['signal']} -> {r['code']}"
                 fig["codes"][key] = fig["codes"].get(key, 0) + 1
                 if r["code"] not in EXIT_CODES[sig]:
                     fig["bad exit"] += 1
                     problems.append(f"exit code {r['code']} after {r['signal']}")
-                if r["stop_seconds"] > 5.0:
+                if r["children_seconds"] > 5.0:
                     fig["over 5 s"] += 1
-                    problems.append(f"stopped in {r['stop_seconds']:.2f} s")
+                    problems.append(f"children stopped in {r['children_seconds']:.2f} s")
                 if r.get("hung"):
                     fig["hung"] += 1
             if r["orphans"]:

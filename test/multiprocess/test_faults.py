@@ -76,15 +76,13 @@ def test_recording_survives_clean_stops_and_a_killed_recorder():
 
 def test_ctrl_c_and_sigterm_to_reproduce_leave_nothing_behind():
     """Signalled at random moments (starting, flying, analysing, reporting): no child left,
-    every bag closed, exit 130 / 143; the 5 s stop bound holds on an idle machine, so the
-    test allows 15 s (bench/reliability.py prints the distribution)."""
+    every bag closed, exit 130 / 143. The children get 4.5 s before SIGKILL, so they are gone
+    within 5 s at any load (bench/reliability.py prints the distribution); reproduce itself
+    then writes its report, which a loaded machine makes slow (not bounded here)."""
     fig = interrupt_campaign(CI["interrupts"])
     print({k: v for k, v in fig.items() if k != "problems"})
-    problems = [p for p in fig["problems"]
-                if any(not text.startswith("stopped in") for text in p["problems"])]
-    assert problems == [], json.dumps(fig["problems"], indent=1)[-6000:]
+    assert fig["problems"] == [], json.dumps(fig["problems"], indent=1)[-6000:]
     assert fig["orphans"] == fig["unclosed bags"] == fig["bad exit"] == fig["hung"] == 0
-    assert max(fig["stop seconds"], default=0.0) < 15.0, fig["stop seconds"]
 
 
 def test_sigint_stops_a_busy_mpc_node():
