@@ -14,7 +14,6 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
-from quad_mpc.ros.process import signals_raising
 from quad_sim.errors import QuadError
 
 __all__ = ["main"]
@@ -46,6 +45,7 @@ def _summary(results: list[dict]) -> Table:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from quad_mpc.ros.process import signals_raising     # ROS-free, but not loaded by the core
     from quad_mpc.tools import reproduce as pkg
 
     parser = argparse.ArgumentParser(prog="reproduce", description=pkg.__doc__,
