@@ -14,7 +14,7 @@ EXECUTABLES = {
     "viewer_node": "quad_mpc.ros.entry:viewer_node",
     "replay": "quad_mpc.ros.replay:main",
     "analyze": "quad_mpc.tools.analyze:main",
-    "reproduce": "quad_mpc.tools.reproduce:main",
+    "reproduce": "quad_mpc.tools.entry:reproduce",
 }
 
 setup(

@@ -144,8 +144,11 @@ class RecorderNodeParams(Schema):
     output_dir: str = quantity("", "bag directory to create (must not exist or be empty); "
                                "default bags/<run_name>")
     compression: Literal["zstd", "lz4", "none"] = quantity("zstd", "MCAP chunk compression")
-    flush_period: Real = quantity(1.0, "write the open chunk at least this often (bounds what "
-                                  "a SIGKILL loses)", "s", ge=0.01, le=3600.0)
+    flush_period: Real = quantity(0.1, "write the open chunk once its oldest message is this "
+                                  "old (bounds what a SIGKILL loses)", "s", ge=0.01, le=3600.0)
+    time_axis: Literal["sim", "receive"] = quantity(
+        "sim", "MCAP log time: sim (the message's stamp, else the latest /clock) or receive "
+               "(the wall-clock reception time, rosbag2's default)")
     chunk_size: Integer = quantity(1 << 20, "uncompressed chunk size", "bytes", ge=1024,
                                    le=1 << 30)
     run_config: str = quantity("", "YAML/JSON mapping describing the run, stored as MCAP "

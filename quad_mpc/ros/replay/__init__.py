@@ -9,9 +9,11 @@ Usage::
 
 Playback publishes every recorded message's CDR bytes unchanged, in the order they are stored
 (file order: for our recorder, reception order), each at its recorded log time relative to the
-start, scaled by ``1/rate`` (``--fast``: no waiting). Works for quad_mpc bags and for bags
-recorded by rosbag2 with MCAP storage, for any message type installed here (the class is
-imported from the recorded type name, ``quad_msgs/msg/QuadState`` -> ``quad_msgs.msg``). Each
+start, scaled by ``1/rate`` (``--fast``: no waiting). quad_mpc bags are logged in simulated time
+(see recorder_node), so ``--rate 1`` plays a run at its real, simulated pace. Works for
+quad_mpc bags and for bags recorded by rosbag2 with MCAP storage, for any message type installed
+here (the class is imported from the recorded type name, ``quad_msgs/msg/QuadState`` ->
+``quad_msgs.msg``). Each
 publisher's QoS follows the recorded ``offered_qos_profiles``: reliable unless a publisher was
 best effort, transient local if every publisher was (latched topics such as /quad/reference),
 depth as recorded (default 10). Nothing is published before the subscribers are discovered
@@ -26,6 +28,9 @@ answer on ``/quad/control``, and compares the answers with the recorded controls
 stamp. Measurements the recorded controller never answered (no control or status of their
 stamp was recorded) are not fed. Both run in the current ROS environment: nothing else may
 publish on the controller's input topics meanwhile (use another ROS_DOMAIN_ID to be sure).
+
+A bag its recorder never closed (killed: no metadata.yaml) is first reindexed in place, as
+``python -m quad_mpc.bag reindex`` does, and a note on stderr says so.
 
 Exit codes: 0 success (regression: every compared step within ``--tolerance``), 1 regression
 differences (or the fresh controller stopped answering), 2 unusable input (bad options, bag

@@ -9,7 +9,7 @@ import signal
 import sys
 from typing import Sequence
 
-from quad_mpc.ros.replay.common import BadInput, EXIT_BAD_INPUT, EXIT_DIFFERENT, EXIT_INTERRUPTED, Interrupted, PROG, Runtime, UsageError, err, read_bag
+from quad_mpc.ros.replay.common import BadInput, EXIT_BAD_INPUT, EXIT_DIFFERENT, Interrupted, PROG, Runtime, UsageError, err, read_bag
 from quad_mpc.ros.replay.play import play
 from quad_mpc.ros.replay.regression import regression
 
@@ -54,7 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("bag", help="bag directory or .mcap file")
     speed = parser.add_mutually_exclusive_group()
     speed.add_argument("--rate", type=_number("rate", positive=True), default=1.0,
-                       help="playback speed factor (default 1.0 = recorded timing)")
+                       help="playback speed relative to the log times (quad_mpc bags: "
+                       "simulated time; default 1.0 = the run's real pace)")
     speed.add_argument("--fast", action="store_true", help="publish as fast as possible")
     parser.add_argument("--clock", type=_number("clock rate", positive=True), nargs="?",
                         const=40.0, default=None, metavar="HZ",
@@ -111,6 +112,7 @@ def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     from quad_mpc.bag import BagError
+    from quad_mpc.ros.process import signals_raising
     from quad_sim.errors import QuadError
 
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -125,15 +127,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     runtime = None
     try:
-        reader = read_bag(args.bag)
+        with signals_raising():      # until the runtime's own handlers are up
+            reader = read_bag(args.bag)
         runtime = Runtime([PROG, *ros])
         if args.regression:
             return regression(reader, args, runtime)
         return play(reader, args, runtime)
     except Interrupted:
         return 128 + (runtime.signum if runtime is not None else signal.SIGINT)
-    except KeyboardInterrupt:
-        return EXIT_INTERRUPTED
+    except KeyboardInterrupt as exc:
+        return 128 + getattr(exc, "signum", signal.SIGINT)
     except (BagError, BadInput) as exc:
         err(exc)
         return EXIT_BAD_INPUT

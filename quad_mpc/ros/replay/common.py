@@ -67,7 +67,11 @@ class Runtime:
 
 
 def read_bag(path: str):
-    from quad_mpc.bag import BagReader
+    from quad_mpc.bag import BagReader, reindex_if_unclosed
+
+    note = reindex_if_unclosed(path)
+    if note:
+        print(f"{PROG}: note: {note}", file=sys.stderr)
 
     reader = BagReader(path)     # raises BagError only
     for warning in reader.warnings:

@@ -36,7 +36,9 @@ class _FreshController:
         return self.proc.last_lines(n)
 
     def stop(self) -> int:
-        code = self.proc.stop()
+        # mpc_node ends within 2.5 s of a SIGINT (its final command waits <= 1 s for acks);
+        # a replay interrupted by Ctrl-C then exits within 5 s however the node behaves.
+        code = self.proc.stop(timeout=3.0)
         self.proc.close()
         if code == 0:   # its params file and log are only worth keeping after a failure
             shutil.rmtree(self.dir, ignore_errors=True)
@@ -99,7 +101,10 @@ def regression(reader, args: argparse.Namespace, runtime: Runtime) -> int:
     references: list[tuple[int, bytes]] = []
     inputs: list[tuple[int, bytes, int]] = []
     recorded_status: dict[int, tuple[str, int]] = {}   # stamp -> (OSQP status, iterations)
-    for message in reader.messages([input_topic, ref_topic, control_topic, status_topic]):
+    # Orders are file positions (reception order), not log times: on the simulated time axis
+    # a reference received before the run's first /clock and the first control share time 0.
+    for order, message in enumerate(reader.messages([input_topic, ref_topic, control_topic,
+                                                     status_topic])):
         if message.topic == status_topic:
             status = deserialize_message(message.data, MpcStatus)
             recorded_status.setdefault(_ns(status.header.stamp),
@@ -108,13 +113,11 @@ def regression(reader, args: argparse.Namespace, runtime: Runtime) -> int:
             msg = deserialize_message(message.data, ControlInput)
             stamp = _ns(msg.header.stamp)
             if stamp not in recorded:
-                recorded[stamp] = (np.array([msg.u1, msg.u2, msg.u3, msg.u4]),
-                                   message.log_time_ns)
+                recorded[stamp] = (np.array([msg.u1, msg.u2, msg.u3, msg.u4]), order)
         elif message.topic == ref_topic:
-            references.append((message.log_time_ns, message.data))
+            references.append((order, message.data))
         else:
-            inputs.append((stamp_of(message.data, input_type), message.data,
-                           message.log_time_ns))
+            inputs.append((stamp_of(message.data, input_type), message.data, order))
     # An input with neither a recorded control nor a recorded status of its stamp never
     # reached the recorded controller (e.g. published before it had matched the simulator):
     # feeding it would start the fresh one from a different estimate. In passthrough mode
@@ -172,10 +175,10 @@ def regression(reader, args: argparse.Namespace, runtime: Runtime) -> int:
         diffs: list[np.ndarray] = []
         compared_stamps: list[int] = []
         unanswered = 0
-        for stamp, data, log_ns in inputs:
+        for stamp, data, order in inputs:
             # References reach the controller as they did in the recorded run: every one
             # recorded before this step's recorded answer is sent (and acknowledged) first.
-            answered_at = recorded.get(stamp, (None, log_ns))[1]
+            answered_at = recorded.get(stamp, (None, order))[1]
             while next_ref < len(references) and references[next_ref][0] < answered_at:
                 pub_ref.publish(references[next_ref][1])
                 pub_ref.wait_for_all_acked(Duration(seconds=args.step_timeout))

@@ -6,7 +6,9 @@ import argparse
 import os
 import queue
 import random
+import signal
 import sys
+import threading
 import time
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 from pathlib import Path
@@ -46,6 +48,7 @@ def _summary(results: list[dict]) -> Table:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from quad_mpc.ros.process import signals_raising     # ROS-free, but not loaded by the core
     from quad_mpc.tools import reproduce as pkg
 
     parser = argparse.ArgumentParser(prog="reproduce", description=pkg.__doc__,
@@ -95,11 +98,14 @@ def main(argv: list[str] | None = None) -> int:
     columns = (TextColumn("{task.description}"), BarColumn(bar_width=20),
                TextColumn("{task.fields[info]}"), TimeElapsedColumn(), TextColumn("ETA"),
                TimeRemainingColumn())
+    interrupted = 0
     try:
-        with Progress(*columns, console=console, transient=False) as progress:
+        with Progress(*columns, console=console, transient=False) as progress, \
+                signals_raising():
             domains: queue.Queue = queue.Queue()
             for d in _ros_domains(args.ros_jobs):
                 domains.put(d)
+            cancel = threading.Event()
 
             def fly(case):
                 s = case.scenario
@@ -118,16 +124,28 @@ def main(argv: list[str] | None = None) -> int:
                 domain = domains.get()   # a free domain: no two flights share one
                 try:
                     rec = pkg.run_case(case, out, check=not args.no_check, progress=tick,
-                                       domain_id=domain)
+                                       domain_id=domain, cancel=cancel)
                 finally:
                     domains.put(domain)
                 progress.update(task, completed=sim, info=_line(rec))
                 _verbose(console, rec, args.verbose)
                 return rec
 
-            with ThreadPoolExecutor(max_workers=max(1, args.ros_jobs)) as flights:
-                for rec in flights.map(fly, ros_cases):   # in case order
-                    results.append(rec)
+            if args.ros_jobs <= 1:
+                # In this thread: the run takes SIGINT/SIGTERM itself (see run_ros).
+                results.extend(fly(case) for case in ros_cases)
+            else:
+                flights = ThreadPoolExecutor(max_workers=args.ros_jobs)
+                try:
+                    for rec in flights.map(fly, ros_cases):   # in case order
+                        results.append(rec)
+                except KeyboardInterrupt:
+                    # Signals reach this thread only: the flights stop through ``cancel``,
+                    # each stopping its nodes as run_ros does on a SIGINT.
+                    cancel.set()
+                    raise
+                finally:
+                    flights.shutdown(wait=True, cancel_futures=True)
             if local_cases:
                 task = progress.add_task(f"{'in process':<26}", total=len(local_cases),
                                          info=f"{len(local_cases)} runs")
@@ -136,20 +154,23 @@ def main(argv: list[str] | None = None) -> int:
                         results.append(rec)
                         progress.update(task, advance=1, info=f"{rec['name']}: {_line(rec)}")
                         _verbose(console, rec, args.verbose)
-    except KeyboardInterrupt:
-        console.print("reproduce: interrupted; writing the report of the finished runs")
-    from quad_mpc.bag.provenance import collect
-    from quad_mpc.tools.reproduce.figures import sweep_figures
-    from quad_mpc.tools.reproduce.report import write_report
-    from quad_mpc.tools.reproduce.runner import HEADLINE
-
-    figs = sweep_figures(results, out / "figures", HEADLINE)
-    prov = collect([c.scenario.to_mapping() for c in cases])
-    report = write_report(out, results, time.monotonic() - start, prov, args.quick, figs)
-    Console(width=None if sys.stdout.isatty() else 140).print(_summary(results))
+    except KeyboardInterrupt as exc:
+        # run_ros stopped every node and closed (or reindexed) the bag before this arrives
+        signum = getattr(exc, "signum", signal.SIGINT)
+        interrupted = 128 + signum
+        console.print(f"reproduce: interrupted ({signal.Signals(signum).name}); writing the "
+                      "report of the finished runs", markup=False)
+    try:
+        with signals_raising():
+            report = _write_outputs(out, cases, results, start, args.quick)
+    except KeyboardInterrupt as exc:
+        console.print("reproduce: interrupted while writing the report", markup=False)
+        return 128 + getattr(exc, "signum", signal.SIGINT)
     incomplete = [r["name"] for r in results if r.get("error")]
     lost = [r["name"] for r in results if r["verdict"]["level"] == "lost"]
     print(f"report: {report}  (figures: {out / 'figures'}/, bags and analyses: {out}/)")
+    if interrupted:
+        return interrupted
     if len(results) < len(cases) or incomplete:
         print(f"reproduce: {len(cases) - len(results) + len(incomplete)} of {len(cases)} runs "
               f"did not complete or were not analysed: {', '.join(incomplete)}", file=sys.stderr)
@@ -172,6 +193,21 @@ def _ros_domains(jobs: int) -> list[int | None]:
     free = [d for d in range(1, 233) if d != own]
     base = random.SystemRandom().randrange(len(free) - jobs)
     return free[base:base + jobs]
+
+
+def _write_outputs(out: Path, cases: list, results: list[dict], start: float,
+                   quick: bool) -> Path:
+    """Sweep figures, report and summary table of ``results``; returns the report's path."""
+    from quad_mpc.bag.provenance import collect
+    from quad_mpc.tools.reproduce.figures import sweep_figures
+    from quad_mpc.tools.reproduce.report import write_report
+    from quad_mpc.tools.reproduce.runner import HEADLINE
+
+    figs = sweep_figures(results, out / "figures", HEADLINE)
+    prov = collect([c.scenario.to_mapping() for c in cases])
+    report = write_report(out, results, time.monotonic() - start, prov, quick, figs)
+    Console(width=None if sys.stdout.isatty() else 140).print(_summary(results))
+    return report
 
 
 def _line(rec: dict) -> str:
