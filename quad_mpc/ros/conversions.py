@@ -20,6 +20,7 @@ from nav_msgs.msg import Odometry, Path
 from quad_msgs.msg import ControlInput, Measurement, MpcStatus, QuadState, ReferenceTrajectory
 
 from quad_mpc import frames
+from quad_mpc.stamps import MAX_STAMP_NS, clip, representable
 from quad_sim.errors import ConfigError
 from quad_sim.state import EULER, NX, POSITION, RATES, VELOCITY
 
@@ -34,8 +35,18 @@ ABSURD = 1.0e6
 
 # ---------------------------------------------------------------------------- time
 def ns_to_time(ns: int) -> Time:
-    """Integer nanoseconds -> builtin_interfaces/Time."""
+    """Integer nanoseconds -> builtin_interfaces/Time.
+
+    Raises
+    ------
+    ConfigError
+        ``ns`` outside 0..MAX_STAMP_NS: the message setter accepts any Python int, but
+        serialization keeps the low 32 bits of ``sec`` (2^31 s would go out as -2^31 s).
+    """
     ns = int(ns)
+    if not representable(ns):
+        raise ConfigError(f"stamp {ns} ns is not representable: allowed 0..{MAX_STAMP_NS} ns "
+                          f"(int32 seconds)")
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
@@ -51,9 +62,9 @@ def seconds_to_ns(t: float) -> int:
 
 def _finite(name: str, a: np.ndarray, limit: float = ABSURD) -> np.ndarray:
     if not np.all(np.isfinite(a)):
-        raise ConfigError(f"{name} contains non-finite values: {a.tolist()}")
+        raise ConfigError(clip(f"{name} contains non-finite values: {a.tolist()}", 300))
     if np.any(np.abs(a) > limit):
-        raise ConfigError(f"{name} has absurd values (|v| > {limit:g}): {a.tolist()}")
+        raise ConfigError(clip(f"{name} has absurd values (|v| > {limit:g}): {a.tolist()}", 300))
     return a
 
 

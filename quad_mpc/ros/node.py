@@ -26,6 +26,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from quad_mpc.ros.dds import configure_dds
+from quad_mpc.stamps import StampGuard, clip
 
 #: Executor used by the nodes: "events" (rclpy.experimental.EventsExecutor, measured ~2.5x faster
 #: round trips here, see bench/) or "single" (SingleThreadedExecutor).
@@ -49,6 +50,7 @@ class QuadNode(Node):
         self.finished = False      # set True to end spinning (e.g. a run reached its duration)
         self.exit_code = 0
         self.qos_events: dict[str, int] = {}   # "<topic> <event>" -> count (logged at stop)
+        self.lost: dict[str, int] = {}         # topic -> samples lost before reaching us
 
     # ------------------------------------------------------------------ QoS events
     def watch(self, topic: str, on_lost: Callable[[], None] | None = None,
@@ -58,8 +60,10 @@ class QuadNode(Node):
         ``on_lost`` runs when the last publisher goes away (its node stopped, or its process
         died and the DDS participant lease ran out); this needs no QoS agreement with the
         publisher, unlike liveliness. ``on_deadline`` runs on every requested-deadline miss
-        (only with a subscription QoS that requests a deadline). rclpy's default
-        incompatible-QoS warning stays on.
+        (only with a subscription QoS that requests a deadline). Samples the middleware lost
+        on the way (a full queue, a reliable writer that dropped unacknowledged samples: the
+        DDS SAMPLE_LOST status, rclpy's ``message_lost`` event) are counted in ``lost`` and
+        logged (throttled). rclpy's default incompatible-QoS warning stays on.
         """
         def count(event: str) -> None:
             key = f"{topic} {event}"
@@ -76,7 +80,28 @@ class QuadNode(Node):
             if on_deadline is not None:
                 on_deadline()
 
-        return SubscriptionEventCallbacks(matched=matched, deadline=deadline)
+        def message_lost(info) -> None:
+            self.lost[topic] = self.lost.get(topic, 0) + int(info.total_count_change)
+            self.get_logger().warning(f"{topic}: {info.total_count_change} message(s) lost "
+                                      f"before reaching this node ({self.lost[topic]} so far)",
+                                      throttle_duration_sec=1.0)
+
+        return SubscriptionEventCallbacks(matched=matched, deadline=deadline,
+                                          message_lost=message_lost)
+
+    # ------------------------------------------------------------------ received stamps
+    def stamp_ok(self, guard: StampGuard, what: str, stamp_ns: int, now_ns: int | None = None,
+                 **kwargs: Any) -> bool:
+        """``guard.check`` on a received message's stamp; a rejection is logged (throttled,
+        at most 1 KB). Returns True if the message may be used."""
+        cause = guard.check(stamp_ns, now_ns, **kwargs)
+        if cause is None:
+            return True
+        self.get_logger().warning(clip(
+            f"{what} stamped {stamp_ns} ns rejected: {cause.value} (last accepted "
+            f"{guard.last_ns} ns, clock {now_ns} ns; {guard.counts[cause.value]} {cause.value} "
+            f"so far, {guard.rejected} in all)"), throttle_duration_sec=1.0)
+        return False
 
     # ------------------------------------------------------------------ parameters
     def declare(self, name: str, default: Any, description: str, *, read_only: bool = False,
@@ -190,6 +215,8 @@ def main_for(factory: Callable[[], QuadNode], args: Sequence[str] | None = None)
                 code = code or 1
             if node.qos_events:
                 node.get_logger().info(f"QoS events: {node.qos_events}")
+            if node.lost:
+                node.get_logger().warning(f"messages lost before reaching the node: {node.lost}")
             node.destroy_node()
         rclpy.try_shutdown()
     return code

@@ -28,3 +28,13 @@ float64 reference_age         # age of the reference used [s] (since it was rece
 uint64 solver_failures_total  # failed solves since start
 uint64 fallbacks_total        # steps with fallback since start
 uint64 rejected_inputs_total  # rejected (malformed / non-finite) messages since start
+# Time integrity (measurement/state and reference stamps, see quad_mpc.stamps): well-formed
+# messages rejected for their stamp since start, per cause, before reaching the estimator.
+uint64 stamp_rejections_total # all causes below
+uint64 rejected_out_of_range  # negative, or an answer's stamp would not fit int32 seconds
+uint64 rejected_duplicate     # stamp (reference: revision) equal to the last accepted one
+uint64 rejected_out_of_order  # older than the last accepted one
+uint64 rejected_stale         # older than the node's clock minus the allowed age
+uint64 rejected_future        # beyond the node's clock / the last stamp by more than allowed
+uint64 rejected_foreign       # from a sender this node is not paired with
+uint64 messages_lost_total    # measurement/state/reference samples lost on the way (QoS event)

@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+
+from quad_mpc.stamps import MAX_STAMP_NS
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -91,6 +93,18 @@ def test_time_conversion_exact():
     for ns in (0, 1, 999_999_999, 1_000_000_000, 123_456_789_012):
         assert cv.time_to_ns(cv.ns_to_time(ns)) == ns
     assert cv.seconds_to_ns(0.25) == 250_000_000
+
+
+def test_stamps_beyond_int32_seconds_are_refused_not_wrapped():
+    """The message setter takes sec = 2^31, serialization would send -2^31: refused."""
+    from rclpy.serialization import deserialize_message, serialize_message
+    from builtin_interfaces.msg import Time
+
+    top = cv.ns_to_time(MAX_STAMP_NS)
+    assert cv.time_to_ns(deserialize_message(serialize_message(top), Time)) == MAX_STAMP_NS
+    for ns in (MAX_STAMP_NS + 1, -1, 2 ** 63):
+        with pytest.raises(ConfigError, match="not representable"):
+            cv.ns_to_time(ns)
 
 
 def test_odometry_is_enu():

@@ -24,6 +24,17 @@ realtime
     once, without waiting for ``state_timeout``; the publisher must offer a deadline at most
     as long (sim_node ``measurement_deadline``), or DDS does not match them.
 
+Time integrity (:mod:`quad_mpc.stamps`): every well-formed measurement (or state) is checked
+before it reaches the estimator. Rejected, counted per cause in ``MpcStatus`` and the stop
+summary, logged (throttled, <= 1 KB) and not answered: a stamp that is negative or so large that
+the answer's stamps (up to stamp + (N + 1) Ts) overflow int32 seconds; a duplicate of, or older
+than, the last accepted stamp; more than ``stamp_tolerance`` past the previous accepted stamp
+(lockstep) or past the node clock (realtime, or with ``use_sim_time``); realtime: older than the
+node clock minus ``state_timeout``. References are checked by ``revision`` (duplicate, out of
+order) and their stamps (range; future against the node clock where it relates to them).
+Samples the middleware reports lost (QoS message-lost events) are counted in
+``messages_lost_total`` and logged.
+
 Safety in both modes: a malformed or non-finite measurement is rejected with a logged reason
 and answered with the safe command (MODE_INVALID_INPUT); a bad reference is rejected and the
 previous one kept; every published command is finite and inside the input bounds; on
@@ -55,6 +66,7 @@ from quad_mpc.mpc import MpcStatus as CoreStatus
 from quad_mpc.ros.node import QuadNode, main_for, to_param_value
 from quad_mpc.pipeline import ControlPipeline
 from quad_mpc.ros.qos import DATA, LATCHED, with_deadline
+from quad_mpc.stamps import Cause, StampGuard, clip, representable
 from quad_mpc.topics import TOPICS
 from quad_sim.errors import ConfigError, QuadError
 from quad_sim.params import VEHICLE_DOCS, VehicleParams
@@ -121,6 +133,7 @@ class MpcNode(QuadNode):
         self.lower, self.upper = self.vehicle.input_bounds()
         self.safe_u = np.array([self.vehicle.hover_thrust, 0.0, 0.0, 0.0])
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        tolerance = cv.seconds_to_ns(d("stamp_tolerance", 1.0, "how far a stamp may lie past the last accepted one (lockstep) or the node clock [s]", read_only=True, low=1e-3, high=3600.0))  # noqa: E501
 
         self.reference = None
         self.reference_end = math.inf      # ROS time [s] of the reference's last sample
@@ -129,6 +142,13 @@ class MpcNode(QuadNode):
         self.last_stamp = None
         self.stale_since = -math.inf       # realtime: deadline miss / source lost (monotonic)
         self.counters = {"solver_failures": 0, "fallbacks": 0, "rejected": 0}
+        horizon_ns = (self.pipeline.mpc_config.N + 1) * self.ts_ns
+        realtime = self.mode == "realtime"
+        self.meas_guard = StampGuard(
+            tolerance, max_age_ns=cv.seconds_to_ns(self.state_timeout) if realtime else None,
+            step_limit_ns=None if realtime else tolerance, margin_ns=horizon_ns)
+        self.ref_guard = StampGuard(tolerance)    # on revisions; the range rule on stamps
+        self.clock_relates = realtime or bool(self.get_parameter("use_sim_time").value)
 
         self.pub_u = self.create_publisher(ControlInput, TOPICS["control"], DATA)
         self.pub_status = self.create_publisher(MpcStatus, TOPICS["status"], DATA)
@@ -195,14 +215,34 @@ class MpcNode(QuadNode):
     # ------------------------------------------------------------------ inputs
     def _reject(self, what: str, exc: Exception) -> None:
         self.counters["rejected"] += 1
-        self.get_logger().warning(f"{what} rejected ({self.counters['rejected']} so far): {exc}",
-                                  throttle_duration_sec=1.0)
+        self.get_logger().warning(clip(f"{what} rejected ({self.counters['rejected']} so far): "
+                                       f"{exc}"), throttle_duration_sec=1.0)
+
+    def _now(self) -> int | None:
+        """The node clock [ns] if it relates to the stamps (realtime, use_sim_time), else None."""
+        return self.get_clock().now().nanoseconds if self.clock_relates else None
+
+    def _reference_stamp_ok(self, msg: ReferenceTrajectory) -> bool:
+        stamp, start = cv.time_to_ns(msg.header.stamp), cv.time_to_ns(msg.start_time)
+        now = self._now()
+        if not (representable(stamp) and representable(start)):
+            cause = self.ref_guard.reject(Cause.OUT_OF_RANGE)
+        elif now is not None and stamp > now + self.ref_guard.tolerance_ns:
+            cause = self.ref_guard.reject(Cause.FUTURE)
+        else:   # revisions increase; the guard's clock rules do not apply to them
+            return self.stamp_ok(self.ref_guard, f"reference revision {msg.revision}",
+                                 msg.revision)
+        self.get_logger().warning(f"reference stamped {stamp} ns (start {start} ns) rejected: "
+                                  f"{cause.value}", throttle_duration_sec=1.0)
+        return False
 
     def _on_reference(self, msg: ReferenceTrajectory) -> None:
         try:
             traj, start_ns = cv.msg_to_reference(msg)
         except (QuadError, ValueError) as exc:
             self._reject("reference", exc)
+            return
+        if not self._reference_stamp_ok(msg):
             return
         offset = start_ns * 1e-9
         self.reference = traj if start_ns == 0 else ShiftedReference(traj, offset)
@@ -217,10 +257,11 @@ class MpcNode(QuadNode):
             _, y = cv.msg_to_measurement(msg, expected=self.measured)
         except (QuadError, ValueError) as exc:
             self._reject("measurement", exc)
-            if self.mode == "lockstep":
+            if self.mode == "lockstep" and representable(stamp + self.meas_guard.margin_ns):
                 self._publish_safe(stamp, ControlMode.INVALID_INPUT)
             return
-        self._accept(stamp, y)
+        if self.stamp_ok(self.meas_guard, "measurement", stamp, self._now()):
+            self._accept(stamp, y)
 
     def _on_state(self, msg: QuadState) -> None:
         stamp = cv.time_to_ns(msg.header.stamp)
@@ -230,10 +271,11 @@ class MpcNode(QuadNode):
             y = cv.msg_to_state(msg)
         except (QuadError, ValueError) as exc:
             self._reject("state", exc)
-            if self.mode == "lockstep":
+            if self.mode == "lockstep" and representable(stamp + self.meas_guard.margin_ns):
                 self._publish_safe(stamp, ControlMode.INVALID_INPUT)
             return
-        self._accept(stamp, y)
+        if self.stamp_ok(self.meas_guard, "state", stamp, self._now()):
+            self._accept(stamp, y)
 
     def _accept(self, stamp: int, y: np.ndarray) -> None:
         if self.mode == "realtime":
@@ -338,9 +380,14 @@ class MpcNode(QuadNode):
             predicted_length=len(res.predicted_states), **self._totals()))
 
     def _totals(self) -> dict:
+        by_cause = {c.value: self.meas_guard.counts[c.value] + self.ref_guard.counts[c.value]
+                    for c in Cause if c is not Cause.NOT_AWAITED}
         return {"solver_failures_total": self.counters["solver_failures"],
                 "fallbacks_total": self.counters["fallbacks"],
-                "rejected_inputs_total": self.counters["rejected"]}
+                "rejected_inputs_total": self.counters["rejected"],
+                "stamp_rejections_total": sum(by_cause.values()),
+                **{f"rejected_{k}": v for k, v in by_cause.items()},
+                "messages_lost_total": sum(self.lost.values())}
 
     def _publish_safe(self, stamp: int, mode: int, frame_id: str = "base_frd") -> None:
         """Level attitude, hover thrust: the documented safe command (and its status)."""
@@ -360,7 +407,10 @@ class MpcNode(QuadNode):
         self._publish_safe(stamp, ControlMode.STALE_STATE, frame_id=SAFE_STOP_FRAME)
         self.pub_u.wait_for_all_acked(Duration(seconds=1.0))
         self.get_logger().info(f"stopped after publishing a final safe command; "
-                               f"totals: {self.counters}")
+                               f"totals: {self.counters}; measurement stamps: "
+                               f"{self.meas_guard.summary()}; reference revisions: "
+                               f"{self.ref_guard.summary()}; messages lost: "
+                               f"{sum(self.lost.values())}")
 
 
 def main(args=None) -> int:

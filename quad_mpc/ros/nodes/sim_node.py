@@ -21,6 +21,13 @@ realtime
     control) is logged at shutdown. A silent controller means the last input is held
     (hover thrust before the first control).
 
+Time integrity (:mod:`quad_mpc.stamps`): a well-formed control whose stamp is negative, a
+duplicate of or older than the last applied one, or more than ``stamp_tolerance`` past the
+simulated time is rejected before it reaches the plant; in lockstep so is one whose stamp is not
+the awaited control instant (``not_awaited``: e.g. a late answer after a timeout). Rejections
+are counted per cause, logged (throttled, <= 1 KB) and listed in the stop summary, with the
+control samples the middleware reported lost (QoS message-lost events).
+
 The run ends at ``duration`` simulated seconds (0 = run until stopped): the node waits until
 subscribers acknowledged every message, then exits with code 0. If the vehicle leaves the
 model's validity (pitch at +-90 deg, non-finite state) the run ends with exit code 4 and the
@@ -43,6 +50,7 @@ from quad_mpc.ros import conversions as cv
 from quad_mpc.frames import SAFE_STOP_FRAME
 from quad_mpc.ros.node import QuadNode, main_for
 from quad_mpc.ros.qos import DATA, with_deadline
+from quad_mpc.stamps import Cause, StampGuard
 from quad_mpc.topics import TOPICS
 from quad_sim.dynamics import hover_input
 from quad_sim.errors import ConfigError
@@ -142,6 +150,7 @@ class SimNode(QuadNode):
         self.timeouts = 0
         self.rejected = 0
         self.controller_stopped = False   # its final safe command arrived
+        self.guard = StampGuard(cv.seconds_to_ns(d("stamp_tolerance", 1.0, "how far a control's stamp may lie past the simulated time [s]", read_only=True, low=1e-3, high=3600.0)))  # noqa: E501
 
         self.pub_state = self.create_publisher(QuadState, TOPICS["state"], DATA)
         self.pub_meas = self.create_publisher(Measurement, TOPICS["measurement"],
@@ -262,19 +271,27 @@ class SimNode(QuadNode):
                                       throttle_duration_sec=1.0)
             return
         stamp = cv.time_to_ns(msg.header.stamp)
+        if self.mode == "lockstep" and self.awaiting_ns is None:
+            if not self.controller_stopped and self.started and not self.finished:
+                # nothing is awaited (e.g. a late answer after a timeout, a flood)
+                self.guard.reject(Cause.NOT_AWAITED)
+            return
+        if not self.stamp_ok(self.guard, "control", stamp, self.sim.t_ns,
+                             awaited_ns=self.awaiting_ns):
+            return
         sent = self.sent_wall.pop(stamp, None)
         if sent is not None:
             self.latencies.append(time.monotonic() - sent)
         if self.mode == "realtime":
             self.u = u
             return
-        if self.awaiting_ns is None or stamp != self.awaiting_ns:
-            return   # a late answer to an instant already handled (e.g. after a timeout)
         self.awaiting_ns = None
         self.u = u
         self._advance(u)
 
     def on_stop(self) -> None:
+        self.get_logger().info(f"control stamps: {self.guard.summary()}; control messages "
+                               f"lost: {sum(self.lost.values())}")
         if self.latencies:
             lat = np.array(self.latencies) * 1e3
             self.get_logger().info(

@@ -1,0 +1,154 @@
+"""Time integrity of received messages: which stamps a node may accept.
+
+A node that consumes stamped data (``mpc_node``: measurements, states, references;
+``sim_node``: controls) keeps one :class:`StampGuard` per input and asks it about every
+well-formed message before the message reaches the estimator, the plant or any statistics:
+
+out_of_range
+    The stamp is negative, or the stamp plus the node's ``margin_ns`` (how far past a stamp the
+    node stamps its own answers, e.g. ``valid_until`` = stamp + Ts and the predicted path up to
+    stamp + N Ts) does not fit a ``builtin_interfaces/Time`` (int32 seconds): answering it would
+    need a stamp past 2^31 - 1 s.
+duplicate
+    The stamp equals the last accepted one.
+out_of_order
+    The stamp is older than the last accepted one.
+stale
+    The node's clock is known and the stamp is older than ``now - max_age``.
+future
+    The stamp lies more than ``tolerance_ns`` beyond the node's clock (when known) or, with
+    ``step_limit_ns``, more than that beyond the last accepted stamp (lockstep: the next
+    measurement of a run is one control period later, never seconds).
+not_awaited
+    Lockstep simulator: the stamp is not the control instant being waited for (the caller passes
+    ``awaited_ns``).
+
+The rules are checked in that order; the first that applies is the verdict. Accepting a stamp
+makes it the new "last accepted". A check on who sent the message (a run token, once the start
+handshake agrees on one) belongs in front of these rules: :meth:`StampGuard.check` takes the
+verdict of such a check as ``foreign`` and counts it like any other cause.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import Enum
+
+__all__ = ["Cause", "MAX_STAMP_NS", "StampGuard", "clip", "representable"]
+
+#: The largest stamp a builtin_interfaces/Time can hold: int32 seconds, nanoseconds < 1e9.
+MAX_STAMP_NS = (2 ** 31 - 1) * 1_000_000_000 + 999_999_999
+
+#: Longest log line a node writes about a rejected message [characters].
+LOG_LIMIT = 1000
+
+
+class Cause(str, Enum):
+    """Why a stamp was rejected (the value is the counter's name)."""
+
+    FOREIGN = "foreign"
+    OUT_OF_RANGE = "out_of_range"
+    DUPLICATE = "duplicate"
+    OUT_OF_ORDER = "out_of_order"
+    STALE = "stale"
+    FUTURE = "future"
+    NOT_AWAITED = "not_awaited"
+
+
+def representable(stamp_ns: int) -> bool:
+    """True if ``stamp_ns`` fits a builtin_interfaces/Time (0 <= stamp <= MAX_STAMP_NS)."""
+    return 0 <= stamp_ns <= MAX_STAMP_NS
+
+
+def clip(text: str, limit: int = LOG_LIMIT) -> str:
+    """``text`` cut to at most ``limit`` characters, saying how much was left out."""
+    if len(text) <= limit:
+        return text
+    tail = f"... ({len(text) - limit} more characters)"
+    return text[:max(0, limit - len(tail))] + tail
+
+
+@dataclass
+class StampGuard:
+    """Accept-or-reject rules for the stamps of one input, with per-cause counters.
+
+    Parameters
+    ----------
+    tolerance_ns : int
+        How far [ns] a stamp may lie beyond the node's clock (``now_ns``).
+    max_age_ns : int or None
+        Stamps older than ``now_ns - max_age_ns`` are stale; None: never stale (lockstep, where
+        simulated time is not the node's wall clock).
+    step_limit_ns : int or None
+        How far [ns] a stamp may lie beyond the last accepted one; None: no limit.
+    margin_ns : int
+        How far past an accepted stamp the node stamps its answers [ns] (out_of_range rule).
+    """
+
+    tolerance_ns: int
+    max_age_ns: int | None = None
+    step_limit_ns: int | None = None
+    margin_ns: int = 0
+    last_ns: int | None = None
+    accepted: int = 0
+    counts: dict[str, int] = field(default_factory=lambda: {c.value: 0 for c in Cause})
+
+    def check(self, stamp_ns: int, now_ns: int | None = None, *,
+              awaited_ns: int | None = None, foreign: bool = False) -> Cause | None:
+        """The verdict on one stamp: None = accepted (and remembered), else the cause (counted).
+
+        Parameters
+        ----------
+        stamp_ns : int
+            The message's stamp [ns].
+        now_ns : int, optional
+            The node's clock [ns]; None when it has none that relates to the stamps.
+        awaited_ns : int, optional
+            The only stamp acceptable now (lockstep simulator), if any.
+        foreign : bool
+            The message comes from a sender the node is not paired with.
+        """
+        cause = self._cause(int(stamp_ns), now_ns, awaited_ns, foreign)
+        if cause is None:
+            self.last_ns = int(stamp_ns)
+            self.accepted += 1
+        else:
+            self.counts[cause.value] += 1
+        return cause
+
+    def _cause(self, stamp: int, now: int | None, awaited: int | None,
+               foreign: bool) -> Cause | None:
+        if foreign:
+            return Cause.FOREIGN
+        if not representable(stamp + self.margin_ns) or stamp < 0:
+            return Cause.OUT_OF_RANGE
+        last = self.last_ns
+        if last is not None and stamp == last:
+            return Cause.DUPLICATE
+        if last is not None and stamp < last:
+            return Cause.OUT_OF_ORDER
+        if now is not None and self.max_age_ns is not None and stamp < now - self.max_age_ns:
+            return Cause.STALE
+        if now is not None and stamp > now + self.tolerance_ns:
+            return Cause.FUTURE
+        if last is not None and self.step_limit_ns is not None \
+                and stamp > last + self.step_limit_ns:
+            return Cause.FUTURE
+        if awaited is not None and stamp != awaited:
+            return Cause.NOT_AWAITED
+        return None
+
+    def reject(self, cause: Cause) -> Cause:
+        """Count a rejection decided by the caller (e.g. nothing is awaited at all)."""
+        self.counts[cause.value] += 1
+        return cause
+
+    @property
+    def rejected(self) -> int:
+        """Messages rejected so far (all causes)."""
+        return sum(self.counts.values())
+
+    def summary(self) -> str:
+        """One line for a stop summary: accepted and the non-zero causes."""
+        causes = ", ".join(f"{k} {v}" for k, v in self.counts.items() if v) or "none rejected"
+        return f"{self.accepted} accepted; {causes}"

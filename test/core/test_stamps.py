@@ -1,0 +1,78 @@
+"""quad_mpc.stamps: the time-integrity rules every consuming node applies."""
+
+from __future__ import annotations
+
+import pytest
+
+from quad_mpc.stamps import MAX_STAMP_NS, Cause, StampGuard, clip, representable
+
+TS = 20_000_000
+S = 1_000_000_000
+
+
+def lockstep_guard() -> StampGuard:
+    return StampGuard(S, step_limit_ns=S, margin_ns=11 * TS)
+
+
+def test_a_regular_sequence_is_accepted():
+    g = lockstep_guard()
+    assert all(g.check(k * TS) is None for k in range(100))
+    assert g.accepted == 100 and g.rejected == 0 and g.last_ns == 99 * TS
+
+
+@pytest.mark.parametrize("stamp, cause", [
+    (5 * TS, Cause.DUPLICATE), (4 * TS, Cause.OUT_OF_ORDER), (0, Cause.OUT_OF_ORDER),
+    (5 * TS + S + 1, Cause.FUTURE), (-1, Cause.OUT_OF_RANGE),
+    (MAX_STAMP_NS, Cause.OUT_OF_RANGE), (MAX_STAMP_NS - 11 * TS + 1, Cause.OUT_OF_RANGE),
+    (2 ** 63, Cause.OUT_OF_RANGE)])
+def test_each_cause_is_rejected_counted_and_forgotten(stamp, cause):
+    g = lockstep_guard()
+    for k in range(6):
+        g.check(k * TS)
+    assert g.check(stamp) is cause
+    assert g.counts[cause.value] == 1 and g.rejected == 1
+    assert g.last_ns == 5 * TS            # a rejected stamp does not move the guard
+    assert g.check(6 * TS) is None        # the next regular one still passes
+
+
+def test_step_limit_is_inclusive():
+    g = lockstep_guard()
+    g.check(0)
+    assert g.check(S) is None
+    assert g.check(2 * S + 1) is Cause.FUTURE
+
+
+def test_clock_rules_stale_and_future():
+    now = 100 * S
+    g = StampGuard(S // 2, max_age_ns=S // 5)
+    assert g.check(now - S // 5, now) is None
+    g = StampGuard(S // 2, max_age_ns=S // 5)
+    assert g.check(now - S // 5 - 1, now) is Cause.STALE
+    assert g.check(now + S // 2 + 1, now) is Cause.FUTURE
+    assert g.check(now + S // 2, now) is None
+    g = StampGuard(S // 2)                # no age limit (lockstep): old stamps are not stale
+    assert g.check(0, now) is None
+
+
+def test_awaited_and_foreign():
+    g = StampGuard(S)
+    assert g.check(TS, 0, awaited_ns=2 * TS) is Cause.NOT_AWAITED
+    assert g.check(2 * TS, 2 * TS, awaited_ns=2 * TS) is None
+    assert g.check(3 * TS, 3 * TS, foreign=True) is Cause.FOREIGN
+    assert g.reject(Cause.NOT_AWAITED) is Cause.NOT_AWAITED
+    assert g.counts == {"foreign": 1, "out_of_range": 0, "duplicate": 0, "out_of_order": 0,
+                        "stale": 0, "future": 0, "not_awaited": 2}
+    assert g.summary() == "1 accepted; foreign 1, not_awaited 2"
+
+
+def test_representable_is_the_int32_seconds_range():
+    assert representable(0) and representable(MAX_STAMP_NS)
+    assert not representable(-1) and not representable(MAX_STAMP_NS + 1)
+    assert MAX_STAMP_NS // S == 2 ** 31 - 1
+
+
+def test_clip_limits_log_lines():
+    assert clip("short") == "short"
+    long = "x" * 404_000
+    out = clip(long)
+    assert len(out) <= 1000 and out.endswith("more characters)") and "403" in out
