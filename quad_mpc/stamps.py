@@ -83,14 +83,20 @@ class StampGuard:
         How far [ns] a stamp may lie beyond the last accepted one; None: no limit.
     margin_ns : int
         How far past an accepted stamp the node stamps its answers [ns] (out_of_range rule).
+    grid_ns : int or None
+        The input's stamp grid [ns] (lockstep measurements: Ts): an accepted stamp k grid steps
+        after the previous one means k - 1 samples never arrived; they are added to ``missing``
+        (samples a full queue dropped without a middleware event). None: not counted.
     """
 
     tolerance_ns: int
     max_age_ns: int | None = None
     step_limit_ns: int | None = None
     margin_ns: int = 0
+    grid_ns: int | None = None
     last_ns: int | None = None
     accepted: int = 0
+    missing: int = 0
     counts: dict[str, int] = field(default_factory=lambda: {c.value: 0 for c in Cause})
 
     def check(self, stamp_ns: int, now_ns: int | None = None, *,
@@ -110,6 +116,9 @@ class StampGuard:
         """
         cause = self._cause(int(stamp_ns), now_ns, awaited_ns, foreign)
         if cause is None:
+            step = int(stamp_ns) - (self.last_ns if self.last_ns is not None else 0)
+            if self.grid_ns and self.last_ns is not None and step % self.grid_ns == 0:
+                self.missing += step // self.grid_ns - 1
             self.last_ns = int(stamp_ns)
             self.accepted += 1
         else:
@@ -151,4 +160,5 @@ class StampGuard:
     def summary(self) -> str:
         """One line for a stop summary: accepted and the non-zero causes."""
         causes = ", ".join(f"{k} {v}" for k, v in self.counts.items() if v) or "none rejected"
-        return f"{self.accepted} accepted; {causes}"
+        gaps = f"; {self.missing} missing (stamp gaps)" if self.missing else ""
+        return f"{self.accepted} accepted; {causes}{gaps}"

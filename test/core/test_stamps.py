@@ -76,3 +76,12 @@ def test_clip_limits_log_lines():
     long = "x" * 404_000
     out = clip(long)
     assert len(out) <= 1000 and out.endswith("more characters)") and "403" in out
+
+
+def test_stamp_gaps_on_the_grid_count_missing_samples():
+    g = StampGuard(S, grid_ns=TS)
+    for k in (0, 1, 2, 5, 6, 10):
+        assert g.check(k * TS) is None
+    assert g.missing == 2 + 3
+    g.check(10 * TS + 7)                  # off the grid: not judged
+    assert g.missing == 5

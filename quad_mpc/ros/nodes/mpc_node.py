@@ -32,8 +32,9 @@ than, the last accepted stamp; more than ``stamp_tolerance`` past the previous a
 (lockstep) or past the node clock (realtime, or with ``use_sim_time``); realtime: older than the
 node clock minus ``state_timeout``. References are checked by ``revision`` (duplicate, out of
 order) and their stamps (range; future against the node clock where it relates to them).
-Samples the middleware reports lost (QoS message-lost events) are counted in
-``messages_lost_total`` and logged.
+Samples the middleware reports lost (QoS message-lost events) and, in lockstep, measurements
+missing from the Ts grid of accepted stamps (a full queue drops them without an event) are
+counted in ``messages_lost_total`` and logged.
 
 Safety in both modes: a malformed or non-finite measurement is rejected with a logged reason
 and answered with the safe command (MODE_INVALID_INPUT); a bad reference is rejected and the
@@ -146,7 +147,8 @@ class MpcNode(QuadNode):
         realtime = self.mode == "realtime"
         self.meas_guard = StampGuard(
             tolerance, max_age_ns=cv.seconds_to_ns(self.state_timeout) if realtime else None,
-            step_limit_ns=None if realtime else tolerance, margin_ns=horizon_ns)
+            step_limit_ns=None if realtime else tolerance, margin_ns=horizon_ns,
+            grid_ns=None if realtime else self.ts_ns)
         self.ref_guard = StampGuard(tolerance)    # on revisions; the range rule on stamps
         self.clock_relates = realtime or bool(self.get_parameter("use_sim_time").value)
 
@@ -260,7 +262,13 @@ class MpcNode(QuadNode):
             if self.mode == "lockstep" and representable(stamp + self.meas_guard.margin_ns):
                 self._publish_safe(stamp, ControlMode.INVALID_INPUT)
             return
+        missing = self.meas_guard.missing
         if self.stamp_ok(self.meas_guard, "measurement", stamp, self._now()):
+            if self.meas_guard.missing > missing:
+                self.get_logger().warning(
+                    f"{self.meas_guard.missing - missing} measurement(s) before t="
+                    f"{stamp * 1e-9:.3f} s never arrived ({self.meas_guard.missing} so far)",
+                    throttle_duration_sec=1.0)
             self._accept(stamp, y)
 
     def _on_state(self, msg: QuadState) -> None:
@@ -387,7 +395,7 @@ class MpcNode(QuadNode):
                 "rejected_inputs_total": self.counters["rejected"],
                 "stamp_rejections_total": sum(by_cause.values()),
                 **{f"rejected_{k}": v for k, v in by_cause.items()},
-                "messages_lost_total": sum(self.lost.values())}
+                "messages_lost_total": sum(self.lost.values()) + self.meas_guard.missing}
 
     def _publish_safe(self, stamp: int, mode: int, frame_id: str = "base_frd") -> None:
         """Level attitude, hover thrust: the documented safe command (and its status)."""

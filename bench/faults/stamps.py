@@ -1,0 +1,249 @@
+"""Time integrity and floods (see ``bench/faults/__init__.py``, campaign 6).
+
+``injection_campaign``: the same lockstep run of ``sim_node`` + ``mpc_node`` (own processes) is
+flown twice: once clean, once while the campaign's node injects well-formed but wrong messages:
+measurements (to the controller) and controls (to the simulator) whose stamps are duplicates of
+an instant already handled, older ones (a replay of the clean run's measurements and of wrong
+controls), far in the future, at the int32-seconds maximum or beyond it (sent as the wire carries
+it: wrapped to -2^31 s), and references whose revision is old or whose stamps overflow. Each
+injection is stamped relative to the last control instant the campaign saw on ``/quad/state``,
+which both nodes have already handled (lockstep). Figures: how many reached the estimator or the
+plant (the nodes' accepted counts beyond the clean run), the nodes' per-cause counters, and
+whether the states are bit-identical.
+
+``flood_campaign``: 5,000 measurements with increasing stamps as fast as one publisher can send
+them to a lockstep ``mpc_node``; every one must be answered or reported lost
+(``MpcStatus.messages_lost_total``), and the node must stay alive. Likewise 5,000 controls to a
+waiting lockstep ``sim_node``: rejected (not awaited) or reported lost, all of them counted.
+"""
+
+from __future__ import annotations
+
+import random
+import re
+import shutil
+import time
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from rclpy.duration import Duration
+
+from quad_mpc.ros import conversions as cv
+from quad_mpc.ros.harness import Proc, ros_context
+from quad_mpc.ros.qos import DATA
+from quad_mpc.stamps import MAX_STAMP_NS
+from quad_mpc.topics import TOPICS
+from quad_msgs.msg import ControlInput, Measurement, QuadState
+
+from bench.faults.common import Client, MEASURED, MS, reference, stop_and_report
+
+S = 1_000_000_000
+TS_NS = 20 * MS
+KINDS = ("duplicate", "replayed run", "future", "int32 max", "wrapped overflow")
+REFERENCE_REVISION = 5
+
+
+def _stamp(ns: int, kind: str) -> Time:
+    """A stamp as an attacker would put it on the wire (no range check)."""
+    if kind == "int32 max":
+        return Time(sec=2 ** 31 - 1, nanosec=ns % S)
+    if kind == "wrapped overflow":      # the setter takes it; CDR carries the low 32 bits
+        return Time(sec=2 ** 31 + (ns // S) % 1000, nanosec=ns % S)
+    return cv.ns_to_time(ns)
+
+
+class Injector:
+    """Publishes wrong messages relative to the last control instant seen on /quad/state."""
+
+    def __init__(self, client: Client, clean_states: dict[int, np.ndarray], seed: int) -> None:
+        self.client, self.rng, self.clean = client, random.Random(seed), clean_states
+        self.pub_u = client.node.create_publisher(ControlInput, TOPICS["control"], DATA)
+        self.sent = {"measurements": 0, "controls": 0, "references": 0}
+        self.kinds = {k: 0 for k in KINDS}
+
+    def stamp_for(self, kind: str, last: int) -> int:
+        if kind in ("duplicate", "int32 max", "wrapped overflow"):
+            return last
+        if kind == "replayed run":
+            return self.rng.randrange(0, last // TS_NS) * TS_NS if last else -1
+        return last + 2 * S + self.rng.randrange(S, 10 ** 6 * S)      # future
+
+    def burst(self, last: int, n: int) -> None:
+        for _ in range(n):
+            kind = self.rng.choice(KINDS)
+            stamp = self.stamp_for(kind, last)
+            if stamp < 0:
+                continue
+            self.kinds[kind] += 1
+            target = self.rng.random()
+            if target < 0.48:
+                msg = Measurement()
+                msg.header.stamp = _stamp(stamp, kind)
+                msg.header.frame_id = cv.WORLD_NED
+                msg.indices = bytes(MEASURED)
+                x = self.clean.get(stamp, np.zeros(12))
+                y = x[MEASURED] if kind == "replayed run" else np.array(
+                    [0.0, 0.0, 5000.0, 0.5, -0.5, 3.0])         # far from the vehicle
+                msg.values = [float(v) for v in y]
+                self.client.pub_meas.publish(msg)
+                self.sent["measurements"] += 1
+            elif target < 0.96:
+                msg = ControlInput()
+                msg.header.stamp = _stamp(stamp, kind)
+                msg.header.frame_id = "base_frd"
+                msg.u1, msg.u2, msg.u3, msg.u4 = 30.0, 0.5, -0.5, 0.2   # finite, wrong
+                msg.valid_until = msg.header.stamp
+                self.pub_u.publish(msg)
+                self.sent["controls"] += 1
+            else:
+                ref = reference(0, n=20, z=-50.0, revision=self.rng.randint(
+                    0, REFERENCE_REVISION))
+                if kind in ("int32 max", "wrapped overflow"):
+                    ref.header.stamp = _stamp(stamp, "wrapped overflow")
+                    ref.revision = REFERENCE_REVISION + 1
+                self.client.pub_ref.publish(ref)
+                self.sent["references"] += 1
+
+
+def _count(text: str, pattern: str) -> dict[str, int]:
+    """The last 'N accepted; cause k, ...' summary after ``pattern`` in a node's log."""
+    found = re.findall(pattern + r" (\d+) accepted; ([^;\n]*)", text)
+    if not found:
+        return {}
+    accepted, causes = found[-1]
+    out = {"accepted": int(accepted)}
+    for part in causes.split(", "):
+        name, _, value = part.rpartition(" ")
+        if value.isdigit():
+            out[name] = int(value)
+    return out
+
+
+def lockstep_run(duration: float, inject_per_step: int, seed: int = 11,
+                 clean_states: dict[int, np.ndarray] | None = None) -> dict:
+    """One lockstep run (sim_node + mpc_node); the states on the control grid and figures."""
+    sim_args = ["--ros-args", "-p", "mode:=lockstep", "-p", f"duration:={duration}",
+                "-p", "min_state_subscribers:=1", "-p", "on_timeout:=stop",
+                "-p", "plant.initial_state:=[0.5,-0.3,-0.8,0.,0.,0.,0.,0.,0.,0.,0.,0.]"]
+    mpc_args = ["--ros-args", "-p", "mode:=lockstep", "-p", "wait_for_reference:=true"]
+    fig = {"states": {}, "injected": 0}
+    with Proc("mpc_node", mpc_args) as mpc, ros_context() as ctx:
+        client = Client(ctx, "stamp_injector")
+        states: dict[int, np.ndarray] = {}
+        last = [0]
+        client.node.create_subscription(
+            QuadState, TOPICS["state"],
+            lambda m: states.__setitem__(cv.time_to_ns(m.header.stamp), cv.msg_to_state(m)),
+            DATA)
+        try:
+            assert client.wait_for_mpc_node(), mpc.output()
+            client.pub_ref.publish(reference(0, n=100, z=-1.5, revision=REFERENCE_REVISION))
+            client.pub_ref.wait_for_all_acked(Duration(seconds=5.0))
+            with Proc("sim_node", sim_args) as sim:
+                injector = None
+                if inject_per_step:
+                    injector = Injector(client, clean_states or {}, seed)
+                done = lambda: sim.popen.poll() is not None      # noqa: E731
+                while not done():
+                    client.spin_until(lambda: done() or (states and max(states) > last[0]),
+                                      0.5)
+                    if not states or max(states) <= last[0]:
+                        continue
+                    last[0] = max(states) // TS_NS * TS_NS
+                    if injector is not None and last[0] > 0:
+                        injector.burst(last[0], inject_per_step)
+                client.spin_for(0.3)
+                fig["sim_exit"] = sim.popen.wait(30)
+                out, err = sim.output()
+                fig["sim_controls"] = _count(out + err, "control stamps:")
+                fig["sim_traceback"] = "Traceback" in out + err
+                shutil.rmtree(sim.dir, ignore_errors=True)
+            fig["statuses"] = len(client.statuses)
+            fig["mpc_alive"] = mpc.popen.poll() is None
+            if client.statuses:
+                s = client.statuses[-1][1]
+                fig["mpc_status"] = {k: getattr(s, k) for k in (
+                    "rejected_inputs_total", "stamp_rejections_total", "rejected_out_of_range",
+                    "rejected_duplicate", "rejected_out_of_order", "rejected_stale",
+                    "rejected_future", "messages_lost_total")}
+            if injector is not None:
+                fig["injected"] = sum(injector.sent.values())
+                fig["sent"] = dict(injector.sent)
+                fig["kinds"] = dict(injector.kinds)
+        finally:
+            client.close()
+        stop_and_report(mpc, fig)
+        fig["mpc_measurements"] = _count(fig["log_tail"], "measurement stamps:")
+        fig["mpc_references"] = _count(fig["log_tail"], "reference revisions:")
+    fig["states"] = states
+    return fig
+
+
+def injection_campaign(n_messages: int, duration: float = 2.0, seed: int = 11) -> dict:
+    """A clean lockstep run, then the same run with about ``n_messages`` injected."""
+    clean = lockstep_run(duration, 0)
+    grid = {t: x for t, x in clean["states"].items() if t % TS_NS == 0}
+    steps = max(1, len(grid) - 2)
+    dirty = lockstep_run(duration, -(-n_messages // steps), seed, grid)
+    a, b = clean["states"], dirty["states"]
+    same_stamps = sorted(a) == sorted(b)
+    identical = same_stamps and all(np.array_equal(a[t], b[t]) for t in a)
+    sim_c, sim_d = clean["sim_controls"], dirty["sim_controls"]
+    mpc_c, mpc_d = clean["mpc_measurements"], dirty["mpc_measurements"]
+    sent = dirty.get("sent", {})
+    reached_plant = sim_d.get("accepted", -1) - sim_c.get("accepted", 0)
+    reached_estimator = mpc_d.get("accepted", -1) - mpc_c.get("accepted", 0)
+    return {
+        "steps": steps, "injected": dirty["injected"], "sent": sent,
+        "kinds": dirty.get("kinds", {}),
+        "states": len(b), "states bit-identical": identical, "same stamps": same_stamps,
+        "reached the estimator": reached_estimator, "reached the plant": reached_plant,
+        "reference revisions accepted beyond the clean run":
+            dirty["mpc_references"].get("accepted", -1) - clean["mpc_references"].get(
+                "accepted", 0),
+        "sim rejections": {k: v for k, v in sim_d.items() if k != "accepted"},
+        "mpc status": dirty.get("mpc_status", {}),
+        "mpc rejections counted": dirty.get("mpc_status", {}).get("stamp_rejections_total"),
+        "sim exit codes": (clean["sim_exit"], dirty["sim_exit"]),
+        "mpc exit codes": (clean["exit_code"], dirty["exit_code"]),
+        "tracebacks": sum(int(f["traceback"] or f["sim_traceback"]) for f in (clean, dirty)),
+        "log_tail": dirty["log_tail"],
+    }
+
+
+def flood_campaign(n: int = 5000) -> dict:
+    """``n`` measurements to a lockstep mpc_node as fast as possible: answered + lost = n."""
+    fig = {"sent": n, "answered": 0, "lost (MpcStatus)": 0, "alive": False}
+    # stamp_tolerance: a gap of thousands of lost samples must not look like a future stamp
+    with Proc("mpc_node", ["--ros-args", "-p", "mode:=lockstep", "-p", "stamp_tolerance:=1000.0",
+                           "-p", "publish_predicted_path:=false"]) as proc, \
+            ros_context() as ctx:
+        client = Client(ctx, "flooder")
+        try:
+            assert client.wait_for_mpc_node(), proc.output()
+            stamp = client.handshake(0)
+            base = len(client.controls)
+            started = time.monotonic()
+            for k in range(n):
+                client.measurement(stamp + k * TS_NS)
+            fig["publish seconds"] = time.monotonic() - started
+
+            def settled() -> bool:
+                if not client.statuses:
+                    return False
+                lost = client.statuses[-1][1].messages_lost_total
+                return len(client.controls) - base + lost >= n
+            client.spin_until(settled, 60.0)
+            last_len = -1
+            while last_len != len(client.controls):     # until the answers stop coming
+                last_len = len(client.controls)
+                client.spin_for(1.0)
+            fig["answered"] = len(client.controls) - base
+            fig["lost (MpcStatus)"] = int(client.statuses[-1][1].messages_lost_total)
+            fig["accounted"] = fig["answered"] + fig["lost (MpcStatus)"]
+            fig["alive"] = proc.popen.poll() is None
+        finally:
+            client.close()
+        stop_and_report(proc, fig)
+    fig["lost logged"] = any(t in fig["log_tail"] for t in ("message(s) lost", "never arrived"))
+    return fig
