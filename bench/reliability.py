@@ -7,13 +7,15 @@ Campaigns (NAME): ``properties`` (hypothesis over the core, test/core/test_prope
 ``dropouts`` (measurement and reference dropouts against a realtime mpc_node), ``recording``
 (clean SIGINT stops and recorder SIGKILLs of sim_node + mpc_node + recorder_node),
 ``sigint`` (SIGINT to an mpc_node busy answering measurements) and ``corrupt`` (corrupted
-copies of bags/sample through the analyze CLI). The campaigns are the package
+copies of bags/sample through the analyze CLI) and ``stamps`` (wrong stamps injected into a
+lockstep sim_node + mpc_node run; a measurement flood). The campaigns are the package
 bench/faults/ (one module each); test/multiprocess/test_faults.py runs their CI share and asserts
 the contract, this script runs the full counts with ``--full`` (default: the CI share, a quick look).
 
 Full counts: 10,000 hypothesis examples; 1,000 malformed messages per topic; 100 measurement
 dropouts and 100 reference dropouts; 100 clean stops (half orchestrated, half simultaneous)
-and 20 SIGKILLs; 50 SIGINTs to a busy mpc_node; 1,000 corrupted bags. About 30 min on 2
+and 20 SIGKILLs; 50 SIGINTs to a busy mpc_node; 1,000 corrupted bags; 10,000 wrong stamps and a
+5,000-measurement flood. About 30 min on 2
 cores.
 """
 
@@ -34,9 +36,9 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-CAMPAIGNS = ("properties", "malformed", "dropouts", "recording", "sigint", "corrupt")
+CAMPAIGNS = ("properties", "malformed", "dropouts", "recording", "sigint", "corrupt", "stamps")
 FULL = {"properties": 10_000, "malformed": 1000, "dropouts": 100, "clean_stops": 100,
-        "kills": 20, "sigint": 50, "corrupt_bags": 1000}
+        "kills": 20, "sigint": 50, "corrupt_bags": 1000, "stamps": 10_000, "flood": 5000}
 
 
 def _setup_paths() -> None:
@@ -203,6 +205,25 @@ def corrupt(n: int) -> dict:
     return fig
 
 
+def stamps(n: int, n_flood: int) -> dict:
+    from bench.faults.stamps import flood_campaign, injection_campaign
+
+    started = time.monotonic()
+    fig = injection_campaign(n, duration=max(2.0, n / 2500))
+    fig.pop("log_tail")
+    print(f"\nwrong stamps: {fig['injected']} injected ({fig['sent']}; kinds {fig['kinds']}) "
+          f"into a {fig['steps']}-step lockstep run: {fig['reached the estimator']} reached the "
+          f"estimator, {fig['reached the plant']} the plant; states bit-identical to the clean "
+          f"run: {fig['states bit-identical']}; mpc_node counted {fig['mpc status']}; sim_node "
+          f"counted {fig['sim rejections']} ({time.monotonic() - started:.0f} s)")
+    flood = flood_campaign(n_flood)
+    flood.pop("log_tail")
+    print(f"measurement flood: {flood['sent']} sent in {flood['publish seconds']:.2f} s, "
+          f"{flood['answered']} answered, {flood['lost (MpcStatus)']} counted lost "
+          f"(MpcStatus.messages_lost_total), node alive: {flood['alive']}")
+    return {"injection": fig, "flood": flood}
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -240,6 +261,8 @@ def main() -> int:
         figures["sigint"] = sigint(counts["sigint"])
     if "corrupt" in wanted:
         figures["corrupt"] = corrupt(counts["corrupt_bags"])
+    if "stamps" in wanted:
+        figures["stamps"] = stamps(counts["stamps"], counts["flood"])
     if args.json:
         Path(args.json).write_text(json.dumps(figures, indent=1, default=str) + "\n")
     return 0

@@ -21,6 +21,12 @@ contract, ``bench/reliability.py --full`` runs the full counts and prints them.
    ``analyze`` executable: exit 0 (partial, with a warning) or 2 (one-line error), never a
    traceback, never a hang (10 s cap each).
 
+6. Time integrity and floods (``stamps``): well-formed messages with wrong stamps (duplicate,
+   replayed, future, int32 maximum, wrapped overflow) and old reference revisions injected into
+   a lockstep sim_node + mpc_node run: none may reach the estimator or the plant and the states
+   must be bit-identical to the clean run; a 5,000-measurement flood: every one answered or
+   counted lost (``MpcStatus.messages_lost_total``), the node alive.
+
 (Campaign 1, property-based tests of the core, is test/core/test_properties.py.)
 
 Timing bounds: the dropout detection latency is checked against its specification (state_timeout

@@ -21,9 +21,10 @@ from quad_mpc.ros.harness import Proc, spin_until
 
 REPO = Path(__file__).resolve().parents[2]
 SAMPLE_BAG = REPO / "bags" / "sample"
-#: CI shares of the campaigns (bench/reliability.py --full: 1000 / 100 / 100 + 20 / 50 / 1000).
+#: CI shares of the campaigns (bench/reliability.py --full: 1000 / 100 / 100 + 20 / 50 / 1000 /
+#: 10,000 + 5000).
 CI = {"malformed": 100, "dropouts": 5, "clean_stops": 3, "kills": 2, "sigint": 4,
-      "corrupt_bags": 100}
+      "corrupt_bags": 100, "stamps": 1000, "flood": 5000}
 
 VEHICLE = VehicleParams()
 LOWER, UPPER = VEHICLE.input_bounds()

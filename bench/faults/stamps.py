@@ -6,8 +6,8 @@ measurements (to the controller) and controls (to the simulator) whose stamps ar
 an instant already handled, older ones (a replay of the clean run's measurements and of wrong
 controls), far in the future, at the int32-seconds maximum or beyond it (sent as the wire carries
 it: wrapped to -2^31 s), and references whose revision is old or whose stamps overflow. Each
-injection is stamped relative to the last control instant the campaign saw on ``/quad/state``,
-which both nodes have already handled (lockstep). Figures: how many reached the estimator or the
+injection is stamped relative to the control instant before the last one the campaign saw on
+``/quad/state``, which both nodes have already handled (lockstep). Figures: how many reached the estimator or the
 plant (the nodes' accepted counts beyond the clean run), the nodes' per-cause counters, and
 whether the states are bit-identical.
 
@@ -145,13 +145,16 @@ def lockstep_run(duration: float, inject_per_step: int, seed: int = 11,
                     injector = Injector(client, clean_states or {}, seed)
                 done = lambda: sim.popen.poll() is not None      # noqa: E731
                 while not done():
-                    client.spin_until(lambda: done() or (states and max(states) > last[0]),
-                                      0.5)
-                    if not states or max(states) <= last[0]:
+                    client.spin_until(lambda: done() or (
+                        bool(states) and max(states) // TS_NS * TS_NS > last[0]), 0.5)
+                    instant = max(states) // TS_NS * TS_NS if states else 0
+                    if instant <= last[0]:
                         continue
-                    last[0] = max(states) // TS_NS * TS_NS
-                    if injector is not None and last[0] > 0:
-                        injector.burst(last[0], inject_per_step)
+                    last[0] = instant
+                    # the state at t_k exists once the sim applied the control for t_k - Ts:
+                    # both nodes handled that instant; t_k itself may still be on its way
+                    if injector is not None and instant >= TS_NS:
+                        injector.burst(instant - TS_NS, inject_per_step)
                 client.spin_for(0.3)
                 fig["sim_exit"] = sim.popen.wait(30)
                 out, err = sim.output()
@@ -203,7 +206,9 @@ def injection_campaign(n_messages: int, duration: float = 2.0, seed: int = 11) -
                 "accepted", 0),
         "sim rejections": {k: v for k, v in sim_d.items() if k != "accepted"},
         "mpc status": dirty.get("mpc_status", {}),
-        "mpc rejections counted": dirty.get("mpc_status", {}).get("stamp_rejections_total"),
+        "mpc rejections counted": sum(v for k, v in dirty["mpc_measurements"].items()
+                                      if k not in ("accepted", "missing"))
+        + sum(v for k, v in dirty["mpc_references"].items() if k != "accepted"),
         "sim exit codes": (clean["sim_exit"], dirty["sim_exit"]),
         "mpc exit codes": (clean["exit_code"], dirty["exit_code"]),
         "tracebacks": sum(int(f["traceback"] or f["sim_traceback"]) for f in (clean, dirty)),

@@ -157,6 +157,7 @@ class MpcNode(QuadNode):
         self.pub_path = self.create_publisher(Path, TOPICS["predicted_path"], DATA)
         sensor_qos = with_deadline(DATA, deadline if self.mode == "realtime" else 0.0)
         topic = TOPICS["state" if self.est_mode == "passthrough" else "measurement"]
+        self.meas_topic = topic
         events = self.watch(topic, self._on_measurement_source_lost, self._on_deadline_missed)
         if self.est_mode == "passthrough":
             self.create_subscription(QuadState, topic, self._on_state, sensor_qos,
@@ -395,7 +396,15 @@ class MpcNode(QuadNode):
                 "rejected_inputs_total": self.counters["rejected"],
                 "stamp_rejections_total": sum(by_cause.values()),
                 **{f"rejected_{k}": v for k, v in by_cause.items()},
-                "messages_lost_total": sum(self.lost.values()) + self.meas_guard.missing}
+                "messages_lost_total": self._lost()}
+
+    def _lost(self) -> int:
+        """Samples lost on the way: lockstep measurements by the stamp gaps (which include
+        those the middleware reported: not counted twice), the rest by QoS events."""
+        if self.meas_guard.grid_ns is None:
+            return sum(self.lost.values())
+        return self.meas_guard.missing + sum(
+            n for topic, n in self.lost.items() if topic != self.meas_topic)
 
     def _publish_safe(self, stamp: int, mode: int, frame_id: str = "base_frd") -> None:
         """Level attitude, hover thrust: the documented safe command (and its status)."""
@@ -418,7 +427,7 @@ class MpcNode(QuadNode):
                                f"totals: {self.counters}; measurement stamps: "
                                f"{self.meas_guard.summary()}; reference revisions: "
                                f"{self.ref_guard.summary()}; messages lost: "
-                               f"{sum(self.lost.values())}")
+                               f"{self._lost()}")
 
 
 def main(args=None) -> int:
