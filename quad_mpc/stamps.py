@@ -34,7 +34,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from enum import Enum
 
-__all__ = ["Cause", "MAX_STAMP_NS", "StampGuard", "clip", "representable"]
+__all__ = ["Cause", "MAX_REVISION_KEY", "MAX_STAMP_NS", "StampGuard", "clip", "representable",
+           "revision_key"]
 
 #: The largest stamp a builtin_interfaces/Time can hold: int32 seconds, nanoseconds < 1e9.
 MAX_STAMP_NS = (2 ** 31 - 1) * 1_000_000_000 + 999_999_999
@@ -58,6 +59,15 @@ class Cause(str, Enum):
 def representable(stamp_ns: int) -> bool:
     """True if ``stamp_ns`` fits a builtin_interfaces/Time (0 <= stamp <= MAX_STAMP_NS)."""
     return 0 <= stamp_ns <= MAX_STAMP_NS
+
+
+def revision_key(stamp_ns: int, revision: int) -> int:
+    """One ordered integer for (stamp, uint32 revision): later stamp first, then revision."""
+    return (int(stamp_ns) << 32) | (int(revision) & 0xFFFFFFFF)
+
+
+#: The largest :func:`revision_key` of a representable stamp.
+MAX_REVISION_KEY = revision_key(MAX_STAMP_NS, 0xFFFFFFFF)
 
 
 def clip(text: str, limit: int = LOG_LIMIT) -> str:
@@ -87,6 +97,9 @@ class StampGuard:
         The input's stamp grid [ns] (lockstep measurements: Ts): an accepted stamp k grid steps
         after the previous one means k - 1 samples never arrived; they are added to ``missing``
         (samples a full queue dropped without a middleware event). None: not counted.
+    max_ns : int
+        The largest acceptable stamp (default: :data:`MAX_STAMP_NS`); a guard over another
+        ordered key (e.g. stamp and revision, :func:`revision_key`) sets its own.
     """
 
     tolerance_ns: int
@@ -94,6 +107,7 @@ class StampGuard:
     step_limit_ns: int | None = None
     margin_ns: int = 0
     grid_ns: int | None = None
+    max_ns: int = MAX_STAMP_NS
     last_ns: int | None = None
     accepted: int = 0
     missing: int = 0
@@ -129,7 +143,7 @@ class StampGuard:
                foreign: bool) -> Cause | None:
         if foreign:
             return Cause.FOREIGN
-        if not representable(stamp + self.margin_ns) or stamp < 0:
+        if stamp < 0 or stamp + self.margin_ns > self.max_ns:
             return Cause.OUT_OF_RANGE
         last = self.last_ns
         if last is not None and stamp == last:

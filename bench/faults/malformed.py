@@ -174,8 +174,10 @@ def malformed_campaign(n_per_topic: int, seed: int = 8) -> dict:
                         fig["uncounted rejections"] += 1
                 else:
                     fig["valid references"] += 1
+                    # a new revision each: mpc_node takes a repeated one as a duplicate
                     client.pub_ref.publish(reference(0, n=rng.randint(1, 200),
-                                                     z=rng.uniform(-5.0, 0.0)))
+                                                     z=rng.uniform(-5.0, 0.0),
+                                                     revision=fig["valid references"]))
                     client.pub_ref.wait_for_all_acked(Duration(seconds=2.0))
                     exchange()
             fig["expected_rejections"] = expected[0]

@@ -159,6 +159,8 @@ def lockstep_run(duration: float, inject_per_step: int, seed: int = 11,
                 fig["sim_exit"] = sim.popen.wait(30)
                 out, err = sim.output()
                 fig["sim_controls"] = _count(out + err, "control stamps:")
+                lost = re.findall(r"control messages lost: (\d+)", out + err)
+                fig["sim_lost"] = int(lost[-1]) if lost else None
                 fig["sim_traceback"] = "Traceback" in out + err
                 shutil.rmtree(sim.dir, ignore_errors=True)
             fig["statuses"] = len(client.statuses)
@@ -205,7 +207,11 @@ def injection_campaign(n_messages: int, duration: float = 2.0, seed: int = 11) -
             dirty["mpc_references"].get("accepted", -1) - clean["mpc_references"].get(
                 "accepted", 0),
         "sim rejections": {k: v for k, v in sim_d.items() if k != "accepted"},
+        "sim lost (QoS events)": dirty.get("sim_lost"),
         "mpc status": dirty.get("mpc_status", {}),
+        "mpc measurement rejections": {k: v for k, v in mpc_d.items() if k != "accepted"},
+        "mpc reference rejections": {k: v for k, v in dirty["mpc_references"].items()
+                                     if k != "accepted"},
         "mpc rejections counted": sum(v for k, v in dirty["mpc_measurements"].items()
                                       if k not in ("accepted", "missing"))
         + sum(v for k, v in dirty["mpc_references"].items() if k != "accepted"),

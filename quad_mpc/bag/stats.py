@@ -8,10 +8,17 @@ from __future__ import annotations
 
 import struct
 
+from quad_mpc.stamps import representable
+
 __all__ = ["PERIOD_SAMPLES", "TopicStats", "cdr_stamp_ns", "starts_with_stamp"]
 
 #: Stamp differences used to find a topic's period before gaps are counted.
 PERIOD_SAMPLES = 64
+
+#: A stamp this many periods past the previous one is not believed (counted in ``rejected``,
+#: not as missing messages): one message stamped at the int32-seconds maximum would otherwise
+#: report ~10^11 messages missing. 100,000 periods of a 20 ms topic are 33 min of silence.
+FUTURE_PERIODS = 100_000
 
 
 def starts_with_stamp(cls: type) -> bool:
@@ -45,7 +52,9 @@ class TopicStats:
     Stamp gaps: the period is the most frequent of the first :data:`PERIOD_SAMPLES` positive
     header.stamp differences (if at least half of them); afterwards every difference of k
     periods counts k - 1 missing messages. A topic whose differences are off that grid (more
-    than 5 %) is irregular and not judged.
+    than 5 %) is irregular and not judged. Stamps that are not representable (negative: an
+    overflowing stamp wrapped to -2^31 s on the wire) or more than :data:`FUTURE_PERIODS` past
+    the previous one are counted in ``rejected`` and left out of the gap count.
 
     Parameters
     ----------
@@ -57,7 +66,7 @@ class TopicStats:
 
     __slots__ = ("name", "type_name", "registered", "count", "has_stamp", "last_stamp",
                  "early", "period", "irregular", "missing", "on_grid", "off_grid",
-                 "backwards", "tick_count", "peak_tick")
+                 "backwards", "rejected", "tick_count", "peak_tick")
 
     def __init__(self, name: str, type_name: str, has_stamp: bool) -> None:
         self.name, self.type_name, self.has_stamp = name, type_name, has_stamp
@@ -67,7 +76,7 @@ class TopicStats:
         self.early: list[int] = []          # the first positive differences [ns]
         self.period = 0                     # [ns]; 0 = not known yet
         self.irregular = False
-        self.missing = self.on_grid = self.off_grid = self.backwards = 0
+        self.missing = self.on_grid = self.off_grid = self.backwards = self.rejected = 0
         self.tick_count = 0
         self.peak_tick = 0
 
@@ -77,6 +86,10 @@ class TopicStats:
             return
         stamp = cdr_stamp_ns(data)
         if stamp is None:
+            return
+        if not representable(stamp) or (self.period and self.last_stamp is not None and
+                                        stamp - self.last_stamp > FUTURE_PERIODS * self.period):
+            self.rejected += 1
             return
         last, self.last_stamp = self.last_stamp, stamp
         if last is None:

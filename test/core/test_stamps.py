@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from quad_mpc.stamps import MAX_STAMP_NS, Cause, StampGuard, clip, representable
+from quad_mpc.stamps import (MAX_REVISION_KEY, MAX_STAMP_NS, Cause, StampGuard, clip,
+                             representable, revision_key)
 
 TS = 20_000_000
 S = 1_000_000_000
@@ -85,3 +86,14 @@ def test_stamp_gaps_on_the_grid_count_missing_samples():
     assert g.missing == 2 + 3
     g.check(10 * TS + 7)                  # off the grid: not judged
     assert g.missing == 5
+
+
+def test_references_are_ordered_by_stamp_then_revision():
+    g = StampGuard(S, max_ns=MAX_REVISION_KEY)
+    assert g.check(revision_key(0, 1)) is None
+    assert g.check(revision_key(0, 2)) is None
+    assert g.check(revision_key(0, 2)) is Cause.DUPLICATE
+    assert g.check(revision_key(0, 1)) is Cause.OUT_OF_ORDER
+    assert g.check(revision_key(5 * S, 0)) is None          # a new stream, later start
+    assert g.check(revision_key(MAX_STAMP_NS, 2 ** 32 - 1)) is None
+    assert revision_key(1, 0) > revision_key(0, 2 ** 32 - 1)

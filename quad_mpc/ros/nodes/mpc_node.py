@@ -30,11 +30,13 @@ summary, logged (throttled, <= 1 KB) and not answered: a stamp that is negative 
 the answer's stamps (up to stamp + (N + 1) Ts) overflow int32 seconds; a duplicate of, or older
 than, the last accepted stamp; more than ``stamp_tolerance`` past the previous accepted stamp
 (lockstep) or past the node clock (realtime, or with ``use_sim_time``); realtime: older than the
-node clock minus ``state_timeout``. References are checked by ``revision`` (duplicate, out of
-order) and their stamps (range; future against the node clock where it relates to them).
-Samples the middleware reports lost (QoS message-lost events) and, in lockstep, measurements
-missing from the Ts grid of accepted stamps (a full queue drops them without an event) are
-counted in ``messages_lost_total`` and logged.
+node clock minus ``state_timeout``. References are ordered by (``header.stamp``, ``revision``):
+one that is not later than the last accepted is a duplicate or out of order; their stamps must be
+representable and, where the node clock relates to them, not in the future.
+Samples the middleware reports lost (QoS message-lost events), in lockstep the measurements
+missing from the Ts grid of accepted stamps (a full queue drops them without an event), and
+skipped reference revisions (superseded in the depth-1 latched queue) are counted in
+``messages_lost_total`` and logged.
 
 Safety in both modes: a malformed or non-finite measurement is rejected with a logged reason
 and answered with the safe command (MODE_INVALID_INPUT); a bad reference is rejected and the
@@ -67,7 +69,8 @@ from quad_mpc.mpc import MpcStatus as CoreStatus
 from quad_mpc.ros.node import QuadNode, main_for, to_param_value
 from quad_mpc.pipeline import ControlPipeline
 from quad_mpc.ros.qos import DATA, LATCHED, with_deadline
-from quad_mpc.stamps import Cause, StampGuard, clip, representable
+from quad_mpc.stamps import (MAX_REVISION_KEY, Cause, StampGuard, clip, representable,
+                             revision_key)
 from quad_mpc.topics import TOPICS
 from quad_sim.errors import ConfigError, QuadError
 from quad_sim.params import VEHICLE_DOCS, VehicleParams
@@ -149,7 +152,9 @@ class MpcNode(QuadNode):
             tolerance, max_age_ns=cv.seconds_to_ns(self.state_timeout) if realtime else None,
             step_limit_ns=None if realtime else tolerance, margin_ns=horizon_ns,
             grid_ns=None if realtime else self.ts_ns)
-        self.ref_guard = StampGuard(tolerance)    # on revisions; the range rule on stamps
+        # ordered by (stamp, revision); the range and clock rules apply to the stamps
+        self.ref_guard = StampGuard(tolerance, max_ns=MAX_REVISION_KEY)
+        self.revisions_skipped = 0   # superseded in the depth-1 latched queue before arrival
         self.clock_relates = realtime or bool(self.get_parameter("use_sim_time").value)
 
         self.pub_u = self.create_publisher(ControlInput, TOPICS["control"], DATA)
@@ -232,9 +237,15 @@ class MpcNode(QuadNode):
             cause = self.ref_guard.reject(Cause.OUT_OF_RANGE)
         elif now is not None and stamp > now + self.ref_guard.tolerance_ns:
             cause = self.ref_guard.reject(Cause.FUTURE)
-        else:   # revisions increase; the guard's clock rules do not apply to them
-            return self.stamp_ok(self.ref_guard, f"reference revision {msg.revision}",
-                                 msg.revision)
+        else:
+            last = self.ref_guard.last_ns
+            key = revision_key(stamp, msg.revision)
+            if not self.stamp_ok(self.ref_guard, f"reference (stamp, revision) "
+                                 f"({stamp} ns, {msg.revision}) as key", key):
+                return False
+            if last is not None and last >> 32 == stamp and key - last > 1:
+                self.revisions_skipped += key - last - 1
+            return True
         self.get_logger().warning(f"reference stamped {stamp} ns (start {start} ns) rejected: "
                                   f"{cause.value}", throttle_duration_sec=1.0)
         return False
@@ -401,9 +412,10 @@ class MpcNode(QuadNode):
     def _lost(self) -> int:
         """Samples lost on the way: lockstep measurements by the stamp gaps (which include
         those the middleware reported: not counted twice), the rest by QoS events."""
+        skipped = self.revisions_skipped
         if self.meas_guard.grid_ns is None:
-            return sum(self.lost.values())
-        return self.meas_guard.missing + sum(
+            return sum(self.lost.values()) + skipped
+        return self.meas_guard.missing + skipped + sum(
             n for topic, n in self.lost.items() if topic != self.meas_topic)
 
     def _publish_safe(self, stamp: int, mode: int, frame_id: str = "base_frd") -> None:

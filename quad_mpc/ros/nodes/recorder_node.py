@@ -330,6 +330,9 @@ class RecorderNode(QuadNode):
             if gaps is not None and gaps[0]:
                 log.warning(f"{stats.name}: {gaps[0]} message(s) missing: gaps in the "
                             f"header.stamp sequence (period {gaps[1] * 1e-9:.6g} s)")
+            if stats.rejected:
+                log.warning(f"{stats.name}: {stats.rejected} message(s) with an unbelievable "
+                            f"header.stamp (negative or far ahead) left out of the gap count")
             if stats.peak_tick >= RECORD.depth // 2:
                 log.warning(f"{stats.name}: {stats.peak_tick} messages were taken within one "
                             f"{WATCH_PERIOD} s watchdog period: the subscription queue (depth "

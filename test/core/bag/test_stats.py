@@ -61,6 +61,17 @@ def test_stamps_going_backwards_are_counted_not_judged_as_gaps():
     assert stats.backwards == 1
 
 
+def test_wrapped_and_absurd_stamps_are_rejected_not_counted_as_gaps():
+    """A stamp at the int32-seconds maximum, and one beyond it (wrapped to -2^31 s)."""
+    top = (2 ** 31 - 1) * NS
+    stamps = [k * PERIOD for k in range(100)] + [top] + [k * PERIOD for k in range(100, 200)]
+    wrapped = cdr(0)[:4] + struct.pack("<iI", -2 ** 31, 0) + b"\x00" * 8
+    stats = feed(TopicStats("/s", "t", True), stamps)
+    stats.note_stamp(wrapped)
+    feed(stats, [200 * PERIOD])
+    assert stats.gaps() == (0, PERIOD) and stats.rejected == 2 and stats.backwards == 0
+
+
 def test_starts_with_stamp_from_the_generated_class():
     from geometry_msgs.msg import Point, PoseStamped
     from rosgraph_msgs.msg import Clock
