@@ -206,7 +206,7 @@ def corrupt(n: int) -> dict:
 
 
 def stamps(n: int, n_flood: int) -> dict:
-    from bench.faults.stamps import flood_campaign, injection_campaign
+    from bench.faults.stamps import control_flood_campaign, flood_campaign, injection_campaign
 
     started = time.monotonic()
     fig = injection_campaign(n, duration=max(2.0, n / 2500))
@@ -214,14 +214,23 @@ def stamps(n: int, n_flood: int) -> dict:
     print(f"\nwrong stamps: {fig['injected']} injected ({fig['sent']}; kinds {fig['kinds']}) "
           f"into a {fig['steps']}-step lockstep run: {fig['reached the estimator']} reached the "
           f"estimator, {fig['reached the plant']} the plant; states bit-identical to the clean "
-          f"run: {fig['states bit-identical']}; mpc_node counted {fig['mpc status']}; sim_node "
-          f"counted {fig['sim rejections']} ({time.monotonic() - started:.0f} s)")
+          f"run: {fig['states bit-identical']}; mpc_node counted (stop summary) measurements "
+          f"{fig['mpc measurement rejections']}, references {fig['mpc reference rejections']}"
+          f" (last MpcStatus {fig['mpc status']}); sim_node counted {fig['sim rejections']}, "
+          f"{fig['sim lost (QoS events)']} lost ({time.monotonic() - started:.0f} s)")
     flood = flood_campaign(n_flood)
     flood.pop("log_tail")
     print(f"measurement flood: {flood['sent']} sent in {flood['publish seconds']:.2f} s, "
           f"{flood['answered']} answered, {flood['lost (MpcStatus)']} counted lost "
           f"(MpcStatus.messages_lost_total), node alive: {flood['alive']}")
-    return {"injection": fig, "flood": flood}
+    controls = control_flood_campaign(n_flood)
+    print(f"control flood into a lockstep run: {controls['sent']} sent in "
+          f"{controls['publish seconds']:.2f} s, {controls['sim rejected']} rejected, "
+          f"{controls['sim lost (QoS events)']} reported lost (QoS events), "
+          f"{controls['sent'] - controls['accounted']} not accounted; run bit-identical: "
+          f"{controls['states bit-identical']}, sim exit codes (clean, flooded) "
+          f"{controls['sim exit codes']}")
+    return {"injection": fig, "flood": flood, "control flood": controls}
 
 
 def main() -> int:

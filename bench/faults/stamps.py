@@ -31,7 +31,6 @@ from rclpy.duration import Duration
 from quad_mpc.ros import conversions as cv
 from quad_mpc.ros.harness import Proc, ros_context
 from quad_mpc.ros.qos import DATA
-from quad_mpc.stamps import MAX_STAMP_NS
 from quad_mpc.topics import TOPICS
 from quad_msgs.msg import ControlInput, Measurement, QuadState
 
@@ -67,6 +66,17 @@ class Injector:
         if kind == "replayed run":
             return self.rng.randrange(0, last // TS_NS) * TS_NS if last else -1
         return last + 2 * S + self.rng.randrange(S, 10 ** 6 * S)      # future
+
+    def flood_controls(self, last: int, n: int) -> float:
+        """``n`` future controls at once; returns the seconds the publishing took."""
+        started = time.monotonic()
+        msg = ControlInput()
+        msg.u1, msg.u2, msg.u3, msg.u4 = 30.0, 0.5, -0.5, 0.2
+        for k in range(n):
+            msg.header.stamp = cv.ns_to_time(last + 2 * S + (k + 1) * TS_NS)
+            self.pub_u.publish(msg)
+        self.sent["controls"] += n
+        return time.monotonic() - started
 
     def burst(self, last: int, n: int) -> None:
         for _ in range(n):
@@ -120,8 +130,11 @@ def _count(text: str, pattern: str) -> dict[str, int]:
 
 
 def lockstep_run(duration: float, inject_per_step: int, seed: int = 11,
-                 clean_states: dict[int, np.ndarray] | None = None) -> dict:
-    """One lockstep run (sim_node + mpc_node); the states on the control grid and figures."""
+                 clean_states: dict[int, np.ndarray] | None = None,
+                 flood_controls: int = 0) -> dict:
+    """One lockstep run (sim_node + mpc_node); the states on the control grid and figures.
+
+    ``flood_controls``: that many wrong controls at once, when the run is 0.2 s old."""
     sim_args = ["--ros-args", "-p", "mode:=lockstep", "-p", f"duration:={duration}",
                 "-p", "min_state_subscribers:=1", "-p", "on_timeout:=stop",
                 "-p", "plant.initial_state:=[0.5,-0.3,-0.8,0.,0.,0.,0.,0.,0.,0.,0.,0.]"]
@@ -141,7 +154,7 @@ def lockstep_run(duration: float, inject_per_step: int, seed: int = 11,
             client.pub_ref.wait_for_all_acked(Duration(seconds=5.0))
             with Proc("sim_node", sim_args) as sim:
                 injector = None
-                if inject_per_step:
+                if inject_per_step or flood_controls:
                     injector = Injector(client, clean_states or {}, seed)
                 done = lambda: sim.popen.poll() is not None      # noqa: E731
                 while not done():
@@ -153,8 +166,10 @@ def lockstep_run(duration: float, inject_per_step: int, seed: int = 11,
                     last[0] = instant
                     # the state at t_k exists once the sim applied the control for t_k - Ts:
                     # both nodes handled that instant; t_k itself may still be on its way
-                    if injector is not None and instant >= TS_NS:
+                    if injector is not None and instant >= TS_NS and inject_per_step:
                         injector.burst(instant - TS_NS, inject_per_step)
+                    if flood_controls and instant >= 10 * TS_NS and not fig.get("flooded"):
+                        fig["flooded"] = injector.flood_controls(instant, flood_controls)
                 client.spin_for(0.3)
                 fig["sim_exit"] = sim.popen.wait(30)
                 out, err = sim.output()
@@ -220,6 +235,23 @@ def injection_campaign(n_messages: int, duration: float = 2.0, seed: int = 11) -
         "tracebacks": sum(int(f["traceback"] or f["sim_traceback"]) for f in (clean, dirty)),
         "log_tail": dirty["log_tail"],
     }
+
+
+def control_flood_campaign(n: int = 5000, duration: float = 2.0) -> dict:
+    """``n`` controls at once into a lockstep run: rejected + reported lost = n, the states
+    bit-identical to a clean run."""
+    clean = lockstep_run(duration, 0)
+    dirty = lockstep_run(duration, 0, flood_controls=n)
+    rejected = sum(v for k, v in dirty["sim_controls"].items() if k != "accepted")
+    a, b = clean["states"], dirty["states"]
+    return {"sent": n, "publish seconds": dirty.get("flooded"), "sim rejected": rejected,
+            "sim lost (QoS events)": dirty.get("sim_lost"),
+            "accounted": rejected + (dirty.get("sim_lost") or 0),
+            "reached the plant": dirty["sim_controls"].get("accepted", -1)
+            - clean["sim_controls"].get("accepted", 0),
+            "states bit-identical": sorted(a) == sorted(b) and all(
+                np.array_equal(a[t], b[t]) for t in a),
+            "sim exit codes": (clean["sim_exit"], dirty["sim_exit"])}
 
 
 def flood_campaign(n: int = 5000) -> dict:
