@@ -60,10 +60,12 @@ class QuadNode(Node):
         ``on_lost`` runs when the last publisher goes away (its node stopped, or its process
         died and the DDS participant lease ran out); this needs no QoS agreement with the
         publisher, unlike liveliness. ``on_deadline`` runs on every requested-deadline miss
-        (only with a subscription QoS that requests a deadline). Samples the middleware lost
-        on the way (a full queue, a reliable writer that dropped unacknowledged samples: the
-        DDS SAMPLE_LOST status, rclpy's ``message_lost`` event) are counted in ``lost`` and
-        logged (throttled). rclpy's default incompatible-QoS warning stays on.
+        (only with a subscription QoS that requests a deadline). Samples the middleware
+        reports lost (rclpy's ``message_lost`` event, the DDS SAMPLE_LOST status: with Fast DDS,
+        a reliable writer that dropped samples before they were acknowledged) are counted in
+        ``lost`` and logged (throttled). A full keep-last reader queue drops the oldest samples
+        without any event: consumers that know their stamp grid count those from the stamps.
+        rclpy's default incompatible-QoS warning stays on.
         """
         def count(event: str) -> None:
             key = f"{topic} {event}"
