@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 2275821131
+    nanoseconds: 1751505849
   starting_time:
-    nanoseconds_since_epoch: 1797370942745579755
-  message_count: 6722
+    nanoseconds_since_epoch: 1797374430017637690
+  message_count: 6723
   topics_with_message_count:
   - topic_metadata:
       name: /quad/reference
@@ -181,7 +181,7 @@ rosbag2_bagfile_information:
           sec: 9223372036
           nsec: 854775807
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_acaea64b7f947de25ebff9e2abbe9caa2e145c45a6d5a2b1b43f7164e53542e6
+      type_description_hash: RIHS01_5abc4a212e24ef3e0c669b7c741929604bb5ab7f4bb16761e49b032e5fe77438
     message_count: 80
   - topic_metadata:
       name: /quad/mpc/predicted_path
@@ -226,7 +226,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-    message_count: 396
+    message_count: 397
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -234,10 +234,10 @@ rosbag2_bagfile_information:
   files:
   - path: sample_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797370942745579755
+      nanoseconds_since_epoch: 1797374430017637690
     duration:
-      nanoseconds: 2275821131
-    message_count: 6722
+      nanoseconds: 1751505849
+    message_count: 6723
   custom_data:
     mcap_chunk_compression: zstd
   ros_distro: jazzy
