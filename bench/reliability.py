@@ -6,7 +6,7 @@ Campaigns (NAME): ``properties`` (hypothesis over the core, test/core/test_prope
 ``malformed`` (malformed /quad/measurement and /quad/reference to a running lockstep mpc_node),
 ``dropouts`` (measurement and reference dropouts against a realtime mpc_node), ``recording``
 (clean SIGINT stops and recorder SIGKILLs of sim_node + mpc_node + recorder_node),
-``sigint`` (SIGINT to an mpc_node busy answering measurements) and ``corrupt`` (corrupted
+``sigint`` (SIGINT to an mpc_node busy answering measurements), ``corrupt`` (corrupted
 copies of bags/sample through the analyze CLI) and ``stamps`` (wrong stamps injected into a
 lockstep sim_node + mpc_node run; a measurement flood). The campaigns are the package
 bench/faults/ (one module each); test/multiprocess/test_faults.py runs their CI share and asserts
