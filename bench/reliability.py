@@ -8,16 +8,18 @@ Campaigns (NAME): ``properties`` (hypothesis over the core, test/core/test_prope
 (clean SIGINT stops and recorder SIGKILLs of sim_node + mpc_node + recorder_node),
 ``sigint`` (SIGINT to an mpc_node busy answering measurements), ``corrupt`` (corrupted
 copies of bags/sample through the analyze CLI), ``kills`` (recorder SIGKILLs at random moments
-beside two CPU hogs: loss, time to disk, readability by rosbags and python mcap after reindex)
-and ``interrupts`` (Ctrl-C / SIGTERM to ``reproduce`` at random moments: orphans, unclosed
-bags, exit codes, stop time). The campaigns are the package
+beside two CPU hogs: loss, time to disk, readability by rosbags and python mcap after reindex),
+``interrupts`` (Ctrl-C / SIGTERM to ``reproduce`` at random moments: orphans, unclosed
+bags, exit codes, stop time) and ``stamps`` (wrong stamps injected into a lockstep sim_node +
+mpc_node run; a measurement flood). The campaigns are the package
 bench/faults/ (one module each); test/multiprocess/test_faults.py runs their CI share and asserts
 the contract, this script runs the full counts with ``--full`` (default: the CI share, a quick look).
 
 Full counts: 10,000 hypothesis examples; 1,000 malformed messages per topic; 100 measurement
 dropouts and 100 reference dropouts; 100 clean stops (half orchestrated, half simultaneous)
 and 20 SIGKILLs; 50 SIGINTs to a busy mpc_node; 1,000 corrupted bags; 100 recorder SIGKILLs
-under load; 50 signals to reproduce (every 5th a SIGTERM). About 60 min on 2 cores.
+under load; 50 signals to reproduce (every 5th a SIGTERM); 10,000 wrong stamps and a
+5,000-measurement flood. About 60 min on 2 cores.
 """
 
 from __future__ import annotations
@@ -38,10 +40,10 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 CAMPAIGNS = ("properties", "malformed", "dropouts", "recording", "sigint", "corrupt", "kills",
-             "interrupts")
+             "interrupts", "stamps")
 FULL = {"properties": 10_000, "malformed": 1000, "dropouts": 100, "clean_stops": 100,
         "kills": 20, "sigint": 50, "corrupt_bags": 1000, "loaded_kills": 100,
-        "interrupts": 50}
+        "interrupts": 50, "stamps": 10_000, "flood": 5000}
 #: CPU-bound processes beside the ``kills`` campaign (the machine has 2 cores).
 HOGS = 2
 
@@ -256,6 +258,34 @@ def interrupts(n: int) -> dict:
     return fig
 
 
+def stamps(n: int, n_flood: int) -> dict:
+    from bench.faults.stamps import control_flood_campaign, flood_campaign, injection_campaign
+
+    started = time.monotonic()
+    fig = injection_campaign(n, duration=max(2.0, n / 2500))
+    fig.pop("log_tail")
+    print(f"\nwrong stamps: {fig['injected']} injected ({fig['sent']}; kinds {fig['kinds']}) "
+          f"into a {fig['steps']}-step lockstep run: {fig['reached the estimator']} reached the "
+          f"estimator, {fig['reached the plant']} the plant; states bit-identical to the clean "
+          f"run: {fig['states bit-identical']}; mpc_node counted (stop summary) measurements "
+          f"{fig['mpc measurement rejections']}, references {fig['mpc reference rejections']}"
+          f" (last MpcStatus {fig['mpc status']}); sim_node counted {fig['sim rejections']}, "
+          f"{fig['sim lost (QoS events)']} lost ({time.monotonic() - started:.0f} s)")
+    flood = flood_campaign(n_flood)
+    flood.pop("log_tail")
+    print(f"measurement flood: {flood['sent']} sent in {flood['publish seconds']:.2f} s, "
+          f"{flood['answered']} answered, {flood['lost (MpcStatus)']} counted lost "
+          f"(MpcStatus.messages_lost_total), node alive: {flood['alive']}")
+    controls = control_flood_campaign(n_flood)
+    print(f"control flood into a lockstep run: {controls['sent']} sent in "
+          f"{controls['publish seconds']:.2f} s, {controls['sim rejected']} rejected, "
+          f"{controls['sim lost (QoS events)']} reported lost (QoS events), "
+          f"{controls['sent'] - controls['accounted']} not accounted; run bit-identical: "
+          f"{controls['states bit-identical']}, sim exit codes (clean, flooded) "
+          f"{controls['sim exit codes']}")
+    return {"injection": fig, "flood": flood, "control flood": controls}
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -297,6 +327,8 @@ def main() -> int:
         figures["kills"] = kills(counts["loaded_kills"])
     if "interrupts" in wanted:
         figures["interrupts"] = interrupts(counts["interrupts"])
+    if "stamps" in wanted:
+        figures["stamps"] = stamps(counts["stamps"], counts["flood"])
     if args.json:
         Path(args.json).write_text(json.dumps(figures, indent=1, default=str) + "\n")
     return 0

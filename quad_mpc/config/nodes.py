@@ -52,6 +52,9 @@ class SimNodeParams(Schema):
     measurement_deadline: Real = quantity(
         0.0, "QoS deadline offered on /quad/measurement (0 = none); must be at most the "
         "controller's measurement_deadline", "s", ge=0.0, le=60.0)
+    stamp_tolerance: Real = quantity(1.0, "how far a control's stamp may lie past the simulated "
+                                     "time (further: refused as from the future)", "s",
+                                     ge=1e-3, le=3600.0)
     publish_odom: Flag = quantity(True, "mirror the state as ENU nav_msgs/Odometry")
     seed: Integer = quantity(0, "seed of every random disturbance and of the sensor noise",
                              "1", ge=0, le=2 ** 31 - 1)
@@ -94,6 +97,9 @@ class MpcNodeParams(Schema):
     measurement_deadline: Real = quantity(
         0.0, "realtime: QoS deadline requested on the measurement (0 = none); a miss means "
         "stale state at once. Publishers must offer <= this", "s", ge=0.0, le=60.0)
+    stamp_tolerance: Real = quantity(1.0, "how far a stamp may lie past the last accepted one "
+                                     "(lockstep) or the node clock (realtime)", "s", ge=1e-3,
+                                     le=3600.0)
     publish_predicted_path: Flag = quantity(True, "publish the predicted path")
     predicted_path_period: Real = quantity(0.1, "least simulated time between predicted "
                                            "paths (viewers need ~10 Hz)", "s", ge=0.0,

@@ -24,6 +24,20 @@ realtime
     once, without waiting for ``state_timeout``; the publisher must offer a deadline at most
     as long (sim_node ``measurement_deadline``), or DDS does not match them.
 
+Time integrity (:mod:`quad_mpc.stamps`): every well-formed measurement (or state) is checked
+before it reaches the estimator. Rejected, counted per cause in ``MpcStatus`` and the stop
+summary, logged (throttled, <= 1 KB) and not answered: a stamp that is negative or so large that
+the answer's stamps (up to stamp + (N + 1) Ts) overflow int32 seconds; a duplicate of, or older
+than, the last accepted stamp; more than ``stamp_tolerance`` past the previous accepted stamp
+(lockstep) or past the node clock (realtime, or with ``use_sim_time``); realtime: older than the
+node clock minus ``state_timeout``. References are ordered by (``header.stamp``, ``revision``):
+one that is not later than the last accepted is a duplicate or out of order; their stamps must be
+representable and, where the node clock relates to them, not in the future.
+Samples the middleware reports lost (QoS message-lost events), in lockstep the measurements
+missing from the Ts grid of accepted stamps (a full queue drops them without an event), and
+skipped reference revisions (superseded in the depth-1 latched queue) are counted in
+``messages_lost_total`` and logged.
+
 Safety in both modes: a malformed or non-finite measurement is rejected with a logged reason
 and answered with the safe command (MODE_INVALID_INPUT); a bad reference is rejected and the
 previous one kept; every published command is finite and inside the input bounds; on
@@ -56,6 +70,8 @@ from quad_mpc.mpc import MpcStatus as CoreStatus
 from quad_mpc.ros.node import QuadNode, main_for
 from quad_mpc.pipeline import ControlPipeline
 from quad_mpc.ros.qos import DATA, LATCHED, with_deadline
+from quad_mpc.stamps import (MAX_REVISION_KEY, Cause, StampGuard, clip, representable,
+                             revision_key)
 from quad_mpc.topics import TOPICS
 from quad_sim.errors import QuadError
 from quad_sim.params import VehicleParams
@@ -92,6 +108,7 @@ class MpcNode(QuadNode):
         self.lower, self.upper = self.vehicle.input_bounds()
         self.safe_u = np.array([self.vehicle.hover_thrust, 0.0, 0.0, 0.0])
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        tolerance = cv.seconds_to_ns(cfg.stamp_tolerance)
 
         self.reference = None
         self.reference_end = math.inf      # ROS time [s] of the reference's last sample
@@ -100,6 +117,16 @@ class MpcNode(QuadNode):
         self.last_stamp = None
         self.stale_since = -math.inf       # realtime: deadline miss / source lost (monotonic)
         self.counters = {"solver_failures": 0, "fallbacks": 0, "rejected": 0}
+        horizon_ns = (self.pipeline.mpc_config.N + 1) * self.ts_ns
+        realtime = self.mode == "realtime"
+        self.meas_guard = StampGuard(
+            tolerance, max_age_ns=cv.seconds_to_ns(self.state_timeout) if realtime else None,
+            step_limit_ns=None if realtime else tolerance, margin_ns=horizon_ns,
+            grid_ns=None if realtime else self.ts_ns)
+        # ordered by (stamp, revision); the range and clock rules apply to the stamps
+        self.ref_guard = StampGuard(tolerance, max_ns=MAX_REVISION_KEY)
+        self.revisions_skipped = 0   # superseded in the depth-1 latched queue before arrival
+        self.clock_relates = realtime or bool(self.get_parameter("use_sim_time").value)
 
         self.run_config = None
         self.confirmed = False
@@ -109,6 +136,7 @@ class MpcNode(QuadNode):
         self.pub_path = self.create_publisher(Path, TOPICS["predicted_path"], DATA)
         sensor_qos = with_deadline(DATA, deadline if self.mode == "realtime" else 0.0)
         topic = TOPICS["state" if self.est_mode == "passthrough" else "measurement"]
+        self.meas_topic = topic
         events = self.watch(topic, self._on_measurement_source_lost, self._on_deadline_missed)
         if self.est_mode == "passthrough":
             self.create_subscription(QuadState, topic, self._on_state, sensor_qos,
@@ -205,14 +233,40 @@ class MpcNode(QuadNode):
     # ------------------------------------------------------------------ inputs
     def _reject(self, what: str, exc: Exception) -> None:
         self.counters["rejected"] += 1
-        self.get_logger().warning(f"{what} rejected ({self.counters['rejected']} so far): {exc}",
-                                  throttle_duration_sec=1.0)
+        self.get_logger().warning(clip(f"{what} rejected ({self.counters['rejected']} so far): "
+                                       f"{exc}"), throttle_duration_sec=1.0)
+
+    def _now(self) -> int | None:
+        """The node clock [ns] if it relates to the stamps (realtime, use_sim_time), else None."""
+        return self.get_clock().now().nanoseconds if self.clock_relates else None
+
+    def _reference_stamp_ok(self, msg: ReferenceTrajectory) -> bool:
+        stamp, start = cv.time_to_ns(msg.header.stamp), cv.time_to_ns(msg.start_time)
+        now = self._now()
+        if not (representable(stamp) and representable(start)):
+            cause = self.ref_guard.reject(Cause.OUT_OF_RANGE)
+        elif now is not None and stamp > now + self.ref_guard.tolerance_ns:
+            cause = self.ref_guard.reject(Cause.FUTURE)
+        else:
+            last = self.ref_guard.last_ns
+            key = revision_key(stamp, msg.revision)
+            if not self.stamp_ok(self.ref_guard, f"reference (stamp, revision) "
+                                 f"({stamp} ns, {msg.revision}) as key", key):
+                return False
+            if last is not None and last >> 32 == stamp and key - last > 1:
+                self.revisions_skipped += key - last - 1
+            return True
+        self.get_logger().warning(f"reference stamped {stamp} ns (start {start} ns) rejected: "
+                                  f"{cause.value}", throttle_duration_sec=1.0)
+        return False
 
     def _on_reference(self, msg: ReferenceTrajectory) -> None:
         try:
             traj, start_ns = cv.msg_to_reference(msg)
         except (QuadError, ValueError) as exc:
             self._reject("reference", exc)
+            return
+        if not self._reference_stamp_ok(msg):
             return
         offset = start_ns * 1e-9
         self.reference = traj if start_ns == 0 else ShiftedReference(traj, offset)
@@ -228,10 +282,17 @@ class MpcNode(QuadNode):
             _, y = cv.msg_to_measurement(msg, expected=self.measured)
         except (QuadError, ValueError) as exc:
             self._reject("measurement", exc)
-            if self.mode == "lockstep":
+            if self.mode == "lockstep" and representable(stamp + self.meas_guard.margin_ns):
                 self._publish_safe(stamp, ControlMode.INVALID_INPUT)
             return
-        self._accept(stamp, y)
+        missing = self.meas_guard.missing
+        if self.stamp_ok(self.meas_guard, "measurement", stamp, self._now()):
+            if self.meas_guard.missing > missing:
+                self.get_logger().warning(
+                    f"{self.meas_guard.missing - missing} measurement(s) before t="
+                    f"{stamp * 1e-9:.3f} s never arrived ({self.meas_guard.missing} so far)",
+                    throttle_duration_sec=1.0)
+            self._accept(stamp, y)
 
     def _on_state(self, msg: QuadState) -> None:
         stamp = cv.time_to_ns(msg.header.stamp)
@@ -241,10 +302,11 @@ class MpcNode(QuadNode):
             y = cv.msg_to_state(msg)
         except (QuadError, ValueError) as exc:
             self._reject("state", exc)
-            if self.mode == "lockstep":
+            if self.mode == "lockstep" and representable(stamp + self.meas_guard.margin_ns):
                 self._publish_safe(stamp, ControlMode.INVALID_INPUT)
             return
-        self._accept(stamp, y)
+        if self.stamp_ok(self.meas_guard, "state", stamp, self._now()):
+            self._accept(stamp, y)
 
     def _accept(self, stamp: int, y: np.ndarray) -> None:
         if self.mode == "realtime":
@@ -349,9 +411,23 @@ class MpcNode(QuadNode):
             predicted_length=len(res.predicted_states), **self._totals()))
 
     def _totals(self) -> dict:
+        by_cause = {c.value: self.meas_guard.counts[c.value] + self.ref_guard.counts[c.value]
+                    for c in Cause if c is not Cause.NOT_AWAITED}
         return {"solver_failures_total": self.counters["solver_failures"],
                 "fallbacks_total": self.counters["fallbacks"],
-                "rejected_inputs_total": self.counters["rejected"]}
+                "rejected_inputs_total": self.counters["rejected"],
+                "stamp_rejections_total": sum(by_cause.values()),
+                **{f"rejected_{k}": v for k, v in by_cause.items()},
+                "messages_lost_total": self._lost()}
+
+    def _lost(self) -> int:
+        """Samples lost on the way: lockstep measurements by the stamp gaps (which include
+        those the middleware reported: not counted twice), the rest by QoS events."""
+        skipped = self.revisions_skipped
+        if self.meas_guard.grid_ns is None:
+            return sum(self.lost.values()) + skipped
+        return self.meas_guard.missing + skipped + sum(
+            n for topic, n in self.lost.items() if topic != self.meas_topic)
 
     def _publish_safe(self, stamp: int, mode: int, frame_id: str = "base_frd") -> None:
         """Level attitude, hover thrust: the documented safe command (and its status)."""
@@ -371,7 +447,10 @@ class MpcNode(QuadNode):
         self._publish_safe(stamp, ControlMode.STALE_STATE, frame_id=SAFE_STOP_FRAME)
         self.pub_u.wait_for_all_acked(Duration(seconds=1.0))
         self.get_logger().info(f"stopped after publishing a final safe command; "
-                               f"totals: {self.counters}")
+                               f"totals: {self.counters}; measurement stamps: "
+                               f"{self.meas_guard.summary()}; reference revisions: "
+                               f"{self.ref_guard.summary()}; messages lost: "
+                               f"{self._lost()}")
 
 
 def main(args=None) -> int:
