@@ -169,6 +169,27 @@ class RecorderNodeParams(Schema):
                                    "s", ge=0.0, le=10.0)
 
 
+class ViewerNodeParams(Schema):
+    """viewer_node: the live view over the Foxglove WebSocket protocol."""
+
+    host: str = quantity("127.0.0.1", "address the WebSocket server binds to; any other than "
+                         "127.0.0.1 exposes the run to that network")
+    port: Integer = quantity(8765, "TCP port of the WebSocket server; 0 = a free port (logged)",
+                             ge=0, le=65535)
+    vehicle: VehicleSchema = quantity(VehicleSchema(), "the vehicle drawn (arm length)")
+    pose_period: Real = quantity(0.02, "simulated time between forwarded poses; 0 = every "
+                                 "state", "s", ge=0.0, le=10.0)
+    trail_spacing: Real = quantity(0.05, "minimum distance between flown-path points", "m",
+                                   ge=0.0, le=100.0)
+    trail_max_points: Integer = quantity(4000, "bound on the flown path's points (halved when "
+                                         "reached)", ge=4, le=1_000_000)
+    path_max_points: Integer = quantity(2000, "bound on the reference path's points "
+                                        "(decimated evenly)", ge=2, le=1_000_000)
+    refresh_period: Real = quantity(0.5, "wall time between re-sends of the body drawing, "
+                                    "flown path and reference path (for clients that join "
+                                    "late)", "s", ge=0.05, le=60.0)
+
+
 @dataclass(frozen=True)
 class NodeSpec:
     """A node's parameter schema, what may change at run time, and its topics."""
@@ -198,8 +219,11 @@ NODES: dict[str, NodeSpec] = {
     "recorder_node": NodeSpec(
         RecorderNodeParams, "records the graph into a rosbag2-compatible MCAP bag", (),
         (), ("every topic of the topics parameter",)),
+    "viewer_node": NodeSpec(
+        ViewerNodeParams, "serves the run live over the Foxglove WebSocket protocol", (),
+        (), ("state", "reference_path", "setpoint", "predicted_path", "control", "status")),
 }
 """Node name -> its parameters and topics (roles of quad_mpc.topics.TOPICS)."""
 
 __all__ = ["MpcNodeParams", "NODES", "NodeSpec", "RecorderNodeParams",
-           "ReferenceNodeParams", "SimNodeParams"]
+           "ReferenceNodeParams", "SimNodeParams", "ViewerNodeParams"]

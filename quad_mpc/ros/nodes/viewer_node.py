@@ -37,7 +37,6 @@ from quad_mpc.topics import TOPICS
 from quad_mpc.viewer import messages as fm
 from quad_mpc.viewer.scene import CHANNELS, Trail, body_geometry, decimate
 from quad_sim.errors import ConfigError
-from quad_sim.params import VEHICLE_DOCS, VehicleParams
 
 BODY_ENTITY = "body"
 
@@ -47,26 +46,11 @@ class ViewerNode(QuadNode):
 
     def __init__(self) -> None:
         super().__init__("viewer_node")
-        d = self.declare
-        host = d("host", "127.0.0.1", "address the WebSocket server binds to; any other than "
-                 "127.0.0.1 exposes the run to that network", read_only=True)
-        port = d("port", 8765, "TCP port of the WebSocket server; 0 = a free port (logged)",
-                 read_only=True, low=0, high=65535)
-        arm = d("vehicle.arm_length", VehicleParams().arm_length,
-                VEHICLE_DOCS["arm_length"] + " (drawing only)", read_only=True,
-                low=1e-3, high=100.0)
-        self.pose_period_ns = cv.seconds_to_ns(d(
-            "pose_period", 0.02, "simulated time between forwarded poses [s]; 0 = every state",
-            read_only=True, low=0.0, high=10.0))
-        spacing = d("trail_spacing", 0.05, "minimum distance between flown-path points [m]",
-                    read_only=True, low=0.0, high=100.0)
-        trail_points = d("trail_max_points", 4000, "bound on the flown path's points (halved "
-                         "when reached)", read_only=True, low=4, high=1_000_000)
-        self.path_points = d("path_max_points", 2000, "bound on the reference path's points "
-                             "(decimated evenly)", read_only=True, low=2, high=1_000_000)
-        refresh = d("refresh_period", 0.5, "wall time between re-sends of the body drawing, "
-                    "flown path and reference path (for clients that join late) [s]",
-                    read_only=True, low=0.05, high=60.0)
+        cfg = self.declare_schema()
+        host, port, arm = cfg.host, cfg.port, cfg.vehicle.arm_length
+        self.pose_period_ns = cv.seconds_to_ns(cfg.pose_period)
+        spacing, trail_points = cfg.trail_spacing, cfg.trail_max_points
+        self.path_points, refresh = cfg.path_max_points, cfg.refresh_period
 
         self.geometry = body_geometry(arm)
         self.trail = Trail(spacing, trail_points)
