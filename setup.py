@@ -14,6 +14,7 @@ EXECUTABLES = {
     "replay": "quad_mpc.ros.replay:main",
     "analyze": "quad_mpc.tools.analyze:main",
     "reproduce": "quad_mpc.tools.reproduce:main",
+    "campaign": "quad_mpc.tools.campaign:main",
 }
 
 setup(
@@ -26,6 +27,7 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
         (f"share/{PACKAGE}/config/scenarios", glob("config/scenarios/*.yaml")),
+        (f"share/{PACKAGE}/config/campaigns", glob("config/campaigns/*.yaml")),
     ],
     install_requires=["setuptools"],
     # colcon test picks its pytest step from the "test" extra (ament_python convention).

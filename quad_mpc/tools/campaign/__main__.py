@@ -1,0 +1,3 @@
+from quad_mpc.tools.campaign import main
+
+raise SystemExit(main())
