@@ -90,3 +90,41 @@ python3-lz4:
     pip:
       packages: [lz4]
   ubuntu: [python3-lz4]
+
+# Dask (campaign runs). rosdistro defines no key. distributed requires exactly its own dask
+# release (dask>=2026.11.0,<2026.11.1 for distributed 2026.11.0), so both come from PyPI.
+python3-dask-pip:
+  debian:
+    pip:
+      packages: [dask]
+  osx:
+    pip:
+      packages: [dask]
+  ubuntu:
+    pip:
+      packages: [dask]
+
+# Dask distributed (the campaign's local cluster and --scheduler). rosdistro defines no key;
+# from PyPI together with dask (see above).
+python3-distributed-pip:
+  debian:
+    pip:
+      packages: [distributed]
+  osx:
+    pip:
+      packages: [distributed]
+  ubuntu:
+    pip:
+      packages: [distributed]
+
+# Apache Arrow / Parquet (campaign results tables). rosdistro defines no key.
+python3-pyarrow-pip:
+  debian:
+    pip:
+      packages: [pyarrow]
+  osx:
+    pip:
+      packages: [pyarrow]
+  ubuntu:
+    pip:
+      packages: [pyarrow]

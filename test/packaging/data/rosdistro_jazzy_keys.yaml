@@ -94,9 +94,12 @@ ros_packages:
 undefined:
 - ament_python
 - python3-daqp-pip
+- python3-dask-pip
+- python3-distributed-pip
 - python3-lz4
 - python3-mcap-pip
 - python3-mcap-ros2-support-pip
 - python3-osqp-pip
+- python3-pyarrow-pip
 - python3-pydantic2-pip
 - python3-zstandard
