@@ -40,7 +40,8 @@ def _parser() -> argparse.ArgumentParser:
                      help="fly each run through the ROS graph (four node processes, lockstep; "
                           "one ROS_DOMAIN_ID per worker)")
     run.add_argument("--domain-base", type=int, default=None,
-                     help="ROS_DOMAIN_ID of worker 0 with --ros (worker i: base + i)")
+                     help="ROS_DOMAIN_ID of worker 0 with --ros (worker i: base + i; default: "
+                          "$ROS_DOMAIN_ID, else 40)")
     run.add_argument("--only", action="append", default=[], metavar="RUN_ID",
                      help="run only this run (repeatable); prints its result, no report")
     run.add_argument("--rerun", action="store_true",
@@ -133,7 +134,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _run(args: argparse.Namespace, campaign, runs) -> int:
-    from quad_mpc.tools.campaign.execute import DOMAIN_BASE, cluster, run_all
+    from quad_mpc.tools.campaign.execute import cluster, default_domain_base, run_all
     from quad_mpc.tools.campaign.results import Cache, build_table, write_table
 
     if args.table and Path(args.table).suffix not in (".parquet", ".csv"):
@@ -175,7 +176,7 @@ def _run(args: argparse.Namespace, campaign, runs) -> int:
             results[key] = result
             line.advance(result["verdict"] in failure)
 
-        domain = args.domain_base if args.domain_base is not None else DOMAIN_BASE
+        domain = args.domain_base if args.domain_base is not None else default_domain_base()
         try:
             with line.progress, cluster(args.scheduler, args.jobs, args.dashboard) as client:
                 run_all(client, [(k, mapping[k]) for k in todo], on_result, ros=args.ros,

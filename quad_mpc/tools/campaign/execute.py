@@ -18,12 +18,13 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator
 
-__all__ = ["DOMAIN_BASE", "cluster", "execute_one", "run_all", "summarize_record"]
+__all__ = ["DOMAIN_BASE", "cluster", "default_domain_base", "execute_one", "run_all", "summarize_record"]
 
-#: ROS_DOMAIN_ID of worker 0 in ``--ros`` mode; worker i uses DOMAIN_BASE + i.
+#: ROS_DOMAIN_ID of worker 0 in ``--ros`` mode when the caller's environment sets none;
+#: worker i uses (base + i) mod DOMAIN_COUNT.
 DOMAIN_BASE = 40
-#: Domains available from DOMAIN_BASE (Linux: ROS_DOMAIN_ID <= 101 keeps DDS ports valid).
-DOMAIN_COUNT = 60
+#: Valid domains on Linux are 0..101 (above, the DDS port numbers leave the ephemeral range).
+DOMAIN_COUNT = 102
 
 
 def _domain_id(base: int) -> int:
@@ -35,8 +36,8 @@ def _domain_id(base: int) -> int:
         name = str(get_worker().name)
     except (ImportError, ValueError):
         name = str(os.getpid())
-    index = int(name) if name.isdigit() else zlib.crc32(name.encode()) % DOMAIN_COUNT
-    return base + index % DOMAIN_COUNT
+    index = int(name) if name.isdigit() else zlib.crc32(name.encode())
+    return (base + index) % DOMAIN_COUNT
 
 
 def summarize_record(rec: dict[str, Any]) -> dict[str, Any]:
@@ -55,6 +56,13 @@ def summarize_record(rec: dict[str, Any]) -> dict[str, Any]:
                max_tilt_deg=v["max_tilt_deg"], max_error_m=v["max_error_m"],
                final_error_m=v["final_error_m"], saturation_fraction=v["saturation_fraction"])
     return out
+
+
+def default_domain_base() -> int:
+    """The caller's ROS_DOMAIN_ID (so parallel sessions that chose distinct domains stay
+    apart), else :data:`DOMAIN_BASE`."""
+    value = os.environ.get("ROS_DOMAIN_ID", "")
+    return int(value) if value.isdigit() else DOMAIN_BASE
 
 
 def execute_one(mapping: dict[str, Any], ros: bool = False, bag_root: str | None = None,
@@ -100,9 +108,13 @@ def cluster(scheduler: str | None = None, jobs: int | None = None,
         return
     if dashboard and not dashboard.split(":")[0] in ("127.0.0.1", "localhost"):
         dashboard = f"127.0.0.1:{dashboard.rsplit(':', 1)[-1]}"
+    # The scheduler always serves HTTP (health and metrics routes; the dashboard only when
+    # asked): on 127.0.0.1 and a free port, not the default 8787 another cluster may hold.
+    http = {"dashboard": dashboard is not None, "dashboard_address": dashboard or "127.0.0.1:0"}
     with LocalCluster(n_workers=max(1, jobs or os.cpu_count() or 1), threads_per_worker=1,
                       processes=True, host="127.0.0.1", dashboard_address=dashboard,
-                      silence_logs=logging.ERROR) as local, Client(local) as client:
+                      scheduler_kwargs=http, silence_logs=logging.ERROR) as local, \
+            Client(local) as client:
         yield client
 
 
