@@ -18,7 +18,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator
 
-__all__ = ["DOMAIN_BASE", "cluster", "default_domain_base", "execute_one", "run_all", "summarize_record"]
+__all__ = ["DOMAIN_BASE", "cluster", "default_domain_base", "execute_one", "run_all",
+           "summarize_record"]
 
 #: ROS_DOMAIN_ID of worker 0 in ``--ros`` mode when the caller's environment sets none;
 #: worker i uses (base + i) mod DOMAIN_COUNT.

@@ -189,6 +189,7 @@ def write_report(out: Path, table: pa.Table, campaign: Any, command: str,
         Runs in the campaign (the table may hold fewer after an interruption).
     """
     figs = out / "figures"
+    run_time = sum(v or 0.0 for v in table.column("wall_time").to_pylist())
     grid_paths = list(campaign.grid)
     labels = _grid_labels(table, grid_paths)
     lines = [f"# Campaign {campaign.name}", ""]
@@ -197,8 +198,8 @@ def write_report(out: Path, table: pa.Table, campaign: Any, command: str,
     lines += [f"Command: `{command}`", "",
               f"{table.num_rows} of {total} runs finished"
               + ("" if table.num_rows == total else " (the campaign was interrupted: rerun the "
-                 "command to finish it)") + f"; wall time of this invocation {wall_time:.1f} s (sum of the runs' wall "
-              f"times {sum(v or 0.0 for v in table.column('wall_time').to_pylist()):.1f} s). "
+                 "command to finish it)") + f"; wall time of this invocation {wall_time:.1f} s "
+              f"(sum of the runs' wall times {run_time:.1f} s). "
               f"Failure = verdict in {campaign.failure}. Git revision "
               f"{provenance.get('git_revision')} (dirty: {provenance.get('git_dirty')}).", ""]
     grid = np.array(table.column("grid_index").to_pylist())

@@ -83,11 +83,18 @@ def draw(dist: Distribution, rng: np.random.Generator) -> Any:
     return one()
 
 
+#: Modules of this package that never change a run's result (they read, plan or present).
+_PRESENTATION = {"__init__.py", "__main__.py", "cli.py", "report.py", "results.py", "sample.py",
+                 "spec.py"}
+
+
 def _source_files() -> list[Path]:
     root = Path(__file__).resolve().parents[3]
+    here = Path(__file__).resolve().parent
     files = []
     for pkg in ("quad_mpc", "quad_sim"):
-        files += sorted((root / pkg).rglob("*.py"))
+        files += sorted(f for f in (root / pkg).rglob("*.py")
+                        if not (f.parent == here and f.name in _PRESENTATION))
     return files
 
 
@@ -95,7 +102,8 @@ _CODE: list[str] = []
 
 
 def code_revision() -> str:
-    """Content hash of the code that computes a run (every .py of quad_mpc and quad_sim).
+    """Content hash of the code that computes a run (every .py of quad_mpc and quad_sim but
+    the campaign's own planning and reporting modules).
 
     The git revision alone would miss uncommitted edits and is unknown in an installed copy;
     the presets in config/ enter through the resolved scenario instead.
