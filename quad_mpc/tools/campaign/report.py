@@ -104,15 +104,15 @@ def _grid_labels(table: pa.Table, grid_paths: Sequence[str]) -> dict[int, str]:
     for row in rows:
         g = row["grid_index"]
         if g not in labels:
-            parts = [f"{p.rsplit('.', 1)[-1] if len(p) > 24 else p}={_short(row[f'param.{p}'])}"
-                     for p in grid_paths]
+            # The last path part names the axis well enough (the table has the full paths).
+            parts = [f"{p.rsplit('.', 1)[-1]}={_short(row[f'param.{p}'])}" for p in grid_paths]
             labels[g] = ", ".join(parts) or "all runs"
     return labels
 
 
 def _short(v: Any) -> str:
     s = v if isinstance(v, str) else json.dumps(v)
-    return s if len(s) <= 40 else s[:37] + "..."
+    return s if len(s) <= 48 else s[:45] + "..."
 
 
 def _fmt(v: Any, digits: int = 3) -> str:
@@ -140,12 +140,15 @@ def _cdf_figure(table: pa.Table, labels: dict[int, str], path: Path) -> None:
             if keep.size:
                 frac = np.arange(1, keep.size + 1) / max(sel.sum(), 1)
                 ax.step(keep, frac, where="post", label=label)
+        if np.all(vals[np.isfinite(vals)] > 0):
+            ax.set_xscale("log")  # configurations differ by factors, not by offsets
         ax.set_xlabel(f"nRMSE {a} [% of RMS(reference)]")
         ax.set_title(f"{a}")
         ax.grid(True, alpha=0.3)
-    axes[0].set_ylabel("fraction of runs (lost runs: the gap below 1)")
-    axes[0].legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
+    axes[0].set_ylabel("fraction of runs (lost: gap below 1)")
+    handles, names = axes[0].get_legend_handles_labels()
+    fig.legend(handles, names, fontsize=7, loc="lower center", ncol=2)
+    fig.tight_layout(rect=(0, 0.06 * ((len(names) + 1) // 2), 1, 1))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
