@@ -15,6 +15,7 @@ EXECUTABLES = {
     "replay": "quad_mpc.ros.replay:main",
     "analyze": "quad_mpc.tools.analyze:main",
     "reproduce": "quad_mpc.tools.entry:reproduce",
+    "campaign": "quad_mpc.tools.campaign:main",
 }
 
 setup(
@@ -29,6 +30,7 @@ setup(
         (f"share/{PACKAGE}/config/scenarios", glob("config/scenarios/*.yaml")),
         (f"share/{PACKAGE}/config/foxglove", glob("config/foxglove/*.json")),
         (f"share/{PACKAGE}/config/ros", glob("config/ros/*.yaml")),
+        (f"share/{PACKAGE}/config/campaigns", glob("config/campaigns/*.yaml")),
     ],
     install_requires=["setuptools"],
     # colcon test picks its pytest step from the "test" extra (ament_python convention).
