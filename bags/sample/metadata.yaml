@@ -5,8 +5,96 @@ rosbag2_bagfile_information:
     nanoseconds: 20000000000
   starting_time:
     nanoseconds_since_epoch: 0
-  message_count: 6726
+  message_count: 6719
   topics_with_message_count:
+  - topic_metadata:
+      name: /quad/run_config
+      type: std_msgs/msg/String
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: transient_local
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
+    message_count: 1
+  - topic_metadata:
+      name: /quad/reference
+      type: quad_msgs/msg/ReferenceTrajectory
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: transient_local
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_43c676bcb39a9c7b719af867fbfa769d4e2de0d736b4896e8a84357e8ec26c7e
+    message_count: 1
+  - topic_metadata:
+      name: /quad/reference_path
+      type: nav_msgs/msg/Path
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: transient_local
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_1957a5bb3cee5da65c4e52e52b65a93df227efce4c20f8458b36e73066ca334b
+    message_count: 1
+  - topic_metadata:
+      name: /quad/controller_ready
+      type: std_msgs/msg/String
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: transient_local
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
+    message_count: 1
   - topic_metadata:
       name: /quad/measurement
       type: quad_msgs/msg/Measurement
@@ -96,50 +184,6 @@ rosbag2_bagfile_information:
       type_description_hash: RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
     message_count: 2001
   - topic_metadata:
-      name: /quad/reference
-      type: quad_msgs/msg/ReferenceTrajectory
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 1
-        reliability: reliable
-        durability: transient_local
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_43c676bcb39a9c7b719af867fbfa769d4e2de0d736b4896e8a84357e8ec26c7e
-    message_count: 1
-  - topic_metadata:
-      name: /quad/reference_path
-      type: nav_msgs/msg/Path
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 1
-        reliability: reliable
-        durability: transient_local
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_1957a5bb3cee5da65c4e52e52b65a93df227efce4c20f8458b36e73066ca334b
-    message_count: 1
-  - topic_metadata:
       name: /quad/control
       type: quad_msgs/msg/ControlInput
       serialization_format: cdr
@@ -181,7 +225,7 @@ rosbag2_bagfile_information:
           sec: 9223372036
           nsec: 854775807
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_acaea64b7f947de25ebff9e2abbe9caa2e145c45a6d5a2b1b43f7164e53542e6
+      type_description_hash: RIHS01_5abc4a212e24ef3e0c669b7c741929604bb5ab7f4bb16761e49b032e5fe77438
     message_count: 80
   - topic_metadata:
       name: /quad/mpc/predicted_path
@@ -226,7 +270,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-    message_count: 400
+    message_count: 391
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -237,9 +281,9 @@ rosbag2_bagfile_information:
       nanoseconds_since_epoch: 0
     duration:
       nanoseconds: 20000000000
-    message_count: 6726
+    message_count: 6719
   custom_data:
     mcap_chunk_compression: zstd
-    publish_time_start_ns: '1797373475575708757'
-    publish_time_duration_ns: '4966277750'
+    publish_time_start_ns: '1797375009247881072'
+    publish_time_duration_ns: '2840081621'
   ros_distro: jazzy
