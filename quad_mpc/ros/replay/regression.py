@@ -132,7 +132,10 @@ def regression(reader, args: argparse.Namespace, runtime: Runtime) -> int:
     if not inputs:
         raise BadInput(f"no recorded {input_topic} message has a recorded answer")
 
-    controller = _FreshController(params)
+    # Nothing publishes /clock here: on sim time (the nodes' default) the fresh controller's
+    # clock would stay at 0 and it would refuse every measurement more than stamp_tolerance
+    # ahead of it as from the future. In lockstep its stamp checks need no clock.
+    controller = _FreshController({**params, "use_sim_time": False})
     node = Node("replay_regression")
     executor = SingleThreadedExecutor()
     executor.add_node(node)
