@@ -12,10 +12,10 @@ EXECUTABLES = {
     "reference_node": "quad_mpc.ros.entry:reference_node",
     "recorder_node": "quad_mpc.ros.entry:recorder_node",
     "viewer_node": "quad_mpc.ros.entry:viewer_node",
-    "replay": "quad_mpc.ros.replay:main",
-    "analyze": "quad_mpc.tools.analyze:main",
+    "replay": "quad_mpc.tools.entry:replay",
+    "analyze": "quad_mpc.tools.entry:analyze",
     "reproduce": "quad_mpc.tools.entry:reproduce",
-    "campaign": "quad_mpc.tools.campaign:main",
+    "campaign": "quad_mpc.tools.entry:campaign",
 }
 
 setup(

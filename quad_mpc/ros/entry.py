@@ -15,10 +15,11 @@ still importing stays pending and stops it as soon as it is up.
 
 from __future__ import annotations
 
-import importlib
 import signal
 import sys
 from typing import Sequence
+
+from quad_mpc.deps import load_main
 
 STOP_SIGNALS = frozenset({signal.SIGINT, signal.SIGTERM})
 
@@ -132,7 +133,8 @@ def _run(module: str) -> int:
     if code is not None:
         return code
     signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
-    return importlib.import_module(f"quad_mpc.ros.nodes.{module}").main()
+    main = load_main(module, f"quad_mpc.ros.nodes.{module}")
+    return main if isinstance(main, int) else main()
 
 
 def sim_node() -> int:

@@ -10,10 +10,11 @@ script's wrapper still imports ``importlib.metadata``, is Python's default: exit
 
 from __future__ import annotations
 
-import importlib
 import signal
 
-__all__ = ["reproduce"]
+from quad_mpc.deps import load_main
+
+__all__ = ["analyze", "campaign", "replay", "reproduce"]
 
 
 def _start(module: str) -> int:
@@ -21,12 +22,14 @@ def _start(module: str) -> int:
     previous = {sig: signal.signal(sig, lambda signum, frame: got.append(signum))
                 for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        main = importlib.import_module(module).main
+        main = load_main(module.split(".")[-2], module)
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     if got:
         return 128 + got[0]
+    if isinstance(main, int):        # a missing dependency, already said in one line
+        return main
     from quad_mpc.ros.process import signals_raising
 
     with signals_raising():      # from here on a signal is an exception the CLI handles
@@ -39,3 +42,23 @@ def _start(module: str) -> int:
 def reproduce() -> int:
     """``reproduce``: the paper's experiments (:mod:`quad_mpc.tools.reproduce`)."""
     return _start("quad_mpc.tools.reproduce.cli")
+
+
+def _guarded(prog: str, module: str) -> int:
+    main = load_main(prog, module)
+    return main if isinstance(main, int) else main()
+
+
+def analyze() -> int:
+    """``analyze``: offline analysis of a bag (:mod:`quad_mpc.tools.analyze`)."""
+    return _guarded("analyze", "quad_mpc.tools.analyze")
+
+
+def campaign() -> int:
+    """``campaign``: Monte Carlo and tuning campaigns (:mod:`quad_mpc.tools.campaign`)."""
+    return _guarded("campaign", "quad_mpc.tools.campaign")
+
+
+def replay() -> int:
+    """``replay``: bags back onto the topics, or regression (:mod:`quad_mpc.ros.replay`)."""
+    return _guarded("replay", "quad_mpc.ros.replay")

@@ -126,7 +126,8 @@ class MpcNode(QuadNode):
         # ordered by (stamp, revision); the range and clock rules apply to the stamps
         self.ref_guard = StampGuard(tolerance, max_ns=MAX_REVISION_KEY)
         self.revisions_skipped = 0   # superseded in the depth-1 latched queue before arrival
-        self.clock_relates = realtime or bool(self.get_parameter("use_sim_time").value)
+        self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
+        self.clock_relates = realtime or self.use_sim_time
 
         self.run_config = None
         self.confirmed = False
@@ -237,8 +238,15 @@ class MpcNode(QuadNode):
                                        f"{exc}"), throttle_duration_sec=1.0)
 
     def _now(self) -> int | None:
-        """The node clock [ns] if it relates to the stamps (realtime, use_sim_time), else None."""
-        return self.get_clock().now().nanoseconds if self.clock_relates else None
+        """The node clock [ns] if it relates to the stamps (realtime, use_sim_time), else None.
+
+        On sim time the clock reads 0 until the first /clock arrives; before that (or in a rig
+        that publishes none, e.g. ``replay --regression``) it says nothing about the stamps.
+        """
+        if not self.clock_relates:
+            return None
+        now = self.get_clock().now().nanoseconds
+        return None if now == 0 and self.use_sim_time else now
 
     def _reference_stamp_ok(self, msg: ReferenceTrajectory) -> bool:
         stamp, start = cv.time_to_ns(msg.header.stamp), cv.time_to_ns(msg.start_time)
