@@ -53,7 +53,7 @@ def test_a_bad_port_is_one_clear_error():
         with Proc("viewer_node", ["--ros-args", "-p", f"port:={port}"]) as second:
             code = second.wait(60)
             out, err = second.output()
-    assert code == 1
+    assert code == 2   # a port that cannot be served is a bad parameter value
     assert f"cannot serve the live view on 127.0.0.1:{port}" in err
     assert "Traceback" not in out + err
 

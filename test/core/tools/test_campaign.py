@@ -98,7 +98,7 @@ BAD = [
     ({"random": {"plant.mismatch.mass": {"uniform": [1.2, 0.8]}}}, "empty range [1.2, 0.8]"),
     ({"grid": {"controller.mpc.N": []}}, "empty list of values"),
     ({"random": {"plant.mismatch.mass": {"uniform": [-0.5, 0.5]}}},
-     "plant.mismatch.mass must be finite and > 0"),
+     "plant.mismatch.mass: must be greater than 0"),
     ({"random": {"plant.mismatch.mass": {"normal": [1, 0.1], "sise": 3}}}, "unknown key"),
     ({"grid": {"plant.initial_state.12": [0.0]}}, "index it with 0..11"),
 ]
@@ -128,7 +128,7 @@ def test_missing_file_and_unknown_run(tmp_path, capsys):
 def test_a_run_that_raises_is_a_recorded_failure():
     result = execute_one({"name": "x", "duration": -1.0})
     assert result["verdict"] == "lost"
-    assert "duration must be finite and > 0" in result["error"]
+    assert "duration: must be greater than 0" in result["error"]
     assert result["rmse_x"] is None
 
 
