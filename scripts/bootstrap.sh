@@ -41,7 +41,8 @@ export AMENT_PREFIX_PATH="$VENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
 export PATH="$VENV/bin:$PATH"
 build_inputs=(package.xml setup.py setup.cfg resource/quad_mpc quad_msgs/package.xml
               quad_msgs/CMakeLists.txt quad_msgs/cmake/*.cmake quad_msgs/msg/*.msg
-              config/*.yaml config/scenarios/*.yaml)
+              config/*.yaml config/scenarios/*.yaml config/campaigns/*.yaml config/ros/*.yaml
+              config/foxglove/*.json)
 build_hash="$( (echo "$req_hash"; ls -1 "${build_inputs[@]}" 2>/dev/null || true; hash_of "${build_inputs[@]}") | sha256sum | cut -d' ' -f1)"
 if [ -f install/setup.bash ] && [ "$(cat install/.quad_mpc_build 2>/dev/null)" = "$build_hash" ]; then
   log "build up to date (install/)"
