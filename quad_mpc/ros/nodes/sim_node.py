@@ -200,10 +200,14 @@ class SimNode(QuadNode):
             # (which it only does once it holds a reference), and its own measurement
             # subscription is matched. A recorder alone also subscribes to the measurement,
             # and starting without the controller would lose t = 0.
+            # The control topic must have as many readers as the measurement (this node in
+            # the controller's place, and the same recorders): a recorder whose control
+            # subscription is not yet discovered would miss the first commands.
             ready = (ready and self.controller_node is not None
                      and self._controller_subscribed()
                      and self.pub_meas.get_subscription_count() >= self.min_meas_subs
-                     and self.count_publishers(TOPICS["control"]) > 0)
+                     and self.count_publishers(TOPICS["control"]) > 0
+                     and self.count_subscribers(TOPICS["control"]) >= self.min_meas_subs)
         if not ready:
             self.ready_since = None
             return
