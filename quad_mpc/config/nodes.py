@@ -47,7 +47,8 @@ class SimNodeParams(Schema):
         "1", ge=0, le=100)
     min_measurement_subscribers: Integer = quantity(
         1, "lockstep: start only when /quad/measurement has this many subscribers (the "
-        "confirmed controller is one; 2 = controller and recorder)", "1", ge=1, le=100)
+        "confirmed controller is one; 2 = controller and recorder), and /quad/control as many "
+        "(this node and the same recorders)", "1", ge=1, le=100)
     start_delay: Real = quantity(0.0, "wall time to wait once ready", "s", ge=0.0, le=60.0)
     measurement_deadline: Real = quantity(
         0.0, "QoS deadline offered on /quad/measurement (0 = none); must be at most the "
