@@ -142,7 +142,7 @@ class Scenario:
             p = config_dir() / "scenarios" / f"{path_or_name}.yaml"
         data = load_yaml(p)
         if isinstance(data.get("trajectory"), Mapping):
-            data["trajectory"] = _resolve_files(data["trajectory"], p.resolve().parent)
+            data["trajectory"] = resolve_files(data["trajectory"], p.resolve().parent)
         return cls.from_mapping(data)
 
     def with_changes(self, **changes: Any) -> "Scenario":
@@ -250,30 +250,30 @@ class Scenario:
         }
 
     def to_yaml(self) -> str:
-        return yaml.safe_dump(_plain(self.to_mapping()), sort_keys=False)
+        return yaml.safe_dump(plain(self.to_mapping()), sort_keys=False)
 
 
-def _resolve_files(spec: Any, base: Path) -> Any:
+def resolve_files(spec: Any, base: Path) -> Any:
     """``spec`` with every relative ``file:`` (at any depth, e.g. in switching segments) made
     absolute against ``base``, the scenario file's folder, so that the scenario means the same
     from any working directory and on the wire to reference_node."""
     if isinstance(spec, Mapping):
-        out = {k: _resolve_files(v, base) for k, v in spec.items()}
+        out = {k: resolve_files(v, base) for k, v in spec.items()}
         f = out.get("file")
         if isinstance(f, str) and f and not Path(f).expanduser().is_absolute():
             out["file"] = str(base / f)
         return out
     if isinstance(spec, list):
-        return [_resolve_files(v, base) for v in spec]
+        return [resolve_files(v, base) for v in spec]
     return spec
 
 
-def _plain(obj: Any) -> Any:
+def plain(obj: Any) -> Any:
     """numpy scalars/arrays and tuples -> plain Python for YAML/JSON."""
     if isinstance(obj, Mapping):
-        return {str(k): _plain(v) for k, v in obj.items()}
+        return {str(k): plain(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_plain(v) for v in obj]
+        return [plain(v) for v in obj]
     if isinstance(obj, np.ndarray):
         return obj.tolist()
     if isinstance(obj, np.generic):

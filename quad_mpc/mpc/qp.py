@@ -146,7 +146,7 @@ class MpcQp:
     def _constraints(self, u_lb: np.ndarray, u_ub: np.ndarray
                      ) -> tuple[sp.csc_matrix, np.ndarray, np.ndarray, int, int]:
         """A, l, u, the number of motor rows and the number of soft-limit row blocks."""
-        n, m, N, M, ns = self._n, self._m, self._N, self._M, self.ns
+        n, N, M, ns = self._n, self._N, self._M, self.ns
         nxv, nuv, cfg, model = self._nxv, self._nuv, self.config, self.model
         ad, bd = model.Ad, model.Bd
         rows: list[sp.spmatrix] = []

@@ -20,7 +20,7 @@ from typing import Any, Callable
 
 from quad_mpc.ros.dds import configure_dds
 from quad_mpc.ros.process import Interrupted, NodeProcess, signals_deferred, signals_raising
-from quad_mpc.scenario import Scenario, _plain
+from quad_mpc.scenario import Scenario, plain
 from quad_sim.errors import QuadError
 
 NODES = ("reference_node", "recorder_node", "mpc_node", "sim_node")
@@ -77,14 +77,14 @@ def node_models(scenario: Scenario, bag_dir: Path) -> dict[str, Any]:
         seed=scenario.seed, vehicle=vehicle,
         plant={"mismatch": dict(scenario.mismatch), "dt_internal": scenario.dt_internal,
                "initial_state": scenario.initial_state,
-               "input_disturbances": _plain(list(scenario.input_disturbances)),
-               "external": _plain(list(scenario.external))},
+               "input_disturbances": plain(list(scenario.input_disturbances)),
+               "external": plain(list(scenario.external))},
         sensor={"indices": scenario.sensor_indices, "noise_std": scenario.sensor_noise_std})
     mpc = MpcNodeParams(mode="lockstep", measured_indices=scenario.sensor_indices,
                         wait_for_reference=True, vehicle=vehicle, mpc=cfg.to_dict(),
                         estimator=scenario.estimator_config().to_dict())
     ref = ReferenceNodeParams(
-        trajectory=_plain(dict(scenario.trajectory)), sample_dt=scenario.reference_dt,
+        trajectory=plain(dict(scenario.trajectory)), sample_dt=scenario.reference_dt,
         duration=reference_duration(scenario.duration, cfg.N, cfg.Ts), start_time=0.0)
     return {"sim_node": sim, "mpc_node": mpc, "reference_node": ref,
             "recorder_node": RecorderNodeParams(output_dir=str(bag_dir), compression="zstd")}
@@ -99,7 +99,7 @@ def node_parameters(scenario: Scenario, bag_dir: Path) -> dict[str, dict]:
                                                                       bag_dir).items()}
     rec = {"output_dir": str(bag_dir), "compression": "zstd"}
     lower, upper = scenario.vehicle.input_bounds()
-    rec["run_config"] = json.dumps(_plain({
+    rec["run_config"] = json.dumps(plain({
         "scenario": scenario.to_mapping(), "seed": scenario.seed,
         "vehicle": scenario.vehicle.to_dict(), "control_period": float(scenario.control_period),
         "input_bounds_lower": lower.tolist(), "input_bounds_upper": upper.tolist(),

@@ -83,7 +83,7 @@ def _worst(table, n: int, command: str, out: Path, runs_by_id: dict) -> list[dic
 
     import yaml
 
-    from quad_mpc.scenario import _plain
+    from quad_mpc.scenario import plain
 
     rows = table.to_pylist()
 
@@ -97,7 +97,7 @@ def _worst(table, n: int, command: str, out: Path, runs_by_id: dict) -> list[dic
     for w in worst:
         folder.mkdir(parents=True, exist_ok=True)
         path = folder / f"{w['run_id']}.yaml"
-        path.write_text(yaml.safe_dump(_plain(runs_by_id[w["run_id"]].mapping),
+        path.write_text(yaml.safe_dump(plain(runs_by_id[w["run_id"]].mapping),
                                        sort_keys=False))
         w["commands"] = [f"{command} --only {w['run_id']} --rerun",
                          f"reproduce --scenario {shlex.quote(str(path))}"

@@ -42,7 +42,7 @@ from typing import Any, Iterable
 
 import pyarrow as pa
 
-from quad_mpc.scenario import _plain
+from quad_mpc.scenario import plain
 from quad_mpc.tools.campaign.sample import Run
 
 __all__ = ["Cache", "METRICS", "build_table", "read_table", "write_table"]
@@ -81,7 +81,7 @@ class Cache:
         self.folder.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=self.folder, prefix=f".{key}.", suffix=".tmp")
         with os.fdopen(fd, "w") as f:
-            json.dump(_plain(result), f, sort_keys=True)
+            json.dump(plain(result), f, sort_keys=True)
         os.replace(tmp, self.path(key))
 
     def keys(self) -> set[str]:
@@ -98,7 +98,7 @@ def _param_type(values: list[Any]) -> tuple[pa.DataType, list[Any]]:
         return pa.float64(), [float(v) for v in values]
     if all(isinstance(v, str) for v in values):
         return pa.string(), values
-    return pa.string(), [json.dumps(_plain(v), sort_keys=True) for v in values]
+    return pa.string(), [json.dumps(plain(v), sort_keys=True) for v in values]
 
 
 def _float(v: Any) -> float | None:

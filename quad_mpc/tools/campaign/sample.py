@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from quad_mpc.scenario import Scenario, _plain
+from quad_mpc.scenario import Scenario, plain
 from quad_mpc.tools.campaign.spec import (CampaignFile, Distribution, check_path,
                                           resolve_base, resolved_mapping, set_path)
 from quad_sim.errors import ConfigError, QuadError
@@ -123,7 +123,7 @@ def run_key(resolved: dict[str, Any], ros: bool, code: str) -> str:
     """Cache key of a run: SHA-256 of its resolved scenario (without name and description,
     which do not change a number), the execution path and the code revision."""
     body = {k: v for k, v in resolved.items() if k not in ("name", "description")}
-    text = json.dumps({"scenario": _plain(body), "path": "ros" if ros else "in-process",
+    text = json.dumps({"scenario": plain(body), "path": "ros" if ros else "in-process",
                        "code": code}, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:24]
 
@@ -175,7 +175,7 @@ def expand(campaign: CampaignFile, path: Path, ros: bool = False) -> list[Run]:
             try:
                 resolved = Scenario.from_mapping(m).to_mapping()
             except QuadError as exc:
-                raise ConfigError(f"run {run_id} {_plain(params)}: {exc}") from None
+                raise ConfigError(f"run {run_id} {plain(params)}: {exc}") from None
             runs.append(Run(run_id, g, j, int(m["seed"]), params, m,
                             run_key(resolved, ros, code)))
     return runs

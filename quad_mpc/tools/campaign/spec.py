@@ -44,7 +44,7 @@ from typing import Any, Literal, Mapping
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, \
     model_validator
 
-from quad_mpc.scenario import Scenario, _resolve_files, config_dir, load_yaml
+from quad_mpc.scenario import Scenario, resolve_files, config_dir, load_yaml
 from quad_sim.errors import ConfigError, QuadError
 
 __all__ = ["CampaignFile", "Distribution", "Linspace", "load_campaign", "resolve_base",
@@ -210,7 +210,7 @@ def resolve_base(campaign: CampaignFile, campaign_path: Path) -> dict[str, Any]:
             p = campaign_path.parent / p
         raw, folder = load_yaml(p), p.resolve().parent
     if isinstance(raw.get("trajectory"), Mapping):
-        raw["trajectory"] = _resolve_files(raw["trajectory"], folder)
+        raw["trajectory"] = resolve_files(raw["trajectory"], folder)
     raw.setdefault("name", campaign.name)
     return raw
 
