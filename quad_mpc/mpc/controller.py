@@ -75,7 +75,11 @@ class MpcController:
         self._fallback = FallbackLadder(model, config.N, config.fallback_steps, gain,
                                         self._u_lb, self._u_ub)
         self._qp = MpcQp(model, config, params, weights, terminal)
-        self._solver = (DaqpSolver if config.solver == "daqp" else QpSolver)(self._qp, config)
+        # DAQP solves a step from the controller's data (DaqpSolver.solve_step); OSQP from
+        # the QP vectors set_step writes.
+        self._direct = config.solver == "daqp"
+        self._solver = (DaqpSolver(self._qp, config, self._targets) if self._direct
+                        else QpSolver(self._qp, config))
         self._forget_input_and_frame()
 
     def reset(self) -> None:
@@ -151,10 +155,21 @@ class MpcController:
         # stay small wherever the vehicle is, and so do OSQP's relative tolerances.
         origin = np.array(self.model.x_op)
         origin[0:3] = x_hat[0:3]
-        r_dev, vel, acc = self._targets.preview(t, x_hat, reference, origin, frame)
+        direct = self._direct
+        r_dev, vel, acc = self._targets.preview(t, x_hat, reference, origin, frame,
+                                                self._solver.r_out if direct else None)
         dx0 = x_hat - origin
         dx0[PSI] = wrap(dx0[PSI])
         du_prev = self._u_prev - self.model.u_op
+        if direct:
+            solution = self._solver.solve_step(dx0, w, du_prev, r_dev, vel, acc, origin)
+            if solution is not None and solution.z is not None:
+                return self._apply_plan(x_world, dx0, origin, solution, 0.0, reference is None)
+            r_dev = r_dev.copy()          # (the solver's buffer)
+            if solution is not None:
+                return self._fall_back(x_world, dx0, du_prev,
+                                       self._targets.steady(r_dev, vel, acc, w), w, origin,
+                                       solution)
         targets = self._targets.steady(r_dev, vel, acc, w)
 
         const = self._qp.set_step(r_dev, vel, targets, dx0, du_prev, w, origin)

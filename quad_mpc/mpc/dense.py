@@ -24,6 +24,17 @@ next constrained step is then the empty one, which was this step's.
 
 Same interface as :class:`~quad_mpc.mpc.solver.QpSolver`, so the controller, its fallback
 ladder and its status reporting are the same for both backends.
+
+The step from the controller's own data (:meth:`DaqpSolver.solve_step`): the QP vectors, the
+steady-state targets and the condensed cost are all linear in the step's data
+``theta = [dx_0, w, du_prev, r_dev, vel_ref, acc_ref]`` (328 numbers for N = M = 30), so the
+maps from theta to the unconstrained moves and the constrained rows, to DAQP's f and to the
+cost's constant are built once, by applying :meth:`MpcQp.set_step` and
+:meth:`~quad_mpc.mpc.targets.Targets.steady` to the unit vectors of theta (exact: both are
+linear). A step is then one matrix-vector product for the moves and every constrained value,
+one for the states and one for the cost, instead of building q, l and u (measured in
+docs/controller.md section 6). Data that might be beyond OSQP's range takes the step above
+(q, l, u built and checked exactly), so both backends still fail on the same steps.
 """
 
 from __future__ import annotations
@@ -40,7 +51,9 @@ from quad_mpc.mpc.config import MpcConfig
 from quad_mpc.mpc.errors import SolverError
 from quad_mpc.mpc.qp import MpcQp
 from quad_mpc.mpc.solver import OSQP_DATA_LIMIT, QpSolution
+from quad_mpc.mpc.targets import Targets
 from quad_sim.errors import ConfigError
+from quad_sim.state import NU
 
 #: Largest prediction horizon the dense backend condenses: its state map G has 48 N M
 #: entries (N = M = 200: 15 MB; the sparse OSQP backend goes to MAX_HORIZON).
@@ -69,6 +82,9 @@ class DaqpSolver:
     config : MpcConfig
         Supplies ``max_iter`` (DAQP's iteration limit) and ``time_limit``. The OSQP tolerances
         do not apply: an active-set solution is exact to rounding.
+    targets : Targets, optional
+        The controller's targets; with them :meth:`solve_step` solves a step from the
+        controller's data directly (the maps are built here).
 
     Raises
     ------
@@ -78,7 +94,7 @@ class DaqpSolver:
         DAQP refused the problem (e.g. a Hessian that is not positive definite).
     """
 
-    def __init__(self, qp: MpcQp, config: MpcConfig) -> None:
+    def __init__(self, qp: MpcQp, config: MpcConfig, targets: Targets | None = None) -> None:
         n, N = qp._n, qp._N
         if N > MAX_DENSE_HORIZON:
             raise ConfigError(f"mpc.solver 'daqp' condenses the QP densely and takes N <= "
@@ -170,7 +186,104 @@ class DaqpSolver:
             w = np.zeros(m)
             w[self._soft_slice] = config.soft_penalty
             self._daqp.soft_weights(rho_l=rho, rho_u=rho, w_l=w, w_u=w)
+        self._p_xx = p_xx
+        if targets is not None:
+            self._build_step_maps(targets)
         self.reset()
+
+    def _build_step_maps(self, targets: Targets) -> None:
+        """The maps of :meth:`solve_step`, from set_step and steady on theta's unit vectors."""
+        qp, n, nuv, nxv, nxu = self.qp, self._n, self._nuv, self._nxv, self._nxu
+        N, ny = qp._N, len(qp.model.tracked)
+        sizes = {"dx0": n, "w": n, "du_prev": NU, "r_dev": N * ny, "vel": 3 * N, "acc": 3 * N}
+        n_theta = sum(sizes.values())
+        # buffer = [V | theta]: the states are one product with its first nuv + 2n entries.
+        self._buf = np.zeros(nuv + n_theta)
+        self._theta = self._buf[nuv:]
+        parts, at = {}, 0
+        for name, size in sizes.items():
+            parts[name] = self._theta[at:at + size]
+            at += size
+        self._th_dx0, self._th_w, self._th_du = parts["dx0"], parts["w"], parts["du_prev"]
+        self.r_out = parts["r_dev"].reshape(N, ny)      # Targets.preview writes r_dev here
+        self._th_vel, self._th_acc = parts["vel"].reshape(N, 3), parts["acc"].reshape(N, 3)
+        q_map = np.empty((nxu, n_theta))          # q_xu
+        rhs_map = np.empty((nxv, n_theta))        # l of the dynamics rows
+        u_ref_map = np.empty((N * NU, n_theta))
+        xi_map = np.empty((n + NU, n_theta))
+        probe = np.zeros(n_theta)
+        views = [probe[a:a + b] for a, b in zip(np.cumsum([0, *sizes.values()])[:-1],
+                                                 sizes.values())]
+        dx0, w, du_prev = views[0], views[1], views[2]
+        r_dev, vel, acc = views[3].reshape(N, ny), views[4].reshape(N, 3), views[5].reshape(N, 3)
+        origin = np.array(qp.model.x_op)
+        l_saved, u_saved, q_saved = qp.l.copy(), qp.u.copy(), qp.q.copy()
+        for j in range(n_theta):
+            probe[:] = 0.0
+            probe[j] = 1.0
+            tg = targets.steady(r_dev, vel, acc, w)
+            qp.set_step(r_dev, vel, tg, dx0, du_prev, w, origin)
+            q_map[:, j] = qp.q[:nxu]
+            rhs_map[:, j] = qp.l[:nxv]
+            u_ref_map[:, j] = qp.input_centres(tg).ravel()
+            xi_map[:, j] = tg.xi_end
+        qp.l[:], qp.u[:], qp.q[:] = l_saved, u_saved, q_saved
+        data_map = np.vstack([rhs_map[:n], rhs_map[n:2 * n] if N > 1 else np.zeros((n, n_theta))])
+        # Data surely below OSQP's range (|theta| below this bound: |q|, |l| < half the limit).
+        rows = np.abs(np.vstack([q_map, rhs_map])).sum(axis=1).max()
+        self._theta_limit = 0.5 * OSQP_DATA_LIMIT / max(1.0, float(rows))
+        # Moves, DAQP's f and the states with no move.
+        f_map = self._t_q @ q_map + self._k_rhs @ data_map
+        unc_map = self._unc_q @ q_map + self._unc_data @ data_map
+        tx_map = self._r_data @ data_map                 # only dx0 and w enter
+        self._x_map = np.ascontiguousarray(np.hstack([self._g, tx_map[:, :2 * n]]))
+        self._f_map = np.ascontiguousarray(f_map)
+        self._tx_soft = np.ascontiguousarray(tx_map[self._state_rows, :2 * n])
+        # Every value the unconstrained moves must keep within bounds: the moves (box), the
+        # motor rows and the soft-limited states, as one map from theta.
+        check = [unc_map]
+        if self._n_motor:
+            check.append(self._a_motor @ unc_map)
+        if self._n_soft:
+            check.append(self._g[self._state_rows] @ unc_map + tx_map[self._state_rows])
+        self._check_map = np.ascontiguousarray(np.vstack(check))
+        self._check = np.empty(self._check_map.shape[0])
+        self._check_lo = np.concatenate([self._box_lo, self._motor_lo, self._soft_lim_lo])
+        self._check_hi = np.concatenate([self._box_hi, self._motor_hi, self._soft_lim_hi])
+        at = nuv + self._n_motor
+        self._soft_lim_lo = self._check_lo[at:]          # the same numbers, one array
+        self._soft_lim_hi = self._check_hi[at:]
+        for mine, rows in self._soft_lo:
+            self._soft_lim_lo[mine] = qp.l[rows]
+        for mine, rows in self._soft_hi:
+            self._soft_lim_hi[mine] = qp.u[rows]
+        # Soft limits on x, y, z move with the origin (bound - origin_j), as in set_step.
+        self._origin_soft = []
+        for rows, lower, j, bound in qp._position_soft_rows:
+            for mine, qrows in (self._soft_lo if lower else self._soft_hi):
+                if qrows == rows:
+                    self._origin_soft.append((mine, lower, j, bound))
+        # The cost's constant: J = 1/2 V^T H V + f^T V + 1/2 theta^T C theta + rho sum(s),
+        # C from set_step's constant (weighted squares of r_dev, du_prev, vel, u_ref, xi_end)
+        # and the terms of the states with no move (1/2 t_x^T P_xx t_x + q_x^T t_x).
+        off = {k: v for k, v in zip(sizes, np.cumsum([0, *sizes.values()])[:-1])}
+        c = np.zeros((n_theta, n_theta))
+
+        def diag(name: str, weights: np.ndarray) -> None:
+            i = slice(off[name], off[name] + sizes[name])
+            c[i, i] += np.diag(np.tile(weights, sizes[name] // len(weights)))
+
+        diag("r_dev", qp._wy2)
+        diag("du_prev", qp._wdu2)
+        if qp._use_wv:
+            diag("vel", qp._wv2)
+        if qp._use_wu:
+            c += u_ref_map.T @ (np.tile(qp._wu2, N)[:, None] * u_ref_map)
+        if qp.config.terminal_cost:
+            c += xi_map.T @ qp._p_term @ xi_map
+        q_x = q_map[:nxv]
+        cost = 2.0 * c + tx_map.T @ self._p_xx @ tx_map + q_x.T @ tx_map + tx_map.T @ q_x
+        self._cost_map = np.ascontiguousarray(0.5 * (cost + cost.T))
 
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
@@ -301,6 +414,79 @@ class DaqpSolver:
                           + 0.5 * (data @ self._cost_data @ data) + qp.q @ z)
         return QpSolution(z=z, accurate=True, status=EXIT_STATUS[flag], iterations=iterations,
                           run_time=time.perf_counter() - t0, objective=objective)
+
+    def solve_step(self, dx0: np.ndarray, w: np.ndarray, du_prev: np.ndarray,
+                   r_dev: np.ndarray, vel: np.ndarray, acc: np.ndarray, origin: np.ndarray
+                   ) -> QpSolution | None:
+        """Solve the step for this data (deviations, shapes (12,), (12,), (4,), (N, ny),
+        (N, 3), (N, 3)) without building q, l, u; remember a good solution.
+
+        Returns None, having solved nothing, for data that might be beyond OSQP's range: the
+        caller then takes :meth:`MpcQp.set_step`, :meth:`load` and :meth:`solve`, whose exact
+        check decides (so both backends fail on the same steps). ``origin`` (12,) moves the
+        soft limits on x, y, z.
+        """
+        t0 = time.perf_counter()
+        theta = self._theta
+        self._th_dx0[:] = dx0
+        self._th_w[:] = w
+        self._th_du[:] = du_prev
+        if r_dev is not self.r_out:
+            self.r_out[:] = r_dev
+        self._th_vel[:] = vel
+        self._th_acc[:] = acc
+        limit = self._theta_limit
+        if not (theta.max() < limit and theta.min() > -limit):
+            return None
+        for mine, lower, j, bound in self._origin_soft:
+            (self._soft_lim_lo if lower else self._soft_lim_hi)[mine] = bound - origin[j]
+        nxv, nuv, nxu = self._nxv, self._nuv, self._nxu
+        buf, check = self._buf, self._check
+        v = buf[:nuv]
+        np.matmul(self._check_map, theta, out=check)      # unconstrained moves + rows
+        v[:] = check[:nuv]
+        z = np.empty(self.qp.nz)
+        x = z[:nxv]
+        iterations, flag = 0, 1
+        if (check >= self._check_lo).all() and (check <= self._check_hi).all():
+            # The unconstrained optimum meets every constraint: it is the solution, and
+            # f = -H V there, so J = -1/2 V^T H V + the constant.
+            self._cold = True     # this step's working set is the empty one
+            cost = -0.5 * float(v @ (self._hessian @ v))
+        else:
+            f = self._f_map @ theta
+            if self._n_soft:
+                tx = self._tx_soft @ buf[nuv:nuv + 2 * self._n]
+                np.subtract(self._soft_lim_lo, tx, out=self._lo[self._soft_slice])
+                np.subtract(self._soft_lim_hi, tx, out=self._hi[self._soft_slice])
+            if self._cold:
+                flag = self._daqp.update(f=f, bupper=self._hi, blower=self._lo,
+                                         sense=self._sense)
+            else:
+                flag = self._daqp.update(f=f, bupper=self._hi, blower=self._lo)
+            if flag < 0:        # DAQP kept the previous data: do not solve that again
+                return self._failed(f"not solved: DAQP refused the update (exit flag {flag})",
+                                    0, t0)
+            v_daqp, _, flag, info = self._daqp.solve()
+            iterations = int(info["iterations"])
+            status = EXIT_STATUS.get(flag, f"DAQP exit flag {flag}")
+            if flag < 0 or v_daqp is None or not math.isfinite(v_daqp.sum()):
+                return self._failed(status, iterations, t0)
+            self._cold = False
+            v[:] = v_daqp
+            cost = float(0.5 * (v @ (self._hessian @ v)) + f @ v)
+        np.matmul(self._x_map, buf[:nuv + 2 * self._n], out=x)
+        z[nxv:nxu] = v
+        if self._n_soft:
+            xs = x[self._state_rows]
+            s = z[nxu:]
+            np.maximum(self._soft_lim_lo - xs, xs - self._soft_lim_hi, out=s)
+            np.maximum(s, 0.0, out=s)
+            cost += self.config.soft_penalty * float(s.sum())
+        cost += 0.5 * float(theta @ (self._cost_map @ theta))
+        self._z = z
+        return QpSolution(z=z, accurate=True, status=EXIT_STATUS[flag], iterations=iterations,
+                          run_time=time.perf_counter() - t0, objective=cost)
 
     def _states(self, z: np.ndarray) -> None:
         """z[:nxv] = the states for the moves in z (G V + t_x)."""

@@ -275,9 +275,7 @@ class MpcQp:
             qx[:, 3:6] -= self._2wv2 * vel
             const += float(np.einsum("ij,j,ij->", vel, self._wv2, vel))
         if self._use_wu:
-            u_ref = np.empty((N, NU))
-            u_ref[:] = targets.steady_end[n:]
-            u_ref[:, 0] += targets.ff[:, 2]
+            u_ref = self.input_centres(targets)
             # Moves used by several steps collect those steps' centres (identity when M == N).
             summed = u_ref if M == N else self._block_sum @ u_ref
             np.multiply(summed, self._m2wu2, out=qu)
@@ -301,6 +299,15 @@ class MpcQp:
         for rows, lower, j, bound in self._position_soft_rows:
             (l if lower else u)[rows] = bound - origin[j]
         return const
+
+    def input_centres(self, targets: StepTargets) -> np.ndarray:
+        """u_ref_i (N, 4), deviations: the steady input for step N plus the thrust
+        feed-forward of each step's reference acceleration (what the input weight centres on).
+        """
+        u_ref = np.empty((self._N, NU))
+        u_ref[:] = targets.steady_end[self._n:]
+        u_ref[:, 0] += targets.ff[:, 2]
+        return u_ref
 
     def data_below(self, limit: float) -> bool:
         """Every entry of the data :meth:`set_step` changes is below ``limit`` in magnitude

@@ -141,7 +141,8 @@ class Targets:
         return self._hold
 
     def preview(self, t: float, x_hat: np.ndarray, reference: Any, origin: np.ndarray,
-                frame: HeadingFrame) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                frame: HeadingFrame, out: np.ndarray | None = None
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """References at t + i Ts, i = 1..N, in the heading frame ``frame``.
 
         Parameters
@@ -156,13 +157,16 @@ class Targets:
             Origin of the deviation coordinates.
         frame : HeadingFrame
             The heading frame ``x_hat`` is in (the hold point is kept in world coordinates).
+        out : ndarray, shape (N, ny), optional
+            Where to write ``r_dev`` (a new array by default).
 
         Returns
         -------
         r_dev : ndarray, shape (N, ny)
             Tracked outputs in deviation coordinates (relative to ``origin``).
         vel, acc : ndarray, shape (N, 3)
-            Reference velocity [m/s] and acceleration [m/s^2] (zero when holding).
+            Reference velocity [m/s] and acceleration [m/s^2] (zero when holding); read-only
+            (possibly views of the reference's own arrays).
 
         Raises
         ------
@@ -187,12 +191,16 @@ class Targets:
         yaw_err = govern_yaw(yaw, yaw_now, self.config.max_yaw_error)
         if self._xyz_psi:
             # The default outputs (x, y, z, psi): plain slices, no fancy indexing.
-            r_dev = np.empty((N, 4))
+            r_dev = np.empty((N, 4)) if out is None else out
             np.subtract(pos, origin[0:3], out=r_dev[:, 0:3])
             r_dev[:, 3] = yaw_err
             r_dev[:, 3] += wrap(yaw_now - model.x_op[PSI])
             return r_dev, vel, acc
-        r_dev = np.zeros((N, self._ny))
+        if out is None:
+            r_dev = np.zeros((N, self._ny))
+        else:
+            r_dev = out
+            r_dev[:] = 0.0
         if self._ref_pos[0].size:
             r_dev[:, self._ref_pos[0]] = pos[:, self._ref_pos[1]] - origin[self._ref_pos[1]]
         if self._ref_vel[0].size:
@@ -206,6 +214,13 @@ class Targets:
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Position, velocity, acceleration (N, 3) and yaw (N,) of the reference, checked."""
         N = self._N
+        window = getattr(reference, "grid_window", None)
+        if window is not None:
+            # A sampled reference on the control grid: its stored rows (validated finite
+            # when it was built), the numbers sample_many would return, without the copies.
+            rows = window(t, self.config.Ts, N)
+            if rows is not None:
+                return rows
         s = reference.sample_many(t + self._preview)
         pos = float_array("reference position samples", s.position)
         vel = float_array("reference velocity samples", s.velocity)

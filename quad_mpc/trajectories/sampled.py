@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 from typing import Any, ClassVar, Mapping, Sequence
 
@@ -147,6 +148,33 @@ class SampledTrajectory(Trajectory):
     # ------------------------------------------------------------------ sampling
     def _evaluate(self, tau: np.ndarray) -> tuple[np.ndarray, ...]:  # pragma: no cover
         raise NotImplementedError("SampledTrajectory overrides sample_many")
+
+    def grid_window(self, t: float, step: float, count: int
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+        """Position, velocity, acceleration (count, 3) and yaw (count,) at ``t + i step``,
+        i = 1..count, as read-only views of the stored rows; None when that is not certain.
+
+        An MPC preview on the reference's own grid (``step`` a whole multiple of ``dt``): the
+        same numbers as ``sample_many(t + step * arange(1, count + 1))``, which returns these
+        very rows then, without its per-time snapping, gathers and copies. Returned only when
+        every preview time is provably within the snap tolerance of its grid time, rounding of
+        ``t + step i`` and of the grid times included, and inside the grid; otherwise None
+        (call ``sample_many``, whose answer may then be interpolated or held).
+        """
+        dt = self._dt
+        m = round(step / dt)
+        k0 = round((t - self._t0) / dt)
+        first, last = k0 + m, k0 + m * count
+        if m < 1 or count < 1 or first < 0 or last > self._pos.shape[0] - 1:
+            return None
+        # Distance of each preview time from its grid time: that of t, plus i (step - m dt),
+        # plus the rounding of t + step i and of t0 + k dt (a few ulps of the largest time).
+        span = abs(t) + abs(self._t0) + (last + 1) * dt + count * step
+        off = abs(t - (self._t0 + k0 * dt)) + count * abs(step - m * dt) + 8.0 * math.ulp(span)
+        if not off <= self.snap_tolerance:
+            return None
+        rows = slice(first, last + 1, m)
+        return self._pos[rows], self._vel[rows], self._acc[rows], self._yaw[rows]
 
     def sample_many(self, times: Sequence[float] | np.ndarray) -> TrajectorySamples:
         t = times_array(times)

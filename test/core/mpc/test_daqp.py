@@ -154,3 +154,34 @@ def test_config_and_settings_are_checked():
     for bad in ({"time_limit": 1.0}, {"time_limit": "soon"}, {"rho": 0.1}, {"max_iter": 0}):
         with pytest.raises(ConfigError):
             ctrl.update_solver_settings(**bad)
+
+
+@pytest.mark.parametrize("changes", [{}, {"soft_limits": {"phi": [-0.05, 0.05],
+                                                          "theta": [-0.05, 0.05]}},
+                                     {"soft_limits": {"x": [-1.0, 2.0], "vz": [None, 0.2]},
+                                      "yaw_frame_threshold": 0.0},
+                                     {"motor_constraints": True}, {"M": 5}],
+                         ids=["fast", "tilt", "position", "motor", "blocked"])
+def test_step_from_the_controllers_data_equals_the_qp_vectors_path(changes):
+    # solve_step (maps from theta) against set_step + load + solve (the QP vectors), the same
+    # DAQP; a closed loop of unconstrained and constrained steps, with a disturbance.
+    cfg = dataclasses.replace(FAST, solver="daqp", **changes)
+    direct, vectors = controller(cfg), controller(cfg)
+    vectors._direct = False
+    from quad_sim.plant import Plant
+    plant = Plant(PARAMS, dt_internal=FAST.Ts / 10)
+    x, d = np.zeros(12), np.array([0.1, -0.05, 0.02, 0.01])
+    constrained = 0
+    for k in range(30):
+        ref = Hold((3.0, 2.0, -5.0) if k < 15 else (-1.0, 0.5, 2.0), yaw=0.3)
+        a = vectors.update(k * FAST.Ts, x, ref, d, "input")
+        b = direct.update(k * FAST.Ts, x, ref, d, "input")
+        assert (a.status, a.solver_status, a.iterations) == (b.status, b.solver_status,
+                                                             b.iterations)
+        np.testing.assert_allclose(b.u, a.u, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(b.predicted_states, a.predicted_states, rtol=0, atol=1e-8)
+        assert b.cost == pytest.approx(a.cost, rel=1e-9, abs=1e-9)
+        assert b.soft_violation == pytest.approx(a.soft_violation, abs=1e-9)
+        constrained += a.iterations > 0
+        x = plant.step(x, a.u, FAST.Ts)
+    assert constrained > 0

@@ -76,3 +76,28 @@ def test_sampled_round_trip_and_validation():
         SampledTrajectory(0.0, 0.1, [[0, 0, np.nan]], [0.0])
     with pytest.raises(ConfigError, match="rows"):
         SampledTrajectory(0.0, 0.1, np.zeros((4, 3)), np.zeros(4), velocities=np.zeros((3, 3)))
+
+
+def test_grid_window_is_sample_many_on_the_grid_or_declines():
+    # The MPC preview's shortcut: the stored rows themselves whenever sample_many would
+    # return them, None otherwise (off the grid, past either end, a step that is no multiple).
+    traj = Circle().discretize(0.01, duration=3.0)
+    rng = np.random.default_rng(5)
+    taken = 0
+    cases = [(k * 0.02, 0.02, 30) for k in range(0, 120)]
+    cases += [(float(rng.uniform(-0.1, 3.0)), float(step), 30)
+              for step in (0.01, 0.02, 0.015) for _ in range(50)]
+    cases += [(0.5 + 3e-10, 0.02, 30), (0.5 + 2e-9, 0.02, 30), (2.8, 0.02, 30), (-0.02, 0.02, 5)]
+    for t, step, count in cases:
+        rows = traj.grid_window(t, step, count)
+        if rows is None:
+            continue
+        taken += 1
+        s = traj.sample_many(t + step * np.arange(1, count + 1))
+        for got, want in zip(rows, (s.position, s.velocity, s.acceleration, s.yaw)):
+            np.testing.assert_array_equal(got, want)
+            assert not got.flags.writeable
+    assert taken >= 120
+    assert traj.grid_window(0.5 + 2e-9, 0.02, 30) is None        # beyond the snap tolerance
+    assert traj.grid_window(2.8, 0.02, 30) is None                 # past the last sample
+    assert traj.grid_window(0.5, 0.015, 30) is None                # not a multiple of dt
