@@ -31,6 +31,7 @@
        project's own rosdep source rosdep/quad_mpc.yaml defines them, see the README. -->
   <exec_depend>python3-osqp-pip</exec_depend>
   <exec_depend>python3-daqp-pip</exec_depend>
+  <exec_depend>python3-numba-pip</exec_depend>
   <exec_depend>python3-casadi-pip</exec_depend>
   <exec_depend>python3-pydantic2-pip</exec_depend>
   <exec_depend>python3-mcap-pip</exec_depend>

@@ -6,14 +6,18 @@ Run from the repository root::
 
 Reports the single-vehicle cost of one 1 ms RK4 sub-step (in long calls, and in calls of one
 sub-step each) with the real-time factor, for the paper's configuration and with motor lag and
-disturbances, and the batch throughput in vehicle-steps per second for 1, 100 and 10,000
-vehicles. Figures are the best of several repeats (least disturbed by other load).
+disturbances, with the Python loop and with the compiled sub-steps (quad_sim.kernel, numba;
+the same states), the one-off cost of loading the compiled sub-steps in a fresh process, and
+the batch throughput in vehicle-steps per second for 1, 100 and 10,000 vehicles. Figures are
+the best of several repeats (least disturbed by other load).
 """
 
 from __future__ import annotations
 
 import argparse
 import platform
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -21,7 +25,7 @@ import numpy as np
 from quad_sim import dynamics
 from quad_sim.batch import BatchPlant
 from quad_sim.params import VehicleParams
-from quad_sim.plant import Plant
+from quad_sim.plant import COMPILE_AFTER, Plant, compiled_kernel
 
 H = 1e-3   # internal RK4 step [s]
 
@@ -78,18 +82,38 @@ def main() -> None:
                     {"kind": "white", "std": [0.1, 0.01, 0.01, 0.001], "period": 0.01}]
     wind = [{"kind": "random_gusts", "max_force": [1, 1, 0.2], "interval": 2.0,
              "duration": 1.0}]
-    rows = [
-        single("paper (no lag, no disturbance)", Plant(), args.substeps, args.repeats),
-        single("motor lag", Plant(lag), args.substeps, args.repeats),
-        single("lag + input noise + random gusts", Plant(lag, H, disturbances, wind),
-               args.substeps, args.repeats),
-    ]
+    have_kernel = compiled_kernel() is not None
+    rows = []
+    for compiled in ((False, True) if have_kernel else (False,)):
+        tag = ", compiled" if compiled else ", Python"
+        rows += [
+            single("paper (no lag, no dist.)" + tag, Plant(compiled=compiled), args.substeps,
+                   args.repeats),
+            single("motor lag" + tag, Plant(lag, compiled=compiled), args.substeps,
+                   args.repeats)]
+    rows.append(single("lag + input noise + gusts (Python)", Plant(lag, H, disturbances, wind),
+                       args.substeps, args.repeats))
     print("\nsingle vehicle, cost of one 1 ms RK4 sub-step")
     print(f"{'configuration':36s} {'long call':>12s} {'RT factor':>10s} "
           f"{'1-step calls':>13s} {'RT factor':>10s}")
     for label, long_us, short_us in rows:
         print(f"{label:36s} {long_us:9.2f} us {1e3 / long_us:9.0f}x "
               f"{short_us:10.2f} us {1e3 / short_us:9.0f}x")
+
+    if have_kernel:
+        code = ("import time; t0 = time.perf_counter(); import numpy as np; "
+                "from quad_sim.plant import Plant; p = Plant(compiled=True); "
+                "p.step(np.zeros(12), np.zeros(4), 0.001); print(time.perf_counter() - t0)")
+        load = min(float(subprocess.run([sys.executable, "-c", code], capture_output=True,
+                                        text=True, check=True).stdout) for _ in range(3))
+        base = min(float(subprocess.run([sys.executable, "-c", code.replace(
+            "compiled=True", "compiled=False")], capture_output=True, text=True,
+            check=True).stdout) for _ in range(3))
+        print(f"compiled sub-steps: loading them costs a fresh process {load - base:.2f} s "
+              f"(numba import + cached kernels; best of 3); Plant(compiled=None) switches "
+              f"after {COMPILE_AFTER} Python sub-steps")
+    else:
+        print("numba is not importable: the compiled sub-steps are not measured")
 
     print("\nbatch plant (paper configuration), 1 ms RK4")
     print(f"{'vehicles':>9s} {'vehicle-steps/s':>16s} {'us per sub-step':>16s}")

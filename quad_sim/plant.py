@@ -27,6 +27,7 @@ one call with dt = 0.25.
 from __future__ import annotations
 
 import math
+import os
 from functools import lru_cache
 from typing import Any, Callable, Mapping, Sequence
 
@@ -94,6 +95,31 @@ def as_float_list(name: str, value: Any, n: int) -> list[float]:
 
 def _non_finite(values: Sequence[float]) -> list[int]:
     return [i for i, v in enumerate(values) if not math.isfinite(v)]
+
+
+# ------------------------------------------------------------------ compiled sub-steps
+#: Sub-steps the Python loop integrates in a process before a plant with ``compiled=None``
+#: switches to the compiled ones (quad_sim.kernel): about what loading them costs (importing
+#: numba and its cached kernels, 0.3-0.5 s; the Python loop takes ~3.7 us per sub-step), so a
+#: process never spends more than about twice the best choice's time on the plant.
+COMPILE_AFTER = 100_000
+_KERNEL: dict[str, Any] = {"module": None, "missing": False, "python_substeps": 0}
+
+
+def compiled_kernel() -> Any:
+    """:mod:`quad_sim.kernel`, imported on the first call; None without numba, or when
+    ``QUAD_SIM_NUMBA=0`` (then every plant runs its Python loop: the same states)."""
+    if _KERNEL["module"] is None and not _KERNEL["missing"]:
+        if os.environ.get("QUAD_SIM_NUMBA", "") == "0":
+            _KERNEL["missing"] = True
+        else:
+            try:
+                from quad_sim import kernel
+            except ImportError:
+                _KERNEL["missing"] = True
+            else:
+                _KERNEL["module"] = kernel
+    return _KERNEL["module"]
 
 
 # ------------------------------------------------------------------ plain-float physics
@@ -250,6 +276,12 @@ class Plant:
         Plant seed (>= 0) mixed into every random disturbance (see ``quad_sim.disturbances``).
     t0 : float
         Initial simulated time [s].
+    compiled : bool or None
+        Integrate the sub-steps with :mod:`quad_sim.kernel` (numba; the same states bit for
+        bit) whenever no disturbance needs a Python call per sub-step. None (default): once
+        the Python loop has integrated :data:`COMPILE_AFTER` sub-steps in this process, or at
+        once if another plant already loaded the kernels. ``QUAD_SIM_NUMBA=1`` makes None
+        mean True, ``QUAD_SIM_NUMBA=0`` forbids it; without numba the Python loop runs.
 
     Attributes
     ----------
@@ -267,7 +299,9 @@ class Plant:
     def __init__(self, params: VehicleParams = PAPER_VEHICLE, dt_internal: float = 1e-3,
                  input_disturbances: Sequence[InputDisturbance | Mapping[str, Any]] = (),
                  external: Sequence[ExternalWrench | Mapping[str, Any]] = (),
-                 seed: int = 0, t0: float = 0.0) -> None:
+                 seed: int = 0, t0: float = 0.0, compiled: bool | None = None) -> None:
+        if compiled not in (None, True, False):
+            raise ConfigError(f"compiled must be True, False or None, got {compiled!r}")
         if not isinstance(params, VehicleParams):
             raise ConfigError(f"params must be a VehicleParams, got {type(params).__name__}")
         try:
@@ -292,6 +326,11 @@ class Plant:
         self._lag = tau > 0.0
         self._e_half = math.exp(-0.5 * h / tau) if self._lag else 0.0
         self._e_full = math.exp(-h / tau) if self._lag else 0.0
+        if compiled is None and os.environ.get("QUAD_SIM_NUMBA", "") == "1":
+            compiled = True
+        self._policy = compiled
+        self._kernel: Any = None           # quad_sim.kernel once this plant uses it
+        self._coefficients: np.ndarray | None = None
         self.reset(t0)
 
     # ------------------------------------------------------------------ properties
@@ -394,6 +433,11 @@ class Plant:
         self._const_w = tuple(const_w)
         self._stepped = False
         self._sat_cache: tuple[Any, ...] = (None, (), ())
+        # Compiled sub-steps are possible when no disturbance needs a Python call per sub-step.
+        self._compilable = not (self._input_evals or self._wrench_evals)
+        self._wrench_const = np.array(self._const_w, dtype=float)
+        self._lag_drive = np.zeros(8)
+        self._kernel_args: tuple[Any, ...] = (None, None, None)
         self._n_cache: dict[float, int] = {}
         self._last_w: tuple[float, ...] = (0.0,) * NU
         self._last_cmd: tuple[float, ...] = (0.0,) * NU
@@ -447,7 +491,78 @@ class Plant:
             n = check_dt(dt, self._h)
             if isinstance(dt, float) and len(self._n_cache) < 16:
                 self._n_cache[dt] = n
-        return np.array(self._integrate(tuple(s), tuple(uc), n))
+        if self._compilable and (self._kernel is not None or self._use_kernel()):
+            return self._integrate_compiled(s, uc, n)
+        out = np.array(self._integrate(tuple(s), tuple(uc), n))
+        _KERNEL["python_substeps"] += n
+        return out
+
+    @property
+    def compiled(self) -> bool:
+        """True once this plant integrates with the compiled sub-steps (quad_sim.kernel)."""
+        return self._kernel is not None
+
+    def _use_kernel(self) -> bool:
+        """Whether to switch to the compiled sub-steps now (see ``compiled``)."""
+        if self._policy is False:
+            return False
+        if (self._policy is None and _KERNEL["module"] is None
+                and _KERNEL["python_substeps"] < COMPILE_AFTER):
+            return False
+        module = compiled_kernel()
+        if module is None:
+            self._policy = False
+            return False
+        self._kernel = module
+        self._coefficients = module.coefficients(self._params, THETA_LIMIT)
+        return True
+
+    def _integrate_compiled(self, s: list[float], uc: list[float], n: int) -> np.ndarray:
+        """:meth:`_integrate` for a drive without Python callables, in quad_sim.kernel: the
+        command, its saturation and the first drive here (the same code), the sub-steps
+        compiled; the same states, errors and plant state afterwards."""
+        prm = self._params
+        c1, c2, c3, c4 = self._const_u
+        u1, u2, u3, u4 = uc
+        cmd = (u1 + c1, u2 + c2, u3 + c3, u4 + c4)
+        last_cmd, w_target, drive = self._sat_cache
+        if cmd != last_cmd:
+            if not all(map(_isfinite, cmd)):
+                raise ConfigError(f"disturbed input {cmd} is non-finite at t = "
+                                  f"{self._t0 + self._k * self._h!r} s")
+            w_target = saturated_omega_sq(*cmd, prm.kf, prm.km, prm.omega_max ** 2)
+            drive = (None if self._lag else self._drive(w_target, self._const_w))
+        if self._kernel_args[0] != cmd:
+            self._kernel_args = (cmd, np.array(w_target),
+                                 self._lag_drive if drive is None else np.array(drive))
+        _, w_array, drive_array = self._kernel_args
+        x = np.array(s)
+        lag_w = (np.array(w_target if self._lag_w is None else self._lag_w) if self._lag
+                 else self._lag_drive[:4])
+        failed = self._kernel.integrate(self._coefficients, x, n, self._h, drive_array,
+                                        lag_w, w_array, self._wrench_const, self._e_half,
+                                        self._e_full, self._lag)
+        if failed >= 0:
+            t = self._t0 + (self._k + failed) * self._h
+            raise ModelValidityError(
+                f"pitch theta = {float(x[THETA])!r} rad left the model's validity region "
+                f"|theta| < pi/2 - {THETA_MARGIN} at t = {t + self._h!r} s (state "
+                f"{tuple(x.tolist())})")
+        if not math.isfinite(x.sum()):
+            out = x.tolist()
+            raise ModelValidityError(
+                f"state became non-finite (indices {_non_finite(out)}) between "
+                f"t = {self._t0 + self._k * self._h!r} s and "
+                f"{self._t0 + (self._k + n) * self._h!r} s: {tuple(out)}")
+        self._k += n
+        if self._lag:
+            self._lag_w = self._last_w = tuple(lag_w.tolist())
+        else:
+            self._last_w = w_target
+            self._sat_cache = (cmd, w_target, drive)
+        self._last_cmd = cmd
+        self._stepped = True
+        return x
 
     # ------------------------------------------------------------------ integration
     def _drive(self, w: tuple[float, ...], wr: tuple[float, ...]) -> tuple[float, ...]:
@@ -538,6 +653,6 @@ class Plant:
         return s
 
 
-__all__ = ["Plant", "wrap_angle", "make_float_derivative", "float_state_derivative",
+__all__ = ["COMPILE_AFTER", "Plant", "compiled_kernel", "wrap_angle", "make_float_derivative", "float_state_derivative",
            "rk4_substep", "saturated_omega_sq", "mix", "check_dt", "THETA_LIMIT",
            "THETA_MARGIN"]

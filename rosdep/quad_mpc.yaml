@@ -35,6 +35,19 @@ python3-daqp-pip:
     pip:
       packages: [daqp]
 
+# numba (the plant's compiled RK4 sub-steps, quad_sim.kernel). rosdistro's python3-numba is the
+# distribution's apt package; pip gives the release the pinned numpy needs.
+python3-numba-pip:
+  debian:
+    pip:
+      packages: [numba]
+  osx:
+    pip:
+      packages: [numba]
+  ubuntu:
+    pip:
+      packages: [numba]
+
 # CasADi with IPOPT (nonlinear MPC, symbolic model of the LTV MPC). No distribution package.
 python3-casadi-pip:
   debian:

@@ -106,6 +106,7 @@ undefined:
 - python3-lz4
 - python3-mcap-pip
 - python3-mcap-ros2-support-pip
+- python3-numba-pip
 - python3-osqp-pip
 - python3-pyarrow-pip
 - python3-pydantic2-pip
