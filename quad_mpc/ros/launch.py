@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import signal
+import subprocess
 import sys
 import threading
 import time
@@ -19,11 +20,19 @@ from typing import Any, Callable
 
 
 from quad_mpc.ros.dds import configure_dds
-from quad_mpc.ros.process import Interrupted, NodeProcess, signals_deferred, signals_raising
+from quad_mpc.ros.process import (Interrupted, NodePool, NodeProcess, signals_deferred,
+                                  signals_raising)
 from quad_mpc.scenario import Scenario, plain
 from quad_sim.errors import QuadError
 
 NODES = ("reference_node", "recorder_node", "mpc_node", "sim_node")
+
+#: sim_node's ``start_delay`` [s] once the start handshake holds: what a recorder that joined
+#: with the others needs until every writer (the controller's too) has matched its readers.
+#: Fresh processes discover each other first (1 s); the served processes of a warm
+#: :class:`~quad_mpc.ros.process.NodePool` know each other already and match a run's new
+#: endpoints within milliseconds (bench/bench_lockstep.py: nothing lost with no delay at all).
+START_DELAY, WARM_START_DELAY = 1.0, 0.1
 
 #: Stop phases (the controller's final safe command is recorded; the recorder then closes the
 #: bag with everything in it; the lockstep sim, waiting for a control, publishes nothing
@@ -61,9 +70,10 @@ def stop_nodes(procs: dict[str, NodeProcess], interrupted: bool, bag_dir: Path) 
     return codes
 
 
-def node_models(scenario: Scenario, bag_dir: Path) -> dict[str, Any]:
+def node_models(scenario: Scenario, bag_dir: Path,
+                start_delay: float = START_DELAY) -> dict[str, Any]:
     """The validated parameters (quad_mpc.config.nodes schemas) of every node for
-    ``scenario``."""
+    ``scenario`` (``start_delay``: sim_node's, see :data:`START_DELAY`)."""
     from quad_mpc.config.nodes import (MpcNodeParams, RecorderNodeParams, ReferenceNodeParams,
                                        SimNodeParams)
     from quad_mpc.trajectories import reference_duration
@@ -73,7 +83,7 @@ def node_models(scenario: Scenario, bag_dir: Path) -> dict[str, Any]:
     sim = SimNodeParams(
         mode="lockstep", control_period=cfg.Ts, output_period=scenario.output_dt,
         duration=scenario.n_steps * cfg.Ts, lockstep_timeout=10.0, on_timeout="stop",
-        min_state_subscribers=1, min_measurement_subscribers=2, start_delay=1.0,
+        min_state_subscribers=1, min_measurement_subscribers=2, start_delay=start_delay,
         seed=scenario.seed, vehicle=vehicle,
         plant={"mismatch": dict(scenario.mismatch), "dt_internal": scenario.dt_internal,
                "initial_state": scenario.initial_state,
@@ -90,13 +100,14 @@ def node_models(scenario: Scenario, bag_dir: Path) -> dict[str, Any]:
             "recorder_node": RecorderNodeParams(output_dir=str(bag_dir), compression="zstd")}
 
 
-def node_parameters(scenario: Scenario, bag_dir: Path) -> dict[str, dict]:
+def node_parameters(scenario: Scenario, bag_dir: Path,
+                    start_delay: float = START_DELAY) -> dict[str, dict]:
     """ROS parameters of every node for ``scenario`` (one ``ros__parameters`` dict each),
     flattened from :func:`node_models` by :func:`quad_mpc.config.params.parameters`."""
     from quad_mpc.config.params import parameters
 
-    params = {name: parameters(model) for name, model in node_models(scenario,
-                                                                      bag_dir).items()}
+    params = {name: parameters(model) for name, model in node_models(
+        scenario, bag_dir, start_delay).items()}
     rec = {"output_dir": str(bag_dir), "compression": "zstd"}
     lower, upper = scenario.vehicle.input_bounds()
     rec["run_config"] = json.dumps(plain({
@@ -130,13 +141,19 @@ class RosRun:
 def run_ros(scenario: Scenario, bag_dir: Path, timeout: float = 600.0,
             progress: Callable[[float], None] | None = None,
             domain_id: int | None = None,
-            cancel: threading.Event | None = None) -> RosRun:
+            cancel: threading.Event | None = None,
+            monitor: Callable[[dict[str, NodeProcess]], None] | None = None,
+            pool: NodePool | None = None) -> RosRun:
     """Fly ``scenario`` through separate node processes; the bag goes to ``bag_dir``.
 
     ``domain_id`` puts the run's four processes on their own ROS_DOMAIN_ID (default: the
     caller's), so that runs flown side by side never see each other's topics. ``cancel`` stops
     the run as a SIGINT would (signals only reach the main thread; a run flown in a worker
-    thread is stopped through it).
+    thread is stopped through it). ``monitor``, if given, is called with the node processes
+    (name -> NodeProcess) every time the run is polled (every 0.1 s; e.g. their CPU times).
+    ``pool`` runs the nodes in its served processes (started on their first run, kept for the
+    next: no process start-up, no discovery) instead of four new processes; its domain is the
+    run's (``domain_id`` must then be None or the pool's).
 
     Raises
     ------
@@ -154,22 +171,30 @@ def run_ros(scenario: Scenario, bag_dir: Path, timeout: float = 600.0,
         shutil.rmtree(bag_dir)
     logs = bag_dir.parent / f"{bag_dir.name}_logs"
     logs.mkdir(parents=True, exist_ok=True)
-    params = node_parameters(scenario, bag_dir)
+    params = node_parameters(scenario, bag_dir, WARM_START_DELAY if pool is not None
+                             and pool.warm(NODES) else START_DELAY)
     with signals_raising():      # SIGTERM too ends the run cleanly (its default: no cleanup)
-        return _fly(scenario, bag_dir, timeout, progress, params, logs, domain_id, cancel)
+        return _fly(scenario, bag_dir, timeout, progress, params, logs, domain_id, cancel,
+                    monitor, pool)
 
 
 def _fly(scenario: Scenario, bag_dir: Path, timeout: float,
          progress: Callable[[float], None] | None, params: dict, logs: Path,
-         domain_id: int | None, cancel: threading.Event | None) -> RosRun:
+         domain_id: int | None, cancel: threading.Event | None,
+         monitor: Callable[[dict[str, NodeProcess]], None] | None = None,
+         pool: NodePool | None = None) -> RosRun:
     procs: dict[str, NodeProcess] = {}
+    if pool is not None and domain_id is not None and domain_id != pool.domain_id:
+        raise QuadError(f"run on domain {domain_id} with a node pool on {pool.domain_id}")
+
     env = None if domain_id is None else {"ROS_DOMAIN_ID": str(int(domain_id))}
     start = time.monotonic()
     interrupted = False
     try:
         for name in NODES:
             with signals_deferred() as got:      # a child started is a child stopped
-                procs[name] = NodeProcess(name, logs, params=params[name], env=env)
+                procs[name] = (pool.run(name, logs, params[name]) if pool is not None
+                               else NodeProcess(name, logs, params=params[name], env=env))
             if got:
                 raise Interrupted(got[0])
         sim = procs["sim_node"]
@@ -184,7 +209,12 @@ def _fly(scenario: Scenario, bag_dir: Path, timeout: float,
                                     f"{p.returncode} (see {p.out_path})")
             if progress is not None:
                 progress(time.monotonic() - start)
-            time.sleep(0.1)
+            if monitor is not None:
+                monitor(procs)
+            try:
+                sim.wait(0.1)            # returns as soon as the run ends
+            except subprocess.TimeoutExpired:
+                pass
     except KeyboardInterrupt:
         interrupted = True
         raise

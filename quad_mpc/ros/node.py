@@ -32,6 +32,8 @@ from quad_mpc.stamps import StampGuard, clip
 #: Executor used by the nodes: "events" (rclpy.experimental.EventsExecutor, measured ~2.5x faster
 #: round trips here, see bench/) or "single" (SingleThreadedExecutor).
 EXECUTOR_ENV = "QUAD_MPC_EXECUTOR"
+#: "1" in a node process's environment: it serves one run after another (quad_mpc.ros.serve).
+SERVE_ENV = "QUAD_MPC_SERVE"
 
 
 def descriptor(p: Any) -> ParameterDescriptor:
@@ -102,11 +104,16 @@ class QuadNode(Node):
 
     #: The command line the node was started with (for the -p checks).
     cli_args: Sequence[str] = ()
+    #: A served run's own ROS arguments (quad_mpc.ros.serve), instead of the process's.
+    run_args: list[str] | None = None
 
     #: Follow the simulator's /clock unless use_sim_time is given (sim_node: it is the clock).
     sim_time_default = True
 
     def __init__(self, name: str, **kwargs: Any) -> None:
+        if QuadNode.run_args is not None:
+            kwargs.setdefault("cli_args", QuadNode.run_args)
+            kwargs.setdefault("use_global_arguments", False)
         super().__init__(name, **kwargs)
         self.kind = name              # the executable's node name (before any remapping)
         self.schema: Any = None
@@ -269,7 +276,10 @@ def make_executor():
 
 
 def main_for(factory: Callable[[], QuadNode], args: Sequence[str] | None = None) -> int:
-    """Jazzy-style main: init, spin, stop hook, destroy, try_shutdown; returns the exit code."""
+    """Jazzy-style main: init, spin, stop hook, destroy, try_shutdown; returns the exit code.
+
+    With ``QUAD_MPC_SERVE=1`` the process serves runs instead (:mod:`quad_mpc.ros.serve`).
+    """
     configure_dds()
     stop = threading.Event()
 
@@ -289,21 +299,37 @@ def main_for(factory: Callable[[], QuadNode], args: Sequence[str] | None = None)
         stop.set()
 
     threading.Thread(target=_wait_for_stop, name="stop-signals", daemon=True).start()
-    node: QuadNode | None = None
-    code = 0
     argv = list(sys.argv if args is None else args)
     QuadNode.cli_args = argv
     try:
-        try:
-            rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-        except RCLError as exc:   # a malformed -p rule or params file
-            print(f"{Path(argv[0]).name if argv else 'node'}: invalid --ros-args: "
-                  f"{str(exc).splitlines()[0]}", file=sys.stderr)
-            return 2
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    except RCLError as exc:   # a malformed -p rule or params file
+        print(f"{Path(argv[0]).name if argv else 'node'}: invalid --ros-args: "
+              f"{str(exc).splitlines()[0]}", file=sys.stderr)
+        return 2
+    if os.environ.get(SERVE_ENV) == "1":
+        from quad_mpc.ros.serve import serve
+
+        return serve(factory, argv, stop)
+    try:
+        return run_node(factory, stop.is_set, argv)
+    finally:
+        rclpy.try_shutdown()
+
+
+def run_node(factory: Callable[[], QuadNode], stopped: Callable[[], bool],
+             argv: Sequence[str], served: bool = False) -> int:
+    """Make the node, spin it until ``stopped()`` or it finished, stop hook, destroy; returns
+    the exit code (rclpy must be initialized; it stays so). ``served``: the process goes on
+    to the next run, so the executor is shut down too."""
+    node: QuadNode | None = None
+    executor = None
+    code = 0
+    try:
         node = factory()
         executor = make_executor()
         executor.add_node(node)
-        while rclpy.ok() and not stop.is_set() and not node.finished:
+        while rclpy.ok() and not stopped() and not node.finished:
             executor.spin_once(timeout_sec=0.05)
         code = node.exit_code
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -331,6 +357,8 @@ def main_for(factory: Callable[[], QuadNode], args: Sequence[str] | None = None)
                 node.get_logger().info(f"QoS events: {node.qos_events}")
             if node.lost:
                 node.get_logger().warning(f"messages lost before reaching the node: {node.lost}")
+            if served and executor is not None:
+                executor.remove_node(node)
+                executor.shutdown()
             node.destroy_node()
-        rclpy.try_shutdown()
     return code

@@ -8,7 +8,6 @@ from pathlib import Path
 from typing import Any, ClassVar, Mapping
 
 import numpy as np
-from scipy.interpolate import CubicSpline, make_interp_spline
 
 from quad_mpc.trajectories.point_list import PointList, parse_point_list
 from quad_mpc.trajectories.validation import unknown_keys
@@ -60,6 +59,10 @@ class Waypoints(PointList):
         if self.interpolation not in INTERPOLATIONS:
             raise ConfigError(f"interpolation must be one of {list(INTERPOLATIONS)}, got "
                               f"{self.interpolation!r}")
+        # scipy.interpolate here, not at import: it costs every process that imports the
+        # trajectory package (reference_node) about 0.25 s, and most never build waypoints.
+        from scipy.interpolate import CubicSpline, make_interp_spline
+
         t, p, y = self._arrays()
         y = np.unwrap(y)
         if self.interpolation == "quintic":

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import queue
 import random
@@ -101,11 +102,15 @@ def main(argv: list[str] | None = None) -> int:
     interrupted = 0
     try:
         with Progress(*columns, console=console, transient=False) as progress, \
-                signals_raising():
+                signals_raising(), contextlib.ExitStack() as servers:
             domains: queue.Queue = queue.Queue()
             for d in _ros_domains(args.ros_jobs):
                 domains.put(d)
             cancel = threading.Event()
+            # One set of served node processes per domain: the runs after its first start
+            # without process start-up and discovery (quad_mpc.ros.process.NodePool).
+            from quad_mpc.ros.process import NodePool
+            pools: dict = {}
 
             def fly(case):
                 s = case.scenario
@@ -122,9 +127,12 @@ def main(argv: list[str] | None = None) -> int:
                         progress.update(task, completed=min(elapsed * guess, 0.99 * sim))
 
                 domain = domains.get()   # a free domain: no two flights share one
+                if domain not in pools:
+                    pools[domain] = NodePool(out / "_node_servers" / str(domain), domain)
+                    servers.callback(pools[domain].close)
                 try:
                     rec = pkg.run_case(case, out, check=not args.no_check, progress=tick,
-                                       domain_id=domain, cancel=cancel)
+                                       domain_id=domain, cancel=cancel, pool=pools[domain])
                 finally:
                     domains.put(domain)
                 progress.update(task, completed=sim, info=_line(rec))

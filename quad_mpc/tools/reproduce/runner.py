@@ -27,7 +27,8 @@ def _rmse(track: dict) -> list[float]:
 
 def run_case(case: Case, out: Path, check: bool = True, figures: bool = True,
              progress: Callable[[float], None] | None = None,
-             domain_id: int | None = None, cancel: Any = None) -> dict[str, Any]:
+             domain_id: int | None = None, cancel: Any = None,
+             pool: Any = None) -> dict[str, Any]:
     """Run ``case`` and return its record (what report.json holds per run).
 
     Parameters
@@ -46,6 +47,8 @@ def run_case(case: Case, out: Path, check: bool = True, figures: bool = True,
         ROS_DOMAIN_ID of a ROS run's processes (default: this process's).
     cancel : threading.Event, optional
         Stops a ROS run flown in a worker thread (see :func:`quad_mpc.ros.launch.run_ros`).
+    pool : quad_mpc.ros.process.NodePool, optional
+        Served node processes on ``domain_id`` that fly the ROS run (kept for the next).
     """
     from quad_mpc import closed_loop
     from quad_mpc.analysis import evaluate, extract
@@ -59,8 +62,9 @@ def run_case(case: Case, out: Path, check: bool = True, figures: bool = True,
         if case.ros:
             from quad_mpc.ros import launch
 
-            ros = launch.run_ros(s, out / s.name, progress=progress, domain_id=domain_id,
-                                 cancel=cancel)
+            ros = launch.run_ros(s, out / s.name, progress=progress,
+                                 domain_id=None if pool is not None else domain_id,
+                                 cancel=cancel, pool=pool)
             rec.update(wall_time=ros.wall_time, bag=str(ros.bag_dir), logs=str(ros.logs),
                        exit_codes=ros.exit_codes)
             if not ros.ok:
