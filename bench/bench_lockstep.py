@@ -8,9 +8,12 @@ processes (``quad_mpc.ros.launch.run_ros``), median of ``--repeat`` runs:
 
 * the RTF of the run itself: simulated time / wall time from the sim's "starting the run" to
   its "run ended" log lines (target >= 20x at 50 Hz);
-* the start-up: wall time from ``run_ros`` being called to "starting the run" (process start,
-  imports, DDS discovery, the start handshake; target <= 1 s), the stop: from "run ended" to
-  ``run_ros`` returning (every node stopped, the bag closed), and the RTF including both;
+* the start-up: wall time from ``run_ros`` being called to "starting the run" (target <= 1 s).
+  The runs fly in one :class:`~quad_mpc.ros.process.NodePool` (as ``reproduce`` does): the first
+  starts the four processes (imports, DDS participants, discovery: "cold"), the others reuse
+  them (new nodes, the start handshake: "warm"); ``--fresh`` starts new processes every run.
+  The stop: from "run ended" to ``run_ros`` returning (every node stopped, the bag closed);
+  and the RTF including both;
 * the CPU time of each node process per control step during the run (all its threads, from
   /proc/<pid>/task/*/schedstat, nanosecond resolution) and the messages per control step on
   each topic (counted in the bag: the recorder records every topic of the graph), with each
@@ -34,6 +37,7 @@ from pathlib import Path
 from quad_mpc import closed_loop
 from quad_mpc.bag import BagReader
 from quad_mpc.ros import launch
+from quad_mpc.ros.process import NodePool
 from quad_mpc.scenario import Scenario
 from quad_mpc.tools import reproduce
 
@@ -108,15 +112,16 @@ class CpuSampler:
         return (cb - ca) * 1e-9 * (t1 - t0) / max(tb - ta, 1e-9)
 
 
-def run_once(scenario: Scenario) -> dict:
+def run_once(scenario: Scenario, pool: NodePool | None = None) -> dict:
     """One lockstep run: RTF of the run and with start-up, start-up, stop, CPU and messages
-    per control step."""
+    per control step (``pool``: its served processes fly it)."""
     steps = scenario.n_steps
     sim = steps * scenario.control_period
     sampler = CpuSampler()
+    warm = pool is not None and pool.warm(launch.NODES)
     with tempfile.TemporaryDirectory() as tmp:
         called = time.time()
-        run = launch.run_ros(scenario, Path(tmp) / "bag", monitor=sampler.monitor)
+        run = launch.run_ros(scenario, Path(tmp) / "bag", monitor=sampler.monitor, pool=pool)
         returned = time.time()
         sampler.stop()
         if not run.ok:
@@ -126,7 +131,7 @@ def run_once(scenario: Scenario) -> dict:
         start, end = stamps[0], stamps[-1]
         counts = BagReader(run.bag_dir).counts
     cpu = {NODE_NAMES[n]: sampler.cpu_between(n, start, end) / steps for n in NODE_NAMES}
-    return {"run_rtf": sim / (end - start), "total_rtf": sim / run.wall_time,
+    return {"warm": warm, "run_rtf": sim / (end - start), "total_rtf": sim / run.wall_time,
             "startup": start - called, "stop": returned - end, "wall_per_step": (end - start)
             / steps, "cpu": cpu, "messages": {t: c / steps for t, c in counts.items()}}
 
@@ -144,7 +149,19 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--presets", default="fast,paper", help="comma-separated presets")
     parser.add_argument("--repeat", type=int, default=3,
                         help="runs per preset; medians are printed (the machine is noisy)")
+    parser.add_argument("--fresh", action="store_true",
+                        help="new node processes for every run (no NodePool)")
     args = parser.parse_args(argv)
+    with tempfile.TemporaryDirectory() as tmp:
+        pool = None if args.fresh else NodePool(Path(tmp) / "servers")
+        try:
+            _report(args, pool)
+        finally:
+            if pool is not None:
+                pool.close()
+
+
+def _report(args: argparse.Namespace, pool: NodePool | None) -> None:
     executor = os.environ.get("QUAD_MPC_EXECUTOR", "events")
     print(f"lockstep benchmark, circle, {args.duration:.0f} s simulated, executor {executor}, "
           f"{datetime.now():%Y-%m-%d %H:%M}, load average {os.getloadavg()[0]:.1f} on "
@@ -152,7 +169,7 @@ def main(argv: list[str] | None = None) -> None:
     for preset in args.presets.split(","):
         s = reproduce._variant(Scenario.load("circle"), f"bench_{preset}", preset, 0.1,
                                duration=args.duration)
-        runs = [run_once(s) for _ in range(max(1, args.repeat))]
+        runs = [run_once(s, pool) for _ in range(max(1, args.repeat))]
         local = statistics.median(in_process_rtf(s) for _ in range(max(1, args.repeat)))
         med = {k: statistics.median(r[k] for r in runs)
                for k in ("run_rtf", "total_rtf", "startup", "stop", "wall_per_step")}
@@ -164,10 +181,15 @@ def main(argv: list[str] | None = None) -> None:
         print(f"\n{preset} ({hz:.0f} Hz control, {s.mpc_config().solver}): "
               f"ROS RTF of the run {med['run_rtf']:.1f}x{mark}; runs: "
               + ", ".join(f"{r['run_rtf']:.1f}" for r in runs))
-        print(f"  start-up {med['startup']:.2f} s (target <= {TARGET_STARTUP_S:.0f} s: "
-              f"{'met' if med['startup'] <= TARGET_STARTUP_S else 'NOT met'}), stop "
-              f"{med['stop']:.2f} s, RTF including both {med['total_rtf']:.1f}x; in-process "
-              f"RTF (one core) {local:.1f}x")
+        warm = [r["startup"] for r in runs if r["warm"]]
+        cold = [r["startup"] for r in runs if not r["warm"]]
+        startup = statistics.median(warm or cold)
+        kind = "warm (served processes)" if warm else "fresh processes"
+        print(f"  start-up {startup:.2f} s, {kind} (target <= {TARGET_STARTUP_S:.0f} s: "
+              f"{'met' if startup <= TARGET_STARTUP_S else 'NOT met'})"
+              + (f"; cold (processes started) {statistics.median(cold):.2f} s" if warm and cold
+                 else "") + f"; stop {med['stop']:.2f} s; RTF including both "
+              f"{med['total_rtf']:.1f}x; in-process RTF (one core) {local:.1f}x")
         cpu = {k: statistics.median(r["cpu"][k] for r in runs) for k in runs[0]["cpu"]}
         print(f"  CPU per control step [us]: " + ", ".join(
             f"{k} {v * 1e6:.0f}" for k, v in cpu.items())

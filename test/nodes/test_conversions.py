@@ -50,3 +50,18 @@ def test_odometry_is_enu():
     p = odom.pose.pose.position
     assert (p.x, p.y, p.z) == (2.0, 1.0, 3.0)
     assert odom.header.frame_id == "map" and odom.child_frame_id == "base_link"
+
+
+def test_path_refilled_in_place_equals_a_new_one():
+    rng = np.random.default_rng(2)
+    first = cv.path_enu(rng.normal(size=(31, 3)), rng.normal(size=31),
+                        [i * 20_000_000 for i in range(31)], 0)
+    pos, yaw = rng.normal(size=(31, 3)), rng.normal(size=31)
+    stamps = [5_000_000_000 + i * 20_000_000 for i in range(31)]
+    again = cv.path_enu(pos, yaw, stamps, 5_000_000_000, out=first)
+    assert again is first
+    assert again == cv.path_enu(pos, yaw, stamps, 5_000_000_000)
+    # another length: a new message
+    assert cv.path_enu(pos[:5], yaw[:5], stamps[:5], 0, out=first) is not first
+    with pytest.raises(ConfigError):
+        cv.path_enu(pos, yaw, [-1] * 31, 0, out=first)

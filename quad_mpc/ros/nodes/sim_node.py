@@ -1,8 +1,10 @@
 """``sim_node``: the nonlinear 6-DOF plant (quad_sim.Plant) and its sensor on the ROS graph.
 
-Publishes ``/quad/state`` (true state, quad_msgs/QuadState) and ``/clock`` on a fine grid
-(``output_period``), ``/quad/odom`` (ENU mirror) and ``/quad/measurement`` (noisy sensor output,
-at every control instant); subscribes to ``/quad/control``.
+Publishes ``/quad/state`` (true state, quad_msgs/QuadState) on a fine grid (``output_period``),
+``/clock`` and ``/quad/odom`` (ENU mirror) on it or on the coarser ``mirror_period`` grid (both
+are derived from the state: ``reproduce`` runs publish them at the control instants only), and
+``/quad/measurement`` (noisy sensor output, at every control instant); subscribes to
+``/quad/control``.
 
 Start handshake (lockstep): the node announces its configuration on ``/quad/run_config``
 (latched JSON: control period, output period, mode, nominal vehicle, deliberate mismatch) and
@@ -84,6 +86,7 @@ class SimNode(QuadNode):
         self.min_subs, self.start_delay = cfg.min_state_subscribers, cfg.start_delay
         self.min_meas_subs = cfg.min_measurement_subscribers
         self.publish_odom = cfg.publish_odom
+        self.mirror_ns = cv.seconds_to_ns(cfg.mirror_period)   # /clock, /quad/odom grid
         ts, out = cfg.control_period, cfg.output_period
         self.ts_ns = cv.seconds_to_ns(ts)
         nominal = build(VehicleParams, cfg.vehicle)
@@ -131,13 +134,16 @@ class SimNode(QuadNode):
 
     # ------------------------------------------------------------------ publishing
     def _publish_grid(self, points: list[GridPoint]) -> None:
-        """/clock, /quad/state and /quad/odom for each output-grid point."""
+        """/quad/state for each output-grid point, /clock and /quad/odom (derived from it) on
+        the points of the ``mirror_period`` grid."""
         for p in points:
-            clock = Clock()
-            clock.clock = cv.ns_to_time(p.t_ns)
-            self.pub_clock.publish(clock)
+            mirror = not self.mirror_ns or p.t_ns % self.mirror_ns == 0
+            if mirror:
+                clock = Clock()
+                clock.clock = cv.ns_to_time(p.t_ns)
+                self.pub_clock.publish(clock)
             self.pub_state.publish(cv.state_to_msg(p.x, p.t_ns, p.rotor_speeds))
-            if self.publish_odom:
+            if self.publish_odom and mirror:
                 self.pub_odom.publish(cv.state_to_odometry(p.x, p.t_ns))
 
     def _publish_measurement(self, m: SimMeasurement) -> None:
