@@ -31,6 +31,7 @@ mpc:
   rho: 0.1
   scaling: 1
   fallback_steps: 5
+  solver: daqp                              # exact QP solution, 3.5x faster step (README)
 estimator:
   disturbance_model: input
   process_noise: [1.0e-6, 1.0e-6, 1.0e-6, 1.0e-4, 1.0e-4, 1.0e-4,

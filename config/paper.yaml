@@ -30,6 +30,7 @@ mpc:
   rho: 0.1
   scaling: 1
   fallback_steps: 5                         # shifted plan for up to 5 steps, then LQR
+  solver: osqp                              # keeps the reproduced Table 2 numbers (README)
 estimator:
   disturbance_model: input                  # constant input disturbance: offset-free
   process_noise: [1.0e-6, 1.0e-6, 1.0e-6, 1.0e-4, 1.0e-4, 1.0e-4,

@@ -39,7 +39,7 @@
     mpc.scaling: 1
     mpc.fallback_steps: 5
     mpc.model: hover
-    mpc.solver: osqp
+    mpc.solver: daqp
     estimator.disturbance_model: input
     estimator.process_noise: [1.0e-06, 1.0e-06, 1.0e-06, 0.0001, 0.0001, 0.0001, 1.0e-06,
       1.0e-06, 1.0e-06, 0.001, 0.001, 0.001]

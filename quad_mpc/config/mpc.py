@@ -125,8 +125,8 @@ class MpcSchema(Schema):
         "hover", "prediction model: the hover linearization (the paper's), the linear "
                  "time-varying MPC along the previous plan, or the nonlinear MPC (CasADi)")
     solver: Literal["osqp", "daqp"] = quantity(
-        "osqp", "QP backend: OSQP on the sparse QP, or DAQP on the QP condensed onto the moves "
-                "(N <= 200)")
+        "daqp", "QP backend: DAQP on the QP condensed onto the moves (exact active set, "
+                "N <= 200), or OSQP on the sparse QP (config/paper.yaml: its reproduced numbers)")
 
     @field_validator("output_weights")
     @classmethod

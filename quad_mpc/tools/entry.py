@@ -10,9 +10,16 @@ script's wrapper still imports ``importlib.metadata``, is Python's default: exit
 
 from __future__ import annotations
 
+import os
 import signal
 
-from quad_mpc.deps import load_main
+# One BLAS thread, as in the node processes (quad_mpc.ros.nodes), set before numpy loads: the
+# controller's products are small, and OpenBLAS's sums depend on its thread count, so a run in
+# process must use the nodes' count to give the lockstep run's numbers bit for bit.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+from quad_mpc.deps import load_main  # noqa: E402
 
 __all__ = ["analyze", "campaign", "replay", "reproduce"]
 

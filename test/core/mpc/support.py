@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +18,8 @@ LOWER, UPPER = PARAMS.input_bounds()
 CONFIG_DIR = Path(__file__).resolve().parents[3] / "config"
 PAPER = MpcConfig.from_mapping(yaml.safe_load((CONFIG_DIR / "paper.yaml").read_text())["mpc"])
 FAST = MpcConfig.from_mapping(yaml.safe_load((CONFIG_DIR / "fast.yaml").read_text())["mpc"])
+#: The fast configuration on the OSQP backend (the shipped one uses DAQP).
+FAST_OSQP = dataclasses.replace(FAST, solver="osqp")
 # Tight tolerances for the comparisons with closed-form solutions.
 EXACT = dict(eps_abs=1e-10, eps_rel=1e-10, max_iter=200000, polishing=True, scaling=10,
              soft_limits={})

@@ -20,7 +20,7 @@ TIGHT = dict(eps_abs=1e-10, eps_rel=1e-10, max_iter=200000, polishing=True, scal
 
 def pair(cfg, **changes):
     """(tight OSQP, DAQP) controllers for cfg with ``changes``, bounded by iterations only."""
-    osqp_ctrl = controller(dataclasses.replace(cfg, **changes, **TIGHT))
+    osqp_ctrl = controller(dataclasses.replace(cfg, **changes, **TIGHT, solver="osqp"))
     daqp_ctrl = controller(dataclasses.replace(cfg, **changes, solver="daqp"))
     for c in (osqp_ctrl, daqp_ctrl):
         c.set_deterministic(True)

@@ -10,7 +10,7 @@ import pytest
 from quad_mpc.mpc import MpcStatus
 from quad_sim.errors import ConfigError
 
-from .support import FAST, Hold, controller
+from .support import FAST_OSQP as FAST, Hold, controller
 
 def test_time_limit_is_reported_and_falls_back():
     ctrl = controller(dataclasses.replace(FAST, time_limit=1e-7), deterministic=False)
