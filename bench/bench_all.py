@@ -1,19 +1,26 @@
-"""Every speed figure of the controller and the plant, each beside its target, in one command.
+"""Every speed figure of issue "Speed", each beside its target, in one command.
 
-    scripts/run.sh python bench/bench_all.py            # or: make bench
-    scripts/run.sh python bench/bench_all.py --lockstep # also the ROS lockstep loop (slow)
+    scripts/run.sh python bench/bench_all.py            # or: make bench (about 6 min)
+    scripts/run.sh python bench/bench_all.py --quick    # without the ROS runs and the demo
 
 Prints (figures are measured, never asserted; they depend on the machine and its load, so the
-load average is printed first):
+load average is printed with each part and at the end):
 
-1. the controller step (estimator + MPC), fast configuration N = M = 30, for the OSQP and the
-   DAQP backend and CVXPY (``bench/bench_controller.py --quick``): p50 <= 0.10 ms,
-   p99 <= 0.25 ms, >= 20x faster than CVXPY at p50;
-2. the in-process closed loop at 50 Hz (``quad_mpc.closed_loop.run``, the fast circle) for
-   both backends: real-time factor per core (simulated time / CPU time of the process) and on
-   the wall clock, target >= 100x per core;
-3. the plant (``bench/bench_plant.py``);
-4. with ``--lockstep``, the ROS lockstep loop (``bench/bench_lockstep.py``).
+1. the controller step (estimator + MPC), fast configuration N = M = 30, circle, for the OSQP and
+   the DAQP backend and CVXPY (``bench/bench_controller.py --quick``): p50 <= 0.10 ms,
+   p99 <= 0.25 ms, >= 20x faster than CVXPY at p50 in the same run, the same first move (to
+   the solver tolerance). CVXPY comes from requirements-bench.txt, installed on first use into
+   ``build/bench-deps`` (outside the project environment);
+2. the same closed loop: every Table 2 run in process with OSQP and DAQP (and OSQP solved to
+   rounding), largest RMSE difference (``bench/bench_backends.py``; target 1e-6 m);
+3. the in-process closed loop at 50 Hz (``quad_mpc.closed_loop.run``, the fast circle, 30 s):
+   real-time factor per core (simulated time / CPU time of the process), target >= 100x, with
+   the plant's Python loop (a single run in a fresh process) and with its compiled sub-steps
+   (what a long-lived process such as a campaign worker switches to, ``quad_sim.kernel``);
+4. the plant (``bench/bench_plant.py``);
+5. the ROS lockstep loop, recorder on (``bench/bench_lockstep.py --duration 30 --repeat 3``):
+   >= 20x for the run at 50 Hz, start-up of a run <= 1 s, CPU and messages per control step;
+6. ``make demo``'s wall time (``reproduce``, environment built): target <= 60 s.
 """
 
 from __future__ import annotations
@@ -25,9 +32,11 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
+import importlib.util  # noqa: E402
 import statistics  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
+import tempfile  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
@@ -38,59 +47,116 @@ from quad_mpc import closed_loop  # noqa: E402
 from quad_mpc.scenario import Scenario  # noqa: E402
 from quad_mpc.tools import reproduce  # noqa: E402
 
-#: In-process real-time factor per core at 50 Hz control.
+#: Targets of issue "Speed" (printed beside each figure).
 TARGET_IN_PROCESS_RTF = 100.0
+TARGET_DEMO_S = 60.0
+BENCH_DEPS = ROOT / "build" / "bench-deps"
+
+
+def _load() -> str:
+    return f"load average {os.getloadavg()[0]:.1f}"
+
+
+def bench_env() -> dict[str, str]:
+    """The environment of the bench scripts: the repository and, if installed, build/bench-deps
+    on PYTHONPATH."""
+    paths = [str(ROOT)] + ([str(BENCH_DEPS)] if BENCH_DEPS.is_dir() else [])
+    paths += [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
+    return {**os.environ, "PYTHONPATH": os.pathsep.join(paths)}
+
+
+def ensure_cvxpy() -> None:
+    """Install requirements-bench.txt into build/bench-deps unless CVXPY is importable."""
+    if importlib.util.find_spec("cvxpy") is not None or (BENCH_DEPS / "cvxpy").is_dir():
+        return
+    print(f"installing requirements-bench.txt into {BENCH_DEPS} (CVXPY baseline; once)",
+          flush=True)
+    done = subprocess.run([sys.executable, "-m", "pip", "install", "--quiet",
+                           "--disable-pip-version-check", "--no-deps", "--target",
+                           str(BENCH_DEPS), "-r", str(ROOT / "requirements-bench.txt")])
+    if done.returncode:
+        print("  could not install it: the CVXPY column is skipped", flush=True)
 
 
 def in_process(duration: float, repeat: int) -> None:
-    """Real-time factor of the in-process loop, fast configuration (50 Hz), both backends."""
+    """Real-time factor of the in-process loop, fast configuration (50 Hz), both backends, the
+    plant's Python loop and its compiled sub-steps."""
     print(f"\n=== in-process closed loop, fast configuration (50 Hz control, 1 kHz RK4), "
-          f"circle, {duration:.0f} s simulated, best of {repeat}")
-    print(f"  {'backend':<7} {'RTF per core':>12} {'':7} {'RTF wall':>9}  (target >= "
-          f"{TARGET_IN_PROCESS_RTF:.0f}x per core)")
-    base = reproduce._variant(Scenario.load("circle"), "bench_fast", "fast", 0.1,
-                              duration=duration)
-    for solver in ("osqp", "daqp"):
-        s = base.with_mpc(solver=solver)
-        sim = s.n_steps * s.control_period
-        cpu, wall = [], []
-        for _ in range(max(1, repeat)):
-            c0 = time.process_time()
-            run = closed_loop.run(s)
-            cpu.append(time.process_time() - c0)
-            wall.append(run.wall_time)
-        per_core = sim / min(cpu)
-        mark = "met" if per_core >= TARGET_IN_PROCESS_RTF else "NOT met"
-        print(f"  {solver:<7} {per_core:11.1f}x {mark:7} {sim / min(wall):8.1f}x"
-              f"  (wall, median {sim / statistics.median(wall):.1f}x)", flush=True)
+          f"circle, {duration:.0f} s simulated, best of {repeat} ({_load()})")
+    print(f"  {'backend':<7} {'plant':<9} {'RTF per core':>12} {'':7} {'RTF wall':>9}  "
+          f"(target >= {TARGET_IN_PROCESS_RTF:.0f}x per core)")
+    base = reproduce.variant(Scenario.load("circle"), "bench_fast", "fast", 0.1,
+                             duration=duration)
+    saved = os.environ.get("QUAD_SIM_NUMBA")
+    try:
+        for plant in ("Python", "compiled"):
+            os.environ["QUAD_SIM_NUMBA"] = "0" if plant == "Python" else "1"
+            if plant == "compiled":
+                closed_loop.run(base.with_mpc(solver="daqp"))      # loads the kernels once
+            for solver in ("daqp", "osqp"):
+                s = base.with_mpc(solver=solver)
+                sim = s.n_steps * s.control_period
+                cpu, wall = [], []
+                for _ in range(max(1, repeat)):
+                    c0 = time.process_time()
+                    run = closed_loop.run(s)
+                    cpu.append(time.process_time() - c0)
+                    wall.append(run.wall_time)
+                per_core = sim / min(cpu)
+                mark = "met" if per_core >= TARGET_IN_PROCESS_RTF else "NOT met"
+                default = " (default)" if solver == base.mpc_config().solver else ""
+                print(f"  {solver:<7} {plant:<9} {per_core:11.1f}x {mark:7} "
+                      f"{sim / min(wall):8.1f}x  (wall, median "
+                      f"{sim / statistics.median(wall):.1f}x){default}", flush=True)
+    finally:
+        if saved is None:
+            os.environ.pop("QUAD_SIM_NUMBA", None)
+        else:
+            os.environ["QUAD_SIM_NUMBA"] = saved
 
 
 def script(name: str, *args: str) -> None:
     """Run another bench script of this directory (same interpreter, same environment)."""
-    print(f"\n=== bench/{name} {' '.join(args)}", flush=True)
+    print(f"\n=== bench/{name} {' '.join(args)} ({_load()})", flush=True)
     subprocess.run([sys.executable, str(ROOT / "bench" / name), *args], check=True,
-                   cwd=ROOT, env={**os.environ, "PYTHONPATH": os.pathsep.join(
-                       [str(ROOT)] + [p for p in os.environ.get("PYTHONPATH", "").split(
-                           os.pathsep) if p])})
+                   cwd=ROOT, env=bench_env())
+
+
+def demo() -> None:
+    """Wall time of what ``make demo`` runs (``reproduce``), into a temporary directory."""
+    print(f"\n=== make demo (reproduce: Table 2 through ROS two at a time, sweeps in process; "
+          f"{_load()})", flush=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.monotonic()
+        done = subprocess.run(["reproduce", "--out", str(Path(tmp) / "demo")], cwd=ROOT,
+                              capture_output=True, text=True)
+        wall = time.monotonic() - t0
+    mark = "met" if wall <= TARGET_DEMO_S else "NOT met"
+    status = "" if done.returncode == 0 else f" (exit code {done.returncode})"
+    print(f"  wall time {wall:.1f} s (target <= {TARGET_DEMO_S:.0f} s: {mark}){status}; "
+          f"{_load()} at the end", flush=True)
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=30.0,
                         help="simulated seconds of the in-process runs (default 30)")
-    parser.add_argument("--repeat", type=int, default=3, help="in-process runs per backend")
-    parser.add_argument("--lockstep", action="store_true",
-                        help="also the ROS lockstep loop (starts the four node processes)")
+    parser.add_argument("--repeat", type=int, default=3, help="in-process runs per case")
+    parser.add_argument("--quick", action="store_true",
+                        help="skip the ROS lockstep runs and make demo")
     args = parser.parse_args(argv)
-    load = os.getloadavg()[0]
-    print(f"speed figures, {time.strftime('%Y-%m-%d %H:%M')}, load average {load:.1f} on "
-          f"{os.cpu_count()} CPUs (other load inflates every figure), OPENBLAS_NUM_THREADS="
+    print(f"speed figures, {time.strftime('%Y-%m-%d %H:%M')}, {_load()} on {os.cpu_count()} "
+          f"CPUs (other load inflates every figure), OPENBLAS_NUM_THREADS="
           f"{os.environ['OPENBLAS_NUM_THREADS']}")
+    ensure_cvxpy()
     script("bench_controller.py", "--quick", "--scenario", "circle")
+    script("bench_backends.py")
     in_process(args.duration, args.repeat)
     script("bench_plant.py", "--repeats", "3", "--substeps", "2000")
-    if args.lockstep:
+    if not args.quick:
         script("bench_lockstep.py", "--duration", "30", "--repeat", "3")
+        demo()
+    print(f"\ndone, {_load()}")
 
 
 if __name__ == "__main__":
