@@ -1,5 +1,13 @@
-"""The committed bags/sample replays bit-identically against today's controller (re-record it
-with ``make sample`` when the controller or a node parameter changes)."""
+"""The committed bags/sample replays against today's controller (re-record it with
+``make sample`` when the controller or a node parameter changes).
+
+The bag was recorded on one machine and is replayed on another: OpenBLAS picks its kernels by
+CPU features, so the same controller gives inputs that differ in the last bits between machines
+(measured: up to 7.2e-12 N between the recording machine and an AMD EPYC with another kernel
+set). A changed controller moves the inputs by orders of magnitude more, so the check uses a
+tolerance of 1e-9 (N, N m); bit-identical replay on one machine is checked by
+``test_replay.py`` on a bag recorded in the same session.
+"""
 
 from __future__ import annotations
 
@@ -9,10 +17,14 @@ from ros_utils import Proc
 
 SAMPLE = Path(__file__).resolve().parents[2] / "bags" / "sample"
 
+#: Cross-machine tolerance of the replayed inputs [N, N m] (see the module docstring).
+MACHINE_TOLERANCE = 1e-9
 
-def test_sample_bag_regression_is_bit_identical():
-    with Proc("replay", [str(SAMPLE), "--regression"]) as proc:
+
+def test_sample_bag_replays_within_the_cross_machine_tolerance():
+    with Proc("replay", [str(SAMPLE), "--regression", "--tolerance",
+                         str(MACHINE_TOLERANCE)]) as proc:
         code = proc.wait(240)
         out, err = proc.output()
     assert code == 0, out + err + "\n(bags/sample is stale: re-record it with `make sample`)"
-    assert "bit-identical" in out
+    assert "steps compared" in out and "within 1e-09" in out
