@@ -125,12 +125,15 @@ class RunSource:
         Messages per topic.
     library : str
         What read the data (the bag reader's library, or "closed_loop").
+    namespace : str
+        The vehicle's namespace in the bag (e.g. ``/quad``, ``/uav2``; "" in process).
     """
 
     path: str = ""
     truncated: bool = False
     counts: dict[str, int] = field(default_factory=dict)
     library: str = ""
+    namespace: str = ""
 
 
 @dataclass

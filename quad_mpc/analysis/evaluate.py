@@ -29,6 +29,7 @@ import numpy as np
 from quad_mpc import metrics
 from quad_mpc.rundata import RunData, StatusLog
 from quad_mpc.bag.errors import BagError
+from quad_mpc.topics import GRAPH, NAMESPACE
 from quad_sim.errors import ConfigError
 
 __all__ = ["AnalysisResult", "CONSTANT_TOL", "JSON_SCHEMA", "MODE_NAMES", "SETTLE_BAND",
@@ -145,18 +146,23 @@ def step_figures(t: np.ndarray, position: np.ndarray, reference: np.ndarray
     return step
 
 
+def _topic(run: RunData, role: str) -> str:
+    """The run's topic of ``role`` (its vehicle namespace; the default one in process)."""
+    return GRAPH[role].resolve(run.source.namespace or NAMESPACE)
+
+
 def control_figures(run: RunData, start: float | None, end: float | None,
                     warnings: list[str]) -> tuple[np.ndarray, np.ndarray, dict[str, Any] | None]:
     """Control times (k,) and inputs (k, 4) in the window and their figures (None: none)."""
     if not run.control_messages:
-        warnings.append("no /quad/control messages: control figures omitted")
+        warnings.append(f"no {_topic(run, 'control')} messages: control figures omitted")
         return np.zeros(0), np.zeros((0, 4)), None
     control_t, control_u = np.zeros(0), np.zeros((0, 4))
     if run.control_t.size:
         mask = _window_mask(run.control_t, start, end)
         control_t, control_u = run.control_t[mask], run.controls[mask]
     if not control_t.size:
-        warnings.append("/quad/control: no usable input in the window")
+        warnings.append(f"{_topic(run, 'control')}: no usable input in the window")
         return control_t, control_u, None
     u_hover = np.array([run.vehicle.hover_thrust, 0.0, 0.0, 0.0])
     control: dict[str, Any] = {"samples": int(control_t.size)}
@@ -169,19 +175,21 @@ def control_figures(run: RunData, start: float | None, end: float | None,
 
 
 def solver_figures(log: StatusLog | None, start: float | None, end: float | None,
-                   warnings: list[str]) -> tuple[np.ndarray, dict[str, Any] | None]:
-    """Valid solve times (m,) [s] of the entries in the window and the solver figures."""
+                   warnings: list[str], topic: str = "/quad/mpc/status"
+                   ) -> tuple[np.ndarray, dict[str, Any] | None]:
+    """Valid solve times (m,) [s] of the entries in the window and the solver figures
+    (``topic``: the status topic, named in the warnings)."""
     if log is None or not len(log):
-        warnings.append("no /quad/mpc/status messages: solver figures omitted")
+        warnings.append(f"no {topic} messages: solver figures omitted")
         return np.zeros(0), None
     keep = _window_mask(log.t, start, end)
     if not np.any(keep):
-        warnings.append("/quad/mpc/status: no message in the window")
+        warnings.append(f"{topic}: no message in the window")
         return np.zeros(0), None
     times = log.solve_time[keep]
     good = np.isfinite(times) & (times >= 0.0)
     if not np.all(good):
-        warnings.append(f"/quad/mpc/status: {int(np.count_nonzero(~good))} invalid "
+        warnings.append(f"{topic}: {int(np.count_nonzero(~good))} invalid "
                         "solve_time value(s) ignored in the solve-time figures")
     solve_times = times[good]
     statuses = [s for s, k in zip(log.solver_status, keep, strict=True) if k]
@@ -239,22 +247,24 @@ def evaluate(run: RunData, start: float | None = None,
     reference, active = run.evaluate_reference()
     has_ref = active >= 0
     if not np.any(has_ref):
-        raise BagError(f"{run.source.path}: no /quad/state sample lies after the first "
+        raise BagError(f"{run.source.path}: no {_topic(run, 'state')} sample lies after the first "
                        "reference revision became effective")
     in_window = _window_mask(state_t, start, end)
     sel = in_window & has_ref
     if not np.any(sel):
-        raise ConfigError(f"no /quad/state sample with a reference in the window "
+        raise ConfigError(f"no {_topic(run, 'state')} sample with a reference in the window "
                           f"[{start}, {end}] s (states span [{state_t[0]:.6g}, "
                           f"{state_t[-1]:.6g}] s)")
     t, position, ref = state_t[sel], run.states[sel, 0:3], reference[sel]
     control_t, control_u, control = control_figures(run, start, end, warnings)
-    solve_times, solver = solver_figures(run.status, start, end, warnings)
+    solve_times, solver = solver_figures(run.status, start, end, warnings,
+                                         _topic(run, "status"))
     used = sorted({int(i) for i in active[sel]})
     data = {
         "schema": JSON_SCHEMA,
         "bag": {"path": run.source.path, "truncated": run.source.truncated,
-                "counts": dict(run.source.counts), "library": run.source.library},
+                "counts": dict(run.source.counts), "library": run.source.library,
+                "namespace": run.source.namespace or NAMESPACE},
         "run_config": dict(sorted(run.config.items())),
         "window": {
             "start": start, "end": end,

@@ -1,6 +1,8 @@
 """Bag -> :class:`~quad_mpc.rundata.RunData`: read the topics of a recorded run (ROS-free).
 
-:func:`extract` reads a bag with :class:`quad_mpc.bag.BagReader`:
+:func:`extract` reads one vehicle of a bag with :class:`quad_mpc.bag.BagReader`; the names are
+the topic table's (:mod:`quad_mpc.topics`) in the vehicle's namespace (default ``/quad``; a
+fleet bag holds one namespace per vehicle, :func:`bag_vehicles` lists them):
 
 - ``/quad/state`` (quad_msgs/msg/QuadState): stamps and states, samples with a non-finite
   position dropped, sorted by ``header.stamp``, the first of each repeated stamp kept;
@@ -11,7 +13,7 @@
 - ``/quad/mpc/status`` (quad_msgs/msg/MpcStatus): the controller's report of every step, in
   recorded order;
 - the run configuration (MCAP metadata record ``"run_config"``): the vehicle and the input
-  bounds.
+  bounds (a fleet's: the vehicle's entry of its ``fleet`` key over the shared keys).
 
 Damage and unusable data become warnings; what the analysis cannot do without raises.
 Messages are decoded by :mod:`quad_mpc.bag` (mcap_ros2's pure-Python decoder, no rclpy), so
@@ -32,17 +34,22 @@ from quad_mpc.bag import BagReader
 from quad_mpc.frames import SAFE_STOP_FRAME
 from quad_mpc.rundata import ReferenceRevision, RunData, RunSource, StatusLog
 from quad_mpc.bag.errors import BagError
+from quad_mpc.topics import GRAPH, NAMESPACE, namespace as vehicle_namespace, vehicles
 from quad_sim.errors import ConfigError, QuadError
 
-__all__ = ["TOPICS", "extract"]
+__all__ = ["TOPICS", "bag_vehicles", "extract", "topics"]
 
-#: Topics read (and their required types).
-TOPICS = {
-    "state": ("/quad/state", "quad_msgs/msg/QuadState"),
-    "reference": ("/quad/reference", "quad_msgs/msg/ReferenceTrajectory"),
-    "control": ("/quad/control", "quad_msgs/msg/ControlInput"),
-    "status": ("/quad/mpc/status", "quad_msgs/msg/MpcStatus"),
-}
+#: The roles read.
+ROLES = ("state", "reference", "control", "status")
+
+
+def topics(namespace: str = NAMESPACE) -> dict[str, tuple[str, str]]:
+    """Role -> (topic, required type) of the topics read, in the vehicle ``namespace``."""
+    return {key: (GRAPH[key].resolve(namespace), GRAPH[key].type) for key in ROLES}
+
+
+#: Topics read (and their required types) in the default namespace.
+TOPICS = topics()
 
 _NS = 1_000_000_000
 
@@ -105,7 +112,8 @@ def _input_bounds(config: dict[str, str], vehicle: Any, warnings: list[str]
     return lower, upper, source
 
 
-def _reference_revisions(messages: list[Any], warnings: list[str]) -> list[ReferenceRevision]:
+def _reference_revisions(messages: list[Any], warnings: list[str], topic: str
+                         ) -> list[ReferenceRevision]:
     from quad_mpc.trajectories import SampledTrajectory
 
     revisions = []
@@ -136,39 +144,75 @@ def _reference_revisions(messages: list[Any], warnings: list[str]) -> list[Refer
                                                start_ns + int(round(effective * 1e9)),
                                                str(msg.name), trajectory))
         except (QuadError, ValueError, TypeError, OverflowError) as exc:
-            warnings.append(f"/quad/reference message {order} (revision "
+            warnings.append(f"{topic} message {order} (revision "
                             f"{getattr(msg, 'revision', '?')}) unusable: {exc}")
     return revisions
 
 
-def _open(bag: str | os.PathLike[str] | BagReader) -> tuple[BagReader, list[str]]:
-    """The reader and its warnings, after checking the topic types and the required topics."""
+def bag_vehicles(bag: str | os.PathLike[str] | BagReader) -> list[str]:
+    """The vehicle namespaces of a bag (those with a ``state`` topic), sorted."""
+    reader = bag if isinstance(bag, BagReader) else BagReader(bag)
+    return vehicles(reader.topics)
+
+
+def _pick(reader: BagReader, namespace: str | None) -> str:
+    """The vehicle namespace to read: ``namespace`` (``uav2`` or ``/uav2``), else the bag's
+    only vehicle (the default namespace when the bag has none)."""
+    found = vehicles(reader.topics)
+    if namespace is not None:
+        ns = namespace if namespace == NAMESPACE else _normalized(namespace)
+        if found and ns not in found:
+            raise ConfigError(f"{reader.path}: no vehicle {ns} in the bag (its vehicles: "
+                              f"{', '.join(found)})")
+        return ns
+    if len(found) > 1:
+        raise ConfigError(f"{reader.path}: the bag holds {len(found)} vehicles "
+                          f"({', '.join(found)}); choose one (analyze --namespace NAME)")
+    return found[0] if found else NAMESPACE
+
+
+def _normalized(namespace: str) -> str:
+    """``/uav2`` of ``uav2``; a nested namespace (``/team/uav2``) is taken as given."""
+    text = "/" + str(namespace).strip("/")
+    if text.count("/") > 1:
+        return text
+    try:
+        return vehicle_namespace(text)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+
+
+def _open(bag: str | os.PathLike[str] | BagReader, namespace: str | None = None
+          ) -> tuple[BagReader, list[str], dict[str, tuple[str, str]]]:
+    """The reader, its warnings and the vehicle's topics, after checking the topic types and
+    the required topics."""
     reader = bag if isinstance(bag, BagReader) else BagReader(bag)
     warnings: list[str] = list(reader.warnings)
     if reader.truncated:
         warnings.insert(0, "bag is damaged or incomplete: analysed up to where it is readable")
-    topics = reader.topics
-    for topic, type_name in TOPICS.values():
-        have = topics.get(topic)
+    wanted = topics(_pick(reader, namespace))
+    have_types = reader.topics
+    for topic, type_name in wanted.values():
+        have = have_types.get(topic)
         if have is not None and have != type_name:
             raise BagError(f"{reader.path}: {topic} has type {have}, expected {type_name}")
     for key in ("state", "reference"):
-        topic = TOPICS[key][0]
+        topic = wanted[key][0]
         if reader.counts.get(topic, 0) == 0:
             listed = ", ".join(f"{t} ({n})" for t, n in sorted(reader.counts.items())) or "none"
             where = " in its readable part" if reader.truncated else ""
             raise BagError(f"{reader.path}: no {topic} messages{where} (messages per topic: "
                            f"{listed})")
-    return reader, warnings
+    return reader, warnings, wanted
 
 
-def _decode(reader: BagReader, warnings: list[str]
+def _decode(reader: BagReader, names: dict[str, tuple[str, str]], warnings: list[str]
             ) -> tuple[dict[str, list[Any]], float]:
-    """The decoded messages of every topic of :data:`TOPICS`, by key, in recorded order, and
-    the span of their publish times [s] (the recorder's wall-clock reception times; its log
-    times are simulated)."""
-    wanted = {topic: key for key, (topic, _type) in TOPICS.items()}
-    decoded: dict[str, list[Any]] = {key: [] for key in TOPICS}
+    """The decoded messages of every topic of ``names`` (:func:`topics`), by key, in recorded
+    order, and the span of their publish times [s] (the recorder's wall-clock reception
+    times; its log times are simulated)."""
+    wanted = {topic: key for key, (topic, _type) in names.items()}
+    decoded: dict[str, list[Any]] = {key: [] for key in names}
     undecodable: dict[str, int] = {}
     first = last = None
     for message in reader.messages(list(wanted)):
@@ -184,9 +228,9 @@ def _decode(reader: BagReader, warnings: list[str]
     return decoded, (last - first) * 1e-9 if first is not None else 0.0
 
 
-def _states(messages: list[Any], path: Any, warnings: list[str]
-            ) -> tuple[np.ndarray, np.ndarray]:
-    """Stamps (n,) [ns] and states (n, 12) of usable /quad/state samples, sorted, unique."""
+def _states(messages: list[Any], path: Any, warnings: list[str], topic: str = TOPICS[
+        "state"][0]) -> tuple[np.ndarray, np.ndarray]:
+    """Stamps (n,) [ns] and states (n, 12) of usable ``topic`` samples, sorted, unique."""
     t_ns = np.array([_stamp_ns(m.header.stamp) for m in messages], dtype=np.int64)
     states = np.array([[m.position.x, m.position.y, m.position.z,
                         m.velocity.x, m.velocity.y, m.velocity.z,
@@ -195,16 +239,17 @@ def _states(messages: list[Any], path: Any, warnings: list[str]
                       dtype=float).reshape(-1, 12)
     finite = np.all(np.isfinite(states[:, 0:3]), axis=1)
     if not np.all(finite):
-        warnings.append(f"/quad/state: {int(np.count_nonzero(~finite))} sample(s) with a "
+        warnings.append(f"{topic}: {int(np.count_nonzero(~finite))} sample(s) with a "
                         "non-finite position ignored")
         t_ns, states = t_ns[finite], states[finite]
     if t_ns.size == 0:
-        raise BagError(f"{path}: no usable /quad/state samples")
-    idx = _sorted_unique(t_ns, "/quad/state", warnings)
+        raise BagError(f"{path}: no usable {topic} samples")
+    idx = _sorted_unique(t_ns, topic, warnings)
     return t_ns[idx], states[idx]
 
 
-def _controls(messages: list[Any], warnings: list[str]) -> tuple[np.ndarray, np.ndarray]:
+def _controls(messages: list[Any], warnings: list[str], topic: str = TOPICS["control"][0]
+              ) -> tuple[np.ndarray, np.ndarray]:
     """Times (k,) [s] and inputs (k, 4) of the finite inputs, sorted, unique."""
     if not messages:
         return np.zeros(0), np.zeros((0, 4))
@@ -212,12 +257,12 @@ def _controls(messages: list[Any], warnings: list[str]) -> tuple[np.ndarray, np.
     c_u = np.array([[m.u1, m.u2, m.u3, m.u4] for m in messages], dtype=float)
     ok = np.all(np.isfinite(c_u), axis=1)
     if not np.all(ok):
-        warnings.append(f"/quad/control: {int(np.count_nonzero(~ok))} non-finite input(s) "
+        warnings.append(f"{topic}: {int(np.count_nonzero(~ok))} non-finite input(s) "
                         "ignored")
         c_ns, c_u = c_ns[ok], c_u[ok]
     if c_ns.size == 0:
         return np.zeros(0), np.zeros((0, 4))
-    order = _sorted_unique(c_ns, "/quad/control", warnings)
+    order = _sorted_unique(c_ns, topic, warnings)
     return c_ns[order] * 1e-9, c_u[order]
 
 
@@ -239,40 +284,67 @@ def _status_log(messages: list[Any]) -> StatusLog | None:
                 "rejected_inputs": int(last.rejected_inputs_total)})
 
 
-def extract(bag: str | os.PathLike[str] | BagReader) -> RunData:
-    """The data of one recorded run.
+def vehicle_config(config: dict[str, str], namespace: str, warnings: list[str]
+                   ) -> dict[str, str]:
+    """The run configuration of one vehicle: a fleet bag's ``run_config`` has a ``fleet`` key
+    (JSON: namespace -> that vehicle's keys, e.g. ``vehicle``, ``input_bounds_lower``,
+    ``mpc_node``), laid over the shared keys; a single vehicle's is returned as it is."""
+    if "fleet" not in config:
+        return config
+    shared = {k: v for k, v in config.items() if k != "fleet"}
+    try:
+        fleet = json.loads(config["fleet"])
+        entry = fleet[namespace]
+        if not isinstance(entry, dict):
+            raise TypeError(f"entry of type {type(entry).__name__}")
+    except (ValueError, KeyError, TypeError) as exc:
+        warnings.append(f"run_config['fleet'] has no usable entry for {namespace} ({exc}); "
+                        "using the shared configuration")
+        return shared
+    return {**shared, **{str(k): json.dumps(v) for k, v in entry.items()},
+            "namespace": json.dumps(namespace)}
+
+
+def extract(bag: str | os.PathLike[str] | BagReader, namespace: str | None = None) -> RunData:
+    """The data of one recorded run (one vehicle of a fleet bag).
 
     Parameters
     ----------
     bag : str, Path or BagReader
         Bag directory or .mcap file (or an open reader).
+    namespace : str, optional
+        The vehicle (``uav2`` or ``/uav2``); default: the bag's only vehicle (``/quad`` in a
+        single-vehicle run).
 
     Returns
     -------
     RunData
-        ``wall_time`` is the publish-time span of the bag (the recorder's wall-clock
-        reception times); ``warnings`` lists its damage and the
-        data dropped.
+        ``wall_time`` is the publish-time span of the vehicle's messages (the recorder's
+        wall-clock reception times); ``warnings`` lists its damage and the data dropped;
+        ``source.namespace`` is the vehicle's namespace.
 
     Raises
     ------
     BagError
-        The bag cannot be read, or has no usable /quad/state or /quad/reference messages (a
+        The bag cannot be read, or has no usable state or reference messages of the vehicle (a
         damaged bag is read up to where it is readable; ``source.truncated`` says so).
+    ConfigError
+        ``namespace`` is no vehicle of the bag, or none was given and the bag has several.
     """
-    reader, warnings = _open(bag)
-    decoded, wall_time = _decode(reader, warnings)
-    config = reader.metadata.get("run_config", {})
-    t_ns, states = _states(decoded["state"], reader.path, warnings)
-    revisions = _reference_revisions(decoded["reference"], warnings)
+    reader, warnings, names = _open(bag, namespace)
+    ns = names["state"][0].rsplit("/", 1)[0] or "/"
+    decoded, wall_time = _decode(reader, names, warnings)
+    config = vehicle_config(reader.metadata.get("run_config", {}), ns, warnings)
+    t_ns, states = _states(decoded["state"], reader.path, warnings, names["state"][0])
+    revisions = _reference_revisions(decoded["reference"], warnings, names["reference"][0])
     if not revisions:
-        raise BagError(f"{reader.path}: no usable /quad/reference message")
+        raise BagError(f"{reader.path}: no usable {names['reference'][0]} message")
     vehicle = _vehicle(config, warnings)
     lower, upper, bounds_source = _input_bounds(config, vehicle, warnings)
     # The controller's final safe command on shutdown is not part of the run: it answers no
     # measurement.
     controls = [m for m in decoded["control"] if m.header.frame_id != SAFE_STOP_FRAME]
-    control_t, control_u = _controls(controls, warnings)
+    control_t, control_u = _controls(controls, warnings, names["control"][0])
     return RunData(
         t_ns=t_ns, states=states, control_t=control_t, controls=control_u,
         status=_status_log(decoded["status"]), references=revisions, vehicle=vehicle,
@@ -280,5 +352,6 @@ def extract(bag: str | os.PathLike[str] | BagReader) -> RunData:
         bounds_source=bounds_source, config=config, warnings=warnings,
         wall_time=wall_time,
         source=RunSource(path=str(reader.path), truncated=bool(reader.truncated),
-                         counts=dict(sorted(reader.counts.items())), library=reader.library),
+                         counts=dict(sorted(reader.counts.items())), library=reader.library,
+                         namespace=ns),
         reference_messages=len(decoded["reference"]), control_messages=len(controls))

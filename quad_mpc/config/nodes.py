@@ -20,7 +20,7 @@ from quad_mpc.config.mpc import MpcSchema
 from quad_mpc.config.scenario import PlantSection, TrajectorySection
 from quad_mpc.config.sensor import SensorOutputs, StateIndex
 from quad_mpc.config.vehicle import VehicleSchema
-from quad_mpc.topics import TOPICS
+from quad_mpc.topics import NAMES
 
 Mode = Literal["lockstep", "realtime"]
 _MODE = ("lockstep: simulated time advances when the control for the current instant has "
@@ -144,8 +144,8 @@ class RecorderNodeParams(Schema):
     """recorder_node: the MCAP recorder."""
 
     topics: tuple[str, ...] = quantity(
-        tuple(TOPICS.values()), "topics to record (resolved with the node's namespace and "
-        "remappings)", min_length=1)
+        tuple(NAMES.values()), "topics to record (resolved with the node's namespace and "
+        "remappings: by default its vehicle's topics and /clock)", min_length=1)
     run_name: str = quantity("", "bag name under bags/ when output_dir is empty; default "
                              "run_YYYYmmdd_HHMMSS")
     output_dir: str = quantity("", "bag directory to create (must not exist or be empty); "

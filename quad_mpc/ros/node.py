@@ -28,6 +28,7 @@ from rclpy.signals import SignalHandlerOptions
 from quad_mpc.ros.dds import configure_dds
 from quad_sim.errors import ConfigError
 from quad_mpc.stamps import StampGuard, clip
+from quad_mpc.topics import NAMESPACE
 
 #: Executor used by the nodes: "events" (rclpy.experimental.EventsExecutor, measured ~2.5x faster
 #: round trips here, see bench/) or "single" (SingleThreadedExecutor).
@@ -107,6 +108,9 @@ class QuadNode(Node):
     sim_time_default = True
 
     def __init__(self, name: str, **kwargs: Any) -> None:
+        # The vehicle's default namespace; -r __ns:=/uav2 (or namespace=) moves the node and
+        # all its (relative) topic names.
+        kwargs.setdefault("namespace", NAMESPACE)
         super().__init__(name, **kwargs)
         self.kind = name              # the executable's node name (before any remapping)
         self.schema: Any = None

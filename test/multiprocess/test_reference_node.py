@@ -23,7 +23,7 @@ from rosgraph_msgs.msg import Clock
 from quad_mpc.ros import conversions as cv
 from quad_mpc import frames
 from quad_mpc.ros.qos import DATA, LATCHED
-from quad_mpc.topics import TOPICS
+from quad_mpc.topics import NAMESPACE, TOPICS
 from quad_mpc.trajectories import make_trajectory
 from ros_utils import Proc, ros_context, spin_until
 
@@ -59,7 +59,8 @@ class Client:
             self.node.destroy_subscription(sub)
 
     def params(self, remote: str) -> AsyncParameterClient:
-        client = AsyncParameterClient(self.node, remote)
+        # The nodes run in the vehicle namespace (/quad by default), the client at the root.
+        client = AsyncParameterClient(self.node, f"{NAMESPACE}/{remote}")
         assert client.wait_for_services(timeout_sec=10.0), f"{remote}: no parameter services"
         return client
 

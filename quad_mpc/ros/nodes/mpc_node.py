@@ -72,7 +72,7 @@ from quad_mpc.pipeline import ControlPipeline
 from quad_mpc.ros.qos import DATA, LATCHED, with_deadline
 from quad_mpc.stamps import (MAX_REVISION_KEY, Cause, StampGuard, clip, representable,
                              revision_key)
-from quad_mpc.topics import TOPICS
+from quad_mpc.topics import NAMES as TOPICS   # relative: resolved in the node's namespace
 from quad_sim.errors import QuadError
 from quad_sim.params import VehicleParams
 

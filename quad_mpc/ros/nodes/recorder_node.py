@@ -1,10 +1,12 @@
 """``recorder_node``: records the quad_mpc graph into a rosbag2-compatible MCAP bag.
 
-Every topic of the ``topics`` parameter (default: all of :data:`quad_mpc.ros.qos.TOPICS`) is
-subscribed with a RAW subscription: the callback receives the CDR bytes and hands them to
+Every topic of the ``topics`` parameter (default: all of :data:`quad_mpc.topics.NAMES`,
+relative names, so the recorder records its namespace's vehicle: ``/quad/...`` by default; a
+fleet's recorder gets every vehicle's fully qualified names) is subscribed with a RAW
+subscription: the callback receives the CDR bytes and hands them to
 :class:`quad_mpc.bag.BagWriter` without deserializing. The project's topics have known types;
 any other topic's type is looked up in the ROS graph every ``discovery_period`` seconds until a
-publisher appears. ``/quad/reference`` and ``/quad/reference_path`` are subscribed
+publisher appears. Every vehicle's ``reference`` and ``reference_path`` are subscribed
 TRANSIENT_LOCAL (the policies of :data:`~quad_mpc.ros.qos.LATCHED`, 5000 deep), so a recorder
 started late still gets them; the other project topics use :data:`~quad_mpc.ros.qos.RECORD`
 (reliable, 5000 deep); discovered topics adapt to their publishers (best effort / transient
@@ -75,11 +77,12 @@ from quad_mpc.bag.provenance import collect as collect_provenance, git_revision,
 from quad_mpc.bag.stats import TopicStats, cdr_stamp_ns, starts_with_stamp
 from quad_mpc.ros.node import QuadNode, main_for
 from quad_mpc.ros.qos import DATA, LATCHED, RECORD
-from quad_mpc.topics import LATCHED_TOPICS, TOPIC_TYPES, TOPICS
+from quad_mpc.topics import NAMES as TOPICS, is_latched, role_of, type_of
 from quad_sim.errors import ConfigError
 
-#: Message type of every project topic (the others are discovered from the graph).
-KNOWN_TYPES = TOPIC_TYPES
+#: Message type of every project topic, in any vehicle namespace (the others are discovered
+#: from the graph).
+KNOWN_TYPES = type_of
 
 #: How latched topics are recorded: qos.LATCHED's policies, but RECORD's depth, so that two
 #: revisions arriving between two takes are both kept (a late joiner still gets only the
@@ -189,9 +192,9 @@ class RecorderNode(QuadNode):
             full = self.resolve_topic_name(topic)
             if full in self.stats or full in self.pending:
                 continue
-            if full in KNOWN_TYPES:
-                qos = LATCHED_RECORD if full in LATCHED_TOPICS else RECORD
-                self._subscribe(full, KNOWN_TYPES[full], qos)
+            if KNOWN_TYPES(full):
+                qos = LATCHED_RECORD if is_latched(full) else RECORD
+                self._subscribe(full, KNOWN_TYPES(full), qos)
             else:
                 self.pending.append(full)
         self.discovery_timer = None
@@ -214,7 +217,7 @@ class RecorderNode(QuadNode):
         is_clock = topic == self.clock_topic
         last_log = [0]
 
-        first_state = topic == self.resolve_topic_name(TOPICS["state"])
+        first_state = (role_of(topic) or ("", ""))[1] == "state"   # of any vehicle
         latched = qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
 
         def on_message(data: bytes) -> None:
@@ -253,8 +256,8 @@ class RecorderNode(QuadNode):
 
     def _offered_qos(self, topic: str) -> str:
         """offered_qos_profiles of the topic's publishers, as rosbag2 records them."""
-        known = DATA if topic in KNOWN_TYPES else None
-        if topic in LATCHED_TOPICS:
+        known = DATA if KNOWN_TYPES(topic) else None
+        if is_latched(topic):
             known = LATCHED
         profiles: list[Any] = []
         try:

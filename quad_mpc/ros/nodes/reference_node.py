@@ -46,7 +46,7 @@ from quad_mpc.config.params import unflatten
 from quad_mpc.ros import conversions as cv
 from quad_mpc.ros.node import QuadNode, main_for
 from quad_mpc.ros.qos import DATA, LATCHED
-from quad_mpc.topics import TOPICS
+from quad_mpc.topics import NAMES as TOPICS   # relative: resolved in the node's namespace
 
 #: Most setpoints one late timer call publishes to fill the grid points it missed.
 MAX_SETPOINT_CATCH_UP = 100

@@ -60,7 +60,7 @@ from quad_mpc.frames import SAFE_STOP_FRAME
 from quad_mpc.ros.node import QuadNode, main_for
 from quad_mpc.ros.qos import DATA, LATCHED, with_deadline
 from quad_mpc.stamps import Cause, StampGuard
-from quad_mpc.topics import TOPICS
+from quad_mpc.topics import NAMES as TOPICS   # relative: resolved in the node's namespace
 from quad_sim.dynamics import hover_input
 from quad_sim.errors import ConfigError
 from quad_sim.params import VehicleParams

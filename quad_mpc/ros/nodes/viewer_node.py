@@ -33,7 +33,7 @@ from quad_mpc import frames
 from quad_mpc.ros import conversions as cv
 from quad_mpc.ros.node import QuadNode, main_for
 from quad_mpc.ros.qos import LATCHED, VIEW
-from quad_mpc.topics import TOPICS
+from quad_mpc.topics import NAMES as TOPICS   # relative: resolved in the node's namespace
 from quad_mpc.viewer import messages as fm
 from quad_mpc.viewer.scene import CHANNELS, Trail, body_geometry, decimate
 from quad_sim.errors import ConfigError
