@@ -43,13 +43,34 @@ def config_dir() -> Path:
         raise ConfigError(f"cannot find quad_mpc's config directory: {exc}") from None
 
 
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """safe_load that refuses a key given twice in one mapping (PyYAML keeps the last one
+    silently: two fleet vehicles of the same name would become one)."""
+
+    def construct_mapping(self, node, deep=False):  # noqa: ANN001 - PyYAML's signature
+        seen: dict[Any, Any] = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=True)
+            try:
+                first = seen.setdefault(key, key_node.start_mark.line + 1)
+            except TypeError:   # an unhashable key: PyYAML's own error follows
+                continue
+            if first != key_node.start_mark.line + 1:
+                raise ConfigError(f"line {key_node.start_mark.line + 1}: key {key!r} is "
+                                  f"given twice in one mapping (first on line {first})")
+        return super().construct_mapping(node, deep=deep)
+
+
 def load_yaml(path: str | Path) -> dict:
-    """Read a YAML mapping with a clear error for missing files and syntax errors."""
+    """Read a YAML mapping with a clear error for missing files, syntax errors and keys given
+    twice in one mapping."""
     p = Path(path)
     try:
-        data = yaml.safe_load(p.read_text())
+        data = yaml.load(p.read_text(), Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader
     except FileNotFoundError:
         raise ConfigError(f"{p}: no such file") from None
+    except ConfigError as exc:
+        raise ConfigError(f"{p}: {exc}") from None
     except yaml.YAMLError as exc:
         raise ConfigError(f"{p}: invalid YAML: {exc}") from None
     if not isinstance(data, Mapping):
@@ -105,6 +126,10 @@ class Scenario:
         """
         if not isinstance(data, Mapping):
             raise ConfigError(f"a scenario must be a mapping, got {type(data).__name__}")
+        if data.get("fleet"):
+            raise ConfigError(f"scenario {data.get('name', '')!r} is a fleet (it has a fleet "
+                              "section): load it with quad_mpc.fleet.load_scenario or "
+                              "Fleet.from_mapping")
         return cls.from_schema(validate(ScenarioSchema, data, ""))
 
     @classmethod

@@ -105,6 +105,12 @@ class ScenarioSchema(Schema):
     trajectory: TrajectorySection = quantity(TrajectorySection(), "the reference trajectory")
     reference: ReferenceSection = quantity(ReferenceSection(), "the published reference")
     timing: TimingSection = quantity(TimingSection(), "publication timing")
+    fleet: dict[str, Any] = quantity(
+        {}, "fleet form: vehicle name (its namespace /<name>) -> that vehicle's overrides of "
+        "this file's seed, description, controller, vehicle, plant, sensor and trajectory "
+        "sections ({} for none); every vehicle shares duration, timing and reference, and "
+        "flies with its own controller and estimator on one simulated clock "
+        "(quad_mpc.fleet)")
 
     _mpc: MpcSchema = PrivateAttr()
     _estimator: EstimatorSchema = PrivateAttr()
