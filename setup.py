@@ -8,6 +8,7 @@ from setuptools import find_packages, setup
 PACKAGE = "quad_mpc"
 EXECUTABLES = {
     "sim_node": "quad_mpc.ros.entry:sim_node",
+    "fleet_node": "quad_mpc.ros.entry:fleet_node",
     "mpc_node": "quad_mpc.ros.entry:mpc_node",
     "reference_node": "quad_mpc.ros.entry:reference_node",
     "recorder_node": "quad_mpc.ros.entry:recorder_node",

@@ -10,9 +10,9 @@ parameters that may change at run time (all others are read-only).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Annotated, Literal
 
-from pydantic import model_validator
+from pydantic import AfterValidator, model_validator
 
 from quad_mpc.config.base import Flag, Integer, Real, Schema, quantity
 from quad_mpc.config.estimator import EstimatorSchema
@@ -71,6 +71,28 @@ class SimNodeParams(Schema):
             raise ValueError(f"output_period ({self.output_period} s) must divide "
                              f"control_period ({self.control_period} s)")
         return self
+
+
+def _vehicle_names(names: tuple[str, ...]) -> tuple[str, ...]:
+    from quad_mpc.topics import namespace
+
+    seen: dict[str, str] = {}
+    for name in names:
+        ns = namespace(name)   # ValueError naming the rule
+        if ns in seen:
+            raise ValueError(f"vehicles {seen[ns]!r} and {name!r} have the same namespace "
+                             f"{ns}: every vehicle needs its own name")
+        seen[ns] = name
+    return names
+
+
+class FleetNodeParams(Schema):
+    """fleet_node: one sim_node per vehicle on one clock."""
+
+    vehicles: Annotated[tuple[str, ...], AfterValidator(_vehicle_names)] = quantity(
+        ("uav1",), "the vehicles' names: vehicle v is a sim_node in namespace /v, its "
+        "parameters the params file's /v/sim_node section (over /**)", min_length=1,
+        max_length=100)
 
 
 class MpcNodeParams(Schema):
@@ -207,6 +229,10 @@ NODES: dict[str, NodeSpec] = {
         SimNodeParams, "the nonlinear 6-DOF plant and its sensor; the run's clock",
         ("lockstep_timeout", "on_timeout", "publish_odom"),
         ("state", "measurement", "odom", "clock", "run_config"), ("control", "controller")),
+    "fleet_node": NodeSpec(
+        FleetNodeParams, "several vehicles on one simulated clock, in lockstep: one sim_node "
+        "per vehicle namespace (each with its own topics, handshake and checks), advanced "
+        "together", (), ("clock",), ()),
     "mpc_node": NodeSpec(
         MpcNodeParams, "Kalman estimator + linear MPC (OSQP)",
         ("wait_for_reference", "reference_wait_timeout", "state_timeout", "reference_timeout",
@@ -226,5 +252,5 @@ NODES: dict[str, NodeSpec] = {
 }
 """Node name -> its parameters and topics (roles of quad_mpc.topics.TOPICS)."""
 
-__all__ = ["MpcNodeParams", "NODES", "NodeSpec", "RecorderNodeParams",
+__all__ = ["FleetNodeParams", "MpcNodeParams", "NODES", "NodeSpec", "RecorderNodeParams",
            "ReferenceNodeParams", "SimNodeParams", "ViewerNodeParams"]

@@ -32,7 +32,7 @@ def help_text(node: str) -> str:
     """Usage, parameters and topics of ``node`` (ROS-free: from the schema and topic table)."""
     from quad_mpc.config.nodes import NODES
     from quad_mpc.config.params import flatten
-    from quad_mpc.topics import TOPICS
+    from quad_mpc.topics import NAMESPACE, TOPICS
 
     spec = NODES[node]
     lines = [f"usage: {node} [--ros-args [-p NAME:=VALUE]... [--params-file FILE] "
@@ -51,7 +51,8 @@ def help_text(node: str) -> str:
         name = f"{p.name}<key>" if p.dynamic else p.name
         lines.append(f"  {name}{flag}{default}{rng}")
         lines.append(f"      {p.description}")
-    lines += ["", "Topics:"]
+    lines += ["", "Topics:", f"  (names in the node's namespace, default {NAMESPACE}: "
+              "-r __ns:=/uav2 moves them all; /clock is global)"]
     for kind, roles in (("publishes", spec.publishes), ("subscribes", spec.subscribes)):
         for role in roles:
             lines.append(f"  {kind:10s} {TOPICS.get(role, role)}")
@@ -140,6 +141,11 @@ def _run(module: str) -> int:
 def sim_node() -> int:
     """``sim_node``: the plant simulator."""
     return _run("sim_node")
+
+
+def fleet_node() -> int:
+    """``fleet_node``: several vehicles on one clock (one sim_node per vehicle)."""
+    return _run("fleet_node")
 
 
 def mpc_node() -> int:

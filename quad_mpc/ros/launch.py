@@ -4,6 +4,12 @@ Used by ``reproduce`` and by the end-to-end tests. The nodes are the installed e
 (``<prefix>/lib/quad_mpc/<exe>``, what ``ros2 run`` starts), configured with a generated ROS
 params file derived from the :class:`~quad_mpc.scenario.Scenario`, so the ROS run and the
 in-process run (:mod:`quad_mpc.closed_loop`) are built from the same values.
+
+A :class:`~quad_mpc.fleet.Fleet` flies as one graph: per vehicle a reference_node and an
+mpc_node in its namespace (``-r __ns:=/<vehicle>``), one fleet_node simulating every vehicle on
+one /clock (each vehicle's sim_node parameters in its ``/<vehicle>/sim_node`` section), and one
+recorder recording every vehicle's topics into one bag (``run_config`` metadata: the shared keys
+and, under ``fleet``, each vehicle's). Node logs go to ``<logs>/<vehicle>/``.
 """
 
 from __future__ import annotations
@@ -15,13 +21,16 @@ import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 
 from quad_mpc.ros.dds import configure_dds
 from quad_mpc.ros.process import Interrupted, NodeProcess, signals_deferred, signals_raising
 from quad_mpc.scenario import Scenario, plain
 from quad_sim.errors import QuadError
+
+if TYPE_CHECKING:
+    from quad_mpc.fleet import Fleet
 
 NODES = ("reference_node", "recorder_node", "mpc_node", "sim_node")
 
@@ -30,7 +39,7 @@ NODES = ("reference_node", "recorder_node", "mpc_node", "sim_node")
 #: meanwhile) and, after an interruption, each phase's grace [s] before SIGKILL: 4.5 s in all,
 #: so a Ctrl-C ends every child within 5 s.
 STOP_PHASES = ((("mpc_node", "reference_node"), 2.0), (("recorder_node",), 2.0),
-               (("sim_node",), 0.5))
+               (("sim_node", "fleet_node"), 0.5))
 
 
 def stop_nodes(procs: dict[str, NodeProcess], interrupted: bool, bag_dir: Path) -> dict:
@@ -44,7 +53,8 @@ def stop_nodes(procs: dict[str, NodeProcess], interrupted: bool, bag_dir: Path) 
 
     codes = {}
     for names, grace in STOP_PHASES:
-        phase = [(name, procs[name]) for name in names if name in procs]
+        # keys are executables, or <vehicle>/<executable> in a fleet
+        phase = [(key, p) for key, p in procs.items() if key.rsplit("/", 1)[-1] in names]
         for _, p in phase:
             p.send_signal(signal.SIGINT)
         deadline = time.monotonic() + (grace if interrupted else 10.0)
@@ -98,14 +108,64 @@ def node_parameters(scenario: Scenario, bag_dir: Path) -> dict[str, dict]:
     params = {name: parameters(model) for name, model in node_models(scenario,
                                                                       bag_dir).items()}
     rec = {"output_dir": str(bag_dir), "compression": "zstd"}
+    rec["run_config"] = json.dumps(_run_config(scenario, params), default=_json_default)
+    params["recorder_node"] = rec
+    return params
+
+
+def _run_config(scenario: Scenario, params: dict[str, dict]) -> dict:
+    """The recorder's ``run_config`` of one vehicle: scenario, bounds, the nodes' parameters."""
     lower, upper = scenario.vehicle.input_bounds()
-    rec["run_config"] = json.dumps(plain({
+    return plain({
         "scenario": scenario.to_mapping(), "seed": scenario.seed,
         "vehicle": scenario.vehicle.to_dict(), "control_period": float(scenario.control_period),
         "input_bounds_lower": lower.tolist(), "input_bounds_upper": upper.tolist(),
-        **{k: v for k, v in params.items() if k != "recorder_node"}}), default=_json_default)
-    params["recorder_node"] = rec
-    return params
+        **{k: v for k, v in params.items() if k != "recorder_node"}})
+
+
+@dataclass
+class NodeRun:
+    """One process of a run: executable, parameters (``/**``), named sections, arguments and
+    the log subdirectory (the vehicle's in a fleet)."""
+
+    exe: str
+    params: dict
+    args: tuple[str, ...] = ()
+    sections: dict | None = None
+    group: str = ""
+
+
+def processes(scenario: "Scenario | Fleet", bag_dir: Path) -> dict[str, NodeRun]:
+    """The processes of a run, in start order (the simulator last), by key: the executable's
+    name, ``<vehicle>/<executable>`` for a fleet's per-vehicle nodes."""
+    from quad_mpc.fleet import Fleet
+
+    if not isinstance(scenario, Fleet):
+        params = node_parameters(scenario, bag_dir)
+        return {name: NodeRun(name, params[name]) for name in NODES}
+    from quad_mpc.topics import topics_in
+
+    per = {ns: node_parameters(s, bag_dir) for ns, s in scenario}
+    names = [ns[1:] for ns in scenario.namespaces]
+    recorded = [t for ns in scenario.namespaces for key, t in topics_in(ns).items()
+                if key != "clock"] + [topics_in()["clock"]]
+    rec = {"output_dir": str(bag_dir), "compression": "zstd", "topics": recorded,
+           "run_config": json.dumps(plain({
+               "scenario": scenario.to_mapping(), "control_period": scenario.control_period,
+               "vehicles": scenario.namespaces,
+               "fleet": {ns: _run_config(s, per[ns]) for ns, s in scenario}}),
+               default=_json_default)}
+    out: dict[str, NodeRun] = {}
+    for exe in ("reference_node", "recorder_node", "mpc_node"):
+        if exe == "recorder_node":
+            out[exe] = NodeRun(exe, rec)
+            continue
+        for ns, name in zip(scenario.namespaces, names):
+            out[f"{name}/{exe}"] = NodeRun(exe, per[ns][exe], ("-r", f"__ns:={ns}"),
+                                           group=name)
+    out["fleet_node"] = NodeRun("fleet_node", {"vehicles": names}, sections={
+        f"{ns}/sim_node": per[ns]["sim_node"] for ns in scenario.namespaces})
+    return out
 
 
 def _json_default(value: Any) -> Any:
@@ -114,9 +174,9 @@ def _json_default(value: Any) -> Any:
 
 @dataclass
 class RosRun:
-    """Outcome of one scenario through the ROS graph."""
+    """Outcome of one scenario (or fleet) through the ROS graph."""
 
-    scenario: Scenario
+    scenario: "Scenario | Fleet"
     bag_dir: Path
     wall_time: float
     exit_codes: dict
@@ -127,13 +187,14 @@ class RosRun:
         return all(code == 0 for code in self.exit_codes.values())
 
 
-def run_ros(scenario: Scenario, bag_dir: Path, timeout: float = 600.0,
+def run_ros(scenario: "Scenario | Fleet", bag_dir: Path, timeout: float = 600.0,
             progress: Callable[[float], None] | None = None,
             domain_id: int | None = None,
             cancel: threading.Event | None = None) -> RosRun:
-    """Fly ``scenario`` through separate node processes; the bag goes to ``bag_dir``.
+    """Fly ``scenario`` (or a fleet) through separate node processes; the bag goes to
+    ``bag_dir``.
 
-    ``domain_id`` puts the run's four processes on their own ROS_DOMAIN_ID (default: the
+    ``domain_id`` puts the run's processes on their own ROS_DOMAIN_ID (default: the
     caller's), so that runs flown side by side never see each other's topics. ``cancel`` stops
     the run as a SIGINT would (signals only reach the main thread; a run flown in a worker
     thread is stopped through it).
@@ -154,32 +215,34 @@ def run_ros(scenario: Scenario, bag_dir: Path, timeout: float = 600.0,
         shutil.rmtree(bag_dir)
     logs = bag_dir.parent / f"{bag_dir.name}_logs"
     logs.mkdir(parents=True, exist_ok=True)
-    params = node_parameters(scenario, bag_dir)
+    params = processes(scenario, bag_dir)
     with signals_raising():      # SIGTERM too ends the run cleanly (its default: no cleanup)
         return _fly(scenario, bag_dir, timeout, progress, params, logs, domain_id, cancel)
 
 
-def _fly(scenario: Scenario, bag_dir: Path, timeout: float,
-         progress: Callable[[float], None] | None, params: dict, logs: Path,
+def _fly(scenario: "Scenario | Fleet", bag_dir: Path, timeout: float,
+         progress: Callable[[float], None] | None, params: dict[str, NodeRun], logs: Path,
          domain_id: int | None, cancel: threading.Event | None) -> RosRun:
     procs: dict[str, NodeProcess] = {}
     env = None if domain_id is None else {"ROS_DOMAIN_ID": str(int(domain_id))}
     start = time.monotonic()
     interrupted = False
     try:
-        for name in NODES:
+        for name, run in params.items():
             with signals_deferred() as got:      # a child started is a child stopped
-                procs[name] = NodeProcess(name, logs, params=params[name], env=env)
+                procs[name] = NodeProcess(run.exe, logs / run.group, params=run.params,
+                                          args=run.args, env=env, sections=run.sections)
             if got:
                 raise Interrupted(got[0])
-        sim = procs["sim_node"]
+        sim_key = "fleet_node" if "fleet_node" in procs else "sim_node"
+        sim = procs[sim_key]
         while sim.alive():
             if cancel is not None and cancel.is_set():
                 raise Interrupted(signal.SIGINT)
             if time.monotonic() - start > timeout:
                 raise QuadError(f"{scenario.name}: run did not finish within {timeout} s")
             for name, p in procs.items():
-                if not p.alive() and name != "sim_node":
+                if not p.alive() and name != sim_key:
                     raise QuadError(f"{scenario.name}: {name} exited early with code "
                                     f"{p.returncode} (see {p.out_path})")
             if progress is not None:

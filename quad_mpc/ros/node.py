@@ -13,6 +13,7 @@ import os
 import signal
 import sys
 import threading
+import time
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -29,6 +30,10 @@ from quad_mpc.ros.dds import configure_dds
 from quad_sim.errors import ConfigError
 from quad_mpc.stamps import StampGuard, clip
 from quad_mpc.topics import NAMESPACE
+
+#: How long [s] a node name may be seen twice in the graph before it counts as two live nodes
+#: (longer than the DDS lease of the loopback profile, 3 s: a killed node's entry goes by then).
+TWIN_GRACE = 5.0
 
 #: Executor used by the nodes: "events" (rclpy.experimental.EventsExecutor, measured ~2.5x faster
 #: round trips here, see bench/) or "single" (SingleThreadedExecutor).
@@ -71,12 +76,13 @@ def cli_parameter_names(args: Sequence[str]) -> set[str]:
 
 
 def check_overrides(node: str, overrides: set[str], declared: set[str],
-                    args: Sequence[str]) -> None:
+                    args: Sequence[str], foreign: tuple[str, ...] = ()) -> None:
     """Refuse parameters nobody declares, and ``-p`` of parameters this node does not.
 
     A params file with the ``/**:`` wildcard holds every node's parameters, so a name another
     node declares is ignored when it comes from a file (as ROS does), but refused when given
-    to this node with ``-p``.
+    to this node with ``-p``, unless it starts with one of ``foreign``: the parameters of
+    other nodes of the same process (a ``-p`` reaches every node of a process).
     """
     import difflib
 
@@ -90,7 +96,7 @@ def check_overrides(node: str, overrides: set[str], declared: set[str],
     cli = cli_parameter_names(args)
     for name in sorted(overrides - declared):
         known_elsewhere = name in everyone or name.startswith(prefixes)
-        if known_elsewhere and name not in cli:
+        if known_elsewhere and (name not in cli or name.startswith(foreign)):
             continue
         close = difflib.get_close_matches(name, sorted(declared), n=3, cutoff=0.5)
         where = ("is not a parameter of " + node) if known_elsewhere else "is not a parameter"
@@ -107,11 +113,14 @@ class QuadNode(Node):
     #: Follow the simulator's /clock unless use_sim_time is given (sim_node: it is the clock).
     sim_time_default = True
 
-    def __init__(self, name: str, **kwargs: Any) -> None:
+    def __init__(self, name: str, foreign: Sequence[str] = (), **kwargs: Any) -> None:
         # The vehicle's default namespace; -r __ns:=/uav2 (or namespace=) moves the node and
         # all its (relative) topic names.
         kwargs.setdefault("namespace", NAMESPACE)
         super().__init__(name, **kwargs)
+        self.foreign = tuple(foreign)   # parameters of the other nodes of this process
+        #: Nodes of the same process that main_for spins, stops and destroys with this one.
+        self.companions: list[QuadNode] = []
         self.kind = name              # the executable's node name (before any remapping)
         self.schema: Any = None
         self.open_prefixes: tuple[str, ...] = ()
@@ -123,6 +132,7 @@ class QuadNode(Node):
         self.exit_code = 0
         self.qos_events: dict[str, int] = {}   # "<topic> <event>" -> count (logged at stop)
         self.lost: dict[str, int] = {}         # topic -> samples lost before reaching us
+        self._twins_since: float | None = None
 
     # ------------------------------------------------------------------ QoS events
     def watch(self, topic: str, on_lost: Callable[[], None] | None = None,
@@ -162,6 +172,25 @@ class QuadNode(Node):
 
         return SubscriptionEventCallbacks(matched=matched, deadline=deadline,
                                           message_lost=message_lost)
+
+    # ------------------------------------------------------------------ graph
+    def twins(self, *names: str | None) -> list[str] | None:
+        """The fully qualified node names among ``names`` that more than one node of the graph
+        has had for :data:`TWIN_GRACE` seconds (ROS allows twins, with a warning: two
+        vehicles given the same namespace make them). ``[]``: none; None: a twin is seen, but
+        not for that long yet (a node killed moments ago stays in the graph until its DDS
+        lease runs out, 3 s with the project's profile)."""
+        graph = [f"{ns.rstrip('/')}/{n}" for n, ns in self.get_node_names_and_namespaces()]
+        seen = [name for name in dict.fromkeys(names) if name and graph.count(name) > 1]
+        if not seen:
+            self._twins_since = None
+            return []
+        now = time.monotonic()
+        if self._twins_since is None:
+            self._twins_since = now
+            self.get_logger().warning(f"more than one node named {' and '.join(seen)} in the "
+                                      f"graph; waiting up to {TWIN_GRACE} s for it to go")
+        return seen if now - self._twins_since >= TWIN_GRACE else None
 
     # ------------------------------------------------------------------ received stamps
     def stamp_ok(self, guard: StampGuard, what: str, stamp_ns: int, now_ns: int | None = None,
@@ -229,7 +258,7 @@ class QuadNode(Node):
                         description=p.description, read_only=p.read_only,
                         dynamic_typing=True))
         check_overrides(self.get_name(), set(self._parameter_overrides),
-                        set(declared) | {"use_sim_time"}, self.cli_args)
+                        set(declared) | {"use_sim_time"}, self.cli_args, self.foreign)
         return validate(spec.schema, unflatten(declared, spec.schema), "")
 
     def _declare_checked(self, name: str, default: Any, desc: ParameterDescriptor) -> Any:
@@ -306,7 +335,8 @@ def main_for(factory: Callable[[], QuadNode], args: Sequence[str] | None = None)
             return 2
         node = factory()
         executor = make_executor()
-        executor.add_node(node)
+        for each in (node, *node.companions):
+            executor.add_node(each)
         while rclpy.ok() and not stop.is_set() and not node.finished:
             executor.spin_once(timeout_sec=0.05)
         code = node.exit_code
@@ -325,16 +355,16 @@ def main_for(factory: Callable[[], QuadNode], args: Sequence[str] | None = None)
             raise
         code = 1
     finally:
-        if node is not None:
+        for each in () if node is None else (*node.companions, node):
             try:
-                node.on_stop()
+                each.on_stop()
             except Exception as exc:  # keep shutting down; say what failed
-                print(f"{node.get_name()}: error while stopping: {exc}", file=sys.stderr)
+                print(f"{each.get_name()}: error while stopping: {exc}", file=sys.stderr)
                 code = code or 1
-            if node.qos_events:
-                node.get_logger().info(f"QoS events: {node.qos_events}")
-            if node.lost:
-                node.get_logger().warning(f"messages lost before reaching the node: {node.lost}")
-            node.destroy_node()
+            if each.qos_events:
+                each.get_logger().info(f"QoS events: {each.qos_events}")
+            if each.lost:
+                each.get_logger().warning(f"messages lost before reaching the node: {each.lost}")
+            each.destroy_node()
         rclpy.try_shutdown()
     return code

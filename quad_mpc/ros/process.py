@@ -49,9 +49,13 @@ def executable(name: str, package: str = "quad_mpc") -> Path:
     return path
 
 
-def write_params_file(path: Path, params: Mapping[str, Any]) -> Path:
-    """Write ``params`` as a ROS params file that applies to any node name (``/**:``)."""
-    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": dict(params)}}, sort_keys=False))
+def write_params_file(path: Path, params: Mapping[str, Any],
+                      sections: Mapping[str, Mapping[str, Any]] | None = None) -> Path:
+    """Write ``params`` as a ROS params file that applies to any node name (``/**:``), and
+    ``sections`` (fully qualified node name -> its parameters) for named nodes."""
+    data = {"/**": {"ros__parameters": dict(params)}}
+    data.update({name: {"ros__parameters": dict(p)} for name, p in (sections or {}).items()})
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
     return path
 
 
@@ -123,6 +127,9 @@ class NodeProcess:
         ``split_output``) and ``<name>.params.yaml``.
     params : mapping, optional
         ROS parameters, passed with ``--ros-args --params-file``.
+    sections : mapping, optional
+        Parameters of named nodes (fully qualified name -> parameters) in the same file, e.g.
+        the vehicles of a fleet_node.
     args : sequence of str, optional
         Further command-line arguments (after the params file, inside ``--ros-args`` if
         ``params`` was given).
@@ -136,13 +143,14 @@ class NodeProcess:
 
     def __init__(self, name: str, log_dir: Path, params: Mapping[str, Any] | None = None,
                  args: Sequence[str] = (), env: Mapping[str, str] | None = None,
-                 split_output: bool = False, package: str = "quad_mpc") -> None:
+                 split_output: bool = False, package: str = "quad_mpc",
+                 sections: Mapping[str, Mapping[str, Any]] | None = None) -> None:
         self.name = name
         self.log_dir = Path(log_dir)
         self.log_dir.mkdir(parents=True, exist_ok=True)
         argv = [str(executable(name, package))]
         if params is not None:
-            pfile = write_params_file(self.log_dir / f"{name}.params.yaml", params)
+            pfile = write_params_file(self.log_dir / f"{name}.params.yaml", params, sections)
             argv += ["--ros-args", "--params-file", str(pfile)]
         argv += list(args)
         if split_output:

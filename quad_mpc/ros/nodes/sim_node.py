@@ -75,8 +75,11 @@ class SimNode(QuadNode):
 
     sim_time_default = False   # the simulator is the clock
 
-    def __init__(self) -> None:
-        super().__init__("sim_node")
+    def __init__(self, fleet=None, **kwargs) -> None:
+        super().__init__("sim_node", **kwargs)
+        # In a fleet (quad_mpc.ros.nodes.fleet_node) this node is one vehicle: the fleet
+        # publishes /clock, starts every vehicle together and advances them together.
+        self.fleet = fleet
         cfg = self.declare_schema()
         self.config = cfg
         self.mode, self.duration = cfg.mode, cfg.duration
@@ -114,7 +117,8 @@ class SimNode(QuadNode):
         self.pub_meas = self.create_publisher(Measurement, TOPICS["measurement"],
                                               with_deadline(DATA, deadline))
         self.pub_odom = self.create_publisher(Odometry, TOPICS["odom"], DATA)
-        self.pub_clock = self.create_publisher(Clock, TOPICS["clock"], DATA)
+        self.pub_clock = (self.create_publisher(Clock, TOPICS["clock"], DATA)
+                          if fleet is None else None)
         self.create_subscription(ControlInput, TOPICS["control"], self._on_control, DATA,
                                  event_callbacks=self.watch(TOPICS["control"],
                                                             self._on_controller_lost))
@@ -133,9 +137,10 @@ class SimNode(QuadNode):
     def _publish_grid(self, points: list[GridPoint]) -> None:
         """/clock, /quad/state and /quad/odom for each output-grid point."""
         for p in points:
-            clock = Clock()
-            clock.clock = cv.ns_to_time(p.t_ns)
-            self.pub_clock.publish(clock)
+            if self.pub_clock is not None:
+                clock = Clock()
+                clock.clock = cv.ns_to_time(p.t_ns)
+                self.pub_clock.publish(clock)
             self.pub_state.publish(cv.state_to_msg(p.x, p.t_ns, p.rotor_speeds))
             if self.publish_odom:
                 self.pub_odom.publish(cv.state_to_odometry(p.x, p.t_ns))
@@ -153,11 +158,14 @@ class SimNode(QuadNode):
         self.timer.cancel()
         for pub in (self.pub_state, self.pub_meas, self.pub_clock, self.pub_odom):
             # Lossless hand-over to the recorder before exiting.
-            pub.wait_for_all_acked(Duration(seconds=2.0))
+            if pub is not None:
+                pub.wait_for_all_acked(Duration(seconds=2.0))
         log = self.get_logger().info if code == 0 else self.get_logger().error
         log(f"run ended at t={self.sim.t_ns * 1e-9:.3f} s: {why}")
         self.exit_code = code
         self.finished = True
+        if self.fleet is not None:
+            self.fleet.vehicle_ended(self)
 
     # ------------------------------------------------------------------ simulation
     def _advance(self, u: np.ndarray, max_periods: int | None = None) -> None:
@@ -191,9 +199,21 @@ class SimNode(QuadNode):
                     self._end_run(3, "controller silent (lockstep timeout)")
                     return
                 self.awaiting_ns = None
-                self._advance(self.hover if self.u is None else self.u)
+                self._apply(self.hover if self.u is None else self.u)
+
+    def _apply(self, u: np.ndarray) -> None:
+        """Advance holding u now, or in a fleet once every vehicle has its input."""
+        if self.fleet is None:
+            self._advance(u)
+        else:
+            self.fleet.submit(self, u)
 
     def _maybe_start(self) -> None:
+        if self.fleet is None and self.ready():   # a fleet starts its vehicles together
+            self.start()
+
+    def ready(self) -> bool:
+        """The start conditions hold (for ``start_delay`` already); see the module doc."""
         ready = self.pub_state.get_subscription_count() >= self.min_subs
         if self.mode == "lockstep":
             # The start handshake: the controller confirmed the announced configuration
@@ -210,12 +230,20 @@ class SimNode(QuadNode):
                      and self.count_subscribers(TOPICS["control"]) >= self.min_meas_subs)
         if not ready:
             self.ready_since = None
-            return
+            return False
         now = time.monotonic()
         if self.ready_since is None:
             self.ready_since = now
         if now - self.ready_since < self.start_delay:
-            return
+            return False
+        twins = self.twins(self.get_fully_qualified_name(), self.controller_node)
+        if twins:
+            self._end_run(2, f"more than one node named {' and '.join(twins)} in the graph "
+                          "(two vehicles with the same namespace?): refusing to start")
+        return twins == []
+
+    def start(self) -> None:
+        """Start the run: the t = 0 measurement and state."""
         self.started = True
         self.get_logger().info("controller connected: starting the run")
         self._publish_measurement(self.sim.measure())
@@ -289,7 +317,7 @@ class SimNode(QuadNode):
             return
         self.awaiting_ns = None
         self.u = u
-        self._advance(u)
+        self._apply(u)
 
     def on_stop(self) -> None:
         self.get_logger().info(f"control stamps: {self.guard.summary()}; control messages "
