@@ -18,13 +18,13 @@ import os
 
 from quad_mpc.analysis.evaluate import (CONSTANT_TOL, JSON_SCHEMA, MODE_NAMES, SETTLE_BAND,
                                         STEP_MIN, AnalysisResult, check_window, evaluate)
-from quad_mpc.analysis.extract import TOPICS, extract
+from quad_mpc.analysis.extract import TOPICS, bag_vehicles, extract
 from quad_mpc.analysis.report import format_report
 from quad_mpc.bag import BagReader
 from quad_mpc.rundata import ReferenceRevision, RunData, RunSource, StatusLog, reference_at
 
 __all__ = ["AnalysisResult", "CONSTANT_TOL", "JSON_SCHEMA", "MODE_NAMES", "ReferenceRevision",
-           "RunData", "RunSource", "SETTLE_BAND", "STEP_MIN", "StatusLog", "TOPICS", "compute",
+           "RunData", "RunSource", "SETTLE_BAND", "STEP_MIN", "StatusLog", "TOPICS", "bag_vehicles", "compute",
            "evaluate", "extract", "format_report", "reference_at"]
 
 
