@@ -24,13 +24,15 @@ from quad_mpc.bag import BagReader
 from quad_mpc.rundata import ReferenceRevision, RunData, RunSource, StatusLog, reference_at
 
 __all__ = ["AnalysisResult", "CONSTANT_TOL", "JSON_SCHEMA", "MODE_NAMES", "ReferenceRevision",
-           "RunData", "RunSource", "SETTLE_BAND", "STEP_MIN", "StatusLog", "TOPICS", "bag_vehicles", "compute",
+           "RunData", "RunSource", "SETTLE_BAND", "STEP_MIN", "StatusLog", "TOPICS", "bag_vehicles",
+           "compute",
            "evaluate", "extract", "format_report", "reference_at"]
 
 
 def compute(bag: str | os.PathLike[str] | BagReader, start: float | None = None,
-            end: float | None = None) -> AnalysisResult:
-    """Analyse one recorded run: :func:`evaluate` of :func:`extract`.
+            end: float | None = None, namespace: str | None = None) -> AnalysisResult:
+    """Analyse one recorded run (one vehicle of a fleet bag): :func:`evaluate` of
+    :func:`extract`.
 
     Parameters
     ----------
@@ -38,6 +40,8 @@ def compute(bag: str | os.PathLike[str] | BagReader, start: float | None = None,
         Bag directory or .mcap file (or an open reader).
     start, end : float, optional
         Evaluation window [s] in the ``header.stamp`` time base; default: everything.
+    namespace : str, optional
+        The vehicle (``uav2`` or ``/uav2``); default: the bag's only one.
 
     Returns
     -------
@@ -49,7 +53,8 @@ def compute(bag: str | os.PathLike[str] | BagReader, start: float | None = None,
         The bag cannot be read, or has no usable /quad/state or /quad/reference messages (a
         damaged bag is analysed up to where it is readable; ``truncated`` says so).
     ConfigError
-        Bad window (start > end, not finite, no samples in it).
+        Bad window (start > end, not finite, no samples in it); no such vehicle, or several
+        and none chosen.
     """
     check_window(start, end)  # before reading a possibly large bag
-    return evaluate(extract(bag), start, end)
+    return evaluate(extract(bag, namespace), start, end)

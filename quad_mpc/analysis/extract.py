@@ -34,7 +34,7 @@ from quad_mpc.bag import BagReader
 from quad_mpc.frames import SAFE_STOP_FRAME
 from quad_mpc.rundata import ReferenceRevision, RunData, RunSource, StatusLog
 from quad_mpc.bag.errors import BagError
-from quad_mpc.topics import GRAPH, NAMESPACE, namespace as vehicle_namespace, vehicles
+from quad_mpc.topics import GRAPH, NAMESPACE, namespace as vehicle_namespace, role_of, vehicles
 from quad_sim.errors import ConfigError, QuadError
 
 __all__ = ["TOPICS", "bag_vehicles", "extract", "topics"]
@@ -284,6 +284,13 @@ def _status_log(messages: list[Any]) -> StatusLog | None:
                 "rejected_inputs": int(last.rejected_inputs_total)})
 
 
+def _counts(reader: BagReader, ns: str) -> dict[str, int]:
+    """Messages per topic of the vehicle ``ns`` and of the topics of no other vehicle."""
+    others = set(vehicles(reader.topics)) - {ns}
+    return {t: n for t, n in sorted(reader.counts.items())
+            if (role_of(t) or ("", ""))[0] not in others}
+
+
 def vehicle_config(config: dict[str, str], namespace: str, warnings: list[str]
                    ) -> dict[str, str]:
     """The run configuration of one vehicle: a fleet bag's ``run_config`` has a ``fleet`` key
@@ -352,6 +359,5 @@ def extract(bag: str | os.PathLike[str] | BagReader, namespace: str | None = Non
         bounds_source=bounds_source, config=config, warnings=warnings,
         wall_time=wall_time,
         source=RunSource(path=str(reader.path), truncated=bool(reader.truncated),
-                         counts=dict(sorted(reader.counts.items())), library=reader.library,
-                         namespace=ns),
+                         counts=_counts(reader, ns), library=reader.library, namespace=ns),
         reference_messages=len(decoded["reference"]), control_messages=len(controls))

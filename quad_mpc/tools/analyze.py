@@ -2,18 +2,27 @@
 
 Usage::
 
-    analyze BAG [--json] [--json-out FILE] [--plots DIR] [--start S] [--end S]
+    analyze BAG [--namespace NAME] [--json] [--json-out FILE] [--plots DIR] [--start S]
+            [--end S]
 
 Prints tables of tracking RMSE (per axis, normalized both ways), step response, control effort
 and constraint usage and solver statistics (see docs/bags.md). ``--json`` prints the JSON report
 instead; ``--json-out`` also writes it to a file; ``--plots`` writes PNG figures.
+
+The vehicles of a bag are found by their topics (``<namespace>/state``: ``/quad`` for a single
+vehicle, one namespace per vehicle of a fleet). A bag of one vehicle gives its report; a fleet
+bag gives one per vehicle (text: one block each, headed ``vehicle /uav1``; JSON: ``{"vehicles":
+{"/uav1": report, ...}}``; plots in ``DIR/<vehicle>/``); ``--namespace uav2`` picks one vehicle
+and reports it as a single one.
 
 A bag its recorder never closed (killed: no metadata.yaml) is first reindexed in place, as
 ``python -m quad_mpc.bag reindex`` does, and a note on stderr says so.
 
 Exit codes: 0 success (also for a damaged bag analysed up to where it is readable: a warning
 on stderr says so), 1 an output could not be written or an unexpected error, 2 unusable input
-(missing file, not MCAP, no /quad/state or /quad/reference, bad options), 130 interrupted.
+(missing file, not MCAP, no state or reference topic of a vehicle, no such vehicle, bad
+options), 130 interrupted. In a fleet bag, the vehicles that can be analysed are reported
+even when another cannot (exit 2).
 Errors are one line on stderr, never a traceback.
 """
 
@@ -54,6 +63,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="analyze", description="Tracking, control and solver figures of a "
                      "recorded quad_mpc run (rosbag2 MCAP bag).")
     parser.add_argument("bag", help="bag directory or .mcap file")
+    parser.add_argument("--namespace", metavar="NAME",
+                        help="the vehicle to analyse (e.g. uav2 or /uav2); default: every "
+                        "vehicle of the bag")
     parser.add_argument("--json", action="store_true", help="print the JSON report on stdout")
     parser.add_argument("--json-out", metavar="FILE", help="also write the JSON report here")
     parser.add_argument("--plots", metavar="DIR", help="write PNG figures into this directory")
@@ -118,15 +130,27 @@ def _main(argv: Sequence[str] | None) -> int:
     except SystemExit as exc:  # --help
         return int(exc.code or 0)
 
-    from quad_mpc.analysis import compute, format_report
+    from quad_mpc.analysis import bag_vehicles, compute, format_report
     from quad_mpc.bag import BagError, reindex_if_unclosed
     from quad_sim.errors import QuadError
 
+    results: dict[str, object] = {}
+    status = EXIT_OK
     try:
         note = reindex_if_unclosed(args.bag)
         if note:
             _err(f"note: {note}")
-        result = compute(args.bag, start=args.start, end=args.end)
+        found = [args.namespace] if args.namespace is not None else bag_vehicles(args.bag)
+        for ns in found or [None]:
+            try:
+                results[ns] = compute(args.bag, start=args.start, end=args.end, namespace=ns)
+            except (BagError, QuadError) as exc:
+                if len(found) < 2:
+                    raise
+                _err(f"vehicle {ns}: {exc}")
+                status = EXIT_BAD_INPUT
+        if not results:
+            return EXIT_BAD_INPUT
     except (BagError, QuadError) as exc:
         _err(exc)
         return EXIT_BAD_INPUT
@@ -137,12 +161,19 @@ def _main(argv: Sequence[str] | None) -> int:
         _err(f"internal error analysing {args.bag}: {type(exc).__name__}: {exc}")
         return EXIT_FAILED
 
-    for warning in result.warnings:
-        _err(f"warning: {warning}")
-    report = result.to_json()
-    status = EXIT_OK
+    fleet = len(results) > 1
+    for ns, result in results.items():
+        for warning in result.warnings:
+            _err(f"warning: {ns}: {warning}" if fleet else f"warning: {warning}")
+    if fleet:
+        report = {"vehicles": {ns: r.to_json() for ns, r in results.items()}}
+    else:
+        (result,) = results.values()
+        report = result.to_json()
     if args.json:
         print(json.dumps(report, indent=2))
+    elif fleet:
+        print("\n\n".join(f"vehicle {ns}\n{format_report(r)}" for ns, r in results.items()))
     else:
         print(format_report(result))
     if args.json_out:
@@ -151,18 +182,20 @@ def _main(argv: Sequence[str] | None) -> int:
                                            encoding="utf-8")
         except OSError as exc:
             _err(f"cannot write {args.json_out}: {exc.strerror or exc}")
-            status = EXIT_FAILED
+            status = status or EXIT_FAILED
     if args.plots:
         try:
-            for path in write_plots(result, args.plots):
-                if not args.json:
-                    print(f"wrote {path}")
+            for ns, result in results.items():
+                where = Path(args.plots) / ns.strip("/") if fleet else args.plots
+                for path in write_plots(result, where):
+                    if not args.json:
+                        print(f"wrote {path}")
         except OSError as exc:
             _err(f"cannot write plots to {args.plots}: {exc.strerror or exc}")
-            status = EXIT_FAILED
+            status = status or EXIT_FAILED
         except Exception as exc:  # noqa: BLE001 - plotting must not end in a traceback
             _err(f"plotting failed: {type(exc).__name__}: {exc}")
-            status = EXIT_FAILED
+            status = status or EXIT_FAILED
     return status
 
 

@@ -87,6 +87,13 @@ def test_two_vehicles_fly_their_solo_runs_and_never_hear_each_other(tmp_path):
             assert not strangers, (topic, strangers)
         assert {f"{ns}/mpc_node", f"{ns}/sim_node"} <= seen[f"{ns}/control"]
 
+    # replay knows the vehicles too: a fresh controller answers uav2's measurements as the
+    # recorded one did.
+    with Proc("replay", [str(run.bag_dir), "--regression", "--namespace", "uav2"]) as proc:
+        code = proc.wait(240)
+        out, err = proc.output()
+    assert code == 0 and "recorded /uav2/control" in out and "bit-identical" in out, out + err
+
 
 def test_a_repeated_vehicle_name_is_one_error_before_anything_starts(tmp_path):
     with Proc("fleet_node", ["--ros-args", "-p", "vehicles:=[uav1, uav2, /uav1]"]) as proc:

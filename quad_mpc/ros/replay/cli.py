@@ -63,6 +63,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "every message with --fast), unless /clock is replayed from the bag")
     parser.add_argument("--topics", nargs="+", metavar="TOPIC",
                         help="replay only these recorded topics")
+    parser.add_argument("--namespace", metavar="NAME",
+                        help="a fleet bag's vehicle (e.g. uav2): playback replays its topics "
+                        "and /clock only; regression checks its controller only (default: "
+                        "every vehicle, one after the other)")
     parser.add_argument("--remap", nargs="+", type=_remap, default=[], metavar="OLD:=NEW",
                         help="publish recorded topic OLD on NEW")
     parser.add_argument("--start", type=_number("start offset", nonneg=True), default=0.0,

@@ -83,3 +83,14 @@ def read_bag(path: str):
 
 def err(text: str) -> None:
     print(f"{PROG}: {' '.join(str(text).split())}", file=sys.stderr)
+
+
+def vehicle_namespace(reader, name: str) -> str:
+    """The namespace of the bag's vehicle ``name`` (``uav2`` or ``/uav2``)."""
+    from quad_mpc.topics import vehicles
+
+    found = vehicles(reader.topics)
+    ns = "/" + str(name).strip("/")
+    if ns not in found:
+        raise BadInput(f"no vehicle {ns} in the bag (its vehicles: {', '.join(found) or 'none'})")
+    return ns

@@ -65,6 +65,13 @@ class Player:
 
         self.node, self.reader, self.args, self.runtime = node, reader, args, runtime
         recorded = reader.topics
+        if getattr(args, "namespace", None):
+            from quad_mpc.ros.replay.common import vehicle_namespace
+            from quad_mpc.topics import role_of
+
+            ns = vehicle_namespace(reader, args.namespace)
+            recorded = {t: ty for t, ty in recorded.items()
+                        if t.startswith(ns + "/") or (role_of(t) or ("/",))[0] == ""}
         if args.topics:
             unknown = sorted(set(args.topics) - set(recorded))
             if unknown:

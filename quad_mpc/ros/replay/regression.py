@@ -53,8 +53,10 @@ def _ns(stamp) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
-def _recorded_parameters(reader) -> dict[str, Any]:
-    record = reader.metadata.get("run_config", {})
+def _recorded_parameters(reader, ns: str) -> dict[str, Any]:
+    from quad_mpc.analysis.extract import vehicle_config
+
+    record = vehicle_config(reader.metadata.get("run_config", {}), ns, [])
     if "mpc_node" not in record:
         print(f"{PROG}: warning: the bag has no run_config metadata with mpc_node parameters;"
               " the fresh mpc_node runs with its defaults", file=sys.stderr)
@@ -73,6 +75,25 @@ def _recorded_parameters(reader) -> dict[str, Any]:
 
 
 def regression(reader, args: argparse.Namespace, runtime: Runtime) -> int:
+    """Every vehicle of the bag (or ``--namespace``'s) in turn; the worst exit code."""
+    from quad_mpc.ros.replay.common import vehicle_namespace
+    from quad_mpc.topics import NAMESPACE, vehicles
+
+    if args.namespace:
+        found = [vehicle_namespace(reader, args.namespace)]
+    else:
+        found = vehicles(reader.topics) or [NAMESPACE]
+    codes = []
+    for ns in found:
+        if len(found) > 1:
+            print(f"{PROG}: vehicle {ns}")
+        codes.append(_regression(reader, args, runtime, ns))
+    return max(codes)
+
+
+def _regression(reader, args: argparse.Namespace, runtime: Runtime, ns: str) -> int:
+    """The fresh controller runs in the default namespace whatever the recorded vehicle's
+    (nothing else runs meanwhile); the bag is read in the vehicle's."""
     import numpy as np
     from rclpy.duration import Duration
     from rclpy.executors import SingleThreadedExecutor
@@ -80,18 +101,18 @@ def regression(reader, args: argparse.Namespace, runtime: Runtime) -> int:
     from rclpy.serialization import deserialize_message
 
     from quad_mpc.ros.qos import DATA, LATCHED
-    from quad_mpc.topics import TOPICS
+    from quad_mpc.topics import TOPICS, topics_in
     from quad_msgs.msg import ControlInput, Measurement, MpcStatus, QuadState, ReferenceTrajectory
 
-    params = _recorded_parameters(reader)
+    params = _recorded_parameters(reader, ns)
     if params.get("mode", "lockstep") != "lockstep":
         raise BadInput(f"regression needs a lockstep recording; the mpc_node ran in mode "
                         f"{params.get('mode')!r}")
     passthrough = params.get("estimator_mode", "kalman") == "passthrough"
-    input_topic = TOPICS["state"] if passthrough else TOPICS["measurement"]
-    input_type = QuadState if passthrough else Measurement
-    ref_topic, control_topic = TOPICS["reference"], TOPICS["control"]
-    status_topic = TOPICS["status"]
+    bag = topics_in(ns)                # names in the bag
+    input_key = "state" if passthrough else "measurement"
+    input_topic, input_type = bag[input_key], QuadState if passthrough else Measurement
+    ref_topic, control_topic, status_topic = bag["reference"], bag["control"], bag["status"]
 
     def stamp_of(data: bytes, cls) -> int:
         return _ns(deserialize_message(data, cls).header.stamp)
@@ -144,15 +165,15 @@ def regression(reader, args: argparse.Namespace, runtime: Runtime) -> int:
     def on_control(msg: ControlInput) -> None:
         answers.setdefault(_ns(msg.header.stamp), np.array([msg.u1, msg.u2, msg.u3, msg.u4]))
 
-    sub = node.create_subscription(ControlInput, control_topic, on_control, DATA)
+    sub = node.create_subscription(ControlInput, TOPICS["control"], on_control, DATA)
     fresh_status: dict[int, tuple[str, int]] = {}
 
     def on_status(msg: MpcStatus) -> None:
         fresh_status.setdefault(_ns(msg.header.stamp), (msg.solver_status, msg.iterations))
 
-    node.create_subscription(MpcStatus, status_topic, on_status, DATA)
-    pub_in = node.create_publisher(input_type, input_topic, DATA)
-    pub_ref = node.create_publisher(ReferenceTrajectory, ref_topic, LATCHED)
+    node.create_subscription(MpcStatus, TOPICS["status"], on_status, DATA)
+    pub_in = node.create_publisher(input_type, TOPICS[input_key], DATA)
+    pub_ref = node.create_publisher(ReferenceTrajectory, TOPICS["reference"], LATCHED)
 
     def spin_until(predicate, timeout: float, what: str) -> None:
         deadline = time.monotonic() + timeout
