@@ -5,7 +5,8 @@
                                  # the ROS graph + the Figure 2 (N) and Figure 3 (disturbance)
                                  # sweeps in process
     reproduce --full             # the sweeps through the ROS graph too
-    reproduce --scenario my.yaml # your own scenario file(s), same pipeline
+    reproduce --scenario my.yaml # your own scenario file(s), same pipeline; a fleet file
+                                 # (quad_mpc.fleet) flies every vehicle in one graph
     reproduce --in-process       # everything ROS-free (same core objects, all cores)
 
 Every ROS run starts sim_node, mpc_node, reference_node and recorder_node as separate
@@ -21,10 +22,11 @@ record), :mod:`.figures` (Figures 2-5), :mod:`.report` (report.md/json, computed
 
 from quad_mpc.tools.reproduce.cases import (D_SWEEP, N_SWEEP, PAPER_FIG3, PAPER_TABLE2, PRESETS,
                                             TRAJECTORIES, Case, build_cases, variant)
-from quad_mpc.tools.reproduce.runner import HEADLINE, SECONDARY, run_case
+from quad_mpc.tools.reproduce.runner import HEADLINE, SECONDARY, run_case, run_fleet_case
 from quad_mpc.tools.reproduce.cli import main
 
 _variant = variant  # the name the end-to-end tests and the fingerprint use
 
 __all__ = ["Case", "D_SWEEP", "HEADLINE", "N_SWEEP", "PAPER_FIG3", "PAPER_TABLE2", "PRESETS",
-           "SECONDARY", "TRAJECTORIES", "build_cases", "main", "run_case", "variant"]
+           "SECONDARY", "TRAJECTORIES", "build_cases", "main", "run_case", "run_fleet_case",
+           "variant"]

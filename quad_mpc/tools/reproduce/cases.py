@@ -31,7 +31,8 @@ class Case:
 
     Attributes
     ----------
-    scenario : Scenario
+    scenario : Scenario or Fleet
+        A fleet (quad_mpc.fleet) flies every vehicle in one graph: one record per vehicle.
     group : str
         ``"table2"``, ``"fig2"``, ``"fig3"`` or ``"user"``.
     labels : dict
@@ -77,14 +78,15 @@ def build_cases(full: bool, quick: bool, scenario_files: list[str],
     quick : bool
         10 s runs instead of one period (a smoke test; the report says so).
     scenario_files : list of str
-        Run these scenario files instead of the paper's.
+        Run these scenario (or fleet) files instead of the paper's.
     sweeps : bool
         Include the sweeps, in process (what ``make demo`` does); ``full`` wins.
     """
+    from quad_mpc.fleet import load_scenario
     from quad_mpc.scenario import Scenario
 
-    if scenario_files:
-        return [Case(Scenario.load(f), "user", {"file": str(f)}) for f in scenario_files]
+    if scenario_files:   # a fleet file is one case: one flight of every vehicle
+        return [Case(load_scenario(f), "user", {"file": str(f)}) for f in scenario_files]
     short = 10.0 if quick else None
     cases: list[Case] = []
     for traj in TRAJECTORIES:

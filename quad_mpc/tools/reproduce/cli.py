@@ -22,11 +22,19 @@ from quad_sim.errors import QuadError
 __all__ = ["main"]
 
 
-def _worker(args: tuple) -> dict:
-    from quad_mpc.tools.reproduce.runner import run_case
-
+def _worker(args: tuple) -> list[dict]:
     case, out = args
-    return run_case(case, out, check=False)
+    return _run(case, out, check=False)
+
+
+def _run(case, out: Path, **kwargs) -> list[dict]:
+    """The records of a case: one, or one per vehicle of a fleet."""
+    from quad_mpc.fleet import Fleet
+    from quad_mpc.tools.reproduce.runner import run_case, run_fleet_case
+
+    if isinstance(case.scenario, Fleet):
+        return run_fleet_case(case, out, **kwargs)
+    return [run_case(case, out, **kwargs)]
 
 
 def _summary(results: list[dict]) -> Table:
@@ -123,22 +131,26 @@ def main(argv: list[str] | None = None) -> int:
 
                 domain = domains.get()   # a free domain: no two flights share one
                 try:
-                    rec = pkg.run_case(case, out, check=not args.no_check, progress=tick,
-                                       domain_id=domain, cancel=cancel)
+                    recs = _run(case, out, check=not args.no_check, progress=tick,
+                                domain_id=domain, cancel=cancel)
                 finally:
                     domains.put(domain)
-                progress.update(task, completed=sim, info=_line(rec))
-                _verbose(console, rec, args.verbose)
-                return rec
+                progress.update(task, completed=sim, info=_line(recs[0]) if len(recs) == 1
+                                else f"{len(recs)} vehicles: " + ", ".join(
+                                    r["verdict"]["level"] for r in recs))
+                for rec in recs:
+                    _verbose(console, rec, args.verbose)
+                return recs
 
             if args.ros_jobs <= 1:
                 # In this thread: the run takes SIGINT/SIGTERM itself (see run_ros).
-                results.extend(fly(case) for case in ros_cases)
+                for case in ros_cases:
+                    results.extend(fly(case))
             else:
                 flights = ThreadPoolExecutor(max_workers=args.ros_jobs)
                 try:
-                    for rec in flights.map(fly, ros_cases):   # in case order
-                        results.append(rec)
+                    for recs in flights.map(fly, ros_cases):   # in case order
+                        results.extend(recs)
                 except KeyboardInterrupt:
                     # Signals reach this thread only: the flights stop through ``cancel``,
                     # each stopping its nodes as run_ros does on a SIGINT.
@@ -150,10 +162,12 @@ def main(argv: list[str] | None = None) -> int:
                 task = progress.add_task(f"{'in process':<26}", total=len(local_cases),
                                          info=f"{len(local_cases)} runs")
                 with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-                    for rec in pool.map(_worker, [(c, out) for c in local_cases]):
-                        results.append(rec)
-                        progress.update(task, advance=1, info=f"{rec['name']}: {_line(rec)}")
-                        _verbose(console, rec, args.verbose)
+                    for recs in pool.map(_worker, [(c, out) for c in local_cases]):
+                        results.extend(recs)
+                        for rec in recs:
+                            progress.update(task, info=f"{rec['name']}: {_line(rec)}")
+                            _verbose(console, rec, args.verbose)
+                        progress.update(task, advance=1)
     except KeyboardInterrupt as exc:
         # run_ros stopped every node and closed (or reindexed) the bag before this arrives
         signum = getattr(exc, "signum", signal.SIGINT)
@@ -171,8 +185,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"report: {report}  (figures: {out / 'figures'}/, bags and analyses: {out}/)")
     if interrupted:
         return interrupted
-    if len(results) < len(cases) or incomplete:
-        print(f"reproduce: {len(cases) - len(results) + len(incomplete)} of {len(cases)} runs "
+    expected = sum(len(c.scenario) if _is_fleet(c) else 1 for c in cases)
+    if len(results) < expected or incomplete:
+        print(f"reproduce: {expected - len(results) + len(incomplete)} of {expected} runs "
               f"did not complete or were not analysed: {', '.join(incomplete)}", file=sys.stderr)
         return 1
     if lost:
@@ -181,6 +196,12 @@ def main(argv: list[str] | None = None) -> int:
         if args.strict:
             return 1
     return 0
+
+
+def _is_fleet(case) -> bool:
+    from quad_mpc.fleet import Fleet
+
+    return isinstance(case.scenario, Fleet)
 
 
 def _ros_domains(jobs: int) -> list[int | None]:
@@ -204,7 +225,7 @@ def _write_outputs(out: Path, cases: list, results: list[dict], start: float,
     from quad_mpc.tools.reproduce.runner import HEADLINE
 
     figs = sweep_figures(results, out / "figures", HEADLINE)
-    prov = collect([c.scenario.to_mapping() for c in cases])
+    prov = collect([c.scenario.to_mapping() for c in cases])   # a fleet: every vehicle
     report = write_report(out, results, time.monotonic() - start, prov, quick, figs)
     Console(width=None if sys.stdout.isatty() else 140).print(_summary(results))
     return report

@@ -11,7 +11,7 @@ from quad_mpc.tools.reproduce.cases import Case
 from quad_mpc.tools.reproduce.figures import run_figures
 from quad_sim.errors import QuadError
 
-__all__ = ["HEADLINE", "SECONDARY", "run_case"]
+__all__ = ["HEADLINE", "SECONDARY", "run_case", "run_fleet_case"]
 
 #: The headline normalization of every table, sentence and summary (stdout, report, README):
 #: RMSE / RMS(reference) x 100, defined on every axis of the paper's trajectories (the
@@ -48,33 +48,98 @@ def run_case(case: Case, out: Path, check: bool = True, figures: bool = True,
         Stops a ROS run flown in a worker thread (see :func:`quad_mpc.ros.launch.run_ros`).
     """
     from quad_mpc import closed_loop
-    from quad_mpc.analysis import evaluate, extract
+    from quad_mpc.analysis import extract
 
     s = case.scenario
-    rec: dict[str, Any] = {"name": s.name, "group": case.group, "labels": case.labels,
-                           "path": "ros" if case.ros else "in-process",
-                           "duration": s.duration, "preset": s.preset, "error": ""}
-    run = result = None
+    rec = _record(case, s)
+    run = None
     try:
         if case.ros:
             from quad_mpc.ros import launch
 
             ros = launch.run_ros(s, out / s.name, progress=progress, domain_id=domain_id,
                                  cancel=cancel)
-            rec.update(wall_time=ros.wall_time, bag=str(ros.bag_dir), logs=str(ros.logs),
-                       exit_codes=ros.exit_codes)
-            if not ros.ok:
-                rec["error"] = f"node exit codes {ros.exit_codes} (logs in {ros.logs})"
+            _ros_fields(rec, ros)
             run = extract(ros.bag_dir)
         else:
             run = closed_loop.run(s)
             rec["wall_time"] = run.wall_time
             if run.error:
                 rec["error"] = run.error
+    except (QuadError, ValueError, OSError) as exc:
+        rec["error"] = rec["error"] or f"{type(exc).__name__}: {exc}"
+    return _judge(case, s, rec, run, out, check, figures, out / s.name / "analysis.json")
+
+
+def run_fleet_case(case: Case, out: Path, check: bool = True, figures: bool = True,
+                   progress: Callable[[float], None] | None = None,
+                   domain_id: int | None = None, cancel: Any = None) -> list[dict[str, Any]]:
+    """Run a fleet case (``case.scenario`` a :class:`~quad_mpc.fleet.Fleet`): one flight, one
+    bag under ``out/<fleet>/``; one record per vehicle, as :func:`run_case` gives for a
+    scenario (named ``<fleet>_<vehicle>``, with ``fleet`` and ``namespace``). In process
+    (``case.ros`` false) each vehicle flies alone: the same numbers (quad_mpc.fleet)."""
+    from quad_mpc import closed_loop
+    from quad_mpc.analysis import extract
+
+    fleet = case.scenario
+    error, ros, wall = "", None, 0.0
+    if case.ros:
+        from quad_mpc.ros import launch
+
+        try:
+            ros = launch.run_ros(fleet, out / fleet.name, progress=progress,
+                                 domain_id=domain_id, cancel=cancel)
+        except (QuadError, ValueError, OSError) as exc:
+            error = f"{type(exc).__name__}: {exc}"
+    records = []
+    for ns, s in fleet:
+        rec = _record(case, s)
+        rec.update(fleet=fleet.name, namespace=ns)
+        rec["error"] = error
+        run = None
+        try:
+            if ros is not None:
+                _ros_fields(rec, ros)
+                run = extract(ros.bag_dir, ns)
+            elif not case.ros:
+                run = closed_loop.run(s)
+                rec["wall_time"] = run.wall_time
+                wall += run.wall_time
+                rec["error"] = run.error
+        except (QuadError, ValueError, OSError) as exc:
+            rec["error"] = rec["error"] or f"{type(exc).__name__}: {exc}"
+        records.append(_judge(case, s, rec, run, out, check, figures,
+                              out / fleet.name / f"analysis_{ns[1:]}.json"))
+    return records
+
+
+def _record(case: Case, s: Any) -> dict[str, Any]:
+    return {"name": s.name, "group": case.group, "labels": case.labels,
+            "path": "ros" if case.ros else "in-process", "duration": s.duration,
+            "preset": s.preset, "error": ""}
+
+
+def _ros_fields(rec: dict[str, Any], ros: Any) -> None:
+    rec.update(wall_time=ros.wall_time, bag=str(ros.bag_dir), logs=str(ros.logs),
+               exit_codes=ros.exit_codes)
+    if not ros.ok:
+        rec["error"] = f"node exit codes {ros.exit_codes} (logs in {ros.logs})"
+
+
+def _judge(case: Case, s: Any, rec: dict[str, Any], run: Any, out: Path, check: bool,
+           figures: bool, analysis_path: Path) -> dict[str, Any]:
+    """Evaluate ``run`` (None: it failed) into ``rec``: figures, in-process check, verdict."""
+    from quad_mpc import closed_loop
+    from quad_mpc.analysis import evaluate
+
+    result = None
+    try:
+        if run is None:
+            raise QuadError(rec["error"] or "no run data")
         result = evaluate(run)
         data = result.to_json()
         if case.ros:
-            (out / s.name / "analysis.json").write_text(json.dumps(data, indent=2))
+            analysis_path.write_text(json.dumps(data, indent=2))
         rec["sim_time"] = data["duration"]["sim"]
         rec["real_time_factor"] = rec["sim_time"] / max(rec["wall_time"], 1e-9)
         rec["tracking"] = data["tracking"]
@@ -96,4 +161,3 @@ def run_case(case: Case, out: Path, check: bool = True, figures: bool = True,
         except (QuadError, ValueError, OSError) as exc:
             rec["error"] = rec["error"] or f"figures: {type(exc).__name__}: {exc}"
     return rec
-

@@ -99,3 +99,19 @@ def test_a_relative_waypoint_file_is_read_next_to_its_scenario(tmp_path, monkeyp
     monkeypatch.chdir(tmp_path)                       # not the scenario's folder
     s = Scenario.load(os.path.join("mine", "s.yaml"))
     assert s.trajectory["file"] == str(folder / "wp.yaml")
+
+
+def test_a_fleet_file_is_one_case_with_a_record_per_vehicle(tmp_path):
+    from quad_mpc.tools.reproduce import build_cases, run_fleet_case
+
+    path = tmp_path / "two.yaml"
+    path.write_text("name: two\nduration: 1.0\ncontroller: {preset: paper}\n"
+                    "trajectory: {type: setpoint, position: [0, 0, -1]}\n"
+                    "fleet:\n  a: {}\n  b: {trajectory: {position: [1, 0, -1]}, seed: 4}\n")
+    (case,) = build_cases(False, False, [str(path)])
+    case.ros = False
+    recs = run_fleet_case(case, tmp_path, figures=False)
+    assert [(r["name"], r["namespace"], r["fleet"]) for r in recs] == [
+        ("two_a", "/a", "two"), ("two_b", "/b", "two")]
+    assert all(not r["error"] and r["verdict"]["level"] in ("ok", "degraded") for r in recs)
+    assert recs[0]["tracking"]["x"]["rmse"] != recs[1]["tracking"]["x"]["rmse"]
