@@ -199,6 +199,9 @@ class ViewerNodeParams(Schema):
                          "127.0.0.1 exposes the run to that network")
     port: Integer = quantity(8765, "TCP port of the WebSocket server; 0 = a free port (logged)",
                              ge=0, le=65535)
+    vehicles: Annotated[tuple[str, ...], AfterValidator(_vehicle_names)] = quantity(
+        (), "the vehicles shown (a fleet's names: vehicle v's topics are /v/...); empty = "
+        "the vehicle of this node's namespace", max_length=100)
     vehicle: VehicleSchema = quantity(VehicleSchema(), "the vehicle drawn (arm length)")
     pose_period: Real = quantity(0.02, "simulated time between forwarded poses; 0 = every "
                                  "state", "s", ge=0.0, le=10.0)
@@ -247,7 +250,8 @@ NODES: dict[str, NodeSpec] = {
         RecorderNodeParams, "records the graph into a rosbag2-compatible MCAP bag", (),
         (), ("every topic of the topics parameter",)),
     "viewer_node": NodeSpec(
-        ViewerNodeParams, "serves the run live over the Foxglove WebSocket protocol", (),
+        ViewerNodeParams, "serves the run live over the Foxglove WebSocket protocol (one "
+        "vehicle or every vehicle of a fleet)", (),
         (), ("state", "reference_path", "setpoint", "predicted_path", "control", "status")),
 }
 """Node name -> its parameters and topics (roles of quad_mpc.topics.TOPICS)."""

@@ -44,11 +44,16 @@ def descriptor(p: Any) -> ParameterDescriptor:
     """The ParameterDescriptor of a :class:`quad_mpc.config.params.ParamSpec`.
 
     A float parameter is dynamically typed so that ``-p duration:=10`` (an integer) is
-    accepted; the schema then checks and converts it.
+    accepted, and so is one whose default is an empty array; the schema then checks and
+    converts it.
     """
     is_float = isinstance(p.default, float)
+    # An empty array default has no element type for rclpy to infer: dynamic, the schema
+    # checks the value (e.g. viewer_node's vehicles).
+    empty = isinstance(p.default, (list, tuple)) and not p.default
     desc = ParameterDescriptor(description=p.description, read_only=p.read_only,
-                               additional_constraints=p.range_text, dynamic_typing=is_float)
+                               additional_constraints=p.range_text,
+                               dynamic_typing=is_float or empty)
     if p.low is not None and not isinstance(p.default, bool):
         if isinstance(p.default, int):
             desc.integer_range = [IntegerRange(from_value=int(p.low), to_value=int(p.high),

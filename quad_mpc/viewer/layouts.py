@@ -1,6 +1,8 @@
-"""The Foxglove layouts shipped in ``config/foxglove/``: one for the live view (``viewer_node``)
-and one for a recorded bag, built with the SDK's layout types (``foxglove.layouts``) so that
-their JSON follows the app's format; the shipped files are checked against this module.
+"""The Foxglove layouts shipped in ``config/foxglove/``: one for the live view (``viewer_node``),
+one for a recorded bag, and one for the live view of the example fleet
+(``config/scenarios/fleet_circles.yaml``, ``viewer_node -p vehicles:='[uav1, uav2, uav3]'``),
+built with the SDK's layout types (``foxglove.layouts``) so that their JSON follows the app's
+format; the shipped files are checked against this module.
 
 Both show a 3D view (vehicle, reference, predicted path; live also the body drawing and the
 flown path), position against reference per ENU axis, the controls and the solver time. They
@@ -22,12 +24,24 @@ import foxglove.layouts as fl
 from quad_mpc.frames import BODY_FLU as BODY_FRAME
 from quad_mpc.frames import WORLD_ENU as WORLD_FRAME
 from quad_mpc.topics import TOPICS
-from quad_mpc.viewer.scene import CHANNELS
+from quad_mpc.viewer.scene import CHANNELS, channels
 
-LAYOUT_FILES = {"live": "live.json", "bag": "bag.json"}
+LAYOUT_FILES = {"live": "live.json", "bag": "bag.json", "fleet": "fleet.json"}
 """Layout name -> file name in ``config/foxglove/``."""
 
 ACTUAL, REFERENCE, PREDICTED = "#2ca02c", "#1f77b4", "#ff7f0e"
+#: One colour per vehicle of a fleet (matplotlib's tab10 after the three above).
+FLEET_COLORS = ("#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf")
+
+#: The example fleet the fleet layout shows.
+FLEET_SCENARIO = "fleet_circles"
+
+
+def fleet_namespaces() -> list[str]:
+    """The vehicle namespaces of the example fleet (``config/scenarios/fleet_circles.yaml``)."""
+    from quad_mpc.fleet import Fleet
+
+    return Fleet.load(FLEET_SCENARIO).namespaces
 
 
 def _sources(kind: str) -> dict[str, str]:
@@ -68,10 +82,45 @@ def _three_d(kind: str) -> fl.ThreeDeePanel:
         topics=topics))
 
 
+def _fleet(namespaces: list[str]) -> fl.Layout:
+    """Every vehicle in one 3D view (one colour each: flown path, reference thin, predicted
+    thick), their top view, and their solve times (live; simulated receive time)."""
+    line = lambda color, width: fl.BaseRendererPosesTopicSettings(  # noqa: E731
+        visible=True, type="line", line_width=width, gradient=(color, color))
+    topics: dict = {}
+    top, solve = [], []
+    for i, ns in enumerate(namespaces):
+        ch, color, name = channels(ns), FLEET_COLORS[i % len(FLEET_COLORS)], ns.strip("/")
+        topics[ch["body"]] = fl.BaseRendererSceneUpdateTopicSettings(visible=True)
+        topics[ch["flown_path"]] = line(color, 0.03)
+        topics[ch["reference_path"]] = line(color, 0.01)
+        topics[ch["predicted_path"]] = line(color, 0.05)
+        top.append(fl.PlotSeries(value=f"{ch['pose']}.pose.position.y", label=name,
+                                 color=color, timestamp_method="receiveTime"))
+        solve.append(fl.PlotSeries(value=f"{ch['status']}.solve_time", label=name, color=color,
+                                   timestamp_method="receiveTime"))
+    three_d = fl.ThreeDeePanel(title="fleet (ENU)", config=fl.ThreeDeeConfig(
+        fixed_frame=WORLD_FRAME, follow_tf=WORLD_FRAME, follow_mode="follow-position",
+        topics=topics))
+    top_view = fl.PlotPanel(title="top view: north vs east [m]", config=fl.PlotConfig(
+        paths=top, show_legend=True, legend_display="top", y_axis_label="north [m]",
+        x_axis_val="custom", x_axis_path=fl.PlotXAxisPath(
+            value=f"{channels(namespaces[0])['pose']}.pose.position.x")))
+    solver = fl.PlotPanel(title="solver time [s]", config=fl.PlotConfig(
+        paths=solve, show_legend=True, legend_display="top", y_axis_label="s"))
+    return fl.Layout(content=fl.SplitContainer(direction="row", items=[
+        fl.SplitItem(proportion=2, content=three_d),
+        fl.SplitItem(proportion=1, content=fl.SplitContainer(direction="column", items=[
+            fl.SplitItem(content=top_view), fl.SplitItem(content=solver)]))]))
+
+
 def layout(kind: str) -> fl.Layout:
-    """The layout for ``kind``: "live" (viewer_node) or "bag" (a recorded MCAP bag)."""
+    """The layout for ``kind``: "live" (viewer_node), "bag" (a recorded MCAP bag) or "fleet"
+    (viewer_node showing the example fleet)."""
     if kind not in LAYOUT_FILES:
         raise ValueError(f"unknown layout {kind!r}: choose one of {sorted(LAYOUT_FILES)}")
+    if kind == "fleet":
+        return _fleet(fleet_namespaces())
     src = _sources(kind)
     t = src["time"]
     tracking = [
@@ -115,7 +164,8 @@ def layout_json(kind: str) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m quad_mpc.viewer.layouts",
-        description="Write the Foxglove layouts (live view, recorded bag) into a directory.")
+        description="Write the Foxglove layouts (live view, recorded bag, fleet) into a "
+        "directory.")
     parser.add_argument("directory", type=Path, help="output directory (config/foxglove)")
     args = parser.parse_args(argv)
     args.directory.mkdir(parents=True, exist_ok=True)

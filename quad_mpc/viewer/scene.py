@@ -12,27 +12,37 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quad_mpc.topics import TOPICS
+from quad_mpc.frames import BODY_FLU
+from quad_mpc.topics import NAMESPACE, topics_in
 from quad_sim.errors import ConfigError
 
-#: Namespace of the default vehicle's topics ("/quad"), from the topic table.
-_NAMESPACE = TOPICS["state"].rsplit("/", 1)[0]
+#: The viewer's own channels, relative to the vehicle namespace.
+_OWN = {"pose": "viewer/pose", "body": "viewer/body", "flown_path": "viewer/flown_path"}
+#: The channels that carry a ROS topic's stream, by topic role.
+_FORWARDED = ("reference_path", "predicted_path", "setpoint", "control", "status")
 
-CHANNELS: dict[str, str] = {
-    "tf": "/tf",
-    "pose": f"{_NAMESPACE}/viewer/pose",
-    "body": f"{_NAMESPACE}/viewer/body",
-    "flown_path": f"{_NAMESPACE}/viewer/flown_path",
-    "reference_path": TOPICS["reference_path"],
-    "predicted_path": TOPICS["predicted_path"],
-    "setpoint": TOPICS["setpoint"],
-    "control": TOPICS["control"],
-    "status": TOPICS["status"],
-}
-"""Role -> Foxglove channel (topic) name served by ``viewer_node``.
 
-Channels that carry the same stream as a ROS topic keep its name, so a layout's plots read alike
-live and from a bag; the rest are the viewer's own (body pose, body drawing, flown path)."""
+def channels(namespace: str = NAMESPACE) -> dict[str, str]:
+    """Role -> Foxglove channel (topic) name ``viewer_node`` serves for the vehicle of
+    ``namespace`` (``/tf`` is shared by every vehicle).
+
+    Channels that carry the same stream as a ROS topic keep its name, so a layout's plots read
+    alike live and from a bag; the rest are the viewer's own (body pose, body drawing, flown
+    path), in the vehicle's namespace too."""
+    topics = topics_in(namespace)
+    ns = namespace.rstrip("/")
+    return {"tf": "/tf", **{k: f"{ns}/{v}" for k, v in _OWN.items()},
+            **{k: topics[k] for k in _FORWARDED}}
+
+
+def body_frame(namespace: str) -> str:
+    """The body frame of a fleet's vehicle: ``<vehicle>/base_link`` (one TF tree, one body
+    frame per vehicle; a single vehicle's is ``base_link``)."""
+    return f"{namespace.strip('/')}/{BODY_FLU}"
+
+
+CHANNELS: dict[str, str] = channels()
+"""Role -> Foxglove channel name for the default vehicle (``/quad/viewer/pose``, ...)."""
 
 #: Rotor directions in body FLU of the '+' configuration: 1 front, 2 right, 3 back, 4 left
 #: (quad_msgs/QuadState), i.e. +x, -y, -x, +y.

@@ -174,3 +174,50 @@ def test_only_the_sdk_subprotocol_is_answered():
         with pytest.raises(HTTPClientError, match="400"):
             asyncio.run(attempt("foxglove.websocket.v1"))
         proc.stop()
+
+
+def test_a_fleet_is_shown_vehicle_by_vehicle_and_bad_clients_change_nothing(tmp_path):
+    """Two vehicles of a fleet: every received pose is its own vehicle's recorded state, in its
+    own body frame, and each vehicle flies its solo run."""
+    from quad_mpc.fleet import Fleet
+
+    fleet = Fleet.from_mapping({
+        "name": "viewer_fleet", "duration": 1.5, "controller": {"preset": "paper"},
+        "trajectory": {"type": "circle"},
+        "fleet": {"uav1": {"plant": {"initial_state": [0, 1, -4] + [0] * 9}},
+                  "uav2": {"trajectory": {"type": "setpoint", "position": [3, 2, -5]},
+                           "plant": {"initial_state": [2, 2, -4] + [0] * 9}}}})
+    with Proc("viewer_node", ["--ros-args", "-p", "port:=0", "-p",
+                              "vehicles:=[uav1, uav2]"]) as viewer:
+        (_, port), = _listening(viewer)
+        clients = _Clients(port)
+        assert clients.subscribed.wait(60), clients.error
+        try:
+            run = launch.run_ros(fleet, tmp_path / "bag", timeout=240)
+        finally:
+            clients.stop.set()
+            clients.thread.join(30)
+        assert viewer.alive(), viewer.output()
+        code = viewer.stop()
+        out, err = viewer.output()
+    assert clients.error is None, repr(clients.error)
+    assert clients.garbage_sent > 0
+    assert code == 0 and "Traceback" not in out + err, err
+    assert run.ok, run.exit_codes
+
+    by_frame: dict[str, list] = {}
+    for _, tf in clients.poses:
+        by_frame.setdefault(tf["child"], []).append(tf)
+    assert set(by_frame) == {"uav1/base_link", "uav2/base_link"}, set(by_frame)
+    for ns, scenario in fleet:
+        ros = evaluate(extract(run.bag_dir, ns)).to_json()["tracking"]
+        local = evaluate(closed_loop.run(scenario)).to_json()["tracking"]
+        assert all(abs(ros[a]["rmse"] - local[a]["rmse"]) <= 1e-9 for a in "xyz"), ns
+        data = extract(run.bag_dir, ns)
+        states = dict(zip(data.t_ns.tolist(), data.states))
+        received = by_frame[f"{ns[1:]}/base_link"]
+        assert len(received) >= 10
+        for tf in received:
+            assert tf["parent"] == frames.WORLD_ENU
+            enu = frames.state_to_enu(states[tf["t_ns"]])
+            np.testing.assert_allclose(tf["translation"], enu["position"], rtol=0, atol=1e-12)
