@@ -22,7 +22,8 @@ from quad_mpc.ros import launch
 from quad_mpc.scenario import Scenario
 from quad_mpc.tools import reproduce
 
-_STAMP = re.compile(r"\[INFO\] \[(\d+\.\d+)\] \[sim_node\]: (controller connected|run ended)")
+_STAMP = re.compile(r"\[INFO\] \[(\d+\.\d+)\] \[(?:[\w.]+\.)?sim_node\]: "
+                    r"(controller connected|run ended)")   # logger: <namespace>.sim_node
 
 
 def _run_window(log: Path) -> float:
