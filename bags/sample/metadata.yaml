@@ -5,7 +5,7 @@ rosbag2_bagfile_information:
     nanoseconds: 20000000000
   starting_time:
     nanoseconds_since_epoch: 0
-  message_count: 6719
+  message_count: 6724
   topics_with_message_count:
   - topic_metadata:
       name: /quad/run_config
@@ -270,7 +270,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-    message_count: 391
+    message_count: 396
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -281,9 +281,9 @@ rosbag2_bagfile_information:
       nanoseconds_since_epoch: 0
     duration:
       nanoseconds: 20000000000
-    message_count: 6719
+    message_count: 6724
   custom_data:
     mcap_chunk_compression: zstd
-    publish_time_start_ns: '1797375009247881072'
-    publish_time_duration_ns: '2840081621'
+    publish_time_start_ns: '1797715614332037414'
+    publish_time_duration_ns: '2665805211'
   ros_distro: jazzy
