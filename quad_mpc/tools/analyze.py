@@ -130,8 +130,8 @@ def _main(argv: Sequence[str] | None) -> int:
     except SystemExit as exc:  # --help
         return int(exc.code or 0)
 
-    from quad_mpc.analysis import bag_vehicles, compute, format_report
-    from quad_mpc.bag import BagError, reindex_if_unclosed
+    from quad_mpc.analysis import bag_vehicles, check_window, compute, format_report
+    from quad_mpc.bag import BagError, BagReader, reindex_if_unclosed
     from quad_sim.errors import QuadError
 
     results: dict[str, object] = {}
@@ -140,10 +140,12 @@ def _main(argv: Sequence[str] | None) -> int:
         note = reindex_if_unclosed(args.bag)
         if note:
             _err(f"note: {note}")
-        found = [args.namespace] if args.namespace is not None else bag_vehicles(args.bag)
+        check_window(args.start, args.end)   # before reading a possibly large bag
+        reader = BagReader(args.bag)          # read once (a damaged bag is scanned slowly)
+        found = [args.namespace] if args.namespace is not None else bag_vehicles(reader)
         for ns in found or [None]:
             try:
-                results[ns] = compute(args.bag, start=args.start, end=args.end, namespace=ns)
+                results[ns] = compute(reader, start=args.start, end=args.end, namespace=ns)
             except (BagError, QuadError) as exc:
                 if len(found) < 2:
                     raise
