@@ -245,6 +245,10 @@ class SimNode(QuadNode):
     def start(self) -> None:
         """Start the run: the t = 0 measurement and state."""
         self.started = True
+        if self.pub_clock is not None and self.count_publishers(TOPICS["clock"]) > 1:
+            self.get_logger().warning("another node publishes /clock: two simulators in one "
+                                      "graph give it two time lines; fly several vehicles as "
+                                      "one fleet (fleet_node) on one clock")
         self.get_logger().info("controller connected: starting the run")
         self._publish_measurement(self.sim.measure())
         self._publish_grid([self.sim.current()])
