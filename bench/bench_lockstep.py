@@ -45,7 +45,8 @@ from quad_mpc.tools import reproduce
 TARGET_RUN_RTF_50HZ = 20.0
 TARGET_STARTUP_S = 1.0
 
-_STAMP = re.compile(r"\[INFO\] \[(\d+\.\d+)\] \[sim_node\]: (controller connected|run ended)")
+_STAMP = re.compile(r"\[INFO\] \[(\d+\.\d+)\] \[(?:[\w.]+\.)?sim_node\]: "
+                    r"(controller connected|run ended)")   # logger: <namespace>.sim_node
 #: Who publishes each topic (the messages per control step are attributed to it).
 PUBLISHER = {"/quad/state": "sim", "/quad/odom": "sim", "/clock": "sim",
              "/quad/measurement": "sim", "/quad/run_config": "sim", "/quad/control": "mpc",
