@@ -284,6 +284,22 @@ class DaqpSolver:
         q_x = q_map[:nxv]
         cost = 2.0 * c + tx_map.T @ self._p_xx @ tx_map + q_x.T @ tx_map + tx_map.T @ q_x
         self._cost_map = np.ascontiguousarray(0.5 * (cost + cost.T))
+        # theta^T C theta by its structure (measured 3.8 % dense for N = M = 30): the state
+        # part s = [dx0, w, du_prev] couples to everything, the reference part rho to itself
+        # almost only on the diagonal, the rest on a few entries (the last step's reference,
+        # through the terminal target). theta^T C theta = s . (Css s + 2 Csr rho)
+        # + sum(d rho^2) + rho_R^T E rho_R.
+        k = 2 * n + NU
+        c_full = self._cost_map
+        rho = c_full[k:, k:]
+        d = np.diag(rho).copy()
+        off = rho - np.diag(d)
+        coupled = np.flatnonzero(np.abs(off).max(axis=1) > 0.0)
+        self._cost_split = None
+        if len(coupled) <= 64:
+            self._cost_split = (k, np.ascontiguousarray(np.hstack(
+                [c_full[:k, :k], 2.0 * c_full[:k, k:]])), d, coupled,
+                np.ascontiguousarray(off[np.ix_(coupled, coupled)]))
 
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
@@ -477,16 +493,27 @@ class DaqpSolver:
             cost = float(0.5 * (v @ (self._hessian @ v)) + f @ v)
         np.matmul(self._x_map, buf[:nuv + 2 * self._n], out=x)
         z[nxv:nxu] = v
-        if self._n_soft:
+        if self._n_soft and iterations == 0:
+            z[nxu:] = 0.0              # every soft limit met (checked above): no slack
+        elif self._n_soft:
             xs = x[self._state_rows]
             s = z[nxu:]
             np.maximum(self._soft_lim_lo - xs, xs - self._soft_lim_hi, out=s)
             np.maximum(s, 0.0, out=s)
             cost += self.config.soft_penalty * float(s.sum())
-        cost += 0.5 * float(theta @ (self._cost_map @ theta))
+        cost += 0.5 * self._theta_cost(theta)
         self._z = z
         return QpSolution(z=z, accurate=True, status=EXIT_STATUS[flag], iterations=iterations,
                           run_time=time.perf_counter() - t0, objective=cost)
+
+    def _theta_cost(self, theta: np.ndarray) -> float:
+        """theta^T C theta, C the cost's constant (see _build_step_maps)."""
+        if self._cost_split is None:
+            return float(theta @ (self._cost_map @ theta))
+        k, head, d, coupled, off = self._cost_split
+        s, rho = theta[:k], theta[k:]
+        rc = rho[coupled]
+        return float(s @ (head @ theta) + d @ (rho * rho) + rc @ (off @ rc))
 
     def _states(self, z: np.ndarray) -> None:
         """z[:nxv] = the states for the moves in z (G V + t_x)."""

@@ -185,3 +185,8 @@ def test_step_from_the_controllers_data_equals_the_qp_vectors_path(changes):
         constrained += a.iterations > 0
         x = plant.step(x, a.u, FAST.Ts)
     assert constrained > 0
+    # The cost's constant by its block structure equals the plain quadratic form.
+    solver = direct._solver
+    theta = np.random.default_rng(1).normal(size=solver._theta.size)
+    full = float(theta @ (solver._cost_map @ theta))
+    assert solver._theta_cost(theta) == pytest.approx(full, rel=1e-12)
