@@ -20,6 +20,7 @@ Run from the repository root::
     scripts/run.sh python bench/bench_controller.py --quick --scenario circle
     scripts/run.sh python bench/bench_controller.py --tracking  # closed-loop quality figures
     scripts/run.sh python bench/bench_controller.py --design    # why the weights/settings
+    scripts/run.sh python bench/bench_controller.py --parts     # CPU time of each part
 
 CVXPY (requirements-bench.txt) is optional: without it that column is skipped with a note. To
 measure it without touching the project's environment::
@@ -569,6 +570,52 @@ def design_report() -> None:
             print(f"  {tgt}: diverged (plant left |theta| < pi/2)")
 
 
+def parts_report(steps: int = 1500) -> None:
+    """CPU time (thread_time) of each part of a step, p50, fast configuration on the circle,
+    both backends (each part wrapped in a timer: about 1 us of it is the wrapper)."""
+    fast, fast_est = load("fast")
+    print(f"per part, p50 thread time [us], fast configuration, circle, {steps} steps, load "
+          f"average {os.getloadavg()[0]:.1f}")
+    for solver in ("daqp", "osqp"):
+        cfg = dataclasses.replace(fast, solver=solver)
+        model, est, plant, sensor, ref, x, _ = _setup(cfg, fast_est, "circle", steps * cfg.Ts)
+        ctrl = _controllers(model, cfg)[solver]
+        times: dict[str, list[float]] = {}
+
+        def timed(obj, name, label):
+            f = getattr(obj, name)
+
+            def wrapper(*a, **k):
+                c0 = time.thread_time()
+                out = f(*a, **k)
+                times.setdefault(label, []).append(time.thread_time() - c0)
+                return out
+            setattr(obj, name, wrapper)
+
+        timed(est, "update", "estimator.update")
+        timed(ctrl._targets, "preview", "targets.preview (with the sampling)")
+        if solver == "daqp":
+            timed(ctrl._solver, "solve_step", "solver solve_step")
+        else:
+            timed(ctrl._targets, "steady", "targets.steady")
+            timed(ctrl._qp, "set_step", "qp.set_step")
+            timed(ctrl._solver, "load", "solver load")
+            timed(ctrl._solver, "solve", "solver solve")
+        timed(ctrl, "_apply_plan", "_apply_plan (plan, result)")
+        u, total = model.u_op.copy(), []
+        for k in range(steps):
+            t = k * cfg.Ts
+            y = sensor.measure(x, t)
+            c0 = time.thread_time()
+            x_hat = est.update(u, y)
+            u = ctrl.update(t, x_hat, ref, est.d_hat, est.disturbance_model).u
+            total.append(time.thread_time() - c0)
+            x = plant.step(x, u, cfg.Ts)
+        print(f"  {solver}: " + ", ".join(f"{k} {np.median(v[2:]) * 1e6:.1f}"
+                                         for k, v in times.items())
+              + f"; step {np.median(total[2:]) * 1e6:.1f}")
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", choices=("circle", "step", "both"), default="both")
@@ -581,7 +628,12 @@ def main(argv=None) -> None:
                         help="print the closed-loop quality figures instead of timings")
     parser.add_argument("--design", action="store_true",
                         help="print the measurements behind the design choices")
+    parser.add_argument("--parts", action="store_true",
+                        help="print the CPU time of each part of a step (both backends)")
     args = parser.parse_args(argv)
+    if args.parts:
+        parts_report()
+        return
     if args.tracking:
         tracking_report()
         return
