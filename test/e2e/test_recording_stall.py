@@ -3,8 +3,8 @@ frozen for a moment (SIGSTOP ... SIGCONT: what a disk stall, swapping or a CPU-s
 process look like to DDS).
 
 The paper's 4 Hz configuration runs at ~20x real time in lockstep: sim_node then publishes
-/quad/state, /clock and /quad/odom at over 2,000 messages/s each, in bursts of 25 per control
-step. Messages a frozen reader misses must come back through the reliable protocol once it
+/quad/state at over 2,000 messages/s, in bursts of 25 per control step (and /clock and
+/quad/odom once per control step: launch's mirror_period). Messages a frozen reader misses must come back through the reliable protocol once it
 runs again, and they do only if the writer still holds them: qos.DATA's depth is that repair
 window. With the 200 it had, a CPU-starved recorder lost up to 1,502 of 6,301 states of a run.
 """
@@ -26,7 +26,8 @@ from quad_mpc.tools import reproduce
 
 pytestmark = pytest.mark.e2e
 
-GRID_TOPICS = ("/quad/state", "/clock", "/quad/odom")
+#: Topic -> its grid: the output grid, or the control grid (launch sets mirror_period = Ts).
+GRID_TOPICS = {"/quad/state": "output", "/clock": "control", "/quad/odom": "control"}
 FREEZE = 0.5        # wall seconds the recorder is stopped (~1,000 grid messages per topic)
 
 
@@ -81,11 +82,12 @@ def test_no_message_lost_when_the_recorder_stalls(tmp_path):
     assert run.ok, run.exit_codes
     reader = BagReader(run.bag_dir)
     assert not reader.truncated and not reader.warnings, reader.warnings
-    out_ns = round(scenario.output_dt * 1e9)
-    n_grid = scenario.n_steps * round(scenario.control_period / scenario.output_dt) + 1
-    for topic in GRID_TOPICS:
+    for topic, grid in GRID_TOPICS.items():
+        period = scenario.output_dt if grid == "output" else scenario.control_period
+        step_ns = round(period * 1e9)
+        n_grid = scenario.n_steps * round(scenario.control_period / period) + 1
         stamps = sorted(_stamp_ns(topic, m.decoded) for m in reader.messages(topics=[topic]))
-        assert stamps == [k * out_ns for k in range(n_grid)], (
+        assert stamps == [k * step_ns for k in range(n_grid)], (
             f"{topic}: {n_grid - len(set(stamps))} of {n_grid} grid messages missing")
     assert reader.counts["/quad/measurement"] == scenario.n_steps
     # Every measurement answered once, plus the controller's final safe command.
