@@ -119,10 +119,13 @@ class ControlPipeline:
         except (TypeError, ValueError, OverflowError):
             raise ConfigError(f"measurement must be {len(self.measured)} numbers, got "
                               f"{type(y).__name__}") from None
-        if y.shape != (len(self.measured),) or not np.isfinite(y).all():
+        # One reduction for the usual case (finite, not absurd: NaN fails the <= too).
+        if y.shape == (len(self.measured),) and np.abs(y).max() <= MEASUREMENT_LIMIT:
+            pass
+        elif y.shape != (len(self.measured),) or not np.isfinite(y).all():
             raise ConfigError(f"measurement must be {len(self.measured)} finite values, got "
                               f"shape {y.shape}")
-        if (np.abs(y) > MEASUREMENT_LIMIT).any():
+        elif (np.abs(y) > MEASUREMENT_LIMIT).any():
             # Finite but absurd (e.g. 1e308): refuse before the estimator takes it, or the
             # estimate would overflow and disable the controller for good.
             raise ConfigError(f"measurement has absurd values (|y| > {MEASUREMENT_LIMIT:g}): "
@@ -147,6 +150,9 @@ class ControlPipeline:
 
     def _snapshot(self):
         est = self.estimator
+        if type(est) is KalmanEstimator:
+            # Its update and reset replace (never modify) the arrays they change.
+            return self.initialized, self.u_prev, dict(vars(est))
         # Read-only arrays (the filter's constant matrices) cannot change: not copied.
         state = {k: (v.copy() if isinstance(v, np.ndarray) and v.flags.writeable else v)
                  for k, v in vars(est).items()}
