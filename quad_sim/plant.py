@@ -109,16 +109,15 @@ _KERNEL: dict[str, Any] = {"module": None, "missing": False, "python_substeps": 
 def compiled_kernel() -> Any:
     """:mod:`quad_sim.kernel`, imported on the first call; None without numba, or when
     ``QUAD_SIM_NUMBA=0`` (then every plant runs its Python loop: the same states)."""
+    if os.environ.get("QUAD_SIM_NUMBA", "") == "0":
+        return None
     if _KERNEL["module"] is None and not _KERNEL["missing"]:
-        if os.environ.get("QUAD_SIM_NUMBA", "") == "0":
+        try:
+            from quad_sim import kernel
+        except ImportError:
             _KERNEL["missing"] = True
         else:
-            try:
-                from quad_sim import kernel
-            except ImportError:
-                _KERNEL["missing"] = True
-            else:
-                _KERNEL["module"] = kernel
+            _KERNEL["module"] = kernel
     return _KERNEL["module"]
 
 
@@ -506,7 +505,8 @@ class Plant:
         """Whether to switch to the compiled sub-steps now (see ``compiled``)."""
         if self._policy is False:
             return False
-        if (self._policy is None and _KERNEL["module"] is None
+        if (self._policy is None and (_KERNEL["module"] is None
+                                      or os.environ.get("QUAD_SIM_NUMBA", "") == "0")
                 and _KERNEL["python_substeps"] < COMPILE_AFTER):
             return False
         module = compiled_kernel()

@@ -118,6 +118,11 @@ def node_parameters(scenario: Scenario, bag_dir: Path,
 
     params = {name: parameters(model) for name, model in node_models(
         scenario, bag_dir, start_delay).items()}
+    # In lockstep the controller answers each measurement by its stamp and checks stamps
+    # against the previous one; on wall time it takes no /clock: one reader less for every
+    # /clock on the critical path (bench/bench_lockstep.py: 0.09 ms less mpc_node CPU per
+    # control step at 50 Hz).
+    params["mpc_node"]["use_sim_time"] = False
     rec = {"output_dir": str(bag_dir), "compression": "zstd"}
     rec["run_config"] = json.dumps(_run_config(scenario, params), default=_json_default)
     params["recorder_node"] = rec
