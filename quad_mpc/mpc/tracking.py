@@ -59,7 +59,17 @@ def yaw_turn(yaw: float) -> np.ndarray:
 
 
 class TrackingTargets:
-    """Reference preview at t + i Ts (i = 1..N) and the flat full-state and input targets.
+    """Reference preview and the full-state and input targets along it (differential
+    flatness of the quadrotor).
+
+    The reference is sampled at t + k Ts, k = 0..N+1. At each sample the thrust vector
+    ``-u1 R e3 = m (a - g e3 - d_acc) + kt v`` and the yaw give thrust, roll and pitch; their
+    central differences over the grid give the Euler rates, hence the body rates (p, q, r),
+    and the differences of those give the torques that fly the reference (Euler's equation
+    with the drag and gyroscopic terms). Without the rates and torques the targets of a
+    circle hold the attitude still while it has to rotate: the terminal cost and the input
+    weights then pull against the reference, a lag that grows with omega^2 (measured on the
+    2 m circle: 0.30 m at 3 rad/s with hover rates, see docs/controller.md).
 
     Parameters
     ----------
@@ -69,7 +79,8 @@ class TrackingTargets:
 
     def __init__(self, config: MpcConfig, params: VehicleParams) -> None:
         self.config, self.params = config, params
-        self._preview = config.Ts * np.arange(1, config.N + 1)
+        self._grid = config.Ts * np.arange(0, config.N + 2)
+        self._minv = mixer_inverse_matrix(params)
         self.reset()
 
     def reset(self) -> None:
@@ -94,27 +105,31 @@ class TrackingTargets:
         Returns
         -------
         x_ref : ndarray, shape (N, 12)
-            Targets of x_1..x_N (absolute world; yaw unwrapped around the current yaw).
+            Targets of x_1..x_N at t + i Ts (absolute world; yaw unwrapped around the current
+            yaw; body rates from the attitude's motion).
         u_ref : ndarray, shape (N, 4)
-            Targets of u_0..u_{N-1}: the input that flies the reference at steps 1..N.
+            Targets of u_0..u_{N-1}: the input held over [t + i Ts, t + (i+1) Ts] that flies
+            the reference (thrust averaged over the interval, torques from the change of the
+            body rates over it).
         """
         cfg, prm, N = self.config, self.params, self.config.N
+        n = N + 2
         if reference is None:
             if self._hold is None:
                 self._hold = np.array(x_hat)
-            pos = np.broadcast_to(self._hold[0:3], (N, 3))
-            vel = acc = np.zeros((N, 3))
-            yaw = np.full(N, self._hold[PSI])
+            pos = np.broadcast_to(self._hold[0:3], (n, 3))
+            vel = acc = np.zeros((n, 3))
+            yaw = np.full(n, self._hold[PSI])
         else:
             self._hold = None
-            s = reference.sample_many(t + self._preview)
-            pos, vel, acc, yaw = (float_array(f"reference {n} samples", getattr(s, n))
-                                  for n in ("position", "velocity", "acceleration", "yaw"))
-            if (pos.shape != (N, 3) or vel.shape != (N, 3) or acc.shape != (N, 3)
-                    or yaw.shape != (N,)):
+            s = reference.sample_many(t + self._grid)
+            pos, vel, acc, yaw = (float_array(f"reference {k} samples", getattr(s, k))
+                                  for k in ("position", "velocity", "acceleration", "yaw"))
+            if (pos.shape != (n, 3) or vel.shape != (n, 3) or acc.shape != (n, 3)
+                    or yaw.shape != (n,)):
                 raise ConfigError(f"reference.sample_many returned shapes {pos.shape}, "
-                                  f"{vel.shape}, {acc.shape}, {yaw.shape}; expected ({N}, 3)"
-                                  f" for position, velocity, acceleration and ({N},) for yaw")
+                                  f"{vel.shape}, {acc.shape}, {yaw.shape}; expected ({n}, 3)"
+                                  f" for position, velocity, acceleration and ({n},) for yaw")
             if not math.isfinite(pos.sum() + vel.sum() + acc.sum() + yaw.sum()):
                 raise ConfigError("reference samples must be finite")
         if cfg.max_reference_distance > 0.0:
@@ -128,18 +143,41 @@ class TrackingTargets:
         b = -force / np.maximum(thrust, 1e-9)[:, None]           # R e3, world
         c, s_ = np.cos(yaw), np.sin(yaw)
         bx, by = c * b[:, 0] + s_ * b[:, 1], -s_ * b[:, 0] + c * b[:, 1]   # turned by -yaw
-        x_ref = np.zeros((N, NX))
-        x_ref[:, 0:3], x_ref[:, 3:6] = pos, vel
-        x_ref[:, PHI] = -np.arcsin(np.clip(by, -1.0, 1.0))
-        x_ref[:, THETA] = np.arctan2(bx, b[:, 2])
-        x_ref[:, PSI] = yaw
+        states = np.zeros((n, NX))
+        states[:, 0:3], states[:, 3:6] = pos, vel
+        phi = states[:, PHI] = -np.arcsin(np.clip(by, -1.0, 1.0))
+        theta = states[:, THETA] = np.arctan2(bx, b[:, 2])
+        states[:, PSI] = yaw
+        # Body rates from the Euler rates (inverse ZYX kinematics).
+        ts = cfg.Ts
+        dphi, dth, dpsi = (np.gradient(a, ts) for a in (phi, theta, yaw))
+        sphi, cphi, sth, cth = np.sin(phi), np.cos(phi), np.sin(theta), np.cos(theta)
+        rates = states[:, 9:12]
+        rates[:, 0] = dphi - dpsi * sth
+        rates[:, 1] = dth * cphi + dpsi * cth * sphi
+        rates[:, 2] = -dth * sphi + dpsi * cth * cphi
+        # Inputs held over each interval: torques from the rate change across it (exact for
+        # the discrete step), thrust and rates at its midpoint.
+        w_mid = 0.5 * (rates[:-2] + rates[1:-1])
+        w_dot = (rates[1:-1] - rates[:-2]) / ts
         u_ref = np.zeros((N, NU))
-        u_ref[:, 0] = thrust
+        u_ref[:, 0] = 0.5 * (thrust[:-2] + thrust[1:-1])
         ix, iy, iz = prm.inertia
-        u_ref[:, 1:] = -np.array([ix * d_acc[3] / prm.arm_length,
-                                  iy * d_acc[4] / prm.arm_length, iz * d_acc[5]])
+        kr, arm = prm.kr, prm.arm_length
+        p, q, r = w_mid.T
+        tau = np.empty((N, 3))
+        tau[:, 0] = (ix * (w_dot[:, 0] - d_acc[3]) - (iy - iz) * q * r + kr[0] * p) / arm
+        tau[:, 1] = (iy * (w_dot[:, 1] - d_acc[4]) - (iz - ix) * p * r + kr[1] * q) / arm
+        tau[:, 2] = iz * (w_dot[:, 2] - d_acc[5]) - (ix - iy) * p * q + kr[2] * r
+        u_ref[:, 1:] = tau
+        if prm.rotor_inertia:
+            # The gyroscopic moment of the rotors spinning at this input (one fixed-point
+            # pass: it changes the torques by < 1e-3 of themselves).
+            w_r = np.sqrt(np.maximum(u_ref @ self._minv.T, 0.0)) @ np.array([-1., 1., -1., 1.])
+            u_ref[:, 1] += prm.rotor_inertia * q * w_r / arm
+            u_ref[:, 2] -= prm.rotor_inertia * p * w_r / arm
         u_ref -= d_in
-        return x_ref, u_ref
+        return states[1:-1], u_ref
 
 
 class TrackingController:
