@@ -21,12 +21,12 @@ from typing import Any
 
 import numpy as np
 import osqp
-import scipy.linalg
 import scipy.sparse as sp
 
 from quad_mpc.linearization import LinearModel
 from quad_mpc.mpc.config import MpcConfig
 from quad_mpc.mpc.errors import SolverError
+from quad_mpc.mpc.ltv_dense import CondensedLtvQp
 from quad_mpc.mpc.symbolic import linearization_function
 from quad_mpc.mpc.tracking import TrackingController
 from quad_sim.params import VehicleParams
@@ -130,6 +130,13 @@ class LtvController(TrackingController):
         nz = nxv + nuv + ns
         self.nz = nz
         self._triu_x, self._triu_u = np.triu_indices(n), np.triu_indices(m)
+        self._deterministic = False
+        if config.solver == "daqp":
+            self._dense: CondensedLtvQp | None = CondensedLtvQp(
+                config, self._q, self._wu2, self._wdu2, self.soft, self.motor_matrix,
+                self._u_lb, self._u_ub)
+            return
+        self._dense = None
         self._build_hessian(nz)
         self._build_constraints(nz)
         self._qvec = np.zeros(nz)
@@ -140,7 +147,6 @@ class LtvController(TrackingController):
                              u=self._u.copy(), **config.osqp_settings())
         except Exception as exc:  # osqp raises ValueError / OSQPException on bad data
             raise SolverError(f"OSQP setup failed: {exc}") from exc
-        self._deterministic = False
 
     # ------------------------------------------------------------------ setup
     def _build_hessian(self, nz: int) -> None:
@@ -224,10 +230,15 @@ class LtvController(TrackingController):
     def set_deterministic(self, on: bool = True) -> None:
         """Bound each solve by ``max_iter`` only (on) or also by ``config.time_limit``."""
         self._deterministic = on
+        if self._dense is not None:
+            self._dense.set_deterministic(on)
+            return
         self._osqp.update_settings(time_limit=1e10 if on else self.config.time_limit)
 
     def _forget(self) -> None:
-        if hasattr(self, "_osqp"):
+        if getattr(self, "_dense", None) is not None:
+            self._dense.cold_start()
+        elif hasattr(self, "_osqp"):
             self._osqp.update_settings(rho=self.config.rho)
             self._osqp.warm_start(x=np.zeros(self.nz), y=np.zeros(self._A.shape[0]))
 
@@ -250,7 +261,7 @@ class LtvController(TrackingController):
         b = np.asarray(b).reshape(n, N, m).transpose(1, 0, 2)
         aug = np.zeros((N, n + m + 1, n + m + 1))
         aug[:, :n, :n], aug[:, :n, n:n + m], aug[:, :n, -1] = a, b, f
-        e = scipy.linalg.expm(aug * self.config.Ts)
+        e = expm_stack(aug * self.config.Ts)
         ad, bd, ed = e[:, :n, :n], e[:, :n, n:n + m], e[:, :n, -1]
         c = xs + ed - np.einsum("kij,kj->ki", ad, xs) - np.einsum("kij,kj->ki", bd, us)
         return ad, bd, c
@@ -261,6 +272,11 @@ class LtvController(TrackingController):
         N, n, m = self.config.N, NX, NU
         nxv, nuv = self._nxv, self._nuv
         ad, bd, c = self.discretized(guess_x, guess_u, d_in, d_acc)
+        if self._dense is not None:
+            shift = np.zeros(n)
+            shift[0:3] = self._origin
+            return self._dense.solve(x0, ad, bd, c, x_ref, u_ref, xi_ref, p_term,
+                                     self._u_prev, shift)
         v = self._avals
         for i, s in enumerate(self._ad_slices):
             v[s] = -ad[i + 1].ravel()
@@ -272,7 +288,7 @@ class LtvController(TrackingController):
         l[:nxv] = rhs.ravel()
         u[:nxv] = l[:nxv]
         for rows, lower, j, bound in self._position_rows:
-            (l if lower else u)[rows] = bound - x0[j]          # positions: origin = x_hat
+            (l if lower else u)[rows] = bound - self._origin[j]   # positions: origin = x_hat
         self._set_terminal(p_term)
         q = self._qvec
         qx = q[:nxv].reshape(N, n)
@@ -309,8 +325,43 @@ class LtvController(TrackingController):
 
     @property
     def qp_size(self) -> tuple[int, int, int]:
-        """(variables, constraints, nonzeros of A) of the QP."""
+        """(variables, constraints, nonzeros of A) of the QP (sparse OSQP form), or of the
+        condensed DAQP form (constraints incl. the simple bounds, entries of its rows)."""
+        if self._dense is not None:
+            return self._dense.size
         return self.nz, self._A.shape[0], self._A.nnz
 
 
-__all__ = ["LtvController"]
+def expm_stack(m: np.ndarray) -> np.ndarray:
+    """Matrix exponentials of a stack of small matrices, shape (k, p, p).
+
+    Scaling and squaring with the degree-16 Taylor polynomial evaluated by Paterson-Stockmeyer
+    (7 batched products, plus one per halving). Why not ``scipy.linalg.expm``: on the LTV's
+    stack of 30 17x17 matrices it took 3x as long (1.3 ms against 0.47 ms under load on the
+    development machine). Accuracy: the scaled norm is <= 1, where the truncation error is
+    below 1 / 17! = 2.8e-15 relative (``test/core/mpc/test_ltv.py`` checks it against scipy).
+    """
+    norm = float(np.abs(m).sum(axis=-2).max()) if m.size else 0.0
+    s = max(0, math.ceil(math.log2(norm))) if norm > 1.0 else 0
+    a = m * (0.5 ** s) if s else m
+    eye = np.eye(m.shape[-1])
+    a2 = a @ a
+    a3 = a2 @ a
+    a4 = a2 @ a2
+    c = _TAYLOR
+
+    def block(k: int) -> np.ndarray:
+        return c[k] * eye + c[k + 1] * a + c[k + 2] * a2 + c[k + 3] * a3
+
+    e = block(12) + c[16] * a4
+    for k in (8, 4, 0):
+        e = block(k) + a4 @ e
+    for _ in range(s):
+        e = e @ e
+    return e
+
+
+_TAYLOR = [1.0 / math.factorial(k) for k in range(17)]
+
+
+__all__ = ["LtvController", "expm_stack"]

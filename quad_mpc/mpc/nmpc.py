@@ -126,7 +126,7 @@ class NmpcController(TrackingController):
         N, n, m = self.config.N, NX, NU
         bounds = np.zeros((max(self._nlim, 1), 2))
         for k, (j, lo, hi) in enumerate(self.soft):
-            shift = x0[j] if j < 3 else 0.0     # positions are relative to x_hat (x0 = 0)
+            shift = self._origin[j] if j < 3 else 0.0   # positions are relative to x_hat
             bounds[k] = (lo - shift, hi - shift)
         p = np.concatenate([x0, self._u_prev, x_ref.T.ravel(order="F"),
                             u_ref.T.ravel(order="F"), xi_ref, p_term.ravel(order="F"), d_in,

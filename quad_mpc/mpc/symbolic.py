@@ -7,8 +7,13 @@ that the Jacobians equal :func:`quad_mpc.linearization.jacobians`) at random sta
 
 Inside the motor limits (where the controllers operate) the saturation of
 :func:`quad_sim.dynamics.continuous_dynamics` is inactive; the residual rotor speed then is
-``-W1 + W2 - W3 + W4`` with ``W_i = sqrt(Omega_i^2(u))``, where ``Omega_i^2`` is floored at
-:data:`OMEGA_SQ_FLOOR` so that its derivative stays finite at a rotor at rest.
+``-W1 + W2 - W3 + W4`` with ``W_i = sqrt(Omega_i^2(u))``. Below the knee
+``Omega_i^2 < (OMEGA_KNEE omega_max)^2`` the square root is continued by its tangent at the
+knee: the square root's curvature grows without bound towards a rotor at rest, and IPOPT's
+Hessian then needed regularization 1e3-1e4 and did not converge in 500 iterations on the first
+step of the 3 rad/s circle (17 iterations with the tangent). Where the tangent is used the
+gyroscopic moment differs from the plant's by at most ``Ir |p, q| W_knee / 2`` per rotor (two
+rotors at rest, 5 rad/s: 0.025 N m for this vehicle); above it the model is the plant's.
 """
 
 from __future__ import annotations
@@ -22,9 +27,9 @@ from quad_sim.errors import ConfigError
 from quad_sim.params import VehicleParams
 from quad_sim.state import NU, NX
 
-#: Floor of Omega_i^2 inside the square root of the gyroscopic term [rad^2/s^2]: its gradient
-#: is then finite everywhere (the effect on the moment is below 1e-7 N m for this vehicle).
-OMEGA_SQ_FLOOR = 1.0
+#: Rotor speed, as a fraction of omega_max, below which the gyroscopic term's square root is
+#: continued by its tangent (smooth, bounded curvature; see the module docstring).
+OMEGA_KNEE = 0.1
 #: Size of the acceleration disturbance (dvx, dvy, dvz [m/s^2], dp, dq, dr [rad/s^2]).
 ND_ACC = 6
 
@@ -55,7 +60,10 @@ def vector_field(params: VehicleParams) -> Any:
     krx, kry, krz = params.kr
     ir = params.rotor_inertia
     w_sq = ca.mtimes(ca.DM(mixer_inverse_matrix(params)), ua)
-    w = ca.sqrt(ca.fmax(w_sq, OMEGA_SQ_FLOOR))
+    knee_sq = (OMEGA_KNEE * params.omega_max) ** 2
+    knee = OMEGA_KNEE * params.omega_max
+    w = ca.if_else(w_sq >= knee_sq, ca.sqrt(ca.fmax(w_sq, knee_sq)),
+                   0.5 * knee + w_sq / (2.0 * knee))
     omega_r = -w[0] + w[1] - w[2] + w[3]
     vx, vy, vz = x[3], x[4], x[5]
     phi, theta, psi, p, q, r = x[6], x[7], x[8], x[9], x[10], x[11]
@@ -109,5 +117,5 @@ def split_disturbance(disturbance: np.ndarray | None, kind: str) -> tuple[np.nda
     return d_in, d_acc
 
 
-__all__ = ["ND_ACC", "OMEGA_SQ_FLOOR", "casadi_module", "linearization_function", "rk4_step",
+__all__ = ["ND_ACC", "OMEGA_KNEE", "casadi_module", "linearization_function", "rk4_step",
            "split_disturbance", "vector_field"]

@@ -221,7 +221,9 @@ class TrackingController:
                                         self._u_lb, self._u_ub)
         self._disturbance = DisturbanceTerm(model)
         self._targets = TrackingTargets(config, params)
-        self.motor_matrix = mixer_inverse_matrix(params) / params.omega_max ** 2
+        self._minv = mixer_inverse_matrix(params)
+        self._mix = np.column_stack([mixer(e, params) for e in np.eye(NU)])
+        self.motor_matrix = self._minv / params.omega_max ** 2
         self.soft = [(STATE_NAMES.index(n), lo, hi) for n, lo, hi in config.soft_limits]
         self.reset()
 
@@ -244,26 +246,32 @@ class TrackingController:
         t = yaw_turn(yaw)
         return t @ self._terminal @ t.T
 
-    def guess(self, x_hat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def guess(self, x_hat: np.ndarray, x_ref: np.ndarray | None = None,
+              u_ref: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Warm start / linearization trajectory (world): the last plan shifted one step, or
-        hover at ``x_hat``. States (N+1, 12) start at x_hat; inputs (N, 4)."""
+        (first step, after a fallback) the targets ``x_ref``, ``u_ref`` (absolute world), or
+        hover at ``x_hat`` without them. States (N+1, 12) start at x_hat; inputs (N, 4)."""
         N = self.config.N
         if self._plan is None:
-            states = np.repeat(x_hat[None, :], N + 1, axis=0)
-            states[:, 3:] = 0.0
+            if x_ref is not None and u_ref is not None:
+                states = np.vstack([x_hat[None, :], x_ref])
+                inputs = np.array(u_ref)
+            else:
+                states = np.repeat(x_hat[None, :], N + 1, axis=0)
+                states[:, 3:] = 0.0
+                inputs = np.repeat(self.model.u_op[None, :], N, axis=0)
             states[:, PSI] = x_hat[PSI]
             states[0] = x_hat
-            inputs = np.repeat(self.model.u_op[None, :], N, axis=0)
             return states, inputs
         ps, pu = self._plan
         states = np.vstack([ps[1:], ps[-1:]])
         inputs = np.vstack([pu[1:], pu[-1:]])
         states[0] = x_hat
-        # Linearized at the planned yaw, a tilted vehicle's thrust direction is linear in the
-        # yaw, and the QP steered with yaw far beyond where that holds (measured: the vehicle
-        # was lost on a 1 rad/s circle). The current yaw along the whole plan keeps yaw out
-        # of the translational model's first-order terms' reach; it tracked that circle to
-        # 26 mm.
+        # The plan is linearized at the current yaw all along (a tilted vehicle's thrust
+        # direction depends on the yaw to first order, so the planned yaw's excursions steer
+        # the translation). Measured on the envelope: the same errors as at the planned yaw
+        # (within 2 mm at 2.5 and 3 rad/s), and the yaw-free linearization is the simpler
+        # one to reason about.
         states[:, PSI] = x_hat[PSI]
         return states, inputs
 
@@ -275,10 +283,8 @@ class TrackingController:
         np.clip(states[:, 6:8], -MAX_LINEARIZATION_TILT, MAX_LINEARIZATION_TILT,
                 out=states[:, 6:8])
         w2 = self.params.omega_max ** 2
-        minv = mixer_inverse_matrix(self.params)
-        rotors = np.clip(inputs @ minv.T, ROTOR_MARGIN * w2, (1.0 - ROTOR_MARGIN) * w2)
-        inputs = np.array([mixer(r, self.params) for r in rotors])
-        return states, inputs
+        rotors = np.clip(inputs @ self._minv.T, ROTOR_MARGIN * w2, (1.0 - ROTOR_MARGIN) * w2)
+        return states, rotors @ self._mix.T
 
     def update(self, t: float, x_hat: np.ndarray, reference: Any,
                disturbance: np.ndarray | None = None,
@@ -299,13 +305,14 @@ class TrackingController:
         d = np.zeros(0) if disturbance is None else np.asarray(disturbance, dtype=float)
         x_ref, u_ref = self._targets.preview(t, x_hat, reference, d, disturbance_model)
         origin = x_hat[0:3].copy()
+        self._origin = origin        # soft limits on positions are shifted by it
         x0 = x_hat.copy()
         x0[0:3] = 0.0
+        guess_x, guess_u = self.guess(x_hat, x_ref, u_ref)
+        guess_x[:, 0:3] -= origin
         x_ref[:, 0:3] -= origin
         xi_ref = np.concatenate([x_ref[-1], u_ref[-1]])
         d_in, d_acc = split_disturbance(d, disturbance_model)
-        guess_x, guess_u = self.guess(x_hat)
-        guess_x[:, 0:3] -= origin
         states, inputs, info = self._solve(x0, x_ref, u_ref, xi_ref,
                                            self.terminal_weight(x_ref[-1, PSI]), d_in, d_acc,
                                            guess_x, guess_u)
