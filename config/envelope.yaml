@@ -7,6 +7,7 @@
 # keeps the plan from using it). What it achieves, measured: docs/controller.md, section 8.
 mpc:
   model: ltv                                # linear time-varying MPC (hover | ltv | nmpc)
+  solver: daqp                              # ltv: the QP condensed each step, on DAQP
   Ts: 0.02                                  # sampling period [s]
   N: 30                                     # prediction horizon [steps] (0.6 s)
   M: 30                                     # control horizon [steps] (ltv, nmpc need M = N)

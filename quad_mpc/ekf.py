@@ -22,12 +22,12 @@ import math
 from typing import Sequence
 
 import numpy as np
-import scipy.linalg
 
 from quad_mpc.estimator import EstimatorConfig, KalmanEstimator, _broadcast, _check_vector
 from quad_mpc.heading import wrap_array
 from quad_mpc.linearization import LinearModel, disturbance_size, selection_matrix
-from quad_mpc.mpc.symbolic import linearization_function, split_disturbance
+from quad_mpc.mpc.ltv import expm_stack
+from quad_mpc.mpc.symbolic import Linearization, split_disturbance
 from quad_sim.errors import ModelValidityError
 from quad_sim.params import VehicleParams
 from quad_sim.state import NU, NX, P, PSI, Q, R, VX, VY, VZ
@@ -72,7 +72,7 @@ class ExtendedKalmanEstimator:
             _broadcast("disturbance_noise", config.disturbance_noise, nd)]))
         self._r = np.diag(_broadcast("measurement_noise", config.measurement_noise, self._ny))
         self._c = np.hstack([model.C_meas, np.zeros((self._ny, nd))])
-        self._lin = linearization_function(params, 1)
+        self._lin = Linearization(params, 1)
         self._yaw_row = model.measured.index(PSI) if PSI in model.measured else None
         self._measured = list(model.measured)
         self._acc_sel = selection_matrix((VX, VY, VZ, P, Q, R)).T
@@ -111,7 +111,7 @@ class ExtendedKalmanEstimator:
         n, nd = NX, self._nd
         x, d = self._z[:n], self._z[n:]
         d_in, d_acc = split_disturbance(d, self.disturbance_model)
-        f, a, b = (np.asarray(v) for v in self._lin(x, u, d_in, d_acc))
+        f, a, b = (v[0] for v in self._lin(x[None, :], u[None, :], d_in, d_acc))
         if self.disturbance_model == "input":
             e = b
         elif self.disturbance_model == "acceleration":
@@ -121,8 +121,8 @@ class ExtendedKalmanEstimator:
         k = NU + nd + 1
         aug = np.zeros((n + k, n + k))
         aug[:n, :n], aug[:n, n:n + NU], aug[:n, n + NU:n + NU + nd] = a, b, e
-        aug[:n, -1] = f.ravel()
-        ex = scipy.linalg.expm(aug * self.model.Ts)
+        aug[:n, -1] = f
+        ex = expm_stack((aug * self.model.Ts)[None])[0]
         big = np.eye(n + nd)
         big[:n, :n], big[:n, n:] = ex[:n, :n], ex[:n, n + NU:n + NU + nd]
         z_pred = self._z.copy()

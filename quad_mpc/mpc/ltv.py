@@ -27,7 +27,7 @@ from quad_mpc.linearization import LinearModel
 from quad_mpc.mpc.config import MpcConfig
 from quad_mpc.mpc.errors import SolverError
 from quad_mpc.mpc.ltv_dense import CondensedLtvQp
-from quad_mpc.mpc.symbolic import linearization_function
+from quad_mpc.mpc.symbolic import Linearization
 from quad_mpc.mpc.tracking import TrackingController
 from quad_sim.params import VehicleParams
 from quad_sim.state import NU, NX
@@ -119,7 +119,7 @@ class LtvController(TrackingController):
     def __init__(self, model: LinearModel, config: MpcConfig, params: VehicleParams) -> None:
         super().__init__(model, config, params)
         N, n, m = config.N, NX, NU
-        self._lin = linearization_function(params, N)
+        self._lin = Linearization(params, N)
         w = self.weights
         self._q = w.q_state
         self._wu2, self._wdu2 = w.wu2, w.wdu2
@@ -255,10 +255,7 @@ class LtvController(TrackingController):
         """
         N, n, m = self.config.N, NX, NU
         xs, us = self.linearizable(states[:N], inputs)
-        f, a, b = self._lin(xs.T, us.T, d_in, d_acc)
-        f = np.asarray(f).T                                   # (N, 12)
-        a = np.asarray(a).reshape(n, N, n).transpose(1, 0, 2)
-        b = np.asarray(b).reshape(n, N, m).transpose(1, 0, 2)
+        f, a, b = self._lin(xs, us, d_in, d_acc)
         aug = np.zeros((N, n + m + 1, n + m + 1))
         aug[:, :n, :n], aug[:, :n, n:n + m], aug[:, :n, -1] = a, b, f
         e = expm_stack(aug * self.config.Ts)

@@ -28,6 +28,7 @@ from typing import Any
 import daqp
 import numpy as np
 import scipy.linalg
+import scipy.linalg.blas
 
 from quad_mpc.mpc.config import MpcConfig
 from quad_mpc.mpc.dense import DAQP_INF, EXIT_STATUS, SOFT_QUADRATIC
@@ -72,6 +73,7 @@ class CondensedLtvQp:
                               "must be positive definite); use mpc.solver 'osqp' otherwise")
         self.config = config
         self._N, self._nv = N, N * m
+        nv = self._nv
         lam, vec = np.linalg.eigh(q_state)
         keep = lam > 1e-12 * max(lam.max(), 1.0)
         self._lq = np.sqrt(lam[keep])[:, None] * vec[:, keep].T      # (k, 12), Q = Lq^T Lq
@@ -81,49 +83,65 @@ class CondensedLtvQp:
             hu[j, :, j, :] = np.diag(wu2 + wdu2 * (2.0 if j < N - 1 else 1.0))
             if j < N - 1:
                 hu[j, :, j + 1, :] = hu[j + 1, :, j, :] = -np.diag(wdu2)
-        self._h_u = 2.0 * hu.reshape(self._nv, self._nv)
-        self._g = np.zeros((N * n, self._nv))
+        self._h_u = 2.0 * hu.reshape(nv, nv)
+        self._g = np.zeros((N * n, nv))
         self._h = np.zeros((N, n))
-        # Constraints: the box is DAQP's simple bounds, then the motor rows, then soft rows.
         self._box_lo, self._box_hi = np.tile(u_lb, N), np.tile(u_ub, N)
         self._motor = (scipy.linalg.block_diag(*[motor_matrix] * N)
-                       if config.motor_constraints else np.zeros((0, self._nv)))
-        rows = [(i * n + j, lo, hi) for j, lo, hi in soft for i in range(N)]
+                       if config.motor_constraints else np.zeros((0, nv)))
+        # With the motor rows the QP is solved in the rotor fractions r = motor_matrix u
+        # (u = K r): the rotor limits 0 <= r <= 1 become DAQP's simple bounds (no rows), and
+        # the input box needs rows only where the rotor limits do not imply it.
+        self._rotor = bool(config.motor_constraints)
+        rows_a, lo, hi = [], [], []
+        if self._rotor:
+            k = np.linalg.inv(motor_matrix)
+            self._k = k
+            implied_lo, implied_hi = np.minimum(k, 0.0).sum(1), np.maximum(k, 0.0).sum(1)
+            tol = 1e-9 * (u_ub - u_lb)
+            need = (u_lb > implied_lo + tol) | (u_ub < implied_hi - tol)
+            if need.any():
+                rows = np.kron(np.eye(N), k[need])
+                rows_a.append(rows)
+                lo.append(np.tile(u_lb[need], N))
+                hi.append(np.tile(u_ub[need], N))
+            simple_lo, simple_hi = np.zeros(nv), np.ones(nv)
+        else:
+            simple_lo, simple_hi = self._box_lo, self._box_hi
+        self._fixed_a = np.vstack(rows_a) if rows_a else np.zeros((0, nv))
+        self._fixed_lo = np.concatenate(lo) if lo else np.zeros(0)
+        self._fixed_hi = np.concatenate(hi) if hi else np.zeros(0)
+        self._simple_lo, self._simple_hi = simple_lo, simple_hi
+        rows = [(i * n + j, lo_, hi_) for j, lo_, hi_ in soft for i in range(N)]
         self._soft_rows = np.array([r for r, _, _ in rows], dtype=int)
         self._soft_state = np.array([r % n for r, _, _ in rows], dtype=int)
-        self._soft_lo = np.array([lo for _, lo, _ in rows], dtype=float)
-        self._soft_hi = np.array([hi for _, _, hi in rows], dtype=float)
-        n_motor, n_soft = self._motor.shape[0], len(rows)
-        self._n_motor, self._n_soft = n_motor, n_soft
-        self._a = np.zeros((n_motor + n_soft, self._nv))
-        self._a[:n_motor] = self._motor
-        nb = self._nv + n_motor + n_soft
-        self._lo, self._hi = np.full(nb, -DAQP_INF), np.full(nb, DAQP_INF)
-        self._lo[:self._nv], self._hi[:self._nv] = self._box_lo, self._box_hi
-        self._lo[self._nv:self._nv + n_motor] = 0.0
-        self._hi[self._nv:self._nv + n_motor] = 1.0
-        self._sense = np.zeros(nb, dtype=np.intc)
-        self._sense[self._nv + n_motor:] = _SOFT
-        self._soft_w = np.zeros(nb)
-        self._soft_w[self._nv + n_motor:] = config.soft_penalty
-        self._daqp: Any = None
+        self._soft_lo = np.array([lo_ for _, lo_, _ in rows], dtype=float)
+        self._soft_hi = np.array([hi_ for _, _, hi_ in rows], dtype=float)
+        self._n_soft = len(rows)
+        self._n_motor = self._motor.shape[0]
+        # Two DAQP problems: without the soft rows (tried first: their limits rarely bind, and
+        # DAQP's update costs grow with the rows) and with them.
+        self._models: list[Any] = [None, None]
+        self._cold = [True, True]
         self._settings = {"iter_limit": config.max_iter, "time_limit": config.time_limit}
-        self.cold_start()
 
     def cold_start(self) -> None:
-        """Start the next DAQP solve from an empty working set."""
-        self._cold = True
+        """Start the next DAQP solves from empty working sets."""
+        self._cold = [True, True]
 
     def set_deterministic(self, on: bool = True) -> None:
         """Bound each solve by ``max_iter`` only (on) or also by ``config.time_limit``."""
         self._settings["time_limit"] = 0.0 if on else self.config.time_limit
-        if self._daqp is not None:
-            self._daqp.settings = dict(self._settings)
+        for model in self._models:
+            if model is not None:
+                model.settings = dict(self._settings)
 
     @property
     def size(self) -> tuple[int, int, int]:
-        """(variables, constraints incl. simple bounds, entries of the constraint rows)."""
-        return self._nv, len(self._lo), self._a.size
+        """(variables, constraints incl. simple bounds, entries of the constraint rows) of the
+        problem with the soft rows."""
+        rows = self._fixed_a.shape[0] + self._n_soft
+        return self._nv, self._nv + rows, rows * self._nv
 
     def solve(self, x0: np.ndarray, ad: np.ndarray, bd: np.ndarray, c: np.ndarray,
               x_ref: np.ndarray, u_ref: np.ndarray, xi_ref: np.ndarray, p_term: np.ndarray,
@@ -167,7 +185,11 @@ class CondensedLtvQp:
         gt[n:, -m:] = np.eye(m)
         xi0 = np.concatenate([h[-1], np.zeros(m)]) - xi_ref
         pg = p_term @ gt
-        hess = 2.0 * (gs.T @ gs + gt.T @ pg)
+        # gs^T gs by a symmetric rank-k update (half the products of gs.T @ gs); gs.T is
+        # Fortran-ordered, as BLAS wants it.
+        upper = scipy.linalg.blas.dsyrk(2.0, gs.T)
+        hess = upper + np.triu(upper, 1).T
+        hess += 2.0 * (gt.T @ pg)
         hess += self._h_u
         f = 2.0 * (gs.T @ rs + pg.T @ xi0)
         f -= 2.0 * (self._wu2 * u_ref).ravel()
@@ -176,83 +198,116 @@ class CondensedLtvQp:
                       + self._wdu2 @ (u_prev * u_prev))
         if not (math.isfinite(hess.sum()) and math.isfinite(f.sum())):
             return self._failed("not solved: non-finite condensed QP", 0, t0)
-        soft_h = h.ravel()[self._soft_rows] if self._n_soft else None
-        soft_lo = self._soft_lo - origin_shift[self._soft_state] if self._n_soft else None
-        soft_hi = self._soft_hi - origin_shift[self._soft_state] if self._n_soft else None
+        soft = None
+        if self._n_soft:
+            soft_h = h.ravel()[self._soft_rows]
+            soft = (g[self._soft_rows], soft_h,
+                    self._soft_lo - origin_shift[self._soft_state] - soft_h,
+                    self._soft_hi - origin_shift[self._soft_state] - soft_h)
         try:
             v = -scipy.linalg.cho_solve(scipy.linalg.cho_factor(hess), f)
         except (np.linalg.LinAlgError, ValueError):
             return self._failed("not solved: condensed Hessian not positive definite", 0, t0)
         iterations, flag = 0, 1
-        if not self._feasible(v, g, soft_h, soft_lo, soft_hi):
-            a = self._a
-            if self._n_soft:
-                a[self._n_motor:] = g[self._soft_rows]
-                k = nv + self._n_motor
-                self._lo[k:] = np.maximum(soft_lo - soft_h, -DAQP_INF)
-                self._hi[k:] = np.minimum(soft_hi - soft_h, DAQP_INF)
-            flag = self._load(hess, f)
-            if flag < 0:
-                return self._failed(f"not solved: DAQP refused the problem (exit flag {flag})",
-                                    0, t0)
-            v_daqp, _, flag, info = self._daqp.solve()
-            iterations = int(info["iterations"])
-            status = EXIT_STATUS.get(flag, f"DAQP exit flag {flag}")
-            if flag < 0 or v_daqp is None or not math.isfinite(np.sum(v_daqp)):
-                return self._failed(status, iterations, t0)
-            self._cold = False
-            v = np.array(v_daqp)
+        if self._feasible(v, soft, box=True):
+            self._cold = [True, True]       # this step's working set is the empty one
         else:
-            self._cold = True          # this step's working set is the empty one
+            if self._rotor:                 # the QP in r = Kb u: H_r = Kb^T H Kb, f_r = Kb^T f
+                k = self._k
+                hb = hess.reshape(N, m, N, m).transpose(0, 2, 1, 3)
+                h_x = (k.T @ hb @ k).transpose(0, 2, 1, 3).reshape(nv, nv)
+                f_x = (f.reshape(N, m) @ k).ravel()
+            else:
+                h_x, f_x = hess, f
+            for stage in (0, 1) if self._n_soft else (0,):
+                res = self._daqp_solve(stage, h_x, f_x, soft)
+                if res[0] is None:
+                    return self._failed(res[1], res[2], t0)
+                v, flag, its = res
+                iterations += its
+                if stage == 0 and self._n_soft and not self._feasible(v, soft, box=False):
+                    continue
+                break
         x = (g @ v).reshape(N, n) + h
         violation = 0.0
         cost = float(0.5 * v @ (hess @ v) + f @ v + const)
         if self._n_soft:
-            xs = x.ravel()[self._soft_rows]
-            s = np.maximum(np.maximum(soft_lo - xs, xs - soft_hi), 0.0)
+            xs = g[self._soft_rows] @ v
+            s = np.maximum(np.maximum(soft[2] - xs, xs - soft[3]), 0.0)
             violation = float(s.max())
             cost += self.config.soft_penalty * float(s.sum())
         states = np.vstack([x0, x])
-        return states, v.reshape(N, m), (EXIT_STATUS[flag], iterations,
-                                         time.perf_counter() - t0, cost, True, violation)
+        return states, v.reshape(N, m), (EXIT_STATUS.get(flag, f"DAQP exit flag {flag}"),
+                                         iterations, time.perf_counter() - t0, cost, True,
+                                         violation)
 
-    def _feasible(self, v: np.ndarray, g: np.ndarray, soft_h: Any, soft_lo: Any,
-                  soft_hi: Any) -> bool:
-        """Whether the unconstrained optimum ``v`` meets the box, motor rows and soft limits
-        (it is then the solution: no constraint is active and the penalties are zero)."""
-        if not ((v >= self._box_lo).all() and (v <= self._box_hi).all()):
-            return False
-        if self._n_motor:
-            w = self._motor @ v
-            if not ((w >= 0.0).all() and (w <= 1.0).all()):
+    def _feasible(self, v: np.ndarray, soft: Any, box: bool) -> bool:
+        """Whether the moves ``v`` meet the soft limits and (``box``) the box and motor rows:
+        for an optimum of a problem without them, it is then the solution."""
+        if box:
+            if not ((v >= self._box_lo).all() and (v <= self._box_hi).all()):
                 return False
-        if self._n_soft:
-            xs = g[self._soft_rows] @ v + soft_h
-            if not ((xs >= soft_lo).all() and (xs <= soft_hi).all()):
+            if self._n_motor:
+                w = self._motor @ v
+                if not ((w >= 0.0).all() and (w <= 1.0).all()):
+                    return False
+        if soft is not None:
+            xs = soft[0] @ v
+            if not ((xs >= soft[2]).all() and (xs <= soft[3]).all()):
                 return False
         return bool(math.isfinite(v.sum()))
 
-    def _load(self, hess: np.ndarray, f: np.ndarray) -> int:
-        """Give DAQP this step's data (set it up on the first call); its exit flag."""
-        if self._daqp is None:
-            self._daqp = daqp.Model()
-            self._daqp.settings = dict(self._settings)
-            flag, _ = self._daqp.setup(hess, f, self._a, self._hi.copy(), self._lo.copy(),
-                                       self._sense.copy())
-            if flag >= 0 and self._n_soft:
-                rho = np.full(len(self._lo), SOFT_QUADRATIC)
-                self._daqp.soft_weights(rho_l=rho, rho_u=rho, w_l=self._soft_w,
-                                        w_u=self._soft_w)
-            if flag < 0:
-                self._daqp = None
-            return flag
-        if self._cold:
-            return self._daqp.update(H=hess, f=f, A=self._a, bupper=self._hi,
-                                     blower=self._lo, sense=self._sense)
-        return self._daqp.update(H=hess, f=f, A=self._a, bupper=self._hi, blower=self._lo)
+    def _daqp_solve(self, stage: int, hess: np.ndarray, f: np.ndarray, soft: Any) -> tuple:
+        """DAQP on the problem without (stage 0) or with (1) the soft rows, in the solver's
+        variables; ``(moves, exit flag, iterations)`` or ``(None, status, iterations)``."""
+        nv, n_fixed = self._nv, self._fixed_a.shape[0]
+        a, lo, hi = self._fixed_a, self._fixed_lo, self._fixed_hi
+        sense = np.zeros(nv + n_fixed, dtype=np.intc)
+        if stage == 1:
+            rows = soft[0]
+            if self._rotor:
+                rows = (rows.reshape(-1, self._N, NU) @ self._k).reshape(-1, nv)
+            a = np.vstack([a, rows])
+            lo = np.concatenate([lo, np.maximum(soft[2], -DAQP_INF)])
+            hi = np.concatenate([hi, np.minimum(soft[3], DAQP_INF)])
+            sense = np.concatenate([sense, np.full(self._n_soft, _SOFT, dtype=np.intc)])
+        upper = np.concatenate([self._simple_hi, hi])
+        lower = np.concatenate([self._simple_lo, lo])
+        model = self._models[stage]
+        if model is None:
+            model = daqp.Model()
+            model.settings = dict(self._settings)
+            flag, _ = model.setup(hess, f, a, upper, lower, sense)
+            if flag >= 0 and stage == 1:
+                rho = np.full(len(upper), SOFT_QUADRATIC)
+                w = np.zeros(len(upper))
+                w[nv + n_fixed:] = self.config.soft_penalty
+                model.soft_weights(rho_l=rho, rho_u=rho, w_l=w, w_u=w)
+            if flag >= 0:
+                self._models[stage] = model
+        else:
+            data = dict(H=hess, f=f, bupper=upper, blower=lower)
+            if a.shape[0]:
+                data["A"] = a            # daqp's update refuses an A without rows
+            if self._cold[stage]:
+                data["sense"] = sense
+            flag = model.update(**data)
+        if flag < 0:
+            self._cold[stage] = True
+            return None, f"not solved: DAQP refused the problem (exit flag {flag})", 0
+        x, _, flag, info = model.solve()
+        iterations = int(info["iterations"])
+        if flag < 0 or x is None or not math.isfinite(np.sum(x)):
+            self._cold[stage] = True
+            return None, EXIT_STATUS.get(flag, f"DAQP exit flag {flag}"), iterations
+        self._cold[stage] = False
+        v = np.array(x)
+        if self._rotor:
+            v = (v.reshape(self._N, NU) @ self._k.T).ravel()
+        return v, flag, iterations
 
     def _failed(self, status: str, iterations: int, t0: float) -> tuple[None, None, tuple]:
-        self._cold = True
+        self._cold = [True, True]
         return None, None, (status, iterations, time.perf_counter() - t0, math.nan, False,
                             math.nan)
 

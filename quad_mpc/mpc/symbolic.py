@@ -84,18 +84,55 @@ def vector_field(params: VehicleParams) -> Any:
                        ["xdot"])
 
 
-def linearization_function(params: VehicleParams, horizon: int) -> Any:
-    """CasADi Function mapped over ``horizon`` points: ``(x (12, n), u (4, n), d_in (4, 1),
-    d_acc (6, 1)) -> (f (12, n), A (12, 12 n), B (12, 4 n))``, the vector field and its
-    Jacobians at each column (A, B stacked side by side)."""
-    ca = casadi_module()
-    f = vector_field(params)
-    x, u = ca.SX.sym("x", NX), ca.SX.sym("u", NU)
-    d_in, d_acc = ca.SX.sym("d_in", NU), ca.SX.sym("d_acc", ND_ACC)
-    xdot = f(x, u, d_in, d_acc)
-    one = ca.Function("lin", [x, u, d_in, d_acc],
-                      [xdot, ca.jacobian(xdot, x), ca.jacobian(xdot, u)])
-    return one.map(horizon, [False, False, True, True], [False, False, False], {})
+class Linearization:
+    """The vector field and its Jacobians at ``horizon`` points, evaluated in place.
+
+    A CasADi Function mapped over the points, called through CasADi's zero-copy buffer
+    interface into preallocated NumPy arrays. Why not a plain call: converting its DM results
+    to NumPy cost 200 us for 30 points on the development machine, the evaluation itself 40 us.
+
+    Parameters
+    ----------
+    params : VehicleParams
+    horizon : int
+        Number of points per call.
+    """
+
+    def __init__(self, params: VehicleParams, horizon: int) -> None:
+        ca = casadi_module()
+        f = vector_field(params)
+        x, u = ca.SX.sym("x", NX), ca.SX.sym("u", NU)
+        d_in, d_acc = ca.SX.sym("d_in", NU), ca.SX.sym("d_acc", ND_ACC)
+        xdot = f(x, u, d_in, d_acc)
+        one = ca.Function("lin", [x, u, d_in, d_acc],
+                          [xdot, ca.densify(ca.jacobian(xdot, x)),
+                           ca.densify(ca.jacobian(xdot, u))])
+        self.function = one.map(horizon, [False, False, True, True], [False, False, False], {})
+        self.horizon = horizon
+        # CasADi is column-major: a C-ordered (n, 12) array is its (12, n) matrix, and the
+        # (12, 12 n) Jacobian block row comes back as the C-ordered (n, 12, 12) stack of
+        # transposed Jacobians.
+        self._x, self._u = np.zeros((horizon, NX)), np.zeros((horizon, NU))
+        self._d_in, self._d_acc = np.zeros(NU), np.zeros(ND_ACC)
+        self._f = np.zeros((horizon, NX))
+        self._at, self._bt = np.zeros((horizon, NX, NX)), np.zeros((horizon, NU, NX))
+        self._buffer, self._eval = self.function.buffer()
+        for i, a in enumerate((self._x, self._u, self._d_in, self._d_acc)):
+            self._buffer.set_arg(i, memoryview(a))
+        for i, a in enumerate((self._f, self._at, self._bt)):
+            self._buffer.set_res(i, memoryview(a))
+
+    def __call__(self, x: np.ndarray, u: np.ndarray, d_in: np.ndarray, d_acc: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """At the points ``x`` (n, 12), ``u`` (n, 4) with the disturbances ``d_in`` (4,) and
+        ``d_acc`` (6,): ``(f (n, 12), A (n, 12, 12), B (n, 12, 4))``, fresh arrays."""
+        self._x[:] = x
+        self._u[:] = u
+        self._d_in[:] = d_in
+        self._d_acc[:] = d_acc
+        self._eval()
+        return (self._f.copy(), self._at.transpose(0, 2, 1).copy(),
+                self._bt.transpose(0, 2, 1).copy())
 
 
 def rk4_step(f: Any, x: Any, u: Any, d_in: Any, d_acc: Any, ts: float) -> Any:
@@ -117,5 +154,5 @@ def split_disturbance(disturbance: np.ndarray | None, kind: str) -> tuple[np.nda
     return d_in, d_acc
 
 
-__all__ = ["ND_ACC", "OMEGA_KNEE", "casadi_module", "linearization_function", "rk4_step",
+__all__ = ["ND_ACC", "OMEGA_KNEE", "Linearization", "casadi_module", "rk4_step",
            "split_disturbance", "vector_field"]
