@@ -76,8 +76,17 @@ def main(argv: list[str] | None = None) -> int:
                         help="ROS runs flown side by side, each on its own ROS_DOMAIN_ID "
                              "(default 2: a lockstep run waits on DDS round trips more than it "
                              "computes, so two share 2 cores well; 1 = the caller's domain)")
+    parser.add_argument("--envelope", action="store_true",
+                        help="the flight envelope instead: circles up to 3 rad/s for each "
+                             "controller model, in process (docs/controller.md, section 8)")
+    parser.add_argument("--envelope-models", default=None, metavar="LIST",
+                        help="with --envelope: comma-separated models (default hover,ltv,nmpc)")
     args = parser.parse_args(argv)
     console = Console(stderr=True)
+    if args.envelope:
+        from quad_mpc.tools.reproduce import envelope
+
+        return envelope.main(args, console)
     try:
         cases = pkg.build_cases(args.full, args.quick, args.scenario,
                                 sweeps=not args.no_sweeps)
