@@ -32,7 +32,6 @@ import scipy.linalg.blas
 
 from quad_mpc.mpc.config import MpcConfig
 from quad_mpc.mpc.dense import DAQP_INF, EXIT_STATUS, SOFT_QUADRATIC
-from quad_sim.errors import ConfigError
 from quad_sim.state import NU, NX
 
 #: DAQP's sense flag of a soft constraint.
@@ -56,21 +55,16 @@ class CondensedLtvQp:
     u_lb, u_ub : ndarray, shape (4,)
         Input box.
 
-    Raises
-    ------
-    ConfigError
-        A move weight and an input weight both zero for some input (the condensed Hessian
-        would be singular in that input's moves).
+    Notes
+    -----
+    The schema requires an input or a move weight > 0 on every input, so the condensed
+    Hessian is positive definite.
     """
 
     def __init__(self, config: MpcConfig, q_state: np.ndarray, wu2: np.ndarray,
                  wdu2: np.ndarray, soft: list[tuple[int, float, float]],
                  motor_matrix: np.ndarray, u_lb: np.ndarray, u_ub: np.ndarray) -> None:
         N, n, m = config.N, NX, NU
-        if np.any((wu2 <= 0.0) & (wdu2 <= 0.0)):
-            raise ConfigError("mpc.model 'ltv' with mpc.solver 'daqp' needs input_weights or "
-                              "input_rate_weights > 0 for every input (the condensed Hessian "
-                              "must be positive definite); use mpc.solver 'osqp' otherwise")
         self.config = config
         self._N, self._nv = N, N * m
         nv = self._nv
