@@ -13,7 +13,9 @@ load average is printed first):
    both backends: real-time factor per core (simulated time / CPU time of the process) and on
    the wall clock, target >= 100x per core;
 3. the plant (``bench/bench_plant.py``);
-4. with ``--lockstep``, the ROS lockstep loop (``bench/bench_lockstep.py``).
+4. the LTV MPC's step on the envelope configuration, at 1 and 3 rad/s, nominal and mismatched
+   (``bench/bench_envelope.py --quick``): p99 <= 2 ms;
+5. with ``--lockstep``, the ROS lockstep loop (``bench/bench_lockstep.py``).
 """
 
 from __future__ import annotations
@@ -89,6 +91,7 @@ def main(argv: list[str] | None = None) -> None:
     script("bench_controller.py", "--quick", "--scenario", "circle")
     in_process(args.duration, args.repeat)
     script("bench_plant.py", "--repeats", "3", "--substeps", "2000")
+    script("bench_envelope.py", "--quick")
     if args.lockstep:
         script("bench_lockstep.py", "--duration", "30", "--repeat", "3")
 

@@ -2,21 +2,24 @@
 
 The sparse LTV QP (:mod:`quad_mpc.mpc.ltv`) changes its dynamics blocks every step, so OSQP
 refactors its KKT matrix and then iterates (measured 0.8 ms p50 per solve on the development
-machine, above the 2 ms step budget at p99). Here the states are eliminated instead::
+machine, most of the 2 ms step budget). Here the states are eliminated instead, with the moves
+in the rotor fractions ``r_i = motor_matrix u_i`` (``u_i = K r_i``) when the motor rows are on::
 
-    X = G V + h,   G[i, j] = Ad_i .. Ad_{j+1} Bd_j (j <= i),   h_i = Ad_i h_{i-1} + c_i
+    X = G R + h,   G[i, j] = Ad_i .. Ad_{j+1} Bd_j K (j <= i),   h_i = Ad_i h_{i-1} + c_i
 
-which leaves a dense QP in the 4 N moves V alone::
+which leaves a dense QP in the 4 N moves R alone::
 
-    min 1/2 V^T H V + f^T V   s.t.  box on V,  motor rows on V,  soft rows lo <= S V + s_h <= hi
-    H = 2 (Gs^T Gs + Gt^T P_T Gt) + H_u,   Gs = (I (x) L_Q) G,  Gt = [G_N; E_{N-1}]
+    min 1/2 R^T H R + f^T R   s.t.  0 <= R <= 1 (simple bounds),  soft rows lo <= S R + s_h <= hi
+    H = 2 (Gs^T Gs + Gt^T P_T Gt) + Kb^T H_u Kb,   Gs = (I (x) L_Q) G,  Gt = [G_N; K E_{N-1}]
 
 with ``Q = L_Q^T L_Q`` (the stage weight has 7 non-zero entries, so Gs has 7 rows per step),
 ``H_u`` the constant input and move weights, and the soft rows the rows of G of the limited
-states. Each step first tries the unconstrained optimum (one Cholesky solve); only when it
-breaks a bound, a motor row or a soft limit is DAQP called, with the new H and rows and the
-previous step's working set. The soft limits are DAQP soft constraints with the linear penalty
-of the sparse QP and the tiny quadratic one of :mod:`quad_mpc.mpc.dense`.
+states (the input box is implied by the rotor limits for this vehicle; where it is not, its
+rows are added). Each step first tries the unconstrained optimum (one Cholesky solve); only
+when it breaks a bound or a soft limit is DAQP called, first without the soft rows (they rarely
+bind, and DAQP's update costs grow with the rows), then with them if that solution breaks one,
+each from its previous working set. The soft limits are DAQP soft constraints with the linear
+penalty of the sparse QP and the tiny quadratic one of :mod:`quad_mpc.mpc.dense`.
 """
 
 from __future__ import annotations
@@ -77,42 +80,39 @@ class CondensedLtvQp:
             hu[j, :, j, :] = np.diag(wu2 + wdu2 * (2.0 if j < N - 1 else 1.0))
             if j < N - 1:
                 hu[j, :, j + 1, :] = hu[j + 1, :, j, :] = -np.diag(wdu2)
-        self._h_u = 2.0 * hu.reshape(nv, nv)
         self._g = np.zeros((N * n, nv))
         self._h = np.zeros((N, n))
-        self._box_lo, self._box_hi = np.tile(u_lb, N), np.tile(u_ub, N)
-        self._motor = (scipy.linalg.block_diag(*[motor_matrix] * N)
-                       if config.motor_constraints else np.zeros((0, nv)))
-        # With the motor rows the QP is solved in the rotor fractions r = motor_matrix u
-        # (u = K r): the rotor limits 0 <= r <= 1 become DAQP's simple bounds (no rows), and
-        # the input box needs rows only where the rotor limits do not imply it.
+        # With the motor rows the QP is condensed and solved in the rotor fractions
+        # r = motor_matrix u (u = K r): the rotor limits 0 <= r <= 1 become DAQP's simple
+        # bounds (no rows), and the input box needs rows only where they do not imply it.
+        # Without them r = u (K = I) and the box is the simple bounds.
         self._rotor = bool(config.motor_constraints)
         rows_a, lo, hi = [], [], []
         if self._rotor:
             k = np.linalg.inv(motor_matrix)
-            self._k = k
             implied_lo, implied_hi = np.minimum(k, 0.0).sum(1), np.maximum(k, 0.0).sum(1)
             tol = 1e-9 * (u_ub - u_lb)
             need = (u_lb > implied_lo + tol) | (u_ub < implied_hi - tol)
             if need.any():
-                rows = np.kron(np.eye(N), k[need])
-                rows_a.append(rows)
+                rows_a.append(np.kron(np.eye(N), k[need]))
                 lo.append(np.tile(u_lb[need], N))
                 hi.append(np.tile(u_ub[need], N))
-            simple_lo, simple_hi = np.zeros(nv), np.ones(nv)
+            self._simple_lo, self._simple_hi = np.zeros(nv), np.ones(nv)
         else:
-            simple_lo, simple_hi = self._box_lo, self._box_hi
+            k = np.eye(m)
+            self._simple_lo, self._simple_hi = np.tile(u_lb, N), np.tile(u_ub, N)
+        self._k = k
+        kb = np.kron(np.eye(N), k)
+        self._h_u = kb.T @ (2.0 * hu.reshape(nv, nv)) @ kb
         self._fixed_a = np.vstack(rows_a) if rows_a else np.zeros((0, nv))
         self._fixed_lo = np.concatenate(lo) if lo else np.zeros(0)
         self._fixed_hi = np.concatenate(hi) if hi else np.zeros(0)
-        self._simple_lo, self._simple_hi = simple_lo, simple_hi
         rows = [(i * n + j, lo_, hi_) for j, lo_, hi_ in soft for i in range(N)]
         self._soft_rows = np.array([r for r, _, _ in rows], dtype=int)
         self._soft_state = np.array([r % n for r, _, _ in rows], dtype=int)
         self._soft_lo = np.array([lo_ for _, lo_, _ in rows], dtype=float)
         self._soft_hi = np.array([hi_ for _, _, hi_ in rows], dtype=float)
         self._n_soft = len(rows)
-        self._n_motor = self._motor.shape[0]
         # Two DAQP problems: without the soft rows (tried first: their limits rarely bind, and
         # DAQP's update costs grow with the rows) and with them.
         self._models: list[Any] = [None, None]
@@ -163,20 +163,22 @@ class CondensedLtvQp:
         """
         t0 = time.perf_counter()
         N, n, m, nv = self._N, NX, NU, self._nv
+        k = self._k
         g, h = self._g, self._h
+        bk = bd @ k if self._rotor else bd                     # x_{i+1} = ... + bd K r_i
         h[0] = ad[0] @ x0 + c[0]
-        g[:n, :m] = bd[0]
+        g[:n, :m] = bk[0]
         for i in range(1, N):
             r, p = slice(i * n, (i + 1) * n), slice((i - 1) * n, i * n)
             g[r, :i * m] = ad[i] @ g[p, :i * m]
-            g[r, i * m:(i + 1) * m] = bd[i]
+            g[r, i * m:(i + 1) * m] = bk[i]
             h[i] = ad[i] @ h[i - 1] + c[i]
         lq = self._lq
         gs = np.matmul(lq, g.reshape(N, n, nv)).reshape(-1, nv)    # (N k, nv)
         rs = ((h - x_ref) @ lq.T).ravel()
         gt = np.zeros((n + m, nv))
         gt[:n] = g[-n:]
-        gt[n:, -m:] = np.eye(m)
+        gt[n:, -m:] = k
         xi0 = np.concatenate([h[-1], np.zeros(m)]) - xi_ref
         pg = p_term @ gt
         # gs^T gs by a symmetric rank-k update (half the products of gs.T @ gs); gs.T is
@@ -185,9 +187,9 @@ class CondensedLtvQp:
         hess = upper + np.triu(upper, 1).T
         hess += 2.0 * (gt.T @ pg)
         hess += self._h_u
-        f = 2.0 * (gs.T @ rs + pg.T @ xi0)
-        f -= 2.0 * (self._wu2 * u_ref).ravel()
-        f[:m] -= 2.0 * self._wdu2 * u_prev
+        lin_u = -2.0 * self._wu2 * u_ref                          # (N, 4), on u
+        lin_u[0] -= 2.0 * self._wdu2 * u_prev
+        f = 2.0 * (gs.T @ rs + pg.T @ xi0) + (lin_u @ k).ravel()
         const = float(rs @ rs + xi0 @ p_term @ xi0 + np.sum(self._wu2 * u_ref * u_ref)
                       + self._wdu2 @ (u_prev * u_prev))
         if not (math.isfinite(hess.sum()) and math.isfinite(f.sum())):
@@ -195,7 +197,7 @@ class CondensedLtvQp:
         soft = None
         if self._n_soft:
             soft_h = h.ravel()[self._soft_rows]
-            soft = (g[self._soft_rows], soft_h,
+            soft = (g[self._soft_rows],
                     self._soft_lo - origin_shift[self._soft_state] - soft_h,
                     self._soft_hi - origin_shift[self._soft_state] - soft_h)
         try:
@@ -203,67 +205,57 @@ class CondensedLtvQp:
         except (np.linalg.LinAlgError, ValueError):
             return self._failed("not solved: condensed Hessian not positive definite", 0, t0)
         iterations, flag = 0, 1
-        if self._feasible(v, soft, box=True):
+        if self._feasible(v, soft, simple=True):
             self._cold = [True, True]       # this step's working set is the empty one
         else:
-            if self._rotor:                 # the QP in r = Kb u: H_r = Kb^T H Kb, f_r = Kb^T f
-                k = self._k
-                hb = hess.reshape(N, m, N, m).transpose(0, 2, 1, 3)
-                h_x = (k.T @ hb @ k).transpose(0, 2, 1, 3).reshape(nv, nv)
-                f_x = (f.reshape(N, m) @ k).ravel()
-            else:
-                h_x, f_x = hess, f
             for stage in (0, 1) if self._n_soft else (0,):
-                res = self._daqp_solve(stage, h_x, f_x, soft)
+                res = self._daqp_solve(stage, hess, f, soft)
                 if res[0] is None:
                     return self._failed(res[1], res[2], t0)
                 v, flag, its = res
                 iterations += its
-                if stage == 0 and self._n_soft and not self._feasible(v, soft, box=False):
+                if stage == 0 and self._n_soft and not self._feasible(v, soft, simple=False):
                     continue
                 break
         x = (g @ v).reshape(N, n) + h
         violation = 0.0
         cost = float(0.5 * v @ (hess @ v) + f @ v + const)
         if self._n_soft:
-            xs = g[self._soft_rows] @ v
-            s = np.maximum(np.maximum(soft[2] - xs, xs - soft[3]), 0.0)
+            xs = soft[0] @ v
+            s = np.maximum(np.maximum(soft[1] - xs, xs - soft[2]), 0.0)
             violation = float(s.max())
             cost += self.config.soft_penalty * float(s.sum())
         states = np.vstack([x0, x])
-        return states, v.reshape(N, m), (EXIT_STATUS.get(flag, f"DAQP exit flag {flag}"),
-                                         iterations, time.perf_counter() - t0, cost, True,
-                                         violation)
+        inputs = v.reshape(N, m) @ k.T if self._rotor else v.reshape(N, m)
+        return states, inputs, (EXIT_STATUS.get(flag, f"DAQP exit flag {flag}"), iterations,
+                                time.perf_counter() - t0, cost, True, violation)
 
-    def _feasible(self, v: np.ndarray, soft: Any, box: bool) -> bool:
-        """Whether the moves ``v`` meet the soft limits and (``box``) the box and motor rows:
-        for an optimum of a problem without them, it is then the solution."""
-        if box:
-            if not ((v >= self._box_lo).all() and (v <= self._box_hi).all()):
+    def _feasible(self, v: np.ndarray, soft: Any, simple: bool) -> bool:
+        """Whether ``v`` meets the soft limits and (``simple``) the simple bounds and fixed
+        rows: for an optimum of a problem without them, it is then the solution."""
+        if simple:
+            if not ((v >= self._simple_lo).all() and (v <= self._simple_hi).all()):
                 return False
-            if self._n_motor:
-                w = self._motor @ v
-                if not ((w >= 0.0).all() and (w <= 1.0).all()):
+            if self._fixed_a.shape[0]:
+                w = self._fixed_a @ v
+                if not ((w >= self._fixed_lo).all() and (w <= self._fixed_hi).all()):
                     return False
         if soft is not None:
             xs = soft[0] @ v
-            if not ((xs >= soft[2]).all() and (xs <= soft[3]).all()):
+            if not ((xs >= soft[1]).all() and (xs <= soft[2]).all()):
                 return False
         return bool(math.isfinite(v.sum()))
 
     def _daqp_solve(self, stage: int, hess: np.ndarray, f: np.ndarray, soft: Any) -> tuple:
-        """DAQP on the problem without (stage 0) or with (1) the soft rows, in the solver's
-        variables; ``(moves, exit flag, iterations)`` or ``(None, status, iterations)``."""
+        """DAQP on the problem without (stage 0) or with (1) the soft rows; ``(solution,
+        exit flag, iterations)`` or ``(None, status, iterations)``."""
         nv, n_fixed = self._nv, self._fixed_a.shape[0]
         a, lo, hi = self._fixed_a, self._fixed_lo, self._fixed_hi
         sense = np.zeros(nv + n_fixed, dtype=np.intc)
         if stage == 1:
-            rows = soft[0]
-            if self._rotor:
-                rows = (rows.reshape(-1, self._N, NU) @ self._k).reshape(-1, nv)
-            a = np.vstack([a, rows])
-            lo = np.concatenate([lo, np.maximum(soft[2], -DAQP_INF)])
-            hi = np.concatenate([hi, np.minimum(soft[3], DAQP_INF)])
+            a = np.vstack([a, soft[0]])
+            lo = np.concatenate([lo, np.maximum(soft[1], -DAQP_INF)])
+            hi = np.concatenate([hi, np.minimum(soft[2], DAQP_INF)])
             sense = np.concatenate([sense, np.full(self._n_soft, _SOFT, dtype=np.intc)])
         upper = np.concatenate([self._simple_hi, hi])
         lower = np.concatenate([self._simple_lo, lo])
@@ -295,10 +287,7 @@ class CondensedLtvQp:
             self._cold[stage] = True
             return None, EXIT_STATUS.get(flag, f"DAQP exit flag {flag}"), iterations
         self._cold[stage] = False
-        v = np.array(x)
-        if self._rotor:
-            v = (v.reshape(self._N, NU) @ self._k.T).ravel()
-        return v, flag, iterations
+        return np.array(x), flag, iterations
 
     def _failed(self, status: str, iterations: int, t0: float) -> tuple[None, None, tuple]:
         self._cold = [True, True]

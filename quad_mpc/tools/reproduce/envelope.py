@@ -230,19 +230,13 @@ def table_markdown(results: list[dict], command: str) -> str:
                 cells_.append("-" if v is None else
                               f"{v:.2f}" + ("" if v <= RATIO_TARGET else " **over**"))
             lines.append(f"| {p} | " + " | ".join(cells_) + " |")
-    lines += ["", "Solver time per step (QP or NLP; in process, deterministic limits), p50 / "
-              "p99 over each model's cells, and fallback steps:", "",
-              "| controller | p50 [ms] | p99 [ms] | steps | fallback steps | lost cells |",
-              "|---|---|---|---|---|---|"]
+    lines += ["", "Fallback steps and lost cells per controller (speed: bench/bench_envelope.py):",
+              "", "| controller | steps | fallback steps | lost cells |", "|---|---|---|---|"]
     for m in models:
         rs = [r for r in results if r["model"] == m]
-        p50 = [r["solve_p50"] for r in rs if r.get("solve_p50") is not None]
-        p99 = [r["solve_p99"] for r in rs if r.get("solve_p99") is not None]
-        lines.append(f"| {m} | {np.median(p50) * 1e3:.2f} | {max(p99) * 1e3:.2f} | "
-                     f"{sum(r.get('steps', 0) for r in rs)} | "
+        lines.append(f"| {m} | {sum(r.get('steps', 0) for r in rs)} | "
                      f"{sum(r.get('fallback_steps', 0) for r in rs)} | "
-                     f"{sum(r['verdict'] == 'lost' for r in rs)} |" if p50 else
-                     f"| {m} | - | - | - | - | {sum(r['verdict'] == 'lost' for r in rs)} |")
+                     f"{sum(r['verdict'] == 'lost' for r in rs)} |")
     lines.append("")
     return "\n".join(lines)
 
