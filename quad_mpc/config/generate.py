@@ -18,7 +18,7 @@ from quad_mpc.config.base import unit_of
 from quad_mpc.config.params import _nested_model, _strip, flatten, parameters
 
 ROOT = Path(__file__).resolve().parents[2]
-PRESETS = ("paper", "fast")
+PRESETS = ("paper", "fast", "envelope")
 HEADER = ("# ROS params file of the {preset} controller preset, for every node (--params-file).\n"
           "# Generated from config/{preset}.yaml by `python -m quad_mpc.config --write`; "
           "do not edit.\n")
