@@ -15,10 +15,11 @@ which leaves a dense QP in the 4 N moves R alone::
 with ``Q = L_Q^T L_Q`` (the stage weight has 7 non-zero entries, so Gs has 7 rows per step),
 ``H_u`` the constant input and move weights, and the soft rows the rows of G of the limited
 states (the input box is implied by the rotor limits for this vehicle; where it is not, its
-rows are added). Each step first tries the unconstrained optimum (one Cholesky solve); only
-when it breaks a bound or a soft limit is DAQP called, first without the soft rows (they rarely
-bind, and DAQP's update costs grow with the rows), then with them if that solution breaks one,
-each from its previous working set. The soft limits are DAQP soft constraints with the linear
+rows are added). A step after an unconstrained one first tries the unconstrained optimum (one
+Cholesky solve); when it breaks a bound or a soft limit, or when the last step had an active
+bound, DAQP is called, first without the soft rows (they rarely bind, and DAQP's update costs
+grow with the rows), then with them if that solution breaks one, each from its previous
+working set. The soft limits are DAQP soft constraints with the linear
 penalty of the sparse QP and the tiny quadratic one of :mod:`quad_mpc.mpc.dense`.
 """
 
@@ -200,12 +201,17 @@ class CondensedLtvQp:
             soft = (g[self._soft_rows],
                     self._soft_lo - origin_shift[self._soft_state] - soft_h,
                     self._soft_hi - origin_shift[self._soft_state] - soft_h)
-        try:
-            v = -scipy.linalg.cho_solve(scipy.linalg.cho_factor(hess), f)
-        except (np.linalg.LinAlgError, ValueError):
-            return self._failed("not solved: condensed Hessian not positive definite", 0, t0)
         iterations, flag = 0, 1
-        if self._feasible(v, soft, simple=True):
+        # While a bound was active on the last step, it most likely still is: DAQP from that
+        # working set directly (the unconstrained attempt would cost a Cholesky in vain).
+        v = None
+        if self._cold[0]:
+            try:
+                v = -scipy.linalg.cho_solve(scipy.linalg.cho_factor(hess), f)
+            except (np.linalg.LinAlgError, ValueError):
+                return self._failed("not solved: condensed Hessian not positive definite", 0,
+                                    t0)
+        if v is not None and self._feasible(v, soft, simple=True):
             self._cold = [True, True]       # this step's working set is the empty one
         else:
             for stage in (0, 1) if self._n_soft else (0,):
@@ -286,7 +292,9 @@ class CondensedLtvQp:
         if flag < 0 or x is None or not math.isfinite(np.sum(x)):
             self._cold[stage] = True
             return None, EXIT_STATUS.get(flag, f"DAQP exit flag {flag}"), iterations
-        self._cold[stage] = False
+        # An empty working set is a cold start (and the next step then tries the
+        # unconstrained optimum first).
+        self._cold[stage] = not np.any(np.asarray(info["lam"]) != 0.0)
         return np.array(x), flag, iterations
 
     def _failed(self, status: str, iterations: int, t0: float) -> tuple[None, None, tuple]:
