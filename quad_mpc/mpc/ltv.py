@@ -1,7 +1,8 @@
 """Linear time-varying MPC: one QP per step along the re-linearized nonlinear model.
 
 Each step (a real-time iteration) the vector field is linearized at every point of the
-previous plan shifted by one step (hover at the estimate on the first step), each linearization
+previous plan shifted by one step (along the targets on the first step and after a fallback),
+each linearization
 ``dx/dt = f_i + A_i (x - xb_i) + B_i (u - ub_i)`` is discretized exactly by zero-order hold
 (one matrix exponential of ``[[A_i, B_i, f_i], [0, 0, 0]] Ts`` per point), and the QP::
 
@@ -9,9 +10,11 @@ previous plan shifted by one step (hover at the estimate on the first step), eac
     x_{i+1} = Ad_i x_i + Bd_i u_i + c_i,   c_i = xb_i + e_i - Ad_i xb_i - Bd_i ub_i
 
 with the cost of :mod:`quad_mpc.mpc.tracking`, the input box, optional per-motor rows and the
-soft limits, is solved once by OSQP. The sparsity pattern of the constraint matrix (dense
-``Ad_i``, ``Bd_i`` blocks) and of the Hessian (dense terminal block) is fixed at setup, so a
-step only rewrites their values (``update(Ax=..., Px=...)``) and the vectors.
+soft limits, is solved once: by OSQP (``mpc.solver: osqp``) or, condensed onto the moves, by
+DAQP (``mpc.solver: daqp``, :mod:`quad_mpc.mpc.ltv_dense`). For OSQP the sparsity pattern of
+the constraint matrix (dense ``Ad_i``, ``Bd_i`` blocks) and of the Hessian (dense terminal block)
+is fixed at setup, so a step only rewrites their values (``update(Ax=..., Px=...)``) and the
+vectors.
 """
 
 from __future__ import annotations
@@ -99,7 +102,8 @@ class _Triplets:
 
 
 class LtvController(TrackingController):
-    """LTV MPC on OSQP (see module docstring); verbs and result as :class:`MpcController`.
+    """LTV MPC on OSQP or DAQP (see module docstring); verbs and result as
+    :class:`MpcController`.
 
     Parameters
     ----------

@@ -3,7 +3,8 @@
 ``hover``  :class:`~quad_mpc.mpc.controller.MpcController`, the linear MPC on the hover
            model (the paper's, with the heading frame), estimator: the Kalman filter.
 ``ltv``    :class:`~quad_mpc.mpc.ltv.LtvController`, re-linearized along its plan every step,
-           one OSQP QP per step; estimator: the EKF (:mod:`quad_mpc.ekf`).
+           one QP per step (OSQP, or DAQP on the condensed QP); estimator: the EKF
+           (:mod:`quad_mpc.ekf`).
 ``nmpc``   :class:`~quad_mpc.mpc.nmpc.NmpcController`, CasADi + IPOPT, multiple shooting
            with RK4 (the optimality reference); estimator: the EKF.
 """

@@ -11,8 +11,8 @@ reference instead of from the hover model::
       + sum_{i=0..N-1} |Wu (u_i - u_ref_i)|^2 + |Wdu (u_i - u_{i-1})|^2
       + [xi_N - xi_ref]^T P_T [xi_N - xi_ref] + rho sum(s)
 
-where ``u_ref_i`` and the attitude of ``xi_ref`` follow from the reference's acceleration by
-differential flatness (thrust vector = m (a - g e3 - d_acc) + kt v), ``P_T`` is the hover
+where the full-state targets (attitude and body rates) and ``u_ref_i`` (thrust and torques)
+follow from the reference by differential flatness (:class:`TrackingTargets`), ``P_T`` is the hover
 model's DARE terminal weight turned to the reference's final yaw, and the slacks ``s`` soften
 the configured state limits. At hover, with the linearization at hover, this is exactly the
 hover MPC's QP (``test/core/mpc/test_ltv.py`` checks the first moves agree).
@@ -145,12 +145,18 @@ class TrackingTargets:
         bx, by = c * b[:, 0] + s_ * b[:, 1], -s_ * b[:, 0] + c * b[:, 1]   # turned by -yaw
         states = np.zeros((n, NX))
         states[:, 0:3], states[:, 3:6] = pos, vel
-        phi = states[:, PHI] = -np.arcsin(np.clip(by, -1.0, 1.0))
+        phi = states[:, PHI] = -np.arcsin(np.minimum(np.maximum(by, -1.0), 1.0))
         theta = states[:, THETA] = np.arctan2(bx, b[:, 2])
         states[:, PSI] = yaw
-        # Body rates from the Euler rates (inverse ZYX kinematics).
+        # Body rates from the Euler rates (inverse ZYX kinematics); the Euler rates by central
+        # differences (one-sided at the ends, which no target uses; np.gradient's formulas,
+        # without its 20 us of overhead per call).
         ts = cfg.Ts
-        dphi, dth, dpsi = (np.gradient(a, ts) for a in (phi, theta, yaw))
+        euler = states[:, 6:9]
+        de = np.empty_like(euler)
+        de[1:-1] = (euler[2:] - euler[:-2]) / (2.0 * ts)
+        de[0], de[-1] = (euler[1] - euler[0]) / ts, (euler[-1] - euler[-2]) / ts
+        dphi, dth, dpsi = de.T
         sphi, cphi, sth, cth = np.sin(phi), np.cos(phi), np.sin(theta), np.cos(theta)
         rates = states[:, 9:12]
         rates[:, 0] = dphi - dpsi * sth
@@ -280,10 +286,12 @@ class TrackingController:
         """States with the tilt clipped to :data:`MAX_LINEARIZATION_TILT` and inputs whose
         rotors are strictly inside their limits (see :data:`ROTOR_MARGIN`)."""
         states = np.array(states)
-        np.clip(states[:, 6:8], -MAX_LINEARIZATION_TILT, MAX_LINEARIZATION_TILT,
-                out=states[:, 6:8])
+        tilt = states[:, 6:8]
+        np.minimum(np.maximum(tilt, -MAX_LINEARIZATION_TILT, out=tilt),
+                   MAX_LINEARIZATION_TILT, out=tilt)
         w2 = self.params.omega_max ** 2
-        rotors = np.clip(inputs @ self._minv.T, ROTOR_MARGIN * w2, (1.0 - ROTOR_MARGIN) * w2)
+        rotors = np.minimum(np.maximum(inputs @ self._minv.T, ROTOR_MARGIN * w2),
+                            (1.0 - ROTOR_MARGIN) * w2)
         return states, rotors @ self._mix.T
 
     def update(self, t: float, x_hat: np.ndarray, reference: Any,
