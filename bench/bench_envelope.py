@@ -11,6 +11,7 @@ reference, not a real-time controller: its figures are printed without a target.
     scripts/run.sh python bench/bench_envelope.py            # LTV on all 10 cells, NMPC on one
     scripts/run.sh python bench/bench_envelope.py --quick    # LTV at 1 and 3 rad/s, no NMPC
     scripts/run.sh python bench/bench_envelope.py --nmpc-all # NMPC on all 10 cells too (slow)
+    scripts/run.sh python bench/bench_envelope.py --quick --parts   # where the LTV step's time goes
 
 Numbers depend on the machine and its load (printed first); docs/controller.md lists what was
 measured.
@@ -90,17 +91,60 @@ def report(model: str, cells: list[Cell], target: float | None) -> None:
     print(line)
 
 
+def parts(cell: Cell) -> None:
+    """p50 / p99 of each part of the LTV step on ``cell`` (wall time of the wrapped calls)."""
+    from quad_mpc.ekf import ExtendedKalmanEstimator
+    from quad_mpc.mpc.ltv import LtvController
+    from quad_mpc.mpc.ltv_dense import CondensedLtvQp
+    from quad_mpc.mpc.tracking import TrackingTargets
+
+    spent: dict[str, list[float]] = {}
+    wrapped = [(TrackingTargets, "preview", "targets (preview)"),
+               (LtvController, "discretized", "linearization + exact discretization"),
+               (CondensedLtvQp, "solve", "condensed QP (condensing + solve)"),
+               (CondensedLtvQp, "_daqp_solve", "  of which DAQP (steps with a bound)"),
+               (ExtendedKalmanEstimator, "update", "EKF update")]
+    originals = []
+    for owner, name, label in wrapped:
+        f = getattr(owner, name)
+        originals.append((owner, name, f))
+
+        def timed(*a, _f=f, _label=label, **k):
+            t0 = time.perf_counter()
+            out = _f(*a, **k)
+            spent.setdefault(_label, []).append(time.perf_counter() - t0)
+            return out
+
+        setattr(owner, name, timed)
+    try:
+        wall, _, _ = time_cell(cell)
+    finally:
+        for owner, name, f in originals:
+            setattr(owner, name, f)
+    print(f"\n=== parts of the LTV step, {cell.plant} {cell.omega:g} rad/s (wall) [ms]")
+    for _, _, label in wrapped:
+        v = np.array(spent.get(label, [np.nan]))
+        print(f"  {label:<38} p50 {np.percentile(v, 50) * 1e3:6.3f}  p99 "
+              f"{np.percentile(v, 99) * 1e3:6.3f}  ({v.size} calls)")
+    print(f"  {'whole step':<38} p50 {np.percentile(wall, 50) * 1e3:6.3f}  p99 "
+          f"{np.percentile(wall, 99) * 1e3:6.3f}")
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true",
                         help="LTV at 1 and 3 rad/s only, no NMPC")
     parser.add_argument("--nmpc-all", action="store_true", help="NMPC on every cell")
+    parser.add_argument("--parts", action="store_true",
+                        help="also the time of each part of the LTV step at 3 rad/s")
     args = parser.parse_args(argv)
     load = os.getloadavg()[0]
     print(f"envelope step times, {time.strftime('%Y-%m-%d %H:%M')}, load average {load:.1f} on "
           f"{os.cpu_count()} CPUs, OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']}")
     omegas = (OMEGAS[0], OMEGAS[-1]) if args.quick else OMEGAS
     report("ltv", [Cell("ltv", w, p) for p in PLANTS for w in omegas], TARGET_P99)
+    if args.parts:
+        parts(Cell("ltv", OMEGAS[-1], "nominal"))
     if not args.quick:
         nmpc = ([Cell("nmpc", w, p) for p in PLANTS for w in OMEGAS] if args.nmpc_all
                 else [Cell("nmpc", OMEGAS[-1], "nominal")])
