@@ -133,7 +133,11 @@ class ExtendedKalmanEstimator:
         if self._yaw_row is not None:
             innovation[self._yaw_row] = wrap_array(innovation[self._yaw_row])
         s = c @ p_pred @ c.T + self._r
-        gain = np.linalg.solve(s, c @ p_pred).T
+        try:
+            gain = np.linalg.solve(s, c @ p_pred).T
+        except np.linalg.LinAlgError:
+            raise ModelValidityError("EKF update: singular innovation covariance (the "
+                                     "prediction diverged); estimate left unchanged") from None
         z_new = z_pred + gain @ innovation
         ikc = np.eye(n + nd) - gain @ c
         p_new = ikc @ p_pred @ ikc.T + gain @ self._r @ gain.T
