@@ -10,9 +10,9 @@ parameters that may change at run time (all others are read-only).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Annotated, Literal
 
-from pydantic import model_validator
+from pydantic import AfterValidator, model_validator
 
 from quad_mpc.config.base import Flag, Integer, Real, Schema, quantity
 from quad_mpc.config.estimator import EstimatorSchema
@@ -20,7 +20,7 @@ from quad_mpc.config.mpc import MpcSchema
 from quad_mpc.config.scenario import PlantSection, TrajectorySection
 from quad_mpc.config.sensor import SensorOutputs, StateIndex
 from quad_mpc.config.vehicle import VehicleSchema
-from quad_mpc.topics import TOPICS
+from quad_mpc.topics import NAMES
 
 Mode = Literal["lockstep", "realtime"]
 _MODE = ("lockstep: simulated time advances when the control for the current instant has "
@@ -71,6 +71,28 @@ class SimNodeParams(Schema):
             raise ValueError(f"output_period ({self.output_period} s) must divide "
                              f"control_period ({self.control_period} s)")
         return self
+
+
+def _vehicle_names(names: tuple[str, ...]) -> tuple[str, ...]:
+    from quad_mpc.topics import namespace
+
+    seen: dict[str, str] = {}
+    for name in names:
+        ns = namespace(name)   # ValueError naming the rule
+        if ns in seen:
+            raise ValueError(f"vehicles {seen[ns]!r} and {name!r} have the same namespace "
+                             f"{ns}: every vehicle needs its own name")
+        seen[ns] = name
+    return names
+
+
+class FleetNodeParams(Schema):
+    """fleet_node: one sim_node per vehicle on one clock."""
+
+    vehicles: Annotated[tuple[str, ...], AfterValidator(_vehicle_names)] = quantity(
+        ("uav1",), "the vehicles' names: vehicle v is a sim_node in namespace /v, its "
+        "parameters the params file's /v/sim_node section (over /**)", min_length=1,
+        max_length=100)
 
 
 class MpcNodeParams(Schema):
@@ -144,8 +166,8 @@ class RecorderNodeParams(Schema):
     """recorder_node: the MCAP recorder."""
 
     topics: tuple[str, ...] = quantity(
-        tuple(TOPICS.values()), "topics to record (resolved with the node's namespace and "
-        "remappings)", min_length=1)
+        tuple(NAMES.values()), "topics to record (resolved with the node's namespace and "
+        "remappings: by default its vehicle's topics and /clock)", min_length=1)
     run_name: str = quantity("", "bag name under bags/ when output_dir is empty; default "
                              "run_YYYYmmdd_HHMMSS")
     output_dir: str = quantity("", "bag directory to create (must not exist or be empty); "
@@ -177,6 +199,9 @@ class ViewerNodeParams(Schema):
                          "127.0.0.1 exposes the run to that network")
     port: Integer = quantity(8765, "TCP port of the WebSocket server; 0 = a free port (logged)",
                              ge=0, le=65535)
+    vehicles: Annotated[tuple[str, ...], AfterValidator(_vehicle_names)] = quantity(
+        (), "the vehicles shown (a fleet's names: vehicle v's topics are /v/...); empty = "
+        "the vehicle of this node's namespace", max_length=100)
     vehicle: VehicleSchema = quantity(VehicleSchema(), "the vehicle drawn (arm length)")
     pose_period: Real = quantity(0.02, "simulated time between forwarded poses; 0 = every "
                                  "state", "s", ge=0.0, le=10.0)
@@ -207,6 +232,10 @@ NODES: dict[str, NodeSpec] = {
         SimNodeParams, "the nonlinear 6-DOF plant and its sensor; the run's clock",
         ("lockstep_timeout", "on_timeout", "publish_odom"),
         ("state", "measurement", "odom", "clock", "run_config"), ("control", "controller")),
+    "fleet_node": NodeSpec(
+        FleetNodeParams, "several vehicles on one simulated clock, in lockstep: one sim_node "
+        "per vehicle namespace (each with its own topics, handshake and checks), advanced "
+        "together", (), ("clock",), ()),
     "mpc_node": NodeSpec(
         MpcNodeParams, "Kalman estimator + linear MPC (OSQP)",
         ("wait_for_reference", "reference_wait_timeout", "state_timeout", "reference_timeout",
@@ -221,10 +250,11 @@ NODES: dict[str, NodeSpec] = {
         RecorderNodeParams, "records the graph into a rosbag2-compatible MCAP bag", (),
         (), ("every topic of the topics parameter",)),
     "viewer_node": NodeSpec(
-        ViewerNodeParams, "serves the run live over the Foxglove WebSocket protocol", (),
+        ViewerNodeParams, "serves the run live over the Foxglove WebSocket protocol (one "
+        "vehicle or every vehicle of a fleet)", (),
         (), ("state", "reference_path", "setpoint", "predicted_path", "control", "status")),
 }
 """Node name -> its parameters and topics (roles of quad_mpc.topics.TOPICS)."""
 
-__all__ = ["MpcNodeParams", "NODES", "NodeSpec", "RecorderNodeParams",
+__all__ = ["FleetNodeParams", "MpcNodeParams", "NODES", "NodeSpec", "RecorderNodeParams",
            "ReferenceNodeParams", "SimNodeParams", "ViewerNodeParams"]
