@@ -302,8 +302,10 @@ def main(args: Any, console: Any) -> int:
 
     models = [m.strip() for m in (args.envelope_models or ",".join(MODELS)).split(",")
               if m.strip()]
-    omegas = (OMEGAS[0], OMEGAS[-1]) if args.quick else OMEGAS
-    periods = 2 if args.quick else PERIODS
+    # --quick: two rates only, each still flown three periods (the 3 rad/s cells need two to
+    # settle from rest).
+    omegas = (1.5, OMEGAS[-1]) if args.quick else OMEGAS
+    periods = PERIODS
     try:
         grid = cells(models, omegas)
         for c in grid:
