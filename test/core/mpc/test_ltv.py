@@ -125,14 +125,16 @@ def test_flatness_targets_fly_the_circle_open_loop(w):
     assert np.abs(x_ref[:, 9:12]).max() > 0.05 * w      # the attitude rotates: rates > 0
 
 
-def test_daqp_and_osqp_backends_solve_the_same_ltv_qp():
-    # A tilted, moving state with an active motor limit: both backends' plans agree.
+@pytest.mark.parametrize("motors", [True, False])
+def test_daqp_and_osqp_backends_solve_the_same_ltv_qp(motors):
+    # A tilted, moving state (with the motor rows: an active rotor limit; without: the input
+    # box as DAQP's simple bounds): both backends' plans agree.
     x = np.array([0.0, 2.0, -4.0, 4.0, 0.0, 0.0, -0.6, -0.5, 0.1, 0.5, -0.5, 0.2])
     ref = Circle(2.0)
     out = {}
     for solver in ("osqp", "daqp"):
         c = LtvController(hover_model(P, 0.02), MpcConfig(
-            model="ltv", solver=solver, motor_constraints=True,
+            model="ltv", solver=solver, motor_constraints=motors,
             soft_limits={"phi": [-1.2, 1.2], "theta": [-1.2, 1.2]}, **TIGHT), P)
         c.set_deterministic(True)
         out[solver] = c.update(0.0, x, ref)
@@ -140,9 +142,11 @@ def test_daqp_and_osqp_backends_solve_the_same_ltv_qp():
     np.testing.assert_allclose(out["daqp"].predicted_inputs, out["osqp"].predicted_inputs,
                                atol=2e-4 * P.hover_thrust)
     assert out["daqp"].cost == pytest.approx(out["osqp"].cost, rel=1e-5)
-    rotors = out["daqp"].predicted_inputs @ (LtvController(hover_model(P, 0.02), MpcConfig(
-        model="ltv"), P).motor_matrix).T
-    assert rotors.min() >= -1e-9 and rotors.max() <= 1.0 + 1e-9
+    if motors:
+        rotors = out["daqp"].predicted_inputs @ (LtvController(hover_model(P, 0.02), MpcConfig(
+            model="ltv"), P).motor_matrix).T
+        assert rotors.min() >= -1e-9 and rotors.max() <= 1.0 + 1e-9
+        assert rotors.min() < 1e-6 or rotors.max() > 1.0 - 1e-6      # a limit is active
 
 
 def test_position_soft_limits_are_absolute():
