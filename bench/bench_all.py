@@ -18,9 +18,11 @@ load average is printed with each part and at the end):
    the plant's Python loop (a single run in a fresh process) and with its compiled sub-steps
    (what a long-lived process such as a campaign worker switches to, ``quad_sim.kernel``);
 4. the plant (``bench/bench_plant.py``);
-5. the ROS lockstep loop, recorder on (``bench/bench_lockstep.py --duration 30 --repeat 3``):
+5. the LTV MPC's step on the envelope configuration, at 1 and 3 rad/s, nominal and mismatched
+   (``bench/bench_envelope.py --quick``): p99 <= 2 ms;
+6. the ROS lockstep loop, recorder on (``bench/bench_lockstep.py --duration 30 --repeat 3``):
    >= 20x for the run at 50 Hz, start-up of a run <= 1 s, CPU and messages per control step;
-6. ``make demo``'s wall time (``reproduce``, environment built): target <= 60 s.
+7. ``make demo``'s wall time (``reproduce``, environment built): target <= 60 s.
 """
 
 from __future__ import annotations
@@ -153,6 +155,7 @@ def main(argv: list[str] | None = None) -> None:
     script("bench_backends.py")
     in_process(args.duration, args.repeat)
     script("bench_plant.py", "--repeats", "3", "--substeps", "2000")
+    script("bench_envelope.py", "--quick")
     if not args.quick:
         script("bench_lockstep.py", "--duration", "30", "--repeat", "3")
         demo()
