@@ -13,23 +13,33 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 DATA = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
                   reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
-"""State, measurement, control, status, odometry, setpoint: reliable, 2000 deep.
+"""Measurement, control, status, odometry, clock, setpoint: reliable, 2000 deep.
 
-The depth is the writer's repair window. A fast lockstep run publishes state, clock and odometry
-at 2,000+ messages/s each (the paper's 4 Hz control at 22x real time). A reader that is starved
-of CPU misses some of them on first delivery, and the reliable protocol resends them only
-if the writer still holds them one heartbeat later. With 200, a recorder under CPU load lost up
-to 1,502 states of a 63 s run; with 2,000, none were lost in the load test
-(test/e2e/test_recording_stall.py)."""
+The depth is the writer's repair window. A reader that is starved of CPU misses messages on
+first delivery, and the reliable protocol resends them only if the writer still holds them one
+heartbeat later. With 200, a recorder under CPU load lost up to 1,502 states of a 63 s run;
+with 2,000, none were lost in the load test (test/e2e/test_recording_stall.py) while the state
+went through DATA too. The state now has :data:`GRID`."""
+
+GRID = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
+                  reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+"""The state on the output grid (sim_node's /quad/state): reliable, 10,000 deep.
+
+The busiest topic: 25 states per control step in the paper's 4 Hz configuration, at the 72x
+real time a warm lockstep run reaches, 7,200/s (2,200/s at the 22x of before). A recorder frozen
+for 0.5 s (test/e2e/test_recording_stall.py) then needs ~3,600 resent; with DATA's 2,000 it lost
+719 of 6,301 states, with 10,000 (1.4 s of that stream) none in 3 of 3. It costs memory only as
+the history fills (a few MB), no time per publish."""
 
 LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                      reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 """Reference trajectory and its viewer path: the last message is kept for late joiners."""
 
-RECORD = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000,
+RECORD = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
                     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
-"""What the recorder subscribes with (deep, so bursts in lockstep are not dropped)."""
+"""What the recorder subscribes with (as deep as DATA, so a burst of repairs after a stall, or
+of a fast lockstep run, is not dropped before the recorder takes it)."""
 
 VIEW = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                   reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)

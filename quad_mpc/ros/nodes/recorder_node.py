@@ -7,9 +7,9 @@ subscription: the callback receives the CDR bytes and hands them to
 :class:`quad_mpc.bag.BagWriter` without deserializing. The project's topics have known types;
 any other topic's type is looked up in the ROS graph every ``discovery_period`` seconds until a
 publisher appears. Every vehicle's ``reference`` and ``reference_path`` are subscribed
-TRANSIENT_LOCAL (the policies of :data:`~quad_mpc.ros.qos.LATCHED`, 5000 deep), so a recorder
+TRANSIENT_LOCAL (the policies of :data:`~quad_mpc.ros.qos.LATCHED`, 10000 deep), so a recorder
 started late still gets them; the other project topics use :data:`~quad_mpc.ros.qos.RECORD`
-(reliable, 5000 deep); discovered topics adapt to their publishers (best effort / transient
+(reliable, 10000 deep); discovered topics adapt to their publishers (best effort / transient
 local if all publishers are).
 
 Times: the bag is in simulated time, so ``ros2 bag play``, Foxglove and ``replay`` play a run
@@ -51,7 +51,7 @@ one) the node takes what is still queued (at most ``drain_timeout`` s), closes t
 (summary, footer, metadata.yaml) and logs the message count per topic together with the drop
 checks: missing messages inferred from gaps in the ``header.stamp`` sequence of regularly
 stamped topics, and a warning when so many messages were taken between two 50 ms watchdog ticks
-that a subscription queue (depth 5000) may have overflowed.
+that a subscription queue (depth 10000) may have overflowed.
 
 Crash safety: the open chunk is written and flushed to the OS once its oldest message is
 ``flush_period`` s old (checked on every message and by a timer), so a SIGKILL loses at most
@@ -76,7 +76,7 @@ from quad_mpc.bag import BagWriter, message_class, qos_profile_yaml
 from quad_mpc.bag.provenance import collect as collect_provenance, git_revision, package_version
 from quad_mpc.bag.stats import TopicStats, cdr_stamp_ns, starts_with_stamp
 from quad_mpc.ros.node import QuadNode, main_for
-from quad_mpc.ros.qos import DATA, LATCHED, RECORD
+from quad_mpc.ros.qos import DATA, GRID, LATCHED, RECORD
 from quad_mpc.topics import NAMES as TOPICS, is_latched, role_of, type_of
 from quad_sim.errors import ConfigError
 
@@ -257,6 +257,8 @@ class RecorderNode(QuadNode):
     def _offered_qos(self, topic: str) -> str:
         """offered_qos_profiles of the topic's publishers, as rosbag2 records them."""
         known = DATA if KNOWN_TYPES(topic) else None
+        if known is not None and (role_of(topic) or ("", ""))[1] == "state":
+            known = GRID
         if is_latched(topic):
             known = LATCHED
         profiles: list[Any] = []

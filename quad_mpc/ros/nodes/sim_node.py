@@ -60,7 +60,7 @@ from quad_mpc.config.base import build
 from quad_mpc.ros import conversions as cv
 from quad_mpc.frames import SAFE_STOP_FRAME
 from quad_mpc.ros.node import QuadNode, main_for
-from quad_mpc.ros.qos import DATA, LATCHED, with_deadline
+from quad_mpc.ros.qos import DATA, GRID, LATCHED, with_deadline
 from quad_mpc.stamps import Cause, StampGuard
 from quad_mpc.topics import NAMES as TOPICS   # relative: resolved in the node's namespace
 from quad_sim.dynamics import hover_input
@@ -116,7 +116,7 @@ class SimNode(QuadNode):
         self.controller_node = None       # fully qualified name of the confirmed controller
         self.guard = StampGuard(cv.seconds_to_ns(cfg.stamp_tolerance))
 
-        self.pub_state = self.create_publisher(QuadState, TOPICS["state"], DATA)
+        self.pub_state = self.create_publisher(QuadState, TOPICS["state"], GRID)
         self.pub_meas = self.create_publisher(Measurement, TOPICS["measurement"],
                                               with_deadline(DATA, deadline))
         self.pub_odom = self.create_publisher(Odometry, TOPICS["odom"], DATA)
