@@ -211,7 +211,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       offered_qos_profiles:
       - history: keep_last
-        depth: 2000
+        depth: 10000
         reliability: reliable
         durability: volatile
         deadline:
@@ -284,6 +284,6 @@ rosbag2_bagfile_information:
     message_count: 2884
   custom_data:
     mcap_chunk_compression: zstd
-    publish_time_start_ns: '1797718452899795361'
-    publish_time_duration_ns: '3685462238'
+    publish_time_start_ns: '1797720026627666765'
+    publish_time_duration_ns: '3206610767'
   ros_distro: jazzy
