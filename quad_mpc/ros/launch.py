@@ -26,8 +26,8 @@ from typing import TYPE_CHECKING, Any, Callable
 
 
 from quad_mpc.ros.dds import configure_dds
-from quad_mpc.ros.process import (Interrupted, NodePool, NodeProcess, signals_deferred,
-                                  signals_raising)
+from quad_mpc.ros.process import (Interrupted, NodePool, NodeProcess, ServedRun,
+                                  signals_deferred, signals_raising)
 from quad_mpc.scenario import Scenario, plain
 from quad_sim.errors import QuadError
 
@@ -55,7 +55,8 @@ def stop_nodes(procs: dict[str, NodeProcess], interrupted: bool, bag_dir: Path) 
     """Stop every node by :data:`STOP_PHASES` (SIGINT, then SIGKILL); returns the exit codes.
 
     A finished run gives each phase 10 s; an interrupted one the grace of
-    :data:`STOP_PHASES`. A recorder that had to be killed leaves an unclosed bag, which is
+    :data:`STOP_PHASES`, and a served run's process (:class:`~quad_mpc.ros.process.NodePool`)
+    then ends too, so that every child is gone within the 5 s of a one-run process. A recorder that had to be killed leaves an unclosed bag, which is
     reindexed here (it is complete afterwards).
     """
     from quad_mpc.bag import reindex_if_unclosed
@@ -65,7 +66,10 @@ def stop_nodes(procs: dict[str, NodeProcess], interrupted: bool, bag_dir: Path) 
         # keys are executables, or <vehicle>/<executable> in a fleet
         phase = [(key, p) for key, p in procs.items() if key.rsplit("/", 1)[-1] in names]
         for _, p in phase:
-            p.send_signal(signal.SIGINT)
+            if interrupted and isinstance(p, ServedRun):
+                p.server.popen.send_signal(signal.SIGINT)   # the run and its server end
+            else:
+                p.send_signal(signal.SIGINT)
         deadline = time.monotonic() + (grace if interrupted else 10.0)
         for name, p in phase:
             codes[name] = p.stop(timeout=max(0.05, deadline - time.monotonic()))

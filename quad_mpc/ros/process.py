@@ -418,10 +418,18 @@ class NodePool:
             server = self.servers[name] = ServedNode(name, self.log_dir, env=self.env)
         return server.run(log_dir, params, args)
 
-    def close(self) -> None:
-        for server in self.servers.values():
-            server.close()
+    def close(self, timeout: float = 2.0) -> None:
+        """Tell every server to quit, all at once; SIGKILL for those still up after
+        ``timeout`` s (a Ctrl-C of reproduce ends every child within 5 s)."""
+        import time
+
+        servers = list(self.servers.values())
         self.servers.clear()
+        for server in servers:
+            server.command(cmd="quit")
+        deadline = time.monotonic() + timeout
+        for server in servers:
+            server.close(timeout=max(0.05, deadline - time.monotonic()))
 
     def __enter__(self) -> "NodePool":
         return self

@@ -48,8 +48,10 @@ from quad_mpc.ros.node import QuadNode, main_for
 from quad_mpc.ros.qos import DATA, LATCHED
 from quad_mpc.topics import NAMES as TOPICS   # relative: resolved in the node's namespace
 
-#: Most setpoints one late timer call publishes to fill the grid points it missed.
-MAX_SETPOINT_CATCH_UP = 100
+#: Most setpoints one late timer call publishes to fill the grid points it missed: as many as
+#: the writer's history holds (qos.DATA), 100 s at 20 Hz. (100 left gaps when a lockstep run at
+#: 72x real time starved this node for more than 5 simulated seconds.)
+MAX_SETPOINT_CATCH_UP = 2000
 from quad_mpc.trajectories import (TRAJECTORY_TYPES, SampledTrajectory, Trajectory,
                                    make_trajectory)
 from quad_mpc.trajectories.switching import published_span, sample_reference, splice
