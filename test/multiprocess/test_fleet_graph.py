@@ -114,7 +114,10 @@ def test_two_controllers_in_one_namespace_stop_the_simulator_before_the_start():
         with Proc("reference_node", ["--ros-args", "-r", "__ns:=/twin", "-p",
                                      "trajectory.type:=circle"]), \
                 Proc("mpc_node", common), Proc("mpc_node", common), \
-                Proc("sim_node", common + ["-p", "duration:=1.0"]) as sim:
+                Proc("sim_node", common + ["-p", "duration:=1.0",
+                                           # the twin must be discovered before the start
+                                           # check, also when the first is fast to confirm
+                                           "-p", "start_delay:=3.0"]) as sim:
             code = sim.wait(120)
             out, err = sim.output()
     finally:
