@@ -24,18 +24,42 @@ not_awaited
     ``awaited_ns``).
 
 The rules are checked in that order; the first that applies is the verdict. Accepting a stamp
-makes it the new "last accepted". A check on who sent the message (a run token, once the start
-handshake agrees on one) belongs in front of these rules: :meth:`StampGuard.check` takes the
-verdict of such a check as ``foreign`` and counts it like any other cause.
+makes it the new "last accepted". Who sent the message is checked in front of these rules
+(:class:`Pairing`, ``foreign``): :meth:`StampGuard.check` takes that verdict and counts it like
+any other cause.
+
+Pairing (one controller per vehicle): rclpy hands a callback no publisher identity, so the start
+handshake agrees on a *run token* instead. The simulator draws a random 64-bit token per run
+(:func:`draw_token`: from the operating system, never from the scenario seed, so the run's numbers
+stay those of the seed) and announces it in its run configuration; the controller confirms it;
+every measurement, state and control carries it. Token 0 means "no token": a source outside the
+handshake (a third-party node, a bag recorded before tokens existed).
+
+- A node that is paired (the simulator once a controller confirmed its token, the controller once
+  it confirmed a run) accepts exactly that token; anything else, 0 included, is ``foreign``.
+- An unpaired simulator (realtime, no controller confirmed) accepts its own token and 0.
+- An unpaired controller (no run announced: fed by a third-party source, ``replay --regression``
+  or ``ros2 bag play``) accepts any token.
+
+So a replayed earlier run (its old token) or a controller paired with another simulator is
+rejected wherever a pairing exists, and sources that know nothing of tokens still work where no
+pairing can exist. The token is not an authentication: a sender that copies it is not foreign.
+
+Losses on a stream without a stamp grid (controls) are counted from a per-token sequence number
+(:class:`SequenceGaps`).
 """
 
 from __future__ import annotations
 
+import secrets
 from dataclasses import dataclass, field
 from enum import Enum
 
-__all__ = ["Cause", "MAX_REVISION_KEY", "MAX_STAMP_NS", "StampGuard", "clip", "representable",
-           "revision_key"]
+__all__ = ["Cause", "MAX_REVISION_KEY", "MAX_STAMP_NS", "NO_TOKEN", "Pairing", "SequenceGaps",
+           "StampGuard", "clip", "draw_token", "representable", "revision_key"]
+
+#: The run token of a message from outside the start handshake.
+NO_TOKEN = 0
 
 #: The largest stamp a builtin_interfaces/Time can hold: int32 seconds, nanoseconds < 1e9.
 MAX_STAMP_NS = (2 ** 31 - 1) * 1_000_000_000 + 999_999_999
@@ -176,3 +200,54 @@ class StampGuard:
         causes = ", ".join(f"{k} {v}" for k, v in self.counts.items() if v) or "none rejected"
         gaps = f"; {self.missing} missing (stamp gaps)" if self.missing else ""
         return f"{self.accepted} accepted; {causes}{gaps}"
+
+
+def draw_token() -> int:
+    """A fresh run token: 64 random bits from the operating system (never 0, never seeded)."""
+    return secrets.randbits(64) or 1
+
+
+@dataclass
+class Pairing:
+    """Which run tokens one node accepts (module docstring: "Pairing").
+
+    Attributes
+    ----------
+    token : int
+        The run's token: the simulator's own (drawn at start), the controller's once it
+        confirmed a run; :data:`NO_TOKEN` while a controller has none.
+    paired : bool
+        The other side confirmed ``token`` (simulator) / this node confirmed it (controller).
+    """
+
+    token: int = NO_TOKEN
+    paired: bool = False
+
+    def pair(self, token: int) -> None:
+        """Accept exactly ``token`` from now on."""
+        self.token, self.paired = int(token), True
+
+    def foreign(self, token: int) -> bool:
+        """True if a message carrying ``token`` is not from this node's partner."""
+        if self.paired:
+            return int(token) != self.token
+        return self.token != NO_TOKEN and int(token) not in (NO_TOKEN, self.token)
+
+
+@dataclass
+class SequenceGaps:
+    """Samples lost on a stream numbered 1, 2, 3, ... (per run token), counted from the gaps.
+
+    A number not above the last one seen (a replay with a copied token, a restarted sender) is
+    no loss and changes nothing; one k above it means k - 1 samples never arrived.
+    """
+
+    last: int = 0
+    missing: int = 0
+
+    def observe(self, sequence: int) -> int:
+        """Take one received number; returns how many samples before it were lost."""
+        gap = max(0, int(sequence) - self.last - 1)
+        self.missing += gap
+        self.last = max(self.last, int(sequence))
+        return gap

@@ -7,18 +7,25 @@ an instant already handled, older ones (a replay of the clean run's measurements
 controls), far in the future, at the int32-seconds maximum or beyond it (sent as the wire carries
 it: wrapped to -2^31 s), and references whose revision is old or whose stamps overflow. Each
 injection is stamped relative to the control instant before the last one the campaign saw on
-``/quad/state``, which both nodes have already handled (lockstep). Figures: how many reached the estimator or the
-plant (the nodes' accepted counts beyond the clean run), the nodes' per-cause counters, and
-whether the states are bit-identical.
+``/quad/state``, which both nodes have already handled (lockstep); these carry the run's own
+token (copied from ``/quad/run_config``, the worst case: the token does not stop them, the stamp
+rules must). Two more kinds are stamped at the instant being handled and the next one, which the
+stamp rules alone would accept: *foreign* publishers (another run's random token, or none) and
+a *replayed earlier run* (the messages of a run flown before with another initial state, with
+that run's token and sequence numbers): only the pairing stops them. Figures: how many reached
+the estimator or the plant (the nodes' accepted counts beyond the clean run), the nodes'
+per-cause counters, and whether the states are bit-identical.
 
 ``flood_campaign``: 5,000 measurements with increasing stamps as fast as one publisher can send
 them to a lockstep ``mpc_node``; every one must be answered or reported lost
-(``MpcStatus.messages_lost_total``), and the node must stay alive. Likewise 5,000 controls to a
-waiting lockstep ``sim_node``: rejected (not awaited) or reported lost, all of them counted.
+(``MpcStatus.messages_lost_total``), and the node must stay alive. ``control_flood_campaign``:
+5,000 controls of a foreign controller at once into a lockstep run: every one rejected
+(``foreign``) or reported lost (QoS message-lost events), the run unharmed (bit-identical).
 """
 
 from __future__ import annotations
 
+import json
 import random
 import re
 import shutil
@@ -30,15 +37,21 @@ from rclpy.duration import Duration
 
 from quad_mpc.ros import conversions as cv
 from quad_mpc.ros.harness import Proc, ros_context
-from quad_mpc.ros.qos import DATA
+from quad_mpc.ros.qos import DATA, LATCHED
 from quad_mpc.topics import TOPICS
 from quad_msgs.msg import ControlInput, Measurement, QuadState
+from std_msgs.msg import String
 
 from bench.faults.common import Client, MEASURED, MS, reference, stop_and_report
 
 S = 1_000_000_000
 TS_NS = 20 * MS
-KINDS = ("duplicate", "replayed run", "future", "int32 max", "wrapped overflow")
+#: Wrong stamps (with the run's own token) and wrong senders (stamps the rules would accept).
+STAMP_KINDS = ("duplicate", "replayed run", "future", "int32 max", "wrapped overflow")
+SENDER_KINDS = ("foreign", "replayed earlier run")
+KINDS = STAMP_KINDS + SENDER_KINDS
+#: The earlier run replayed into the dirty one (another initial state: other values).
+EARLIER_INITIAL = "[-0.4,0.6,-1.2,0.,0.,0.,0.,0.,0.,0.,0.,0.]"
 REFERENCE_REVISION = 5
 
 
@@ -52,58 +65,90 @@ def _stamp(ns: int, kind: str) -> Time:
 
 
 class Injector:
-    """Publishes wrong messages relative to the last control instant seen on /quad/state."""
+    """Publishes wrong messages relative to the last control instant seen on /quad/state.
 
-    def __init__(self, client: Client, clean_states: dict[int, np.ndarray], seed: int) -> None:
+    ``token()`` is the dirty run's token (from its run configuration); ``earlier`` the
+    recorded run to replay: {"token": int, "measurements": {stamp: Measurement},
+    "controls": {stamp: ControlInput}}."""
+
+    def __init__(self, client: Client, clean_states: dict[int, np.ndarray], seed: int,
+                 token, earlier: dict | None = None) -> None:
         self.client, self.rng, self.clean = client, random.Random(seed), clean_states
+        self.token, self.earlier = token, earlier
         self.pub_u = client.node.create_publisher(ControlInput, TOPICS["control"], DATA)
         self.sent = {"measurements": 0, "controls": 0, "references": 0}
-        self.kinds = {k: 0 for k in KINDS}
+        self.kinds = {k: 0 for k in KINDS if k in STAMP_KINDS or earlier is not None}
 
     def stamp_for(self, kind: str, last: int) -> int:
         if kind in ("duplicate", "int32 max", "wrapped overflow"):
             return last
         if kind == "replayed run":
             return self.rng.randrange(0, last // TS_NS) * TS_NS if last else -1
+        if kind in SENDER_KINDS:       # being handled, or the next: the stamp rules let it in
+            return last + self.rng.choice((1, 2)) * TS_NS
         return last + 2 * S + self.rng.randrange(S, 10 ** 6 * S)      # future
 
+    def sender_token(self, kind: str) -> int:
+        if kind == "foreign":
+            return self.rng.choice((0, self.rng.getrandbits(64)))
+        if kind == "replayed earlier run":
+            return self.earlier["token"]
+        return self.token()
+
     def flood_controls(self, last: int, n: int) -> float:
-        """``n`` future controls at once; returns the seconds the publishing took."""
+        """``n`` controls of a foreign controller at once, stamped from the instant being
+        handled on; returns the seconds the publishing took."""
         started = time.monotonic()
         msg = ControlInput()
         msg.u1, msg.u2, msg.u3, msg.u4 = 30.0, 0.5, -0.5, 0.2
+        msg.run_token = self.rng.getrandbits(64)
         for k in range(n):
-            msg.header.stamp = cv.ns_to_time(last + 2 * S + (k + 1) * TS_NS)
+            msg.header.stamp = cv.ns_to_time(last + (k + 1) * TS_NS)
+            msg.sequence = k + 1
             self.pub_u.publish(msg)
         self.sent["controls"] += n
         return time.monotonic() - started
 
+    def measurement(self, kind: str, stamp: int) -> Measurement:
+        if kind == "replayed earlier run" and stamp in self.earlier["measurements"]:
+            return self.earlier["measurements"][stamp]
+        msg = Measurement()
+        msg.header.stamp = _stamp(stamp, kind)
+        msg.header.frame_id = cv.WORLD_NED
+        msg.run_token = self.sender_token(kind)
+        msg.indices = bytes(MEASURED)
+        x = self.clean.get(stamp, np.zeros(12))
+        y = x[MEASURED] if kind == "replayed run" else np.array(
+            [0.0, 0.0, 5000.0, 0.5, -0.5, 3.0])         # far from the vehicle
+        msg.values = [float(v) for v in y]
+        return msg
+
+    def control(self, kind: str, stamp: int) -> ControlInput:
+        if kind == "replayed earlier run" and stamp in self.earlier["controls"]:
+            return self.earlier["controls"][stamp]
+        msg = ControlInput()
+        msg.header.stamp = _stamp(stamp, kind)
+        msg.header.frame_id = "base_frd"
+        msg.run_token = self.sender_token(kind)
+        msg.sequence = self.rng.randrange(1, 10 ** 6) if kind == "foreign" else 0
+        msg.u1, msg.u2, msg.u3, msg.u4 = 30.0, 0.5, -0.5, 0.2   # finite, wrong
+        msg.valid_until = msg.header.stamp
+        return msg
+
     def burst(self, last: int, n: int) -> None:
+        kinds = list(self.kinds)
         for _ in range(n):
-            kind = self.rng.choice(KINDS)
+            kind = self.rng.choice(kinds)
             stamp = self.stamp_for(kind, last)
             if stamp < 0:
                 continue
             self.kinds[kind] += 1
             target = self.rng.random()
             if target < 0.48:
-                msg = Measurement()
-                msg.header.stamp = _stamp(stamp, kind)
-                msg.header.frame_id = cv.WORLD_NED
-                msg.indices = bytes(MEASURED)
-                x = self.clean.get(stamp, np.zeros(12))
-                y = x[MEASURED] if kind == "replayed run" else np.array(
-                    [0.0, 0.0, 5000.0, 0.5, -0.5, 3.0])         # far from the vehicle
-                msg.values = [float(v) for v in y]
-                self.client.pub_meas.publish(msg)
+                self.client.pub_meas.publish(self.measurement(kind, stamp))
                 self.sent["measurements"] += 1
             elif target < 0.96:
-                msg = ControlInput()
-                msg.header.stamp = _stamp(stamp, kind)
-                msg.header.frame_id = "base_frd"
-                msg.u1, msg.u2, msg.u3, msg.u4 = 30.0, 0.5, -0.5, 0.2   # finite, wrong
-                msg.valid_until = msg.header.stamp
-                self.pub_u.publish(msg)
+                self.pub_u.publish(self.control(kind, stamp))
                 self.sent["controls"] += 1
             else:
                 ref = reference(0, n=20, z=-50.0, revision=self.rng.randint(
@@ -131,13 +176,16 @@ def _count(text: str, pattern: str) -> dict[str, int]:
 
 def lockstep_run(duration: float, inject_per_step: int, seed: int = 11,
                  clean_states: dict[int, np.ndarray] | None = None,
-                 flood_controls: int = 0) -> dict:
+                 flood_controls: int = 0, earlier: dict | None = None,
+                 initial: str = "[0.5,-0.3,-0.8,0.,0.,0.,0.,0.,0.,0.,0.,0.]") -> dict:
     """One lockstep run (sim_node + mpc_node); the states on the control grid and figures.
 
-    ``flood_controls``: that many wrong controls at once, when the run is 0.2 s old."""
+    ``flood_controls``: that many wrong controls at once, when the run is 0.2 s old.
+    ``earlier``: a recorded run to replay among the injections (``fig["recorded"]`` of an
+    earlier call)."""
     sim_args = ["--ros-args", "-p", "mode:=lockstep", "-p", f"duration:={duration}",
                 "-p", "min_state_subscribers:=1", "-p", "on_timeout:=stop",
-                "-p", "plant.initial_state:=[0.5,-0.3,-0.8,0.,0.,0.,0.,0.,0.,0.,0.,0.]"]
+                "-p", f"plant.initial_state:={initial}"]
     mpc_args = ["--ros-args", "-p", "mode:=lockstep", "-p", "wait_for_reference:=true"]
     fig = {"states": {}, "injected": 0}
     with Proc("mpc_node", mpc_args) as mpc, ros_context() as ctx:
@@ -148,6 +196,13 @@ def lockstep_run(duration: float, inject_per_step: int, seed: int = 11,
             QuadState, TOPICS["state"],
             lambda m: states.__setitem__(cv.time_to_ns(m.header.stamp), cv.msg_to_state(m)),
             DATA)
+        run = {"token": None, "measurements": {}, "controls": {}}
+        client.node.create_subscription(
+            String, TOPICS["run_config"],
+            lambda m: run.__setitem__("token", json.loads(m.data)["run_token"]), LATCHED)
+        client.node.create_subscription(
+            Measurement, TOPICS["measurement"],
+            lambda m: run["measurements"].__setitem__(cv.time_to_ns(m.header.stamp), m), DATA)
         try:
             assert client.wait_for_mpc_node(), mpc.output()
             client.pub_ref.publish(reference(0, n=100, z=-1.5, revision=REFERENCE_REVISION))
@@ -155,7 +210,8 @@ def lockstep_run(duration: float, inject_per_step: int, seed: int = 11,
             with Proc("sim_node", sim_args) as sim:
                 injector = None
                 if inject_per_step or flood_controls:
-                    injector = Injector(client, clean_states or {}, seed)
+                    injector = Injector(client, clean_states or {}, seed,
+                                        lambda: run["token"] or 0, earlier)
                 done = lambda: sim.popen.poll() is not None      # noqa: E731
                 while not done():
                     client.spin_until(lambda: done() or (
@@ -174,10 +230,15 @@ def lockstep_run(duration: float, inject_per_step: int, seed: int = 11,
                 fig["sim_exit"] = sim.popen.wait(30)
                 out, err = sim.output()
                 fig["sim_controls"] = _count(out + err, "control stamps:")
-                lost = re.findall(r"control messages lost: (\d+)", out + err)
-                fig["sim_lost"] = int(lost[-1]) if lost else None
+                lost = re.findall(r"control messages lost: (\d+) \(QoS events, any sender\), "
+                                  r"(\d+) of the controller's", out + err)
+                fig["sim_lost"] = int(lost[-1][0]) if lost else None
+                fig["sim_gaps"] = int(lost[-1][1]) if lost else None
                 fig["sim_traceback"] = "Traceback" in out + err
                 shutil.rmtree(sim.dir, ignore_errors=True)
+            run["controls"] = {cv.time_to_ns(m.header.stamp): m for _, m in client.controls
+                               if m.run_token == run["token"]}
+            fig["recorded"] = run
             fig["statuses"] = len(client.statuses)
             fig["mpc_alive"] = mpc.popen.poll() is None
             if client.statuses:
@@ -185,7 +246,7 @@ def lockstep_run(duration: float, inject_per_step: int, seed: int = 11,
                 fig["mpc_status"] = {k: getattr(s, k) for k in (
                     "rejected_inputs_total", "stamp_rejections_total", "rejected_out_of_range",
                     "rejected_duplicate", "rejected_out_of_order", "rejected_stale",
-                    "rejected_future", "messages_lost_total")}
+                    "rejected_future", "rejected_foreign", "messages_lost_total")}
             if injector is not None:
                 fig["injected"] = sum(injector.sent.values())
                 fig["sent"] = dict(injector.sent)
@@ -200,11 +261,14 @@ def lockstep_run(duration: float, inject_per_step: int, seed: int = 11,
 
 
 def injection_campaign(n_messages: int, duration: float = 2.0, seed: int = 11) -> dict:
-    """A clean lockstep run, then the same run with about ``n_messages`` injected."""
+    """An earlier run (another initial state), a clean lockstep run, then the clean run
+    again with about ``n_messages`` injected (the earlier run replayed among them)."""
+    earlier = lockstep_run(duration, 0, initial=EARLIER_INITIAL)
     clean = lockstep_run(duration, 0)
     grid = {t: x for t, x in clean["states"].items() if t % TS_NS == 0}
     steps = max(1, len(grid) - 2)
-    dirty = lockstep_run(duration, -(-n_messages // steps), seed, grid)
+    dirty = lockstep_run(duration, -(-n_messages // steps), seed, grid,
+                         earlier=earlier["recorded"])
     a, b = clean["states"], dirty["states"]
     same_stamps = sorted(a) == sorted(b)
     identical = same_stamps and all(np.array_equal(a[t], b[t]) for t in a)
@@ -223,6 +287,10 @@ def injection_campaign(n_messages: int, duration: float = 2.0, seed: int = 11) -
                 "accepted", 0),
         "sim rejections": {k: v for k, v in sim_d.items() if k != "accepted"},
         "sim lost (QoS events)": dirty.get("sim_lost"),
+        "controller's controls lost (sequence gaps)": (clean.get("sim_gaps"),
+                                                       dirty.get("sim_gaps")),
+        "tokens (earlier, clean, dirty)": tuple(r["recorded"]["token"]
+                                                for r in (earlier, clean, dirty)),
         "mpc status": dirty.get("mpc_status", {}),
         "mpc measurement rejections": {k: v for k, v in mpc_d.items() if k != "accepted"},
         "mpc reference rejections": {k: v for k, v in dirty["mpc_references"].items()
@@ -232,7 +300,8 @@ def injection_campaign(n_messages: int, duration: float = 2.0, seed: int = 11) -
         + sum(v for k, v in dirty["mpc_references"].items() if k != "accepted"),
         "sim exit codes": (clean["sim_exit"], dirty["sim_exit"]),
         "mpc exit codes": (clean["exit_code"], dirty["exit_code"]),
-        "tracebacks": sum(int(f["traceback"] or f["sim_traceback"]) for f in (clean, dirty)),
+        "tracebacks": sum(int(f["traceback"] or f["sim_traceback"])
+                          for f in (earlier, clean, dirty)),
         "log_tail": dirty["log_tail"],
     }
 
@@ -245,7 +314,9 @@ def control_flood_campaign(n: int = 5000, duration: float = 2.0) -> dict:
     rejected = sum(v for k, v in dirty["sim_controls"].items() if k != "accepted")
     a, b = clean["states"], dirty["states"]
     return {"sent": n, "publish seconds": dirty.get("flooded"), "sim rejected": rejected,
+            "sim rejected foreign": dirty["sim_controls"].get("foreign", 0),
             "sim lost (QoS events)": dirty.get("sim_lost"),
+            "controller's controls lost (sequence gaps)": dirty.get("sim_gaps"),
             "accounted": rejected + (dirty.get("sim_lost") or 0),
             "reached the plant": dirty["sim_controls"].get("accepted", -1)
             - clean["sim_controls"].get("accepted", 0),

@@ -70,12 +70,14 @@ def _finite(name: str, a: np.ndarray, limit: float = ABSURD) -> np.ndarray:
 
 # ---------------------------------------------------------------------------- state
 def state_to_msg(x: Sequence[float], stamp_ns: int,
-                 rotor_speeds: Sequence[float] = (0.0, 0.0, 0.0, 0.0)) -> QuadState:
-    """12-element NED/FRD state -> quad_msgs/QuadState."""
+                 rotor_speeds: Sequence[float] = (0.0, 0.0, 0.0, 0.0),
+                 run_token: int = 0) -> QuadState:
+    """12-element NED/FRD state -> quad_msgs/QuadState (of the run ``run_token``)."""
     s = [float(v) for v in x]
     msg = QuadState()
     msg.header.stamp = ns_to_time(stamp_ns)
     msg.header.frame_id = WORLD_NED
+    msg.run_token = int(run_token)
     msg.position.x, msg.position.y, msg.position.z = s[POSITION]
     msg.velocity.x, msg.velocity.y, msg.velocity.z = s[VELOCITY]
     msg.euler.x, msg.euler.y, msg.euler.z = s[EULER]
@@ -95,11 +97,12 @@ def msg_to_state(msg: QuadState) -> np.ndarray:
 
 # ---------------------------------------------------------------------------- measurement
 def measurement_to_msg(indices: Sequence[int], values: Sequence[float],
-                       stamp_ns: int) -> Measurement:
-    """Measured state components -> quad_msgs/Measurement."""
+                       stamp_ns: int, run_token: int = 0) -> Measurement:
+    """Measured state components -> quad_msgs/Measurement (of the run ``run_token``)."""
     msg = Measurement()
     msg.header.stamp = ns_to_time(stamp_ns)
     msg.header.frame_id = WORLD_NED
+    msg.run_token = int(run_token)
     msg.indices = bytes(int(i) for i in indices)
     msg.values = [float(v) for v in values]
     return msg
@@ -130,11 +133,14 @@ def msg_to_measurement(msg: Measurement,
 
 
 # ---------------------------------------------------------------------------- control
-def control_to_msg(u: Sequence[float], stamp_ns: int, valid_until_ns: int) -> ControlInput:
-    """Input (4,) -> quad_msgs/ControlInput answering the measurement stamped ``stamp_ns``."""
+def control_to_msg(u: Sequence[float], stamp_ns: int, valid_until_ns: int,
+                   run_token: int = 0, sequence: int = 0) -> ControlInput:
+    """Input (4,) -> quad_msgs/ControlInput answering the measurement stamped ``stamp_ns``
+    (command number ``sequence`` of the run ``run_token``)."""
     msg = ControlInput()
     msg.header.stamp = ns_to_time(stamp_ns)
     msg.header.frame_id = "base_frd"
+    msg.run_token, msg.sequence = int(run_token), int(sequence)
     msg.u1, msg.u2, msg.u3, msg.u4 = (float(v) for v in u)
     msg.valid_until = ns_to_time(valid_until_ns)
     return msg

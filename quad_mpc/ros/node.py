@@ -27,7 +27,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from quad_mpc.ros.dds import configure_dds
 from quad_sim.errors import ConfigError
-from quad_mpc.stamps import StampGuard, clip
+from quad_mpc.stamps import Cause, Pairing, StampGuard, clip
 
 #: Executor used by the nodes: "events" (rclpy.experimental.EventsExecutor, measured ~2.5x faster
 #: round trips here, see bench/) or "single" (SingleThreadedExecutor).
@@ -171,6 +171,21 @@ class QuadNode(Node):
             f"{what} stamped {stamp_ns} ns rejected: {cause.value} (last accepted "
             f"{guard.last_ns} ns, clock {now_ns} ns; {guard.counts[cause.value]} {cause.value} "
             f"so far, {guard.rejected} in all)"), throttle_duration_sec=1.0)
+        return False
+
+    def paired_ok(self, guard: StampGuard, pairing: Pairing, what: str, token: int,
+                  stamp: Any) -> bool:
+        """The run-token check in front of the stamp rules: a message from outside the node's
+        pairing is counted (``foreign``) in ``guard`` and logged (throttled, at most 1 KB).
+        Returns True if the message is from the partner (or the node accepts any)."""
+        if not pairing.foreign(token):
+            return True
+        guard.reject(Cause.FOREIGN)
+        self.get_logger().warning(clip(
+            f"{what} from another run rejected: foreign (token {token}, paired with "
+            f"{pairing.token if pairing.paired else 'none'}; stamp {stamp.sec} s "
+            f"{stamp.nanosec} ns; {guard.counts[Cause.FOREIGN.value]} foreign so far, "
+            f"{guard.rejected} in all)"), throttle_duration_sec=1.0)
         return False
 
     # ------------------------------------------------------------------ parameters

@@ -22,6 +22,20 @@ if the writer still holds them one heartbeat later. With 200, a recorder under C
 to 1,502 states of a 63 s run; with 2,000, none were lost in the load test
 (test/e2e/test_recording_stall.py)."""
 
+PAIRED_INPUT = QoSProfile(history=HistoryPolicy.KEEP_ALL,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+"""What a node subscribes to its partner's stream with (sim_node: controls; mpc_node:
+measurements or states): reliable, keep all.
+
+A keep-last reader queue is shared by every writer on the topic: a flood from another writer
+pushes the partner's sample out of it (a lockstep run then stalls: measured in
+docs/reliability.md). A keep-all reader drops nothing; when its queue is full (Fast DDS resource
+limits) it does not acknowledge new samples, so reliable writers resend them, and a writer that
+had to drop unacknowledged samples from its own history sends a GAP, which the reader reports as
+lost samples (``message_lost``). Foreign samples are then rejected by run token in the callback
+(:class:`quad_mpc.stamps.Pairing`). Durability and reliability match ``DATA`` publishers."""
+
 LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                      reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)

@@ -11,6 +11,12 @@
 
 std_msgs/Header header
 
+# run_token: the run this command belongs to (the token the controller confirmed on
+# /quad/controller_ready; 0 = not paired with any run). sequence: 1, 2, 3, ... over the commands
+# the controller published with this token, so the simulator counts lost commands from the gaps.
+uint64 run_token
+uint64 sequence
+
 float64 u1   # [N]
 float64 u2   # [N]
 float64 u3   # [N]

@@ -10,5 +10,10 @@
 
 std_msgs/Header header
 
+# run_token pairs the message with one run (quad_mpc.stamps, docs/reliability.md): the random
+# token sim_node draws for its run and announces on /quad/run_config. 0 = no token (a source
+# outside the start handshake). A node paired with a run rejects messages with another token.
+uint64 run_token
+
 uint8[] indices    # which state components are measured (each 0..11, no repeats)
 float64[] values   # measured values, same length and order as indices

@@ -11,6 +11,11 @@
 
 std_msgs/Header header
 
+# run_token pairs the message with one run (quad_mpc.stamps, docs/reliability.md): the random
+# token sim_node draws for its run and announces on /quad/run_config. 0 = no token (a source
+# outside the start handshake). A node paired with a run rejects messages with another token.
+uint64 run_token
+
 geometry_msgs/Vector3 position    # world NED position [m]
 geometry_msgs/Vector3 velocity    # world NED velocity [m/s]
 geometry_msgs/Vector3 euler       # x = roll phi, y = pitch theta, z = yaw psi [rad], ZYX order

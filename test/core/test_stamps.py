@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from quad_mpc.stamps import (MAX_REVISION_KEY, MAX_STAMP_NS, Cause, StampGuard, clip,
-                             representable, revision_key)
+from quad_mpc.stamps import (MAX_REVISION_KEY, MAX_STAMP_NS, NO_TOKEN, Cause, Pairing,
+                             SequenceGaps, StampGuard, clip, draw_token, representable,
+                             revision_key)
 
 TS = 20_000_000
 S = 1_000_000_000
@@ -97,3 +98,38 @@ def test_references_are_ordered_by_stamp_then_revision():
     assert g.check(revision_key(5 * S, 0)) is None          # a new stream, later start
     assert g.check(revision_key(MAX_STAMP_NS, 2 ** 32 - 1)) is None
     assert revision_key(1, 0) > revision_key(0, 2 ** 32 - 1)
+
+
+def test_run_tokens_are_random_nonzero_and_not_seeded():
+    import random
+
+    random.seed(0)
+    first = draw_token()
+    random.seed(0)
+    tokens = {first, draw_token(), *(draw_token() for _ in range(100))}
+    assert len(tokens) == 102 and NO_TOKEN not in tokens
+    assert all(0 < t < 2 ** 64 for t in tokens)
+
+
+def test_a_paired_node_takes_only_its_token():
+    p = Pairing(1234)
+    # unpaired simulator: its own token and "no token"; another run's token is foreign
+    assert not p.foreign(1234) and not p.foreign(NO_TOKEN) and p.foreign(99)
+    p.pair(1234)
+    assert not p.foreign(1234) and p.foreign(NO_TOKEN) and p.foreign(99)
+    # unpaired controller: knows no token, takes any (third-party sources, bag replays)
+    c = Pairing()
+    assert not any(c.foreign(t) for t in (NO_TOKEN, 1, 2 ** 64 - 1))
+    c.pair(77)
+    assert c.foreign(NO_TOKEN) and c.foreign(78) and not c.foreign(77)
+    c.pair(NO_TOKEN)                       # a simulator without tokens: only token-less ones
+    assert not c.foreign(NO_TOKEN) and c.foreign(77)
+
+
+def test_sequence_gaps_count_lost_samples_once():
+    g = SequenceGaps()
+    assert [g.observe(s) for s in (1, 2, 5, 6, 6, 3, 9)] == [0, 0, 2, 0, 0, 0, 2]
+    assert g.missing == 4 and g.last == 9
+    assert SequenceGaps().observe(0) == 0          # a sender without numbers
+    first_lost = SequenceGaps()
+    assert first_lost.observe(3) == 2              # numbering starts at 1 per token

@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 
 from bench.faults.common import CI
-from bench.faults.stamps import flood_campaign, injection_campaign
+from bench.faults.stamps import control_flood_campaign, flood_campaign, injection_campaign
 
 pytestmark = pytest.mark.multiprocess
 
@@ -26,6 +26,14 @@ def test_wrong_stamps_reach_neither_estimator_nor_plant():
     sent = fig["sent"]
     assert 0 < fig["mpc rejections counted"] <= sent["measurements"] + sent["references"], fig
     assert 0 < sum(fig["sim rejections"].values()) <= sent["controls"], fig
+    # the pairing: every run its own token; foreign senders and the replayed earlier run
+    # (stamps the rules alone would accept) were rejected as such by both nodes
+    assert len(set(fig["tokens (earlier, clean, dirty)"])) == 3, fig
+    assert fig["kinds"]["foreign"] > 0 and fig["kinds"]["replayed earlier run"] > 0, fig
+    assert fig["sim rejections"].get("foreign", 0) > 0, fig
+    assert fig["mpc measurement rejections"].get("foreign", 0) > 0, fig
+    assert fig["mpc status"]["rejected_foreign"] > 0, fig
+    assert fig["controller's controls lost (sequence gaps)"] == (0, 0), fig
 
 
 def test_a_flood_is_answered_or_counted_lost():
@@ -34,3 +42,14 @@ def test_a_flood_is_answered_or_counted_lost():
     assert fig["alive"] and fig["exit_code"] == 0 and not fig["traceback"], fig["log_tail"]
     assert fig["accounted"] == fig["sent"], fig
     assert fig["lost (MpcStatus)"] == 0 or fig["lost logged"], fig["log_tail"]
+
+
+def test_a_control_flood_is_counted_and_does_not_stall_the_run():
+    """5,000 controls of a foreign controller at once into a lockstep run: every one rejected
+    or reported lost, none applied, the run unharmed (the keep-all control queue)."""
+    fig = control_flood_campaign(CI["flood"])
+    print(fig)
+    assert fig["sim exit codes"] == (0, 0), fig
+    assert fig["accounted"] == fig["sent"], fig
+    assert fig["reached the plant"] == 0 and fig["states bit-identical"], fig
+    assert fig["controller's controls lost (sequence gaps)"] == 0, fig

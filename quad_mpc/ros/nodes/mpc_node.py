@@ -38,6 +38,16 @@ missing from the Ts grid of accepted stamps (a full queue drops them without an 
 skipped reference revisions (superseded in the depth-1 latched queue) are counted in
 ``messages_lost_total`` and logged.
 
+Pairing (:class:`quad_mpc.stamps.Pairing`): the node confirms the run token announced in
+``/quad/run_config`` and from then on takes measurements (states) only with that token; any
+other (another simulator, a replayed earlier run, a source that sets none) is rejected before the
+estimator, counted (``MpcStatus.rejected_foreign``) and logged. A later run configuration with
+another token is ignored. Until a run is announced the node takes any token (third-party
+sources, ``replay --regression``). Every command carries the confirmed token (0 before) and a
+sequence number (1, 2, ... per token), from which the simulator counts lost commands. The input
+subscription keeps every sample (``qos.PAIRED_INPUT``): a flood cannot push the simulator's
+measurement out of the queue.
+
 Safety in both modes: a malformed or non-finite measurement is rejected with a logged reason
 and answered with the safe command (MODE_INVALID_INPUT); a bad reference is rejected and the
 previous one kept; every published command is finite and inside the input bounds; on
@@ -69,8 +79,8 @@ from quad_mpc.modes import ControlMode, mode_of
 from quad_mpc.mpc import MpcStatus as CoreStatus
 from quad_mpc.ros.node import QuadNode, main_for
 from quad_mpc.pipeline import ControlPipeline
-from quad_mpc.ros.qos import DATA, LATCHED, with_deadline
-from quad_mpc.stamps import (MAX_REVISION_KEY, Cause, StampGuard, clip, representable,
+from quad_mpc.ros.qos import DATA, LATCHED, PAIRED_INPUT, with_deadline
+from quad_mpc.stamps import (MAX_REVISION_KEY, Cause, Pairing, StampGuard, clip, representable,
                              revision_key)
 from quad_mpc.topics import TOPICS
 from quad_sim.errors import QuadError
@@ -131,11 +141,13 @@ class MpcNode(QuadNode):
 
         self.run_config = None
         self.confirmed = False
+        self.pairing = Pairing()      # any token until a run is confirmed
+        self.sequence = 0             # commands published with the current token
         self.pub_ready = self.create_publisher(String, TOPICS["controller"], LATCHED)
         self.pub_u = self.create_publisher(ControlInput, TOPICS["control"], DATA)
         self.pub_status = self.create_publisher(MpcStatus, TOPICS["status"], DATA)
         self.pub_path = self.create_publisher(Path, TOPICS["predicted_path"], DATA)
-        sensor_qos = with_deadline(DATA, deadline if self.mode == "realtime" else 0.0)
+        sensor_qos = with_deadline(PAIRED_INPUT, deadline if self.mode == "realtime" else 0.0)
         topic = TOPICS["state" if self.est_mode == "passthrough" else "measurement"]
         self.meas_topic = topic
         events = self.watch(topic, self._on_measurement_source_lost, self._on_deadline_missed)
@@ -192,8 +204,15 @@ class MpcNode(QuadNode):
         try:
             run = json.loads(msg.data)
             ts, vehicle = float(run["control_period"]), dict(run["vehicle"])
+            token = int(run.get("run_token", 0))
         except (ValueError, KeyError, TypeError) as exc:
             self._reject("run configuration", exc)
+            return
+        if self.confirmed:
+            if token != self.pairing.token:
+                self.get_logger().warning(clip(
+                    f"ignored the run configuration of another run (token {token}; paired "
+                    f"with {self.pairing.token})"), throttle_duration_sec=1.0)
             return
         mine = self.pipeline.mpc_config.Ts
         problems = []
@@ -224,9 +243,13 @@ class MpcNode(QuadNode):
             return
         if self.reference is None and not self.start_without_reference:
             return   # confirmed once the reference arrives: the run starts on it
+        token = int(self.run_config.get("run_token", 0))
         msg = String()
         msg.data = json.dumps({"node": self.get_fully_qualified_name(),
-                               "control_period": self.pipeline.mpc_config.Ts})
+                               "control_period": self.pipeline.mpc_config.Ts,
+                               "run_token": token})
+        self.pairing.pair(token)
+        self.sequence = 0
         self.pub_ready.publish(msg)
         self.confirmed = True
         self.get_logger().info("configuration agreed with the simulator; ready")
@@ -285,6 +308,9 @@ class MpcNode(QuadNode):
         self._check_pending()
 
     def _on_measurement(self, msg: Measurement) -> None:
+        if not self.paired_ok(self.meas_guard, self.pairing, "measurement", msg.run_token,
+                              msg.header.stamp):
+            return
         stamp = cv.time_to_ns(msg.header.stamp)
         try:
             _, y = cv.msg_to_measurement(msg, expected=self.measured)
@@ -303,6 +329,9 @@ class MpcNode(QuadNode):
             self._accept(stamp, y)
 
     def _on_state(self, msg: QuadState) -> None:
+        if not self.paired_ok(self.meas_guard, self.pairing, "state", msg.run_token,
+                              msg.header.stamp):
+            return
         stamp = cv.time_to_ns(msg.header.stamp)
         if stamp % self.ts_ns:
             return   # passthrough: only the control instants of the fine state grid
@@ -390,7 +419,7 @@ class MpcNode(QuadNode):
         if not np.array_equal(u, res.u):   # last line of defence; the core already clips
             self.pipeline.applied(u)
         self.last_stamp = stamp
-        self.pub_u.publish(cv.control_to_msg(u, stamp, stamp + self.ts_ns))
+        self.pub_u.publish(self._command(u, stamp))
         mode = mode_of(res.status)
         if mode_override is not None:
             mode = mode_override
@@ -437,9 +466,15 @@ class MpcNode(QuadNode):
         return self.meas_guard.missing + skipped + sum(
             n for topic, n in self.lost.items() if topic != self.meas_topic)
 
+    def _command(self, u: np.ndarray, stamp: int) -> ControlInput:
+        """The command answering ``stamp``: the run's token, the next sequence number."""
+        self.sequence += 1
+        return cv.control_to_msg(u, stamp, stamp + self.ts_ns, self.pairing.token,
+                                 self.sequence)
+
     def _publish_safe(self, stamp: int, mode: int, frame_id: str = "base_frd") -> None:
         """Level attitude, hover thrust: the documented safe command (and its status)."""
-        msg = cv.control_to_msg(self.safe_u, stamp, stamp + self.ts_ns)
+        msg = self._command(self.safe_u, stamp)
         msg.header.frame_id = frame_id
         self.pub_u.publish(msg)
         self.pipeline.applied(self.safe_u)

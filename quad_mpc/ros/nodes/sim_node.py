@@ -35,6 +35,16 @@ the awaited control instant (``not_awaited``: e.g. a late answer after a timeout
 are counted per cause, logged (throttled, <= 1 KB) and listed in the stop summary, with the
 control samples the middleware reported lost (QoS message-lost events).
 
+Pairing (:class:`quad_mpc.stamps.Pairing`): each run draws a random run token (not from the seed:
+the run's numbers do not depend on it), announced in ``/quad/run_config`` and carried by every
+measurement and state. Only a controller confirmation with that token starts the run; from then
+on a control with any other token (another vehicle's controller, a replayed earlier run, a
+source that sets none) is rejected before anything else is done with it, counted (``foreign``)
+and logged. Controls of the paired controller carry a sequence number: gaps in it are the
+controller's commands lost on the way (logged, in the stop summary). The control subscription
+keeps every sample (``qos.PAIRED_INPUT``), so a flood on the topic cannot push the controller's
+command out of the queue.
+
 The run ends at ``duration`` simulated seconds (0 = run until stopped): the node waits until
 subscribers acknowledged every message, then exits with code 0. If the vehicle leaves the
 model's validity (pitch at +-90 deg, non-finite state) the run ends with exit code 4 and the
@@ -58,8 +68,8 @@ from quad_mpc.config.base import build
 from quad_mpc.ros import conversions as cv
 from quad_mpc.frames import SAFE_STOP_FRAME
 from quad_mpc.ros.node import QuadNode, main_for
-from quad_mpc.ros.qos import DATA, LATCHED, with_deadline
-from quad_mpc.stamps import Cause, StampGuard
+from quad_mpc.ros.qos import DATA, LATCHED, PAIRED_INPUT, with_deadline
+from quad_mpc.stamps import Cause, Pairing, SequenceGaps, StampGuard, clip, draw_token
 from quad_mpc.topics import TOPICS
 from quad_sim.dynamics import hover_input
 from quad_sim.errors import ConfigError
@@ -109,13 +119,15 @@ class SimNode(QuadNode):
         self.controller_stopped = False   # its final safe command arrived
         self.controller_node = None       # fully qualified name of the confirmed controller
         self.guard = StampGuard(cv.seconds_to_ns(cfg.stamp_tolerance))
+        self.pairing = Pairing(draw_token())   # OS entropy: the run's numbers stay the seed's
+        self.control_gaps = SequenceGaps()     # the paired controller's commands lost
 
         self.pub_state = self.create_publisher(QuadState, TOPICS["state"], DATA)
         self.pub_meas = self.create_publisher(Measurement, TOPICS["measurement"],
                                               with_deadline(DATA, deadline))
         self.pub_odom = self.create_publisher(Odometry, TOPICS["odom"], DATA)
         self.pub_clock = self.create_publisher(Clock, TOPICS["clock"], DATA)
-        self.create_subscription(ControlInput, TOPICS["control"], self._on_control, DATA,
+        self.create_subscription(ControlInput, TOPICS["control"], self._on_control, PAIRED_INPUT,
                                  event_callbacks=self.watch(TOPICS["control"],
                                                             self._on_controller_lost))
         self.pub_run_config = self.create_publisher(String, TOPICS["run_config"], LATCHED)
@@ -136,7 +148,8 @@ class SimNode(QuadNode):
             clock = Clock()
             clock.clock = cv.ns_to_time(p.t_ns)
             self.pub_clock.publish(clock)
-            self.pub_state.publish(cv.state_to_msg(p.x, p.t_ns, p.rotor_speeds))
+            self.pub_state.publish(cv.state_to_msg(p.x, p.t_ns, p.rotor_speeds,
+                                                   self.pairing.token))
             if self.publish_odom:
                 self.pub_odom.publish(cv.state_to_odometry(p.x, p.t_ns))
 
@@ -145,7 +158,8 @@ class SimNode(QuadNode):
         if len(self.sent_wall) > 1000:   # unanswered instants (realtime, silent control)
             self.sent_wall.clear()
         self.sent_wall[m.t_ns] = time.monotonic()
-        self.pub_meas.publish(cv.measurement_to_msg(self.sim.sensor.indices, m.y, m.t_ns))
+        self.pub_meas.publish(cv.measurement_to_msg(self.sim.sensor.indices, m.y, m.t_ns,
+                                                    self.pairing.token))
         self.awaiting_ns = m.t_ns if self.mode == "lockstep" else None
 
     def _end_run(self, code: int, why: str) -> None:
@@ -236,21 +250,30 @@ class SimNode(QuadNode):
         msg.data = json.dumps({
             "control_period": cfg.control_period, "output_period": cfg.output_period,
             "mode": cfg.mode, "vehicle": cfg.vehicle.model_dump(mode="json"),
-            "mismatch": mismatch, "duration": cfg.duration})
+            "mismatch": mismatch, "duration": cfg.duration, "run_token": self.pairing.token})
         self.pub_run_config.publish(msg)
 
     def _on_controller_ready(self, msg: String) -> None:
         try:
             data = json.loads(msg.data)
             node, ts = str(data["node"]), float(data["control_period"])
+            token = int(data.get("run_token", 0))
         except (ValueError, KeyError, TypeError) as exc:
-            self.get_logger().warning(f"ignored a malformed controller confirmation: {exc}")
+            self.get_logger().warning(clip(f"ignored a malformed controller confirmation: "
+                                           f"{exc}"), throttle_duration_sec=1.0)
             return
         if cv.seconds_to_ns(ts) != self.ts_ns:
             return   # a controller that refused (it says why itself)
+        if token != self.pairing.token:
+            # another run's confirmation (an earlier run replayed, another vehicle's controller)
+            self.get_logger().warning(clip(
+                f"ignored a confirmation by {node} for another run (token {token}, this run "
+                f"{self.pairing.token})"), throttle_duration_sec=1.0)
+            return
         if self.controller_node is None:
             self.get_logger().info(f"controller {node} confirmed the configuration")
         self.controller_node = node
+        self.pairing.pair(token)
 
     def _on_controller_lost(self) -> None:
         if not self.started or self.finished:
@@ -264,6 +287,10 @@ class SimNode(QuadNode):
             self._end_run(3, "controller lost")
 
     def _on_control(self, msg: ControlInput) -> None:
+        if not self.paired_ok(self.guard, self.pairing, "control", msg.run_token,
+                              msg.header.stamp):
+            return
+        self._count_control_gaps(msg)
         self.controller_stopped = msg.header.frame_id == SAFE_STOP_FRAME
         try:
             u = cv.msg_to_control(msg)
@@ -291,9 +318,18 @@ class SimNode(QuadNode):
         self.u = u
         self._advance(u)
 
+    def _count_control_gaps(self, msg: ControlInput) -> None:
+        lost = self.control_gaps.observe(msg.sequence)
+        if lost:
+            self.get_logger().warning(
+                f"{lost} control(s) of the controller before number {msg.sequence} never "
+                f"arrived ({self.control_gaps.missing} so far)", throttle_duration_sec=1.0)
+
     def on_stop(self) -> None:
         self.get_logger().info(f"control stamps: {self.guard.summary()}; control messages "
-                               f"lost: {sum(self.lost.values())}")
+                               f"lost: {sum(self.lost.values())} (QoS events, any sender), "
+                               f"{self.control_gaps.missing} of the controller's (sequence "
+                               f"gaps)")
         if self.latencies:
             lat = np.array(self.latencies) * 1e3
             self.get_logger().info(
