@@ -5,7 +5,7 @@ rosbag2_bagfile_information:
     nanoseconds: 20000000000
   starting_time:
     nanoseconds_since_epoch: 0
-  message_count: 6719
+  message_count: 6728
   topics_with_message_count:
   - topic_metadata:
       name: /quad/run_config
@@ -115,7 +115,7 @@ rosbag2_bagfile_information:
           sec: 9223372036
           nsec: 854775807
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_2a179a3f09dd699731e7f6670f4210fc36a4487e88362d97c1687dc7b8380867
+      type_description_hash: RIHS01_e57fb692016d11f17c00bd9c961c91b4fc1db4c0e4b763f19dd1a3c88de38cbd
     message_count: 80
   - topic_metadata:
       name: /clock
@@ -159,7 +159,7 @@ rosbag2_bagfile_information:
           sec: 9223372036
           nsec: 854775807
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_b65ceb05b6acfc64ce2955ca22797d110c0ebafdd886d7e5e8364a9b55a465cd
+      type_description_hash: RIHS01_d5694e555add59e5918b75e5e269d8b51f288c0ea5b2df25c7397e3928268836
     message_count: 2001
   - topic_metadata:
       name: /quad/odom
@@ -203,7 +203,7 @@ rosbag2_bagfile_information:
           sec: 9223372036
           nsec: 854775807
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_5aafd78f2e0a60472e24d4e7d79df4a18ce395cd46c65e2b26a879b8a4c619ea
+      type_description_hash: RIHS01_35e564ee02f9e82215f0bfe48d27c4b476ce3c078517905017c755b9a27a7570
     message_count: 81
   - topic_metadata:
       name: /quad/mpc/status
@@ -270,7 +270,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-    message_count: 391
+    message_count: 400
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -281,9 +281,9 @@ rosbag2_bagfile_information:
       nanoseconds_since_epoch: 0
     duration:
       nanoseconds: 20000000000
-    message_count: 6719
+    message_count: 6728
   custom_data:
     mcap_chunk_compression: zstd
-    publish_time_start_ns: '1797375009247881072'
-    publish_time_duration_ns: '2840081621'
+    publish_time_start_ns: '1797714523915157508'
+    publish_time_duration_ns: '2435884989'
   ros_distro: jazzy
