@@ -9,17 +9,19 @@ Campaigns (NAME): ``properties`` (hypothesis over the core, test/core/test_prope
 ``sigint`` (SIGINT to an mpc_node busy answering measurements), ``corrupt`` (corrupted
 copies of bags/sample through the analyze CLI), ``kills`` (recorder SIGKILLs at random moments
 beside two CPU hogs: loss, time to disk, readability by rosbags and python mcap after reindex),
-``interrupts`` (Ctrl-C / SIGTERM to ``reproduce`` at random moments: orphans, unclosed
-bags, exit codes, stop time) and ``stamps`` (wrong stamps injected into a lockstep sim_node +
-mpc_node run; a measurement flood). The campaigns are the package
+``interrupts`` (Ctrl-C / SIGTERM to ``reproduce`` and ``replay --regression`` at random
+moments: orphans, unclosed bags, exit codes, stop time) and ``stamps`` (wrong stamps, foreign
+senders and a replayed earlier run injected into a lockstep sim_node + mpc_node run; a
+measurement flood and a control flood). The campaigns are the package
 bench/faults/ (one module each); test/multiprocess/test_faults.py runs their CI share and asserts
 the contract, this script runs the full counts with ``--full`` (default: the CI share, a quick look).
 
 Full counts: 10,000 hypothesis examples; 1,000 malformed messages per topic; 100 measurement
 dropouts and 100 reference dropouts; 100 clean stops (half orchestrated, half simultaneous)
 and 20 SIGKILLs; 50 SIGINTs to a busy mpc_node; 1,000 corrupted bags; 100 recorder SIGKILLs
-under load; 50 signals to reproduce (every 5th a SIGTERM); 10,000 wrong stamps and a
-5,000-measurement flood. About 60 min on 2 cores.
+under load; 50 signals to reproduce (every 5th a SIGTERM) and 20 to replay --regression;
+10,000 wrong stamps and wrong senders, a 5,000-measurement and a 5,000-control flood. About
+60 min on 2 cores.
 """
 
 from __future__ import annotations
@@ -43,7 +45,7 @@ CAMPAIGNS = ("properties", "malformed", "dropouts", "recording", "sigint", "corr
              "interrupts", "stamps")
 FULL = {"properties": 10_000, "malformed": 1000, "dropouts": 100, "clean_stops": 100,
         "kills": 20, "sigint": 50, "corrupt_bags": 1000, "loaded_kills": 100,
-        "interrupts": 50, "stamps": 10_000, "flood": 5000}
+        "interrupts": 50, "replay_interrupts": 20, "stamps": 10_000, "flood": 5000}
 #: CPU-bound processes beside the ``kills`` campaign (the machine has 2 cores).
 HOGS = 2
 
@@ -239,8 +241,9 @@ def kills(n: int) -> dict:
     return fig
 
 
-def interrupts(n: int) -> dict:
-    from bench.faults.interrupt import interrupt_campaign
+def interrupts(n: int, n_replay: int) -> dict:
+    from bench.faults.common import SAMPLE_BAG
+    from bench.faults.interrupt import interrupt_campaign, replay_interrupt_campaign
 
     started = time.monotonic()
     fig = interrupt_campaign(n)
@@ -255,35 +258,56 @@ def interrupts(n: int) -> dict:
         print(f"  attempt {p['attempt']} (at {p['delay']} s): {'; '.join(p['problems'])}")
     if fig["problems"]:
         print(f"  (logs kept in {fig['work_dir']})")
-    return fig
+    started = time.monotonic()
+    rep = replay_interrupt_campaign(n_replay, SAMPLE_BAG)
+    print(f"signals to replay --regression (bags/sample) 0-1 s after its mpc_node appeared: "
+          f"{rep['signalled']} signalled ({rep['finished first']} finished first): "
+          f"{rep['orphans']} orphan processes, {rep['bad exit']} bad exit codes {rep['codes']}, "
+          f"{rep['tracebacks']} tracebacks, {rep['over 5 s']} over 5 s; signal -> last child "
+          f"gone {_stats(rep['children seconds'])}; signal -> replay exited "
+          f"{_stats(rep['stop seconds'])} ({time.monotonic() - started:.0f} s)")
+    for p in rep["problems"][:10]:
+        print(f"  at {p['delay']} s: {'; '.join(p['problems'])}")
+    return {"reproduce": fig, "replay": rep}
 
 
-def stamps(n: int, n_flood: int) -> dict:
+def stamps(n: int, n_flood: int, repeats: int = 1) -> dict:
     from bench.faults.stamps import control_flood_campaign, flood_campaign, injection_campaign
 
+    GAPS = "controller's controls lost (sequence gaps)"   # noqa: N806 - a key, not a constant
     started = time.monotonic()
     fig = injection_campaign(n, duration=max(2.0, n / 2500))
     fig.pop("log_tail")
-    print(f"\nwrong stamps: {fig['injected']} injected ({fig['sent']}; kinds {fig['kinds']}) "
-          f"into a {fig['steps']}-step lockstep run: {fig['reached the estimator']} reached the "
-          f"estimator, {fig['reached the plant']} the plant; states bit-identical to the clean "
-          f"run: {fig['states bit-identical']}; mpc_node counted (stop summary) measurements "
-          f"{fig['mpc measurement rejections']}, references {fig['mpc reference rejections']}"
-          f" (last MpcStatus {fig['mpc status']}); sim_node counted {fig['sim rejections']}, "
-          f"{fig['sim lost (QoS events)']} lost ({time.monotonic() - started:.0f} s)")
+    print(f"\nwrong stamps and senders: {fig['injected']} injected ({fig['sent']}; kinds "
+          f"{fig['kinds']}) into a {fig['steps']}-step lockstep run: "
+          f"{fig['reached the estimator']} reached the estimator, "
+          f"{fig['reached the plant']} the plant; states bit-identical "
+          f"to the clean run: {fig['states bit-identical']}; mpc_node counted (stop summary) "
+          f"measurements {fig['mpc measurement rejections']}, references "
+          f"{fig['mpc reference rejections']} (last MpcStatus {fig['mpc status']}); sim_node "
+          f"counted {fig['sim rejections']}, {fig['sim lost (QoS events)']} lost (QoS events), "
+          f"controller's commands lost (sequence gaps; clean, dirty) "
+          f"{fig[GAPS]}; run tokens (earlier, clean, "
+          f"dirty) {fig['tokens (earlier, clean, dirty)']}; exit codes sim "
+          f"{fig['sim exit codes']}, mpc {fig['mpc exit codes']}, tracebacks "
+          f"{fig['tracebacks']} ({time.monotonic() - started:.0f} s)")
     flood = flood_campaign(n_flood)
     flood.pop("log_tail")
     print(f"measurement flood: {flood['sent']} sent in {flood['publish seconds']:.2f} s, "
           f"{flood['answered']} answered, {flood['lost (MpcStatus)']} counted lost "
           f"(MpcStatus.messages_lost_total), node alive: {flood['alive']}")
-    controls = control_flood_campaign(n_flood)
-    print(f"control flood into a lockstep run: {controls['sent']} sent in "
-          f"{controls['publish seconds']:.2f} s, {controls['sim rejected']} rejected, "
-          f"{controls['sim lost (QoS events)']} reported lost (QoS events), "
-          f"{controls['sent'] - controls['accounted']} not accounted; run bit-identical: "
-          f"{controls['states bit-identical']}, sim exit codes (clean, flooded) "
-          f"{controls['sim exit codes']}")
-    return {"injection": fig, "flood": flood, "control flood": controls}
+    controls = []
+    for size in [n_flood] * repeats + ([10 * n_flood] if repeats > 1 else []):
+        c = control_flood_campaign(size)
+        controls.append(c)
+        print(f"foreign control flood into a lockstep run: {c['sent']} sent in "
+              f"{c['publish seconds']:.2f} s, {c['sim rejected']} rejected "
+              f"({c['sim rejected foreign']} foreign), {c['sim lost (QoS events)']} reported "
+              f"lost (QoS events), {c['sent'] - c['accounted']} not accounted; controller's "
+              f"commands lost (sequence gaps) {c[GAPS]};"
+              f" run bit-identical: {c['states bit-identical']}, sim exit codes (clean, "
+              f"flooded) {c['sim exit codes']}")
+    return {"injection": fig, "flood": flood, "control floods": controls}
 
 
 def main() -> int:
@@ -326,9 +350,9 @@ def main() -> int:
     if "kills" in wanted:
         figures["kills"] = kills(counts["loaded_kills"])
     if "interrupts" in wanted:
-        figures["interrupts"] = interrupts(counts["interrupts"])
+        figures["interrupts"] = interrupts(counts["interrupts"], counts["replay_interrupts"])
     if "stamps" in wanted:
-        figures["stamps"] = stamps(counts["stamps"], counts["flood"])
+        figures["stamps"] = stamps(counts["stamps"], counts["flood"], 5 if args.full else 1)
     if args.json:
         Path(args.json).write_text(json.dumps(figures, indent=1, default=str) + "\n")
     return 0

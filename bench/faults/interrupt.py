@@ -170,3 +170,87 @@ def interrupt_campaign(n: int, seed: int = 5, window: float = 12.0,
             shutil.rmtree(work, ignore_errors=True)
         fig["work_dir"] = str(work)
     return fig
+
+
+def replay_interrupt_attempt(bag: Path, rng: random.Random, sig: int,
+                             window: float = 1.0) -> dict:
+    """One ``replay BAG --regression`` signalled ``sig`` a uniform [0, ``window``] s after its
+    child (the fresh ``mpc_node``) appeared: while the child starts, connects or answers."""
+    tag = uuid.uuid4().hex
+    env = {**os.environ, TAG: tag}
+    argv = [str(executable("replay")), str(bag), "--regression"]
+    with tempfile.TemporaryFile("w+") as log:
+        p = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=env, cwd=REPO)
+        result = {"signal": signal.Signals(sig).name, "exited_by_itself": False}
+        deadline = time.monotonic() + 60.0
+        while p.poll() is None and time.monotonic() < deadline and not [
+                pid for pid in tagged_processes(tag) if pid != p.pid]:
+            time.sleep(0.01)
+        result["delay"] = delay = rng.uniform(0.0, window)
+        try:
+            p.wait(delay)
+            result["exited_by_itself"] = True
+        except subprocess.TimeoutExpired:
+            sent = time.monotonic()
+            p.send_signal(sig)
+            while time.monotonic() - sent < 30.0 and [
+                    pid for pid in tagged_processes(tag) if pid != p.pid]:
+                time.sleep(0.02)
+            result["children_seconds"] = time.monotonic() - sent
+            try:
+                p.wait(60)
+            except subprocess.TimeoutExpired:
+                result["hung"] = True
+                p.kill()
+                p.wait()
+            result["stop_seconds"] = time.monotonic() - sent
+        result["code"] = p.returncode
+        result["orphans"] = tagged_processes(tag)
+        for pid in result["orphans"]:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except OSError:
+                pass
+        log.seek(0)
+        text = log.read()
+    result["traceback"] = "Traceback" in text
+    result["log_tail"] = text[-1500:]
+    return result
+
+
+def replay_interrupt_campaign(n: int, bag: Path, seed: int = 7, window: float = 1.0) -> dict:
+    """``n`` signalled ``replay --regression`` runs, SIGINT and SIGTERM alternating (attempts
+    whose replay finished before the signal are repeated, at most ``n`` times more)."""
+    rng = random.Random(seed)
+    fig = {"signalled": 0, "finished first": 0, "orphans": 0, "bad exit": 0, "tracebacks": 0,
+           "over 5 s": 0, "hung": 0, "children seconds": [], "stop seconds": [], "codes": {},
+           "problems": []}
+    while fig["signalled"] < n and fig["finished first"] <= n:
+        sig = (signal.SIGINT, signal.SIGTERM)[fig["signalled"] % 2]
+        r = replay_interrupt_attempt(bag, rng, sig, window)
+        problems = []
+        if r["orphans"]:
+            fig["orphans"] += len(r["orphans"])
+            problems.append(f"{len(r['orphans'])} orphan process(es)")
+        if r["traceback"]:
+            fig["tracebacks"] += 1
+            problems.append("traceback in replay's output")
+        if r["exited_by_itself"]:
+            fig["finished first"] += 1
+        else:
+            fig["signalled"] += 1
+            fig["children seconds"].append(r["children_seconds"])
+            fig["stop seconds"].append(r["stop_seconds"])
+            key = f"{r['signal']} -> {r['code']}"
+            fig["codes"][key] = fig["codes"].get(key, 0) + 1
+            if r["code"] != 128 + sig:
+                fig["bad exit"] += 1
+                problems.append(f"exit code {r['code']} after {r['signal']}")
+            if r["children_seconds"] > 5.0:
+                fig["over 5 s"] += 1
+                problems.append(f"children stopped in {r['children_seconds']:.2f} s")
+            fig["hung"] += int(bool(r.get("hung")))
+        if problems:
+            fig["problems"].append({"delay": round(r["delay"], 3), "problems": problems,
+                                    "log": r["log_tail"]})
+    return fig

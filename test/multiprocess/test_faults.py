@@ -16,7 +16,7 @@ import pytest
 from bench.faults.common import CI, JITTER, REPO, SAMPLE_BAG, TS
 from bench.faults.corrupt import corrupt_bag_campaign, run_analyze
 from bench.faults.dropouts import dropout_campaign
-from bench.faults.interrupt import interrupt_campaign
+from bench.faults.interrupt import interrupt_campaign, replay_interrupt_campaign
 from bench.faults.malformed import MEASUREMENT_FAULTS, REFERENCE_FAULTS, malformed_campaign
 from bench.faults.recording import recording_campaign
 from bench.faults.sigint import sigint_campaign
@@ -83,6 +83,17 @@ def test_ctrl_c_and_sigterm_to_reproduce_leave_nothing_behind():
     print({k: v for k, v in fig.items() if k != "problems"})
     assert fig["problems"] == [], json.dumps(fig["problems"], indent=1)[-6000:]
     assert fig["orphans"] == fig["unclosed bags"] == fig["bad exit"] == fig["hung"] == 0
+
+
+def test_ctrl_c_and_sigterm_to_replay_stop_its_controller_and_leave_nothing_behind():
+    """replay --regression runs a fresh mpc_node: signalled while it starts, connects or
+    answers, replay stops it (within 5 s at any load: 3 s of grace, then SIGKILL), leaves no
+    process and exits 130 (SIGINT) / 143 (SIGTERM)."""
+    fig = replay_interrupt_campaign(CI["replay_interrupts"], SAMPLE_BAG)
+    print({k: v for k, v in fig.items() if k != "problems"})
+    assert fig["problems"] == [], json.dumps(fig["problems"], indent=1)[-6000:]
+    assert fig["signalled"] == CI["replay_interrupts"], fig
+    assert fig["orphans"] == fig["bad exit"] == fig["over 5 s"] == fig["hung"] == 0
 
 
 def test_sigint_stops_a_busy_mpc_node():
