@@ -285,7 +285,8 @@ def stamps(n: int, n_flood: int, repeats: int = 1) -> dict:
           f"to the clean run: {fig['states bit-identical']}; mpc_node counted (stop summary) "
           f"measurements {fig['mpc measurement rejections']}, references "
           f"{fig['mpc reference rejections']} (last MpcStatus {fig['mpc status']}); sim_node "
-          f"counted {fig['sim rejections']}, {fig['sim lost (QoS events)']} lost (QoS events), "
+          f"counted {fig['sim rejections']}, {fig['foreign controls lost (sequence gaps)']} "
+          f"foreign controls lost (sequence gaps), "
           f"controller's commands lost (sequence gaps; clean, dirty) "
           f"{fig[GAPS]}; run tokens (earlier, clean, "
           f"dirty) {fig['tokens (earlier, clean, dirty)']}; exit codes sim "
@@ -302,8 +303,9 @@ def stamps(n: int, n_flood: int, repeats: int = 1) -> dict:
         controls.append(c)
         print(f"foreign control flood into a lockstep run: {c['sent']} sent in "
               f"{c['publish seconds']:.2f} s, {c['sim rejected']} rejected "
-              f"({c['sim rejected foreign']} foreign), {c['sim lost (QoS events)']} reported "
-              f"lost (QoS events), {c['sent'] - c['accounted']} not accounted; controller's "
+              f"({c['sim rejected foreign']} foreign), "
+              f"{c['foreign controls lost (sequence gaps)']} counted lost (the flooder's sequence gaps), {c['sent'] - c['accounted']} not "
+              f"accounted; controller's "
               f"commands lost (sequence gaps) {c[GAPS]};"
               f" run bit-identical: {c['states bit-identical']}, sim exit codes (clean, "
               f"flooded) {c['sim exit codes']}")

@@ -20,7 +20,8 @@ per-cause counters, and whether the states are bit-identical.
 them to a lockstep ``mpc_node``; every one must be answered or reported lost
 (``MpcStatus.messages_lost_total``), and the node must stay alive. ``control_flood_campaign``:
 5,000 controls of a foreign controller at once into a lockstep run: every one rejected
-(``foreign``) or reported lost (QoS message-lost events), the run unharmed (bit-identical).
+(``foreign``) or counted lost (gaps in the flooder's sequence numbers), the run unharmed
+(bit-identical).
 """
 
 from __future__ import annotations
@@ -230,10 +231,10 @@ def lockstep_run(duration: float, inject_per_step: int, seed: int = 11,
                 fig["sim_exit"] = sim.popen.wait(30)
                 out, err = sim.output()
                 fig["sim_controls"] = _count(out + err, "control stamps:")
-                lost = re.findall(r"control messages lost: (\d+) \(QoS events, any sender\), "
-                                  r"(\d+) of the controller's", out + err)
-                fig["sim_lost"] = int(lost[-1][0]) if lost else None
-                fig["sim_gaps"] = int(lost[-1][1]) if lost else None
+                lost = re.findall(r"control messages lost: (\d+) of the controller's, (\d+) "
+                                  r"of foreign senders", out + err)
+                fig["sim_gaps"] = int(lost[-1][0]) if lost else None
+                fig["sim_lost"] = int(lost[-1][1]) if lost else None
                 fig["sim_traceback"] = "Traceback" in out + err
                 shutil.rmtree(sim.dir, ignore_errors=True)
             run["controls"] = {cv.time_to_ns(m.header.stamp): m for _, m in client.controls
@@ -286,7 +287,7 @@ def injection_campaign(n_messages: int, duration: float = 2.0, seed: int = 11) -
             dirty["mpc_references"].get("accepted", -1) - clean["mpc_references"].get(
                 "accepted", 0),
         "sim rejections": {k: v for k, v in sim_d.items() if k != "accepted"},
-        "sim lost (QoS events)": dirty.get("sim_lost"),
+        "foreign controls lost (sequence gaps)": dirty.get("sim_lost"),
         "controller's controls lost (sequence gaps)": (clean.get("sim_gaps"),
                                                        dirty.get("sim_gaps")),
         "tokens (earlier, clean, dirty)": tuple(r["recorded"]["token"]
@@ -315,7 +316,7 @@ def control_flood_campaign(n: int = 5000, duration: float = 2.0) -> dict:
     a, b = clean["states"], dirty["states"]
     return {"sent": n, "publish seconds": dirty.get("flooded"), "sim rejected": rejected,
             "sim rejected foreign": dirty["sim_controls"].get("foreign", 0),
-            "sim lost (QoS events)": dirty.get("sim_lost"),
+            "foreign controls lost (sequence gaps)": dirty.get("sim_lost"),
             "controller's controls lost (sequence gaps)": dirty.get("sim_gaps"),
             "accounted": rejected + (dirty.get("sim_lost") or 0),
             "reached the plant": dirty["sim_controls"].get("accepted", -1)
@@ -359,5 +360,5 @@ def flood_campaign(n: int = 5000) -> dict:
         finally:
             client.close()
         stop_and_report(proc, fig)
-    fig["lost logged"] = any(t in fig["log_tail"] for t in ("message(s) lost", "never arrived"))
+    fig["lost logged"] = "never arrived" in fig["log_tail"]
     return fig

@@ -118,7 +118,6 @@ class QuadNode(Node):
         self.finished = False      # set True to end spinning (e.g. a run reached its duration)
         self.exit_code = 0
         self.qos_events: dict[str, int] = {}   # "<topic> <event>" -> count (logged at stop)
-        self.lost: dict[str, int] = {}         # topic -> samples lost before reaching us
 
     # ------------------------------------------------------------------ QoS events
     def watch(self, topic: str, on_lost: Callable[[], None] | None = None,
@@ -128,12 +127,18 @@ class QuadNode(Node):
         ``on_lost`` runs when the last publisher goes away (its node stopped, or its process
         died and the DDS participant lease ran out); this needs no QoS agreement with the
         publisher, unlike liveliness. ``on_deadline`` runs on every requested-deadline miss
-        (only with a subscription QoS that requests a deadline). Samples the middleware
-        reports lost (rclpy's ``message_lost`` event, the DDS SAMPLE_LOST status: with Fast DDS,
-        a reliable writer that dropped samples before they were acknowledged) are counted in
-        ``lost`` and logged (throttled). A full keep-last reader queue drops the oldest samples
-        without any event: consumers that know their stamp grid count those from the stamps.
-        rclpy's default incompatible-QoS warning stays on.
+        (only with a subscription QoS that requests a deadline). rclpy's default
+        incompatible-QoS warning stays on.
+
+        rclpy's ``message_lost`` event (the DDS SAMPLE_LOST status) is deliberately not armed:
+        with the Jazzy rmw_fastrtps of these wheels (8.4.3), taking that event while samples are
+        being lost is an AB-BA deadlock between the executor (``take_event`` holds the event
+        mutex, then wants the reader's) and the Fast DDS receive thread (``on_sample_lost``
+        holds the reader's, then wants the event mutex); fixed upstream in ros2/rmw_fastrtps
+        PR 890, not in these wheels. Measured: a sim_node under a 50,000-control flood hung
+        for good in 2 of 10 runs (gdb: both threads in those two calls; docs/reliability.md). Lost
+        samples are counted from what the messages carry instead: stamp grids (measurements),
+        reference revisions, and sequence numbers (controls).
         """
         def count(event: str) -> None:
             key = f"{topic} {event}"
@@ -150,14 +155,7 @@ class QuadNode(Node):
             if on_deadline is not None:
                 on_deadline()
 
-        def message_lost(info) -> None:
-            self.lost[topic] = self.lost.get(topic, 0) + int(info.total_count_change)
-            self.get_logger().warning(f"{topic}: {info.total_count_change} message(s) lost "
-                                      f"before reaching this node ({self.lost[topic]} so far)",
-                                      throttle_duration_sec=1.0)
-
-        return SubscriptionEventCallbacks(matched=matched, deadline=deadline,
-                                          message_lost=message_lost)
+        return SubscriptionEventCallbacks(matched=matched, deadline=deadline)
 
     # ------------------------------------------------------------------ received stamps
     def stamp_ok(self, guard: StampGuard, what: str, stamp_ns: int, now_ns: int | None = None,
@@ -344,8 +342,6 @@ def main_for(factory: Callable[[], QuadNode], args: Sequence[str] | None = None)
                 code = code or 1
             if node.qos_events:
                 node.get_logger().info(f"QoS events: {node.qos_events}")
-            if node.lost:
-                node.get_logger().warning(f"messages lost before reaching the node: {node.lost}")
             node.destroy_node()
         rclpy.try_shutdown()
     return code

@@ -31,10 +31,11 @@ measurements or states): reliable, keep all.
 A keep-last reader queue is shared by every writer on the topic: a flood from another writer
 pushes the partner's sample out of it (a lockstep run then stalls: measured in
 docs/reliability.md). A keep-all reader drops nothing; when its queue is full (Fast DDS resource
-limits) it does not acknowledge new samples, so reliable writers resend them, and a writer that
-had to drop unacknowledged samples from its own history sends a GAP, which the reader reports as
-lost samples (``message_lost``). Foreign samples are then rejected by run token in the callback
-(:class:`quad_mpc.stamps.Pairing`). Durability and reliability match ``DATA`` publishers."""
+limits) it does not acknowledge new samples, so reliable writers resend them; a writer that had
+to drop unacknowledged samples from its own history sends a GAP instead (its sequence numbers
+show the loss: ``sim_node`` counts them per sender). Foreign samples are then rejected by run
+token in the callback (:class:`quad_mpc.stamps.Pairing`). Durability and reliability match
+``DATA`` publishers."""
 
 LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                      reliability=ReliabilityPolicy.RELIABLE,

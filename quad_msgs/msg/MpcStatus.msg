@@ -37,6 +37,5 @@ uint64 rejected_out_of_order  # older than the last accepted one
 uint64 rejected_stale         # older than the node's clock minus the allowed age
 uint64 rejected_future        # beyond the node's clock / the last stamp by more than allowed
 uint64 rejected_foreign       # from a sender this node is not paired with
-uint64 messages_lost_total    # samples lost on the way: QoS message-lost events, lockstep
-                              # measurements missing from the Ts grid of accepted stamps,
-                              # skipped reference revisions
+uint64 messages_lost_total    # samples lost on the way: measurements missing from the Ts
+                              # grid of accepted stamps, skipped reference revisions

@@ -33,10 +33,9 @@ than, the last accepted stamp; more than ``stamp_tolerance`` past the previous a
 node clock minus ``state_timeout``. References are ordered by (``header.stamp``, ``revision``):
 one that is not later than the last accepted is a duplicate or out of order; their stamps must be
 representable and, where the node clock relates to them, not in the future.
-Samples the middleware reports lost (QoS message-lost events), in lockstep the measurements
-missing from the Ts grid of accepted stamps (a full queue drops them without an event), and
-skipped reference revisions (superseded in the depth-1 latched queue) are counted in
-``messages_lost_total`` and logged.
+Measurements missing from the Ts grid of accepted stamps and skipped reference revisions
+(superseded in the depth-1 latched queue) are counted in ``messages_lost_total`` and logged
+(QoS message-lost events are not armed: see ``QuadNode.watch``).
 
 Pairing (:class:`quad_mpc.stamps.Pairing`): the node confirms the run token announced in
 ``/quad/run_config`` and from then on takes measurements (states) only with that token; any
@@ -132,7 +131,7 @@ class MpcNode(QuadNode):
         self.meas_guard = StampGuard(
             tolerance, max_age_ns=cv.seconds_to_ns(self.state_timeout) if realtime else None,
             step_limit_ns=None if realtime else tolerance, margin_ns=horizon_ns,
-            grid_ns=None if realtime else self.ts_ns)
+            grid_ns=self.ts_ns)
         # ordered by (stamp, revision); the range and clock rules apply to the stamps
         self.ref_guard = StampGuard(tolerance, max_ns=MAX_REVISION_KEY)
         self.revisions_skipped = 0   # superseded in the depth-1 latched queue before arrival
@@ -149,7 +148,6 @@ class MpcNode(QuadNode):
         self.pub_path = self.create_publisher(Path, TOPICS["predicted_path"], DATA)
         sensor_qos = with_deadline(PAIRED_INPUT, deadline if self.mode == "realtime" else 0.0)
         topic = TOPICS["state" if self.est_mode == "passthrough" else "measurement"]
-        self.meas_topic = topic
         events = self.watch(topic, self._on_measurement_source_lost, self._on_deadline_missed)
         if self.est_mode == "passthrough":
             self.create_subscription(QuadState, topic, self._on_state, sensor_qos,
@@ -458,13 +456,10 @@ class MpcNode(QuadNode):
                 "messages_lost_total": self._lost()}
 
     def _lost(self) -> int:
-        """Samples lost on the way: lockstep measurements by the stamp gaps (which include
-        those the middleware reported: not counted twice), the rest by QoS events."""
-        skipped = self.revisions_skipped
-        if self.meas_guard.grid_ns is None:
-            return sum(self.lost.values()) + skipped
-        return self.meas_guard.missing + skipped + sum(
-            n for topic, n in self.lost.items() if topic != self.meas_topic)
+        """Samples lost on the way: measurements missing from the Ts grid of accepted stamps,
+        and skipped reference revisions (QoS message-lost events are not armed:
+        ``QuadNode.watch``)."""
+        return self.meas_guard.missing + self.revisions_skipped
 
     def _command(self, u: np.ndarray, stamp: int) -> ControlInput:
         """The command answering ``stamp``: the run's token, the next sequence number."""

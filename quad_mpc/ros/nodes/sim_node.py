@@ -32,18 +32,18 @@ Time integrity (:mod:`quad_mpc.stamps`): a well-formed control whose stamp is ne
 duplicate of or older than the last applied one, or more than ``stamp_tolerance`` past the
 simulated time is rejected before it reaches the plant; in lockstep so is one whose stamp is not
 the awaited control instant (``not_awaited``: e.g. a late answer after a timeout). Rejections
-are counted per cause, logged (throttled, <= 1 KB) and listed in the stop summary, with the
-control samples the middleware reported lost (QoS message-lost events).
+are counted per cause, logged (throttled, <= 1 KB) and listed in the stop summary.
 
 Pairing (:class:`quad_mpc.stamps.Pairing`): each run draws a random run token (not from the seed:
 the run's numbers do not depend on it), announced in ``/quad/run_config`` and carried by every
 measurement and state. Only a controller confirmation with that token starts the run; from then
 on a control with any other token (another vehicle's controller, a replayed earlier run, a
 source that sets none) is rejected before anything else is done with it, counted (``foreign``)
-and logged. Controls of the paired controller carry a sequence number: gaps in it are the
-controller's commands lost on the way (logged, in the stop summary). The control subscription
-keeps every sample (``qos.PAIRED_INPUT``), so a flood on the topic cannot push the controller's
-command out of the queue.
+and logged. Controls carry a sequence number per token: gaps in it are commands lost on the
+way, counted for the paired controller and for each foreign sender that numbers its commands
+(logged, in the stop summary; QoS message-lost events are not armed: ``QuadNode.watch``). The
+control subscription keeps every sample (``qos.PAIRED_INPUT``), so a flood on the topic cannot
+push the controller's command out of the queue.
 
 The run ends at ``duration`` simulated seconds (0 = run until stopped): the node waits until
 subscribers acknowledged every message, then exits with code 0. If the vehicle leaves the
@@ -121,6 +121,7 @@ class SimNode(QuadNode):
         self.guard = StampGuard(cv.seconds_to_ns(cfg.stamp_tolerance))
         self.pairing = Pairing(draw_token())   # OS entropy: the run's numbers stay the seed's
         self.control_gaps = SequenceGaps()     # the paired controller's commands lost
+        self.foreign_gaps: dict[int, SequenceGaps] = {}   # token -> a foreign sender's
 
         self.pub_state = self.create_publisher(QuadState, TOPICS["state"], DATA)
         self.pub_meas = self.create_publisher(Measurement, TOPICS["measurement"],
@@ -287,10 +288,10 @@ class SimNode(QuadNode):
             self._end_run(3, "controller lost")
 
     def _on_control(self, msg: ControlInput) -> None:
+        self._count_control_gaps(msg)
         if not self.paired_ok(self.guard, self.pairing, "control", msg.run_token,
                               msg.header.stamp):
             return
-        self._count_control_gaps(msg)
         self.controller_stopped = msg.header.frame_id == SAFE_STOP_FRAME
         try:
             u = cv.msg_to_control(msg)
@@ -318,18 +319,31 @@ class SimNode(QuadNode):
         self.u = u
         self._advance(u)
 
+    #: Foreign senders whose sequence numbers are followed (the oldest is dropped beyond).
+    MAX_FOREIGN_SENDERS = 64
+
     def _count_control_gaps(self, msg: ControlInput) -> None:
-        lost = self.control_gaps.observe(msg.sequence)
+        """Commands lost before this one, from its sender's sequence numbers."""
+        token = int(msg.run_token)
+        if not self.pairing.foreign(token):
+            gaps, who = self.control_gaps, "the controller"
+        else:
+            gaps, who = self.foreign_gaps.get(token), f"a foreign sender (token {token})"
+            if gaps is None:
+                if len(self.foreign_gaps) >= self.MAX_FOREIGN_SENDERS:
+                    self.foreign_gaps.pop(next(iter(self.foreign_gaps)))
+                gaps = self.foreign_gaps[token] = SequenceGaps()
+        lost = gaps.observe(msg.sequence)
         if lost:
             self.get_logger().warning(
-                f"{lost} control(s) of the controller before number {msg.sequence} never "
-                f"arrived ({self.control_gaps.missing} so far)", throttle_duration_sec=1.0)
+                f"{lost} control(s) of {who} before number {msg.sequence} never arrived "
+                f"({gaps.missing} so far)", throttle_duration_sec=1.0)
 
     def on_stop(self) -> None:
+        foreign = sum(g.missing for g in self.foreign_gaps.values())
         self.get_logger().info(f"control stamps: {self.guard.summary()}; control messages "
-                               f"lost: {sum(self.lost.values())} (QoS events, any sender), "
-                               f"{self.control_gaps.missing} of the controller's (sequence "
-                               f"gaps)")
+                               f"lost: {self.control_gaps.missing} of the controller's, "
+                               f"{foreign} of foreign senders (sequence gaps)")
         if self.latencies:
             lat = np.array(self.latencies) * 1e3
             self.get_logger().info(
