@@ -290,7 +290,8 @@ def stamps(n: int, n_flood: int, repeats: int = 1) -> dict:
           f"controller's commands lost (sequence gaps; clean, dirty) "
           f"{fig[GAPS]}; run tokens (earlier, clean, "
           f"dirty) {fig['tokens (earlier, clean, dirty)']}; exit codes sim "
-          f"{fig['sim exit codes']}, mpc {fig['mpc exit codes']}, tracebacks "
+          f"{fig['sim exit codes']} (hung {fig['sim hung']}), mpc {fig['mpc exit codes']}, "
+          f"tracebacks "
           f"{fig['tracebacks']} ({time.monotonic() - started:.0f} s)")
     flood = flood_campaign(n_flood)
     flood.pop("log_tail")
@@ -298,17 +299,17 @@ def stamps(n: int, n_flood: int, repeats: int = 1) -> dict:
           f"{flood['answered']} answered, {flood['lost (MpcStatus)']} counted lost "
           f"(MpcStatus.messages_lost_total), node alive: {flood['alive']}")
     controls = []
-    for size in [n_flood] * repeats + ([10 * n_flood] if repeats > 1 else []):
+    for size in [n_flood] * repeats + ([10 * n_flood] * repeats if repeats > 1 else []):
         c = control_flood_campaign(size)
         controls.append(c)
         print(f"foreign control flood into a lockstep run: {c['sent']} sent in "
               f"{c['publish seconds']:.2f} s, {c['sim rejected']} rejected "
               f"({c['sim rejected foreign']} foreign), "
-              f"{c['foreign controls lost (sequence gaps)']} counted lost (the flooder's sequence gaps), {c['sent'] - c['accounted']} not "
-              f"accounted; controller's "
-              f"commands lost (sequence gaps) {c[GAPS]};"
-              f" run bit-identical: {c['states bit-identical']}, sim exit codes (clean, "
-              f"flooded) {c['sim exit codes']}")
+              f"{c['foreign controls lost (sequence gaps)']} counted lost (the flooder's "
+              f"sequence gaps), {c['sent'] - c['accounted']} not accounted; controller's "
+              f"commands lost (sequence gaps) {c[GAPS]}; run bit-identical: "
+              f"{c['states bit-identical']}, sim exit codes (clean, flooded) "
+              f"{c['sim exit codes']}, hung {c['sim hung']}")
     return {"injection": fig, "flood": flood, "control floods": controls}
 
 

@@ -214,7 +214,14 @@ def lockstep_run(duration: float, inject_per_step: int, seed: int = 11,
                     injector = Injector(client, clean_states or {}, seed,
                                         lambda: run["token"] or 0, earlier)
                 done = lambda: sim.popen.poll() is not None      # noqa: E731
+                # a hung simulator is a finding, not a hung campaign (it ends a run on its own
+                # within lockstep_timeout of a silent controller)
+                deadline = time.monotonic() + 120.0 + 30.0 * duration
                 while not done():
+                    if time.monotonic() > deadline:
+                        fig["sim_hung"] = True
+                        sim.popen.kill()
+                        break
                     client.spin_until(lambda: done() or (
                         bool(states) and max(states) // TS_NS * TS_NS > last[0]), 0.5)
                     instant = max(states) // TS_NS * TS_NS if states else 0
@@ -300,6 +307,7 @@ def injection_campaign(n_messages: int, duration: float = 2.0, seed: int = 11) -
                                       if k not in ("accepted", "missing"))
         + sum(v for k, v in dirty["mpc_references"].items() if k != "accepted"),
         "sim exit codes": (clean["sim_exit"], dirty["sim_exit"]),
+        "sim hung": sum(bool(f.get("sim_hung")) for f in (earlier, clean, dirty)),
         "mpc exit codes": (clean["exit_code"], dirty["exit_code"]),
         "tracebacks": sum(int(f["traceback"] or f["sim_traceback"])
                           for f in (earlier, clean, dirty)),
@@ -323,7 +331,8 @@ def control_flood_campaign(n: int = 5000, duration: float = 2.0) -> dict:
             - clean["sim_controls"].get("accepted", 0),
             "states bit-identical": sorted(a) == sorted(b) and all(
                 np.array_equal(a[t], b[t]) for t in a),
-            "sim exit codes": (clean["sim_exit"], dirty["sim_exit"])}
+            "sim exit codes": (clean["sim_exit"], dirty["sim_exit"]),
+            "sim hung": sum(bool(f.get("sim_hung")) for f in (clean, dirty))}
 
 
 def flood_campaign(n: int = 5000) -> dict:
