@@ -72,16 +72,10 @@ def unclosed_bags(out: Path) -> list[str]:
     return bad
 
 
-def interrupt_attempt(work: Path, rng: random.Random, sig: int, window: float) -> dict:
-    """One ``reproduce`` signalled ``sig`` at a uniform moment in [0.2, ``window``] s."""
-    out = work / "out"
-    tag = uuid.uuid4().hex
-    env = {**os.environ, TAG: tag}
-    argv = [str(executable("reproduce")), "--scenario", str(SCENARIO), "--quick",
-            "--no-check", "--out", str(out)]
-    log = open(work / "reproduce.log", "w+")  # noqa: SIM115 - closed below
-    p = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=env, cwd=REPO)
-    delay = rng.uniform(0.2, window)
+def signal_and_wait(p: subprocess.Popen, tag: str, sig: int, delay: float) -> dict:
+    """Signal ``p`` after ``delay`` s unless it exits first; time its children (every process
+    tagged ``tag`` but ``p``) until gone (bound: 5 s) and ``p`` until it exits; list and kill
+    the orphans. Returns the attempt's figures."""
     result = {"signal": signal.Signals(sig).name, "delay": delay, "exited_by_itself": False}
     try:
         p.wait(delay)
@@ -89,11 +83,10 @@ def interrupt_attempt(work: Path, rng: random.Random, sig: int, window: float) -
     except subprocess.TimeoutExpired:
         sent = time.monotonic()
         p.send_signal(sig)
-        # the children (every tagged process but reproduce itself) must be gone within 5 s;
-        # reproduce then still writes the report of the finished runs
+        # reproduce still writes the report of the finished runs after its children are gone
         while time.monotonic() - sent < 30.0 and p.poll() is None and [
                 pid for pid in tagged_processes(tag) if pid != p.pid]:
-            time.sleep(0.05)
+            time.sleep(0.02)
         result["children_seconds"] = time.monotonic() - sent
         try:
             p.wait(60)
@@ -109,6 +102,19 @@ def interrupt_attempt(work: Path, rng: random.Random, sig: int, window: float) -
             os.kill(pid, signal.SIGKILL)
         except OSError:
             pass
+    return result
+
+
+def interrupt_attempt(work: Path, rng: random.Random, sig: int, window: float) -> dict:
+    """One ``reproduce`` signalled ``sig`` at a uniform moment in [0.2, ``window``] s."""
+    out = work / "out"
+    tag = uuid.uuid4().hex
+    env = {**os.environ, TAG: tag}
+    argv = [str(executable("reproduce")), "--scenario", str(SCENARIO), "--quick",
+            "--no-check", "--out", str(out)]
+    log = open(work / "reproduce.log", "w+")  # noqa: SIM115 - closed below
+    p = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=env, cwd=REPO)
+    result = signal_and_wait(p, tag, sig, rng.uniform(0.2, window))
     result["unclosed"] = unclosed_bags(out)
     log.seek(0)
     text = log.read()
@@ -116,6 +122,34 @@ def interrupt_attempt(work: Path, rng: random.Random, sig: int, window: float) -
     result["traceback"] = "Traceback" in text
     result["log_tail"] = text[-1500:]
     return result
+
+
+def tally(fig: dict, r: dict, codes: tuple[int, ...], who: str) -> list[str]:
+    """Add one attempt ``r`` (:func:`signal_and_wait` figures) to the campaign's ``fig``;
+    returns its problems (``codes``: the exit codes allowed after its signal)."""
+    problems = []
+    if r["exited_by_itself"]:
+        fig["finished first"] += 1
+    else:
+        fig["signalled"] += 1
+        fig["stop seconds"].append(r["stop_seconds"])
+        fig["children seconds"].append(r["children_seconds"])
+        key = f"{r['signal']} -> {r['code']}"
+        fig["codes"][key] = fig["codes"].get(key, 0) + 1
+        if r["code"] not in codes:
+            fig["bad exit"] += 1
+            problems.append(f"exit code {r['code']} after {r['signal']}")
+        if r["children_seconds"] > 5.0:
+            fig["over 5 s"] += 1
+            problems.append(f"children stopped in {r['children_seconds']:.2f} s")
+        fig["hung"] += int(bool(r.get("hung")))
+    if r["orphans"]:
+        fig["orphans"] += len(r["orphans"])
+        problems.append(f"{len(r['orphans'])} orphan process(es)")
+    if r["traceback"]:
+        fig["tracebacks"] += 1
+        problems.append(f"traceback in {who}'s output")
+    return problems
 
 
 def interrupt_campaign(n: int, seed: int = 5, window: float = 12.0,
@@ -134,32 +168,10 @@ def interrupt_campaign(n: int, seed: int = 5, window: float = 12.0,
             run_dir.mkdir()
             r = interrupt_attempt(run_dir, rng, sig, window)
             fig["attempts"] += 1
-            problems = []
-            if r["exited_by_itself"]:
-                fig["finished first"] += 1
-            else:
-                fig["signalled"] += 1
-                fig["stop seconds"].append(r["stop_seconds"])
-                fig["children seconds"].append(r["children_seconds"])
-                key = f"{r['signal']} -> {r['code']}"
-                fig["codes"][key] = fig["codes"].get(key, 0) + 1
-                if r["code"] not in EXIT_CODES[sig]:
-                    fig["bad exit"] += 1
-                    problems.append(f"exit code {r['code']} after {r['signal']}")
-                if r["children_seconds"] > 5.0:
-                    fig["over 5 s"] += 1
-                    problems.append(f"children stopped in {r['children_seconds']:.2f} s")
-                if r.get("hung"):
-                    fig["hung"] += 1
-            if r["orphans"]:
-                fig["orphans"] += len(r["orphans"])
-                problems.append(f"{len(r['orphans'])} orphan process(es)")
+            problems = tally(fig, r, EXIT_CODES[sig], "reproduce")
             if r["unclosed"]:
                 fig["unclosed bags"] += len(r["unclosed"])
                 problems.extend(r["unclosed"])
-            if r["traceback"]:
-                fig["tracebacks"] += 1
-                problems.append("traceback in reproduce's output")
             if problems:
                 fig["problems"].append({"attempt": k, "delay": round(r["delay"], 3),
                                         "problems": problems, "log": r["log_tail"]})
@@ -181,36 +193,11 @@ def replay_interrupt_attempt(bag: Path, rng: random.Random, sig: int,
     argv = [str(executable("replay")), str(bag), "--regression"]
     with tempfile.TemporaryFile("w+") as log:
         p = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=env, cwd=REPO)
-        result = {"signal": signal.Signals(sig).name, "exited_by_itself": False}
         deadline = time.monotonic() + 60.0
         while p.poll() is None and time.monotonic() < deadline and not [
                 pid for pid in tagged_processes(tag) if pid != p.pid]:
             time.sleep(0.01)
-        result["delay"] = delay = rng.uniform(0.0, window)
-        try:
-            p.wait(delay)
-            result["exited_by_itself"] = True
-        except subprocess.TimeoutExpired:
-            sent = time.monotonic()
-            p.send_signal(sig)
-            while time.monotonic() - sent < 30.0 and [
-                    pid for pid in tagged_processes(tag) if pid != p.pid]:
-                time.sleep(0.02)
-            result["children_seconds"] = time.monotonic() - sent
-            try:
-                p.wait(60)
-            except subprocess.TimeoutExpired:
-                result["hung"] = True
-                p.kill()
-                p.wait()
-            result["stop_seconds"] = time.monotonic() - sent
-        result["code"] = p.returncode
-        result["orphans"] = tagged_processes(tag)
-        for pid in result["orphans"]:
-            try:
-                os.kill(pid, signal.SIGKILL)
-            except OSError:
-                pass
+        result = signal_and_wait(p, tag, sig, rng.uniform(0.0, window))
         log.seek(0)
         text = log.read()
     result["traceback"] = "Traceback" in text
@@ -228,28 +215,7 @@ def replay_interrupt_campaign(n: int, bag: Path, seed: int = 7, window: float = 
     while fig["signalled"] < n and fig["finished first"] <= n:
         sig = (signal.SIGINT, signal.SIGTERM)[fig["signalled"] % 2]
         r = replay_interrupt_attempt(bag, rng, sig, window)
-        problems = []
-        if r["orphans"]:
-            fig["orphans"] += len(r["orphans"])
-            problems.append(f"{len(r['orphans'])} orphan process(es)")
-        if r["traceback"]:
-            fig["tracebacks"] += 1
-            problems.append("traceback in replay's output")
-        if r["exited_by_itself"]:
-            fig["finished first"] += 1
-        else:
-            fig["signalled"] += 1
-            fig["children seconds"].append(r["children_seconds"])
-            fig["stop seconds"].append(r["stop_seconds"])
-            key = f"{r['signal']} -> {r['code']}"
-            fig["codes"][key] = fig["codes"].get(key, 0) + 1
-            if r["code"] != 128 + sig:
-                fig["bad exit"] += 1
-                problems.append(f"exit code {r['code']} after {r['signal']}")
-            if r["children_seconds"] > 5.0:
-                fig["over 5 s"] += 1
-                problems.append(f"children stopped in {r['children_seconds']:.2f} s")
-            fig["hung"] += int(bool(r.get("hung")))
+        problems = tally(fig, r, (128 + sig,), "replay")
         if problems:
             fig["problems"].append({"delay": round(r["delay"], 3), "problems": problems,
                                     "log": r["log_tail"]})

@@ -131,7 +131,7 @@ class Injector:
         msg.header.stamp = _stamp(stamp, kind)
         msg.header.frame_id = "base_frd"
         msg.run_token = self.sender_token(kind)
-        msg.sequence = self.rng.randrange(1, 10 ** 6) if kind == "foreign" else 0
+        msg.sequence = 0        # a sender that does not number its commands
         msg.u1, msg.u2, msg.u3, msg.u4 = 30.0, 0.5, -0.5, 0.2   # finite, wrong
         msg.valid_until = msg.header.stamp
         return msg
