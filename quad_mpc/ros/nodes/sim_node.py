@@ -332,7 +332,9 @@ class SimNode(QuadNode):
             if gaps is None:
                 if len(self.foreign_gaps) >= self.MAX_FOREIGN_SENDERS:
                     self.foreign_gaps.pop(next(iter(self.foreign_gaps)))
-                gaps = self.foreign_gaps[token] = SequenceGaps()
+                # counted from its first command seen here: its earlier ones were not for us
+                gaps = SequenceGaps(last=max(0, int(msg.sequence) - 1))
+                self.foreign_gaps[token] = gaps
         lost = gaps.observe(msg.sequence)
         if lost:
             self.get_logger().warning(
