@@ -222,7 +222,8 @@ def _print_kills(fig: dict, lost: list, sim_lost: list) -> None:
           + f"; kill - last message on disk (upper bound, includes pauses of the run): "
           f"{_stats(fig.get('kill after last on disk seconds', []))}"
           + f"; first message on disk after its reception: "
-          f"{_stats(fig['first on disk seconds'])}")
+          f"{_stats(fig['first on disk seconds'])}; topics' tails beyond the shortest one "
+          f"(reception span): {_stats(fig.get('tail skew seconds', []))}")
 
 
 def kills(n: int) -> dict:

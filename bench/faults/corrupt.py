@@ -88,7 +88,9 @@ def run_analyze(path: Path, timeout: float = 10.0) -> dict:
     return out
 
 
-def corrupt_bag_campaign(n: int, seed: int = 5, workers: int = 2) -> dict:
+def corrupt_bag_campaign(n: int, seed: int = 5, workers: int = 2, cap: float = 10.0) -> dict:
+    """``n`` corrupted copies of bags/sample through ``analyze`` (``cap`` s each: longer is a
+    hang)."""
     data = (SAMPLE_BAG / "sample_0.mcap").read_bytes()
     cases = corrupted_copies(data, n, seed)
     work = Path(tempfile.mkdtemp(prefix="quad_corrupt_bags_"))
@@ -100,7 +102,7 @@ def corrupt_bag_campaign(n: int, seed: int = 5, workers: int = 2) -> dict:
         name, blob = cases[k]
         path = work / f"case{k:04d}.mcap"
         path.write_bytes(blob)
-        result = run_analyze(path)
+        result = run_analyze(path, cap)
         path.unlink()
         return name, result
 

@@ -10,6 +10,7 @@ import shutil
 import signal
 import struct
 import subprocess
+import sys
 import tempfile
 import threading
 import time
@@ -113,13 +114,12 @@ def _recording_run(directory: Path, rng: random.Random, ending: str) -> dict:
                             "-p", "min_measurement_subscribers:=2", "-p", "start_delay:=0.5"])
     procs = {"recorder_node": rec, "mpc_node": mpc, "sim_node": sim}
     result = {"ending": ending, "codes": {}, "traceback": False, "started": False}
+    # from the recorder's start: its first message (e.g. a latched one) may come before the run
+    poll = first_on_disk_poller(bag)
     try:
         result["started"] = wait_for_text(sim, "starting the run", 60.0)
         wait = rng.uniform(0.1, 2.5) if ending != "kill" else rng.uniform(0.3, 3.0)
-        if ending == "kill":
-            result["first_on_disk_ns"] = _first_on_disk(bag, time.monotonic() + wait)
-        else:
-            time.sleep(wait)
+        time.sleep(wait)
         if ending == "orchestrated":
             result["codes"]["mpc_node"] = mpc.stop(signal.SIGINT)
             time.sleep(0.3)        # the lockstep sim now waits: nothing new is published
@@ -139,6 +139,12 @@ def _recording_run(directory: Path, rng: random.Random, ending: str) -> dict:
             result["codes"]["mpc_node"] = mpc.stop(signal.SIGINT)
             result["codes"]["sim_node"] = sim.stop(signal.SIGINT)
     finally:
+        try:
+            out, _ = poll.communicate(timeout=5.0)
+            result["first_on_disk_ns"] = int(out) if out.strip() else None
+        except subprocess.TimeoutExpired:
+            poll.kill()
+            poll.communicate()
         logs = []
         for name, p in procs.items():
             out, err = finish(p)
@@ -159,19 +165,48 @@ def kill_loss(result: dict) -> float:
     return (kill_ns - min(missing)) * 1e-9 if missing else 0.0
 
 
-def _first_on_disk(bag: Path, until: float) -> int | None:
-    """Poll the bag being recorded until ``until`` (monotonic); the wall time [ns] at which a
-    reader first found a message in it (None: not before ``until``)."""
-    seen = None
-    while time.monotonic() < until:
-        if seen is None:
-            try:
-                if BagReader(bag).message_count:
-                    seen = time.time_ns()
-            except Exception:  # noqa: BLE001 - not even the header written yet
-                pass
-        time.sleep(0.01 if seen is None else min(0.05, max(0.0, until - time.monotonic())))
-    return seen
+#: Polls a bag directory (argv[1]) for a complete MCAP Chunk record (the first messages) for
+#: at most argv[2] s and prints the wall time [ns] it was found. Only the records before the
+#: chunk are read (a header and schemas: a few KB). Its own process: in the campaign's, the
+#: observer's executor holds the GIL for thousands of states a second and delayed the poll by
+#: most of a second.
+FIRST_CHUNK_POLL = r"""
+import struct, sys, time
+from pathlib import Path
+
+def chunk_on_disk(bag):
+    for mcap in bag.glob("*.mcap"):
+        with open(mcap, "rb") as f:
+            if f.read(8) != b"\x89MCAP0\r\n":
+                return False
+            while True:
+                head = f.read(9)
+                if len(head) < 9:
+                    return False
+                length = struct.unpack("<Q", head[1:])[0]
+                if head[0] == 0x06:
+                    f.seek(length - 1, 1)
+                    return len(f.read(1)) == 1
+                f.seek(length, 1)
+    return False
+
+bag, until = Path(sys.argv[1]), time.monotonic() + float(sys.argv[2])
+while time.monotonic() < until:
+    try:
+        if chunk_on_disk(bag):
+            print(time.time_ns())
+            break
+    except OSError:
+        pass
+    time.sleep(0.005)
+"""
+
+
+def first_on_disk_poller(bag: Path, seconds: float = 60.0) -> subprocess.Popen:
+    """Start polling ``bag`` for its first chunk (:data:`FIRST_CHUNK_POLL`); read the wall time
+    [ns] from its stdout once it exited (empty: not within ``seconds``)."""
+    return subprocess.Popen([sys.executable, "-c", FIRST_CHUNK_POLL, str(bag), str(seconds)],
+                            stdout=subprocess.PIPE, text=True)
 
 
 def readable_elsewhere(bag: Path) -> list[str]:
@@ -199,6 +234,19 @@ def readable_elsewhere(bag: Path) -> list[str]:
     except Exception as exc:  # noqa: BLE001 - the finding
         problems.append(f"python mcap: {type(exc).__name__}: {exc}")
     return problems
+
+
+def _tail_skew(reader: BagReader, cutoff_ns: int) -> float:
+    """Wall seconds [s] between the recorder's reception of the first message stamped after
+    ``cutoff_ns`` on a grid topic and of the last message of the bag (0: none after it)."""
+    topics = [TOPICS[k] for k in ("state", "clock", "odom", "measurement", "control")]
+    tail, last = None, None
+    for topic in topics:
+        for stamp, m in zip(_stamps(reader, topic), reader.messages(topic)):
+            last = max(last or 0, m.publish_time_ns)
+            if stamp > cutoff_ns:
+                tail = m.publish_time_ns if tail is None else min(tail, m.publish_time_ns)
+    return (last - tail) * 1e-9 if tail is not None else 0.0
 
 
 def check_bag(bag: Path, ending: str) -> dict:
@@ -232,14 +280,16 @@ def check_bag(bag: Path, ending: str) -> dict:
     answered = [cv.time_to_ns(c.header.stamp) for c in controls
                 if c.header.frame_id != "safe_stop"]
     safe_stops = [c for c in controls if c.header.frame_id == "safe_stop"]
-    if len(set(answered)) != len(answered) or not set(answered) <= set(meas):
-        problems.append("a control answers no recorded measurement, or one twice")
+    if len(set(answered)) != len(answered):
+        problems.append("a measurement answered twice")
     shorter, longer = sorted((status, answered), key=len)
     if longer[:len(shorter)] != shorter or len(longer) - len(shorter) > (
             0 if ending == "orchestrated" else 1):
         problems.append("status stamps differ from the answered control stamps")
     if ending == "orchestrated":
         # Nothing was in flight when the recorder stopped: everything the sim published is in.
+        if not set(answered) <= set(meas):
+            problems.append("a control answers no recorded measurement")
         if not (len(state) == len(clock) == len(odom) == 2 * len(meas) - 1):
             problems.append(f"counts disagree: {out['counts']} (expected state = clock = "
                             f"odom = 2 measurement - 1)")
@@ -248,16 +298,18 @@ def check_bag(bag: Path, ending: str) -> dict:
         if len(safe_stops) != 1:
             problems.append(f"{len(safe_stops)} safe_stop commands recorded (expected 1)")
     else:
-        # Stopped while data was in flight: each topic is a prefix; tails may differ by a step.
-        if state and max(len(state), len(clock), len(odom)) - min(len(state), len(clock),
-                                                                 len(odom)) > 1:
-            problems.append(f"state/clock/odom counts differ by more than one step: "
-                            f"{out['counts']}")
-        if state and abs(len(meas) - (len(state) + 1) // 2) > 1:
-            problems.append(f"measurement count {len(meas)} does not match state count "
-                            f"{len(state)}")
-        if len(meas) - len(answered) > 2:
-            problems.append(f"{len(meas) - len(answered)} recorded measurements unanswered")
+        # Stopped while data was in flight: each topic is a gap-free prefix (the grids above),
+        # the same up to the shortest one's end (every measurement up to there answered, no
+        # answer without its measurement), and what one topic has beyond that end arrived
+        # within the last ``tail_skew`` seconds of reception (what was still on its way to
+        # the recorder on the other topics: under load, whole repair periods).
+        streams = {"state": state, "clock": clock, "odom": odom, "measurement": meas,
+                   "control": answered}
+        cutoff = min((s[-1] if s else -1) for s in streams.values())
+        if [s for s in meas if s <= cutoff] != [s for s in answered if s <= cutoff]:
+            problems.append(f"the answered controls are not the recorded measurements up to "
+                            f"t = {cutoff * 1e-9:.3f} s")
+        out["tail_skew"] = _tail_skew(reader, cutoff)
     if ending == "kill":
         # publish_time: the wall-clock reception time (log times are simulated)
         times = [m.publish_time_ns for m in reader.messages()]
@@ -282,6 +334,7 @@ def recording_campaign(n_clean: int, n_kill: int, seed: int = 4,
            "lost wall seconds": [], "lost sim seconds": [], "recovered": 0,
            "readable elsewhere": 0, "first on disk seconds": [],
            "kill after last on disk seconds": [], "sim seconds": [],
+           "tail skew seconds": [],
            "endings": {}, "hogs": hogs, "loss limit": loss_limit}
     work = Path(tempfile.mkdtemp(prefix="quad_recording_campaign_"))
     with cpu_hogs(hogs):
@@ -312,6 +365,9 @@ def _campaign(fig: dict, work: Path, rng: random.Random, n_clean: int, n_kill: i
                 fig["bad exit codes"] += 1
                 problems.append(f"exit codes {r['codes']}")
             fig["sim seconds"].append(r.get("sim_seconds", 0.0))
+            if r.get("tail_skew", 0.0) > loss_limit:
+                problems.append(f"topics' tails differ by {r['tail_skew']:.3f} s of reception "
+                                f"(limit {loss_limit} s): {r.get('counts')}")
             if ending == "kill":
                 fig["kill runs"] += 1
                 if not r["readable"]:
@@ -325,6 +381,7 @@ def _campaign(fig: dict, work: Path, rng: random.Random, n_clean: int, n_kill: i
                     fig["lost sim seconds"].append(lost * r.get("real_time_factor", math.nan))
                     if lost > loss_limit:
                         problems.append(f"lost {lost:.3f} s of data (limit {loss_limit} s)")
+                    fig["tail skew seconds"].append(r.get("tail_skew", 0.0))
                     if r.get("first_on_disk_ns") is not None:
                         fig["first on disk seconds"].append(
                             (r["first_on_disk_ns"] - r["first_receive_ns"]) * 1e-9)

@@ -6,7 +6,6 @@ Loop order (as everywhere in the project): at t_k measure, ``est.update(u_prev, 
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -37,12 +36,13 @@ def simulate(name, reference, duration, x0=None, disturbance=PAPER_DISTURBANCE,
     """Run the closed loop; returns times, true states, inputs and the MPC results."""
     cfg = CONFIGS[name]
     mpc = MpcConfig.from_mapping(cfg["mpc"])
-    # Outcomes, not speed, are tested: a generous time limit keeps a loaded machine from
-    # turning solves into fallbacks (bench/bench_controller.py measures the speed).
-    mpc = dataclasses.replace(mpc, time_limit=0.9 * mpc.Ts)
+    # Outcomes, not speed, are tested: solves bounded by max_iter only (no wall-clock limit),
+    # so a loaded machine cannot turn them into fallbacks (bench/bench_controller.py measures
+    # the speed). A limit of 0.9 Ts still did under two CPU hogs (fast preset).
     est_cfg = EstimatorConfig.from_mapping({**cfg["estimator"], **(estimator or {})})
     model = hover_model(PARAMS, mpc.Ts)
     ctrl = MpcController(model, mpc, PARAMS)
+    ctrl.set_deterministic()
     est = PassThroughEstimator(model) if full_state else KalmanEstimator(model, est_cfg)
     dist = [make_input_disturbance({"kind": "constant", "value": disturbance})] \
         if disturbance is not None else []

@@ -108,8 +108,9 @@ def test_sigint_stops_a_busy_mpc_node():
 
 
 def test_corrupted_copies_of_the_sample_bag_through_the_analyze_cli():
-    assert run_analyze(SAMPLE_BAG)["code"] == 0     # the intact bag is analysed
-    fig = corrupt_bag_campaign(CI["corrupt_bags"])
+    assert run_analyze(SAMPLE_BAG, 60.0)["code"] == 0     # the intact bag is analysed
+    # a hang is minutes; under the load of a busy CI machine one analyze took over 10 s
+    fig = corrupt_bag_campaign(CI["corrupt_bags"], cap=60.0)
     print({k: v for k, v in fig.items() if k != "failures"})
     assert fig["failures"] == [], json.dumps(fig["failures"], indent=1)[-6000:]
     assert fig["exit 0 (partial, warning)"] > 0 and fig["exit 2 (clean error)"] > 0
