@@ -28,7 +28,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from quad_mpc.ros.dds import configure_dds
 from quad_sim.errors import ConfigError
-from quad_mpc.stamps import StampGuard, clip
+from quad_mpc.stamps import Cause, Pairing, StampGuard, clip
 from quad_mpc.topics import NAMESPACE
 
 #: How long [s] a node name may be seen twice in the graph before it counts as two live nodes
@@ -143,7 +143,6 @@ class QuadNode(Node):
         self.finished = False      # set True to end spinning (e.g. a run reached its duration)
         self.exit_code = 0
         self.qos_events: dict[str, int] = {}   # "<topic> <event>" -> count (logged at stop)
-        self.lost: dict[str, int] = {}         # topic -> samples lost before reaching us
         self._twins_since: float | None = None
 
     # ------------------------------------------------------------------ QoS events
@@ -154,12 +153,18 @@ class QuadNode(Node):
         ``on_lost`` runs when the last publisher goes away (its node stopped, or its process
         died and the DDS participant lease ran out); this needs no QoS agreement with the
         publisher, unlike liveliness. ``on_deadline`` runs on every requested-deadline miss
-        (only with a subscription QoS that requests a deadline). Samples the middleware
-        reports lost (rclpy's ``message_lost`` event, the DDS SAMPLE_LOST status: with Fast DDS,
-        a reliable writer that dropped samples before they were acknowledged) are counted in
-        ``lost`` and logged (throttled). A full keep-last reader queue drops the oldest samples
-        without any event: consumers that know their stamp grid count those from the stamps.
-        rclpy's default incompatible-QoS warning stays on.
+        (only with a subscription QoS that requests a deadline). rclpy's default
+        incompatible-QoS warning stays on.
+
+        rclpy's ``message_lost`` event (the DDS SAMPLE_LOST status) is deliberately not armed:
+        with the Jazzy rmw_fastrtps of these wheels (8.4.3), taking that event while samples are
+        being lost is an AB-BA deadlock between the executor (``take_event`` holds the event
+        mutex, then wants the reader's) and the Fast DDS receive thread (``on_sample_lost``
+        holds the reader's, then wants the event mutex); fixed upstream in ros2/rmw_fastrtps
+        PR 890, not in these wheels. Measured: a sim_node under a 50,000-control flood hung
+        for good in 2 of 10 runs (gdb: both threads in those two calls; docs/reliability.md). Lost
+        samples are counted from what the messages carry instead: stamp grids (measurements),
+        reference revisions, and sequence numbers (controls).
         """
         def count(event: str) -> None:
             key = f"{topic} {event}"
@@ -176,14 +181,7 @@ class QuadNode(Node):
             if on_deadline is not None:
                 on_deadline()
 
-        def message_lost(info) -> None:
-            self.lost[topic] = self.lost.get(topic, 0) + int(info.total_count_change)
-            self.get_logger().warning(f"{topic}: {info.total_count_change} message(s) lost "
-                                      f"before reaching this node ({self.lost[topic]} so far)",
-                                      throttle_duration_sec=1.0)
-
-        return SubscriptionEventCallbacks(matched=matched, deadline=deadline,
-                                          message_lost=message_lost)
+        return SubscriptionEventCallbacks(matched=matched, deadline=deadline)
 
     # ------------------------------------------------------------------ graph
     def twins(self, *names: str | None) -> list[str] | None:
@@ -216,6 +214,21 @@ class QuadNode(Node):
             f"{what} stamped {stamp_ns} ns rejected: {cause.value} (last accepted "
             f"{guard.last_ns} ns, clock {now_ns} ns; {guard.counts[cause.value]} {cause.value} "
             f"so far, {guard.rejected} in all)"), throttle_duration_sec=1.0)
+        return False
+
+    def paired_ok(self, guard: StampGuard, pairing: Pairing, what: str, token: int,
+                  stamp: Any) -> bool:
+        """The run-token check in front of the stamp rules: a message from outside the node's
+        pairing is counted (``foreign``) in ``guard`` and logged (throttled, at most 1 KB).
+        Returns True if the message is from the partner (or the node accepts any)."""
+        if not pairing.foreign(token):
+            return True
+        guard.reject(Cause.FOREIGN)
+        self.get_logger().warning(clip(
+            f"{what} from another run rejected: foreign (token {token}, paired with "
+            f"{pairing.token if pairing.paired else 'none'}; stamp {stamp.sec} s "
+            f"{stamp.nanosec} ns; {guard.counts[Cause.FOREIGN.value]} foreign so far, "
+            f"{guard.rejected} in all)"), throttle_duration_sec=1.0)
         return False
 
     # ------------------------------------------------------------------ parameters
@@ -394,8 +407,6 @@ def run_node(factory: Callable[[], QuadNode], stopped: Callable[[], bool],
                 code = code or 1
             if each.qos_events:
                 each.get_logger().info(f"QoS events: {each.qos_events}")
-            if each.lost:
-                each.get_logger().warning(f"messages lost before reaching the node: {each.lost}")
             if served and executor is not None:
                 executor.remove_node(each)
             each.destroy_node()

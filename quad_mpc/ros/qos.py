@@ -31,6 +31,21 @@ for 0.5 s (test/e2e/test_recording_stall.py) then needs ~3,600 resent; with DATA
 719 of 6,301 states, with 10,000 (1.4 s of that stream) none in 3 of 3. It costs memory only as
 the history fills (a few MB), no time per publish."""
 
+PAIRED_INPUT = QoSProfile(history=HistoryPolicy.KEEP_ALL,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+"""What a node subscribes to its partner's stream with (sim_node: controls; mpc_node:
+measurements or states): reliable, keep all.
+
+A keep-last reader queue is shared by every writer on the topic: a flood from another writer
+pushes the partner's sample out of it (a lockstep run then stalls: measured in
+docs/reliability.md). A keep-all reader drops nothing; when its queue is full (Fast DDS resource
+limits) it does not acknowledge new samples, so reliable writers resend them; a writer that had
+to drop unacknowledged samples from its own history sends a GAP instead (its sequence numbers
+show the loss: ``sim_node`` counts them per sender). Foreign samples are then rejected by run
+token in the callback (:class:`quad_mpc.stamps.Pairing`). Durability and reliability match
+``DATA`` publishers."""
+
 LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                      reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)

@@ -16,7 +16,7 @@ import pytest
 from bench.faults.common import CI, JITTER, REPO, SAMPLE_BAG, TS
 from bench.faults.corrupt import corrupt_bag_campaign, run_analyze
 from bench.faults.dropouts import dropout_campaign
-from bench.faults.interrupt import interrupt_campaign
+from bench.faults.interrupt import interrupt_campaign, replay_interrupt_campaign
 from bench.faults.malformed import MEASUREMENT_FAULTS, REFERENCE_FAULTS, malformed_campaign
 from bench.faults.recording import recording_campaign
 from bench.faults.sigint import sigint_campaign
@@ -85,6 +85,17 @@ def test_ctrl_c_and_sigterm_to_reproduce_leave_nothing_behind():
     assert fig["orphans"] == fig["unclosed bags"] == fig["bad exit"] == fig["hung"] == 0
 
 
+def test_ctrl_c_and_sigterm_to_replay_stop_its_controller_and_leave_nothing_behind():
+    """replay --regression runs a fresh mpc_node: signalled while it starts, connects or
+    answers, replay stops it (within 5 s at any load: 3 s of grace, then SIGKILL), leaves no
+    process and exits 130 (SIGINT) / 143 (SIGTERM)."""
+    fig = replay_interrupt_campaign(CI["replay_interrupts"], SAMPLE_BAG)
+    print({k: v for k, v in fig.items() if k != "problems"})
+    assert fig["problems"] == [], json.dumps(fig["problems"], indent=1)[-6000:]
+    assert fig["signalled"] == CI["replay_interrupts"], fig
+    assert fig["orphans"] == fig["bad exit"] == fig["over 5 s"] == fig["hung"] == 0
+
+
 def test_sigint_stops_a_busy_mpc_node():
     """OSQP installs its own SIGINT handler while it solves ("Solver interrupted" on stdout):
     a SIGINT landing in a solve never reaches the node's handler, which keeps running (the
@@ -97,8 +108,9 @@ def test_sigint_stops_a_busy_mpc_node():
 
 
 def test_corrupted_copies_of_the_sample_bag_through_the_analyze_cli():
-    assert run_analyze(SAMPLE_BAG)["code"] == 0     # the intact bag is analysed
-    fig = corrupt_bag_campaign(CI["corrupt_bags"])
+    assert run_analyze(SAMPLE_BAG, 60.0)["code"] == 0     # the intact bag is analysed
+    # a hang is minutes; under the load of a busy CI machine one analyze took over 10 s
+    fig = corrupt_bag_campaign(CI["corrupt_bags"], cap=60.0)
     print({k: v for k, v in fig.items() if k != "failures"})
     assert fig["failures"] == [], json.dumps(fig["failures"], indent=1)[-6000:]
     assert fig["exit 0 (partial, warning)"] > 0 and fig["exit 2 (clean error)"] > 0

@@ -34,8 +34,18 @@ Time integrity (:mod:`quad_mpc.stamps`): a well-formed control whose stamp is ne
 duplicate of or older than the last applied one, or more than ``stamp_tolerance`` past the
 simulated time is rejected before it reaches the plant; in lockstep so is one whose stamp is not
 the awaited control instant (``not_awaited``: e.g. a late answer after a timeout). Rejections
-are counted per cause, logged (throttled, <= 1 KB) and listed in the stop summary, with the
-control samples the middleware reported lost (QoS message-lost events).
+are counted per cause, logged (throttled, <= 1 KB) and listed in the stop summary.
+
+Pairing (:class:`quad_mpc.stamps.Pairing`): each run draws a random run token (not from the seed:
+the run's numbers do not depend on it), announced in ``/quad/run_config`` and carried by every
+measurement and state. Only a controller confirmation with that token starts the run; from then
+on a control with any other token (another vehicle's controller, a replayed earlier run, a
+source that sets none) is rejected before anything else is done with it, counted (``foreign``)
+and logged. Controls carry a sequence number per token: gaps in it are commands lost on the
+way, counted for the paired controller and for each foreign sender that numbers its commands
+(logged, in the stop summary; QoS message-lost events are not armed: ``QuadNode.watch``). The
+control subscription keeps every sample (``qos.PAIRED_INPUT``), so a flood on the topic cannot
+push the controller's command out of the queue.
 
 The run ends at ``duration`` simulated seconds (0 = run until stopped): the node waits until
 subscribers acknowledged every message, then exits with code 0. If the vehicle leaves the
@@ -60,8 +70,8 @@ from quad_mpc.config.base import build
 from quad_mpc.ros import conversions as cv
 from quad_mpc.frames import SAFE_STOP_FRAME
 from quad_mpc.ros.node import QuadNode, main_for
-from quad_mpc.ros.qos import DATA, GRID, LATCHED, with_deadline
-from quad_mpc.stamps import Cause, StampGuard
+from quad_mpc.ros.qos import DATA, GRID, LATCHED, PAIRED_INPUT, with_deadline
+from quad_mpc.stamps import Cause, Pairing, SequenceGaps, StampGuard, clip, draw_token
 from quad_mpc.topics import NAMES as TOPICS   # relative: resolved in the node's namespace
 from quad_sim.dynamics import hover_input
 from quad_sim.errors import ConfigError
@@ -115,6 +125,9 @@ class SimNode(QuadNode):
         self.controller_stopped = False   # its final safe command arrived
         self.controller_node = None       # fully qualified name of the confirmed controller
         self.guard = StampGuard(cv.seconds_to_ns(cfg.stamp_tolerance))
+        self.pairing = Pairing(draw_token())   # OS entropy: the run's numbers stay the seed's
+        self.control_gaps = SequenceGaps()     # the paired controller's commands lost
+        self.foreign_gaps: dict[int, SequenceGaps] = {}   # token -> a foreign sender's
 
         self.pub_state = self.create_publisher(QuadState, TOPICS["state"], GRID)
         self.pub_meas = self.create_publisher(Measurement, TOPICS["measurement"],
@@ -122,7 +135,7 @@ class SimNode(QuadNode):
         self.pub_odom = self.create_publisher(Odometry, TOPICS["odom"], DATA)
         self.pub_clock = (self.create_publisher(Clock, TOPICS["clock"], DATA)
                           if fleet is None else None)
-        self.create_subscription(ControlInput, TOPICS["control"], self._on_control, DATA,
+        self.create_subscription(ControlInput, TOPICS["control"], self._on_control, PAIRED_INPUT,
                                  event_callbacks=self.watch(TOPICS["control"],
                                                             self._on_controller_lost))
         self.pub_run_config = self.create_publisher(String, TOPICS["run_config"], LATCHED)
@@ -146,7 +159,8 @@ class SimNode(QuadNode):
                 clock = Clock()
                 clock.clock = cv.ns_to_time(p.t_ns)
                 self.pub_clock.publish(clock)
-            self.pub_state.publish(cv.state_to_msg(p.x, p.t_ns, p.rotor_speeds))
+            self.pub_state.publish(cv.state_to_msg(p.x, p.t_ns, p.rotor_speeds,
+                                                   self.pairing.token))
             if self.publish_odom and mirror:
                 self.pub_odom.publish(cv.state_to_odometry(p.x, p.t_ns))
 
@@ -155,7 +169,8 @@ class SimNode(QuadNode):
         if len(self.sent_wall) > 1000:   # unanswered instants (realtime, silent control)
             self.sent_wall.clear()
         self.sent_wall[m.t_ns] = time.monotonic()
-        self.pub_meas.publish(cv.measurement_to_msg(self.sim.sensor.indices, m.y, m.t_ns))
+        self.pub_meas.publish(cv.measurement_to_msg(self.sim.sensor.indices, m.y, m.t_ns,
+                                                    self.pairing.token))
         self.awaiting_ns = m.t_ns if self.mode == "lockstep" else None
 
     def _end_run(self, code: int, why: str) -> None:
@@ -273,21 +288,30 @@ class SimNode(QuadNode):
         msg.data = json.dumps({
             "control_period": cfg.control_period, "output_period": cfg.output_period,
             "mode": cfg.mode, "vehicle": cfg.vehicle.model_dump(mode="json"),
-            "mismatch": mismatch, "duration": cfg.duration})
+            "mismatch": mismatch, "duration": cfg.duration, "run_token": self.pairing.token})
         self.pub_run_config.publish(msg)
 
     def _on_controller_ready(self, msg: String) -> None:
         try:
             data = json.loads(msg.data)
             node, ts = str(data["node"]), float(data["control_period"])
+            token = int(data.get("run_token", 0))
         except (ValueError, KeyError, TypeError) as exc:
-            self.get_logger().warning(f"ignored a malformed controller confirmation: {exc}")
+            self.get_logger().warning(clip(f"ignored a malformed controller confirmation: "
+                                           f"{exc}"), throttle_duration_sec=1.0)
             return
         if cv.seconds_to_ns(ts) != self.ts_ns:
             return   # a controller that refused (it says why itself)
+        if token != self.pairing.token:
+            # another run's confirmation (an earlier run replayed, another vehicle's controller)
+            self.get_logger().warning(clip(
+                f"ignored a confirmation by {node} for another run (token {token}, this run "
+                f"{self.pairing.token})"), throttle_duration_sec=1.0)
+            return
         if self.controller_node is None:
             self.get_logger().info(f"controller {node} confirmed the configuration")
         self.controller_node = node
+        self.pairing.pair(token)
 
     def _on_controller_lost(self) -> None:
         if not self.started or self.finished:
@@ -301,6 +325,10 @@ class SimNode(QuadNode):
             self._end_run(3, "controller lost")
 
     def _on_control(self, msg: ControlInput) -> None:
+        self._count_control_gaps(msg)
+        if not self.paired_ok(self.guard, self.pairing, "control", msg.run_token,
+                              msg.header.stamp):
+            return
         self.controller_stopped = msg.header.frame_id == SAFE_STOP_FRAME
         try:
             u = cv.msg_to_control(msg)
@@ -328,9 +356,33 @@ class SimNode(QuadNode):
         self.u = u
         self._apply(u)
 
+    #: Foreign senders whose sequence numbers are followed (the oldest is dropped beyond).
+    MAX_FOREIGN_SENDERS = 64
+
+    def _count_control_gaps(self, msg: ControlInput) -> None:
+        """Commands lost before this one, from its sender's sequence numbers."""
+        token = int(msg.run_token)
+        if not self.pairing.foreign(token):
+            gaps, who = self.control_gaps, "the controller"
+        else:
+            gaps, who = self.foreign_gaps.get(token), f"a foreign sender (token {token})"
+            if gaps is None:
+                if len(self.foreign_gaps) >= self.MAX_FOREIGN_SENDERS:
+                    self.foreign_gaps.pop(next(iter(self.foreign_gaps)))
+                # counted from its first command seen here: its earlier ones were not for us
+                gaps = SequenceGaps(last=max(0, int(msg.sequence) - 1))
+                self.foreign_gaps[token] = gaps
+        lost = gaps.observe(msg.sequence)
+        if lost:
+            self.get_logger().warning(
+                f"{lost} control(s) of {who} before number {msg.sequence} never arrived "
+                f"({gaps.missing} so far)", throttle_duration_sec=1.0)
+
     def on_stop(self) -> None:
+        foreign = sum(g.missing for g in self.foreign_gaps.values())
         self.get_logger().info(f"control stamps: {self.guard.summary()}; control messages "
-                               f"lost: {sum(self.lost.values())}")
+                               f"lost: {self.control_gaps.missing} of the controller's, "
+                               f"{foreign} of foreign senders (sequence gaps)")
         if self.latencies:
             lat = np.array(self.latencies) * 1e3
             self.get_logger().info(
