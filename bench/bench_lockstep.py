@@ -192,7 +192,7 @@ def _report(args: argparse.Namespace, pool: NodePool | None) -> None:
                  else "") + f"; stop {med['stop']:.2f} s; RTF including both "
               f"{med['total_rtf']:.1f}x; in-process RTF (one core) {local:.1f}x")
         cpu = {k: statistics.median(r["cpu"][k] for r in runs) for k in runs[0]["cpu"]}
-        print(f"  CPU per control step [us]: " + ", ".join(
+        print("  CPU per control step [us]: " + ", ".join(
             f"{k} {v * 1e6:.0f}" for k, v in cpu.items())
               + f"; sum {sum(cpu.values()) * 1e6:.0f}, wall per step "
                 f"{med['wall_per_step'] * 1e6:.0f}")
