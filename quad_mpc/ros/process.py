@@ -14,6 +14,7 @@ import os
 import signal
 import subprocess
 import threading
+import time
 from pathlib import Path
 from typing import Any, Iterator, Mapping, Sequence
 
@@ -418,10 +419,22 @@ class NodePool:
             server = self.servers[name] = ServedNode(name, self.log_dir, env=self.env)
         return server.run(log_dir, params, args)
 
-    def close(self) -> None:
-        for server in self.servers.values():
-            server.close()
-        self.servers.clear()
+    def close(self, timeout: float = 3.0) -> None:
+        """Quit every server at once (SIGKILL for any still there after ``timeout`` [s]).
+
+        SIGINT/SIGTERM are held meanwhile (a Ctrl-C cut into a serial close left the servers
+        not yet closed running) and raised again afterwards, so the caller still sees them.
+        """
+        with signals_deferred() as got:
+            servers = list(self.servers.values())
+            self.servers.clear()
+            for server in servers:
+                server.command(cmd="quit")
+            deadline = time.monotonic() + timeout
+            for server in servers:
+                server.close(timeout=max(0.05, deadline - time.monotonic()))
+        if got:
+            signal.raise_signal(got[0])
 
     def __enter__(self) -> "NodePool":
         return self

@@ -162,8 +162,11 @@ class SampledTrajectory(Trajectory):
         (call ``sample_many``, whose answer may then be interpolated or held).
         """
         dt = self._dt
-        m = round(step / dt)
-        k0 = round((t - self._t0) / dt)
+        ratio, offset = step / dt, (t - self._t0) / dt
+        if not (math.isfinite(ratio) and math.isfinite(offset)):   # e.g. dt = 5e-324
+            return None
+        m = round(ratio)
+        k0 = round(offset)
         first, last = k0 + m, k0 + m * count
         if m < 1 or count < 1 or first < 0 or last > self._pos.shape[0] - 1:
             return None
