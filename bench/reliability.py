@@ -277,7 +277,7 @@ def stamps(n: int, n_flood: int, repeats: int = 1) -> dict:
 
     GAPS = "controller's controls lost (sequence gaps)"   # noqa: N806 - a key, not a constant
     started = time.monotonic()
-    fig = injection_campaign(n, duration=max(2.0, n / 2500))
+    fig = injection_campaign(n, duration=max(4.0, n / 2500))
     fig.pop("log_tail")
     print(f"\nwrong stamps and senders: {fig['injected']} injected ({fig['sent']}; kinds "
           f"{fig['kinds']}) into a {fig['steps']}-step lockstep run: "
@@ -310,7 +310,8 @@ def stamps(n: int, n_flood: int, repeats: int = 1) -> dict:
               f"sequence gaps), {c['sent'] - c['accounted']} not accounted; controller's "
               f"commands lost (sequence gaps) {c[GAPS]}; run bit-identical: "
               f"{c['states bit-identical']}, sim exit codes (clean, flooded) "
-              f"{c['sim exit codes']}, hung {c['sim hung']}")
+              f"{c['sim exit codes']}, hung {c['sim hung']}; flooded runs flown "
+              f"{c['flooded runs']} (flood during the run: {c['flood during the run']})")
     return {"injection": fig, "flood": flood, "control floods": controls}
 
 

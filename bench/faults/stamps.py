@@ -38,7 +38,7 @@ from rclpy.duration import Duration
 
 from quad_mpc.ros import conversions as cv
 from quad_mpc.ros.harness import Proc, ros_context
-from quad_mpc.ros.qos import DATA, LATCHED
+from quad_mpc.ros.qos import DATA, LATCHED, PAIRED_INPUT
 from quad_mpc.topics import TOPICS
 from quad_msgs.msg import ControlInput, Measurement, QuadState
 from std_msgs.msg import String
@@ -137,12 +137,14 @@ class Injector:
         return msg
 
     def burst(self, last: int, n: int) -> None:
-        kinds = list(self.kinds)
-        for _ in range(n):
+        """``n`` wrong messages of random kinds (a kind without a stamp yet is drawn again)."""
+        kinds, done = list(self.kinds), 0
+        while done < n:
             kind = self.rng.choice(kinds)
             stamp = self.stamp_for(kind, last)
             if stamp < 0:
                 continue
+            done += 1
             self.kinds[kind] += 1
             target = self.rng.random()
             if target < 0.48:
@@ -175,11 +177,14 @@ def _count(text: str, pattern: str) -> dict[str, int]:
     return out
 
 
-def lockstep_run(duration: float, inject_per_step: int, seed: int = 11,
+def lockstep_run(duration: float, inject: int, seed: int = 11,
                  clean_states: dict[int, np.ndarray] | None = None,
                  flood_controls: int = 0, earlier: dict | None = None,
                  initial: str = "[0.5,-0.3,-0.8,0.,0.,0.,0.,0.,0.,0.,0.,0.]") -> dict:
     """One lockstep run (sim_node + mpc_node); the states on the control grid and figures.
+
+    ``inject``: about that many wrong messages in all, spread over the control instants the
+    campaign sees (a campaign starved of CPU sees fewer: its bursts grow).
 
     ``flood_controls``: that many wrong controls at once, when the run is 0.2 s old.
     ``earlier``: a recorded run to replay among the injections (``fig["recorded"]`` of an
@@ -196,21 +201,22 @@ def lockstep_run(duration: float, inject_per_step: int, seed: int = 11,
         client.node.create_subscription(
             QuadState, TOPICS["state"],
             lambda m: states.__setitem__(cv.time_to_ns(m.header.stamp), cv.msg_to_state(m)),
-            DATA)
+            PAIRED_INPUT)     # keep-all: a client starved of CPU must not miss states
         run = {"token": None, "measurements": {}, "controls": {}}
         client.node.create_subscription(
             String, TOPICS["run_config"],
             lambda m: run.__setitem__("token", json.loads(m.data)["run_token"]), LATCHED)
         client.node.create_subscription(
             Measurement, TOPICS["measurement"],
-            lambda m: run["measurements"].__setitem__(cv.time_to_ns(m.header.stamp), m), DATA)
+            lambda m: run["measurements"].__setitem__(cv.time_to_ns(m.header.stamp), m),
+            PAIRED_INPUT)
         try:
             assert client.wait_for_mpc_node(), mpc.output()
             client.pub_ref.publish(reference(0, n=100, z=-1.5, revision=REFERENCE_REVISION))
             client.pub_ref.wait_for_all_acked(Duration(seconds=5.0))
             with Proc("sim_node", sim_args) as sim:
                 injector = None
-                if inject_per_step or flood_controls:
+                if inject or flood_controls:
                     injector = Injector(client, clean_states or {}, seed,
                                         lambda: run["token"] or 0, earlier)
                 done = lambda: sim.popen.poll() is not None      # noqa: E731
@@ -230,11 +236,20 @@ def lockstep_run(duration: float, inject_per_step: int, seed: int = 11,
                     last[0] = instant
                     # the state at t_k exists once the sim applied the control for t_k - Ts:
                     # both nodes handled that instant; t_k itself may still be on its way
-                    if injector is not None and instant >= TS_NS and inject_per_step:
-                        injector.burst(instant - TS_NS, inject_per_step)
+                    if injector is not None and instant >= TS_NS and inject:
+                        # spread over the instants, all in after 10 seen at most (under
+                        # load the campaign sees few of the run's instants)
+                        steps = max(1, min(10, round(duration * S) // TS_NS - 2))
+                        todo = inject - sum(injector.kinds.values())
+                        injector.burst(instant - TS_NS, min(todo, -(-inject // steps)))
                     if flood_controls and instant >= 10 * TS_NS and not fig.get("flooded"):
                         fig["flooded"] = injector.flood_controls(instant, flood_controls)
-                client.spin_for(0.3)
+                        fig["flood during the run"] = not done()
+                # take what is still queued (a client starved of CPU lags behind the run)
+                seen, deadline = -1, time.monotonic() + 30.0
+                while seen != len(states) and time.monotonic() < deadline:
+                    seen = len(states)
+                    client.spin_for(0.5)
                 fig["sim_exit"] = sim.popen.wait(30)
                 out, err = sim.output()
                 fig["sim_controls"] = _count(out + err, "control stamps:")
@@ -268,15 +283,14 @@ def lockstep_run(duration: float, inject_per_step: int, seed: int = 11,
     return fig
 
 
-def injection_campaign(n_messages: int, duration: float = 2.0, seed: int = 11) -> dict:
+def injection_campaign(n_messages: int, duration: float = 4.0, seed: int = 11) -> dict:
     """An earlier run (another initial state), a clean lockstep run, then the clean run
     again with about ``n_messages`` injected (the earlier run replayed among them)."""
     earlier = lockstep_run(duration, 0, initial=EARLIER_INITIAL)
     clean = lockstep_run(duration, 0)
     grid = {t: x for t, x in clean["states"].items() if t % TS_NS == 0}
     steps = max(1, len(grid) - 2)
-    dirty = lockstep_run(duration, -(-n_messages // steps), seed, grid,
-                         earlier=earlier["recorded"])
+    dirty = lockstep_run(duration, n_messages, seed, grid, earlier=earlier["recorded"])
     a, b = clean["states"], dirty["states"]
     same_stamps = sorted(a) == sorted(b)
     identical = same_stamps and all(np.array_equal(a[t], b[t]) for t in a)
@@ -315,14 +329,21 @@ def injection_campaign(n_messages: int, duration: float = 2.0, seed: int = 11) -
     }
 
 
-def control_flood_campaign(n: int = 5000, duration: float = 2.0) -> dict:
+def control_flood_campaign(n: int = 5000, duration: float = 4.0, attempts: int = 3) -> dict:
     """``n`` controls at once into a lockstep run: rejected + reported lost = n, the states
-    bit-identical to a clean run."""
+    bit-identical to a clean run. The flood is sent once the campaign has seen the run 0.2 s
+    old; a campaign starved of CPU may see that only after the run ended: such a flooded run
+    is flown again (at most ``attempts`` in all)."""
     clean = lockstep_run(duration, 0)
-    dirty = lockstep_run(duration, 0, flood_controls=n)
+    for attempt in range(1, attempts + 1):
+        dirty = lockstep_run(duration, 0, flood_controls=n)
+        if dirty.get("flood during the run"):
+            break
     rejected = sum(v for k, v in dirty["sim_controls"].items() if k != "accepted")
     a, b = clean["states"], dirty["states"]
     return {"sent": n, "publish seconds": dirty.get("flooded"), "sim rejected": rejected,
+            "flooded runs": attempt,
+            "flood during the run": bool(dirty.get("flood during the run")),
             "sim rejected foreign": dirty["sim_controls"].get("foreign", 0),
             "foreign controls lost (sequence gaps)": dirty.get("sim_lost"),
             "controller's controls lost (sequence gaps)": dirty.get("sim_gaps"),
@@ -357,11 +378,13 @@ def flood_campaign(n: int = 5000) -> dict:
                     return False
                 lost = client.statuses[-1][1].messages_lost_total
                 return len(client.controls) - base + lost >= n
-            client.spin_until(settled, 60.0)
+            # the keep-all queue holds the whole flood: each is answered with a solve, which
+            # on a loaded machine takes minutes for 5,000
+            client.spin_until(settled, 600.0)
             last_len = -1
             while last_len != len(client.controls):     # until the answers stop coming
                 last_len = len(client.controls)
-                client.spin_for(1.0)
+                client.spin_for(3.0)
             fig["answered"] = len(client.controls) - base
             fig["lost (MpcStatus)"] = int(client.statuses[-1][1].messages_lost_total)
             fig["accounted"] = fig["answered"] + fig["lost (MpcStatus)"]

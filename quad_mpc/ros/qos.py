@@ -25,17 +25,18 @@ to 1,502 states of a 63 s run; with 2,000, none were lost in the load test
 PAIRED_INPUT = QoSProfile(history=HistoryPolicy.KEEP_ALL,
                           reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE)
-"""What a node subscribes to its partner's stream with (sim_node: controls; mpc_node:
-measurements or states): reliable, keep all.
+"""What sim_node subscribes to the controls with: reliable, keep all.
 
 A keep-last reader queue is shared by every writer on the topic: a flood from another writer
-pushes the partner's sample out of it (a lockstep run then stalls: measured in
-docs/reliability.md). A keep-all reader drops nothing; when its queue is full (Fast DDS resource
-limits) it does not acknowledge new samples, so reliable writers resend them; a writer that had
-to drop unacknowledged samples from its own history sends a GAP instead (its sequence numbers
-show the loss: ``sim_node`` counts them per sender). Foreign samples are then rejected by run
-token in the callback (:class:`quad_mpc.stamps.Pairing`). Durability and reliability match
-``DATA`` publishers."""
+pushed the controller's command out of it and stalled a lockstep run (4 of 6 floods of 5,000;
+docs/reliability.md); keep-all, 0 of 10. The queue still has a size (Fast DDS resource limits):
+a sample that arrives while it is full is dropped without an event, so a flood larger than the
+queue can still drop the controller's command (floods of 50,000: a lockstep timeout in 3 of 20
+runs). The flooder's drops show as gaps in its sequence numbers. Foreign samples are rejected by
+run token in the callback (:class:`quad_mpc.stamps.Pairing`). Durability and reliability match
+``DATA`` publishers. mpc_node keeps ``DATA`` for its measurements: there the newest samples
+must arrive, so that the Ts grid of their stamps shows every loss."""
+
 
 LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                      reliability=ReliabilityPolicy.RELIABLE,

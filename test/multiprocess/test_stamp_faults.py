@@ -49,6 +49,7 @@ def test_a_control_flood_is_counted_and_does_not_stall_the_run():
     or reported lost, none applied, the run unharmed (the keep-all control queue)."""
     fig = control_flood_campaign(CI["flood"])
     print(fig)
+    assert fig["flood during the run"], fig
     assert fig["sim exit codes"] == (0, 0), fig
     assert fig["accounted"] == fig["sent"], fig
     assert fig["reached the plant"] == 0 and fig["states bit-identical"], fig

@@ -44,8 +44,9 @@ estimator, counted (``MpcStatus.rejected_foreign``) and logged. A later run conf
 another token is ignored. Until a run is announced the node takes any token (third-party
 sources, ``replay --regression``). Every command carries the confirmed token (0 before) and a
 sequence number (1, 2, ... per token), from which the simulator counts lost commands. The input
-subscription keeps every sample (``qos.PAIRED_INPUT``): a flood cannot push the simulator's
-measurement out of the queue.
+subscription stays keep-last (``qos.DATA``): a flood overflowing it drops the oldest samples and
+the newest arrive, so the Ts grid shows every loss (a full keep-all queue drops the newest: the
+tail of a flood vanished uncounted, docs/reliability.md).
 
 Safety in both modes: a malformed or non-finite measurement is rejected with a logged reason
 and answered with the safe command (MODE_INVALID_INPUT); a bad reference is rejected and the
@@ -78,7 +79,7 @@ from quad_mpc.modes import ControlMode, mode_of
 from quad_mpc.mpc import MpcStatus as CoreStatus
 from quad_mpc.ros.node import QuadNode, main_for
 from quad_mpc.pipeline import ControlPipeline
-from quad_mpc.ros.qos import DATA, LATCHED, PAIRED_INPUT, with_deadline
+from quad_mpc.ros.qos import DATA, LATCHED, with_deadline
 from quad_mpc.stamps import (MAX_REVISION_KEY, Cause, Pairing, StampGuard, clip, representable,
                              revision_key)
 from quad_mpc.topics import TOPICS
@@ -146,7 +147,7 @@ class MpcNode(QuadNode):
         self.pub_u = self.create_publisher(ControlInput, TOPICS["control"], DATA)
         self.pub_status = self.create_publisher(MpcStatus, TOPICS["status"], DATA)
         self.pub_path = self.create_publisher(Path, TOPICS["predicted_path"], DATA)
-        sensor_qos = with_deadline(PAIRED_INPUT, deadline if self.mode == "realtime" else 0.0)
+        sensor_qos = with_deadline(DATA, deadline if self.mode == "realtime" else 0.0)
         topic = TOPICS["state" if self.est_mode == "passthrough" else "measurement"]
         events = self.watch(topic, self._on_measurement_source_lost, self._on_deadline_missed)
         if self.est_mode == "passthrough":
