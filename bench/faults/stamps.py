@@ -41,6 +41,8 @@ from quad_mpc.ros.harness import Proc, ros_context
 from quad_mpc.ros.qos import DATA, LATCHED, PAIRED_INPUT
 from quad_mpc.topics import TOPICS
 from quad_msgs.msg import ControlInput, Measurement, QuadState
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
 from bench.faults.common import Client, MEASURED, MS, reference, stop_and_report
@@ -202,6 +204,12 @@ def lockstep_run(duration: float, inject: int, seed: int = 11,
             QuadState, TOPICS["state"],
             lambda m: states.__setitem__(cv.time_to_ns(m.header.stamp), cv.msg_to_state(m)),
             PAIRED_INPUT)     # keep-all: a client starved of CPU must not miss states
+        # the newest instant drives the injections: a depth-1 /clock reader skips what a
+        # client starved of CPU has not taken yet (the keep-all capture above does not)
+        now = [0]
+        client.node.create_subscription(
+            Clock, TOPICS["clock"], lambda m: now.__setitem__(0, cv.time_to_ns(m.clock)),
+            QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
         run = {"token": None, "measurements": {}, "controls": {}}
         client.node.create_subscription(
             String, TOPICS["run_config"],
@@ -228,20 +236,20 @@ def lockstep_run(duration: float, inject: int, seed: int = 11,
                         fig["sim_hung"] = True
                         sim.popen.kill()
                         break
-                    client.spin_until(lambda: done() or (
-                        bool(states) and max(states) // TS_NS * TS_NS > last[0]), 0.5)
-                    instant = max(states) // TS_NS * TS_NS if states else 0
+                    client.spin_until(lambda: done() or now[0] // TS_NS * TS_NS > last[0],
+                                      0.5)
+                    instant = now[0] // TS_NS * TS_NS
                     if instant <= last[0]:
                         continue
                     last[0] = instant
-                    # the state at t_k exists once the sim applied the control for t_k - Ts:
-                    # both nodes handled that instant; t_k itself may still be on its way
-                    if injector is not None and instant >= TS_NS and inject:
-                        # spread over the instants, all in after 10 seen at most (under
-                        # load the campaign sees few of the run's instants)
-                        steps = max(1, min(10, round(duration * S) // TS_NS - 2))
+                    # the clock at t_k comes once the sim applied the control for t_k - Ts:
+                    # both nodes handled that instant; t_k itself may still be on its way.
+                    # Injections start once the sim reads the injector's controls.
+                    if injector is not None and instant >= TS_NS and inject and \
+                            injector.pub_u.get_subscription_count() >= 2:
+                        left = max(1, (round(duration * S) - instant) // TS_NS - 1)
                         todo = inject - sum(injector.kinds.values())
-                        injector.burst(instant - TS_NS, min(todo, -(-inject // steps)))
+                        injector.burst(instant - TS_NS, max(0, -(-todo // left)))
                     if flood_controls and instant >= 10 * TS_NS and not fig.get("flooded"):
                         fig["flooded"] = injector.flood_controls(instant, flood_controls)
                         fig["flood during the run"] = not done()
