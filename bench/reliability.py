@@ -277,7 +277,7 @@ def stamps(n: int, n_flood: int, repeats: int = 1) -> dict:
 
     GAPS = "controller's controls lost (sequence gaps)"   # noqa: N806 - a key, not a constant
     started = time.monotonic()
-    fig = injection_campaign(n, duration=max(4.0, n / 2500))
+    fig = injection_campaign(n, duration=max(4.0, n / 1250))
     fig.pop("log_tail")
     print(f"\nwrong stamps and senders: {fig['injected']} injected ({fig['sent']}; kinds "
           f"{fig['kinds']}) into a {fig['steps']}-step lockstep run: "
