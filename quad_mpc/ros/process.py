@@ -419,8 +419,9 @@ class NodePool:
             server = self.servers[name] = ServedNode(name, self.log_dir, env=self.env)
         return server.run(log_dir, params, args)
 
-    def close(self, timeout: float = 3.0) -> None:
-        """Quit every server at once (SIGKILL for any still there after ``timeout`` [s]).
+    def close(self, timeout: float = 2.0) -> None:
+        """Quit every server at once (SIGKILL for any still there after ``timeout`` [s]; a Ctrl-C of
+        reproduce ends every child within 5 s).
 
         SIGINT/SIGTERM are held meanwhile (a Ctrl-C cut into a serial close left the servers
         not yet closed running) and raised again afterwards, so the caller still sees them.
