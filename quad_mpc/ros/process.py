@@ -420,8 +420,8 @@ class NodePool:
         return server.run(log_dir, params, args)
 
     def close(self, timeout: float = 2.0) -> None:
-        """Quit every server at once (SIGKILL for any still there after ``timeout`` [s]; a Ctrl-C of
-        reproduce ends every child within 5 s).
+        """Quit every server at once: SIGKILL for any still there after ``timeout`` [s], so a
+        Ctrl-C of reproduce ends every child within 5 s.
 
         SIGINT/SIGTERM are held meanwhile (a Ctrl-C cut into a serial close left the servers
         not yet closed running) and raised again afterwards, so the caller still sees them.
