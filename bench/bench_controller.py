@@ -650,7 +650,8 @@ def main(argv=None) -> None:
     import osqp
     import platform
     print(f"python {platform.python_version()}, numpy {np.__version__}, osqp {osqp.__version__}"
-          f", daqp {importlib.metadata.version('daqp')}, {platform.processor() or platform.machine()}"
+          f", daqp {importlib.metadata.version('daqp')}, "
+          f"{platform.processor() or platform.machine()}"
           f", load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
     with_cvxpy = not args.no_cvxpy and have_cvxpy()
     if not args.no_cvxpy and not with_cvxpy:

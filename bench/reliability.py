@@ -14,7 +14,8 @@ moments: orphans, unclosed bags, exit codes, stop time) and ``stamps`` (wrong st
 senders and a replayed earlier run injected into a lockstep sim_node + mpc_node run; a
 measurement flood and a control flood). The campaigns are the package
 bench/faults/ (one module each); test/multiprocess/test_faults.py runs their CI share and asserts
-the contract, this script runs the full counts with ``--full`` (default: the CI share, a quick look).
+the contract, this script runs the full counts with ``--full`` (default: the CI share, a quick
+look).
 
 Full counts: 10,000 hypothesis examples; 1,000 malformed messages per topic; 100 measurement
 dropouts and 100 reference dropouts; 100 clean stops (half orchestrated, half simultaneous)

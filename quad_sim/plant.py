@@ -653,6 +653,6 @@ class Plant:
         return s
 
 
-__all__ = ["COMPILE_AFTER", "Plant", "compiled_kernel", "wrap_angle", "make_float_derivative", "float_state_derivative",
-           "rk4_substep", "saturated_omega_sq", "mix", "check_dt", "THETA_LIMIT",
-           "THETA_MARGIN"]
+__all__ = ["COMPILE_AFTER", "Plant", "compiled_kernel", "wrap_angle", "make_float_derivative",
+           "float_state_derivative", "rk4_substep", "saturated_omega_sq", "mix", "check_dt",
+           "THETA_LIMIT", "THETA_MARGIN"]

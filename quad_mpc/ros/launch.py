@@ -56,7 +56,8 @@ def stop_nodes(procs: dict[str, NodeProcess], interrupted: bool, bag_dir: Path) 
 
     A finished run gives each phase 10 s; an interrupted one the grace of
     :data:`STOP_PHASES`, and a served run's process (:class:`~quad_mpc.ros.process.NodePool`)
-    then ends too, so that every child is gone within the 5 s of a one-run process. A recorder that had to be killed leaves an unclosed bag, which is
+    then ends too, so that every child is gone within the 5 s of a one-run process. A recorder
+    that had to be killed leaves an unclosed bag, which is
     reindexed here (it is complete afterwards).
     """
     from quad_mpc.bag import reindex_if_unclosed

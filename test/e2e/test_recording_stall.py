@@ -4,7 +4,8 @@ process look like to DDS).
 
 The paper's 4 Hz configuration runs at ~20x real time in lockstep: sim_node then publishes
 /quad/state at over 2,000 messages/s, in bursts of 25 per control step (and /clock and
-/quad/odom once per control step: launch's mirror_period). Messages a frozen reader misses must come back through the reliable protocol once it
+/quad/odom once per control step: launch's mirror_period). Messages a frozen reader misses must
+come back through the reliable protocol once it
 runs again, and they do only if the writer still holds them: qos.DATA's depth is that repair
 window. With the 200 it had, a CPU-starved recorder lost up to 1,502 of 6,301 states of a run.
 """

@@ -17,7 +17,8 @@ lockstep (default)
 realtime
     A timer at 1/Ts (node clock) controls from the latest measurement. Safe behaviours: a
     measurement older than ``state_timeout`` -> level attitude with hover thrust
-    (MODE_STALE_STATE); the reference ending more than ``reference_timeout`` ago -> hold position at the last good
+    (MODE_STALE_STATE); the reference ending more than ``reference_timeout`` ago -> hold
+    position at the last good
     estimate (MODE_STALE_REFERENCE). Normal control resumes with fresh data. With
     ``measurement_deadline`` > 0 the measurement subscription requests that QoS deadline and a
     miss (or the measurement's last publisher leaving the graph) switches to MODE_STALE_STATE at

@@ -43,7 +43,8 @@ seconds so a SIGKILL loses at most that much. The MCAP metadata record ``run_con
 ``run_config`` parameter (a YAML/JSON mapping from the orchestrator: every top-level key becomes
 one entry whose value is that key's value as JSON text) plus ``package_version``,
 ``git_revision``, ``provenance`` (quad_mpc.bag.provenance.collect: git revision and dirty
-flag, package versions, hash of the run configuration, date, machine) and ``recorder_node`` (this node's own parameters). ``scenario_file``, if set,
+flag, package versions, hash of the run configuration, date, machine) and ``recorder_node``
+(this node's own parameters). ``scenario_file``, if set,
 is attached to the MCAP file.
 
 On SIGINT/SIGTERM (or when ``stop_after_idle`` seconds passed without a message after the first
