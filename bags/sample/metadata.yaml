@@ -8,6 +8,28 @@ rosbag2_bagfile_information:
   message_count: 2884
   topics_with_message_count:
   - topic_metadata:
+      name: /quad/run_config
+      type: std_msgs/msg/String
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: transient_local
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
+    message_count: 1
+  - topic_metadata:
       name: /quad/reference
       type: quad_msgs/msg/ReferenceTrajectory
       serialization_format: cdr
@@ -52,28 +74,6 @@ rosbag2_bagfile_information:
       type_description_hash: RIHS01_1957a5bb3cee5da65c4e52e52b65a93df227efce4c20f8458b36e73066ca334b
     message_count: 1
   - topic_metadata:
-      name: /quad/run_config
-      type: std_msgs/msg/String
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 1
-        reliability: reliable
-        durability: transient_local
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-    message_count: 1
-  - topic_metadata:
       name: /quad/controller_ready
       type: std_msgs/msg/String
       serialization_format: cdr
@@ -115,8 +115,30 @@ rosbag2_bagfile_information:
           sec: 9223372036
           nsec: 854775807
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_2a179a3f09dd699731e7f6670f4210fc36a4487e88362d97c1687dc7b8380867
+      type_description_hash: RIHS01_e57fb692016d11f17c00bd9c961c91b4fc1db4c0e4b763f19dd1a3c88de38cbd
     message_count: 80
+  - topic_metadata:
+      name: /clock
+      type: rosgraph_msgs/msg/Clock
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 2000
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
+    message_count: 81
   - topic_metadata:
       name: /quad/control
       type: quad_msgs/msg/ControlInput
@@ -137,7 +159,7 @@ rosbag2_bagfile_information:
           sec: 9223372036
           nsec: 854775807
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_5aafd78f2e0a60472e24d4e7d79df4a18ce395cd46c65e2b26a879b8a4c619ea
+      type_description_hash: RIHS01_35e564ee02f9e82215f0bfe48d27c4b476ce3c078517905017c755b9a27a7570
     message_count: 81
   - topic_metadata:
       name: /quad/mpc/status
@@ -184,28 +206,6 @@ rosbag2_bagfile_information:
       type_description_hash: RIHS01_1957a5bb3cee5da65c4e52e52b65a93df227efce4c20f8458b36e73066ca334b
     message_count: 80
   - topic_metadata:
-      name: /clock
-      type: rosgraph_msgs/msg/Clock
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 2000
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
-    message_count: 81
-  - topic_metadata:
       name: /quad/state
       type: quad_msgs/msg/QuadState
       serialization_format: cdr
@@ -225,7 +225,7 @@ rosbag2_bagfile_information:
           sec: 9223372036
           nsec: 854775807
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_b65ceb05b6acfc64ce2955ca22797d110c0ebafdd886d7e5e8364a9b55a465cd
+      type_description_hash: RIHS01_d5694e555add59e5918b75e5e269d8b51f288c0ea5b2df25c7397e3928268836
     message_count: 2001
   - topic_metadata:
       name: /quad/odom
@@ -284,6 +284,6 @@ rosbag2_bagfile_information:
     message_count: 2884
   custom_data:
     mcap_chunk_compression: zstd
-    publish_time_start_ns: '1797720026627666765'
-    publish_time_duration_ns: '3206610767'
+    publish_time_start_ns: '1797720405366894557'
+    publish_time_duration_ns: '4244492910'
   ros_distro: jazzy

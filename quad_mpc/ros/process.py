@@ -14,6 +14,7 @@ import os
 import signal
 import subprocess
 import threading
+import time
 from pathlib import Path
 from typing import Any, Iterator, Mapping, Sequence
 
@@ -419,17 +420,22 @@ class NodePool:
         return server.run(log_dir, params, args)
 
     def close(self, timeout: float = 2.0) -> None:
-        """Tell every server to quit, all at once; SIGKILL for those still up after
-        ``timeout`` s (a Ctrl-C of reproduce ends every child within 5 s)."""
-        import time
+        """Quit every server at once: SIGKILL for any still there after ``timeout`` [s], so a
+        Ctrl-C of reproduce ends every child within 5 s.
 
-        servers = list(self.servers.values())
-        self.servers.clear()
-        for server in servers:
-            server.command(cmd="quit")
-        deadline = time.monotonic() + timeout
-        for server in servers:
-            server.close(timeout=max(0.05, deadline - time.monotonic()))
+        SIGINT/SIGTERM are held meanwhile (a Ctrl-C cut into a serial close left the servers
+        not yet closed running) and raised again afterwards, so the caller still sees them.
+        """
+        with signals_deferred() as got:
+            servers = list(self.servers.values())
+            self.servers.clear()
+            for server in servers:
+                server.command(cmd="quit")
+            deadline = time.monotonic() + timeout
+            for server in servers:
+                server.close(timeout=max(0.05, deadline - time.monotonic()))
+        if got:
+            signal.raise_signal(got[0])
 
     def __enter__(self) -> "NodePool":
         return self

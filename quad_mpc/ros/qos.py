@@ -31,6 +31,22 @@ for 0.5 s (test/e2e/test_recording_stall.py) then needs ~3,600 resent; with DATA
 719 of 6,301 states, with 10,000 (1.4 s of that stream) none in 3 of 3. It costs memory only as
 the history fills (a few MB), no time per publish."""
 
+PAIRED_INPUT = QoSProfile(history=HistoryPolicy.KEEP_ALL,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+"""What sim_node subscribes to the controls with: reliable, keep all.
+
+A keep-last reader queue is shared by every writer on the topic: a flood from another writer
+pushed the controller's command out of it and stalled a lockstep run (4 of 6 floods of 5,000;
+docs/reliability.md); keep-all, 0 of 10. The queue still has a size (Fast DDS resource limits):
+a sample that arrives while it is full is dropped without an event, so a flood larger than the
+queue can still drop the controller's command (floods of 50,000: a lockstep timeout in 3 of 20
+runs). The flooder's drops show as gaps in its sequence numbers. Foreign samples are rejected by
+run token in the callback (:class:`quad_mpc.stamps.Pairing`). Durability and reliability match
+``DATA`` publishers. mpc_node keeps ``DATA`` for its measurements: there the newest samples
+must arrive, so that the Ts grid of their stamps shows every loss."""
+
+
 LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                      reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)

@@ -36,11 +36,12 @@ def simulate(name, reference, duration, x0=None, disturbance=PAPER_DISTURBANCE,
     """Run the closed loop; returns times, true states, inputs and the MPC results."""
     cfg = CONFIGS[name]
     mpc = MpcConfig.from_mapping(cfg["mpc"])
+    # Outcomes, not speed, are tested: solves bounded by max_iter only (no wall-clock limit),
+    # so a loaded machine cannot turn them into fallbacks (bench/bench_controller.py measures
+    # the speed). A limit of 0.9 Ts still did under two CPU hogs (fast preset).
     est_cfg = EstimatorConfig.from_mapping({**cfg["estimator"], **(estimator or {})})
     model = hover_model(PARAMS, mpc.Ts)
     ctrl = MpcController(model, mpc, PARAMS)
-    # Outcomes, not speed, are tested: solves bounded by iterations only, so a loaded machine
-    # cannot turn them into time-limit fallbacks (bench/bench_controller.py measures speed).
     ctrl.set_deterministic()
     est = PassThroughEstimator(model) if full_state else KalmanEstimator(model, est_cfg)
     dist = [make_input_disturbance({"kind": "constant", "value": disturbance})] \
