@@ -29,9 +29,9 @@ PAIRED_INPUT = QoSProfile(history=HistoryPolicy.KEEP_ALL,
 
 A keep-last reader queue is shared by every writer on the topic: a flood from another writer
 pushed the controller's command out of it and stalled a lockstep run (4 of 6 floods of 5,000;
-docs/reliability.md); keep-all, 0 of 10. The queue still has a size (Fast DDS resource limits):
+docs/reliability.md); keep-all, 0 of 13. The queue still has a size (Fast DDS resource limits):
 a sample that arrives while it is full is dropped without an event, so a flood larger than the
-queue can still drop the controller's command (floods of 50,000: a lockstep timeout in 3 of 20
+queue can still drop the controller's command (floods of 50,000: a lockstep timeout in 3 of 26
 runs). The flooder's drops show as gaps in its sequence numbers. Foreign samples are rejected by
 run token in the callback (:class:`quad_mpc.stamps.Pairing`). Durability and reliability match
 ``DATA`` publishers. mpc_node keeps ``DATA`` for its measurements: there the newest samples
