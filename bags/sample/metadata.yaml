@@ -5,7 +5,7 @@ rosbag2_bagfile_information:
     nanoseconds: 20000000000
   starting_time:
     nanoseconds_since_epoch: 0
-  message_count: 6728
+  message_count: 6724
   topics_with_message_count:
   - topic_metadata:
       name: /quad/run_config
@@ -30,8 +30,8 @@ rosbag2_bagfile_information:
       type_description_hash: RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
     message_count: 1
   - topic_metadata:
-      name: /quad/controller_ready
-      type: std_msgs/msg/String
+      name: /quad/reference_path
+      type: nav_msgs/msg/Path
       serialization_format: cdr
       offered_qos_profiles:
       - history: keep_last
@@ -49,7 +49,7 @@ rosbag2_bagfile_information:
           sec: 9223372036
           nsec: 854775807
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
+      type_description_hash: RIHS01_1957a5bb3cee5da65c4e52e52b65a93df227efce4c20f8458b36e73066ca334b
     message_count: 1
   - topic_metadata:
       name: /quad/reference
@@ -74,8 +74,8 @@ rosbag2_bagfile_information:
       type_description_hash: RIHS01_43c676bcb39a9c7b719af867fbfa769d4e2de0d736b4896e8a84357e8ec26c7e
     message_count: 1
   - topic_metadata:
-      name: /quad/reference_path
-      type: nav_msgs/msg/Path
+      name: /quad/controller_ready
+      type: std_msgs/msg/String
       serialization_format: cdr
       offered_qos_profiles:
       - history: keep_last
@@ -93,7 +93,7 @@ rosbag2_bagfile_information:
           sec: 9223372036
           nsec: 854775807
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_1957a5bb3cee5da65c4e52e52b65a93df227efce4c20f8458b36e73066ca334b
+      type_description_hash: RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
     message_count: 1
   - topic_metadata:
       name: /quad/measurement
@@ -270,7 +270,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-    message_count: 400
+    message_count: 396
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -281,9 +281,9 @@ rosbag2_bagfile_information:
       nanoseconds_since_epoch: 0
     duration:
       nanoseconds: 20000000000
-    message_count: 6728
+    message_count: 6724
   custom_data:
     mcap_chunk_compression: zstd
-    publish_time_start_ns: '1797716760975520242'
-    publish_time_duration_ns: '3329386779'
+    publish_time_start_ns: '1797721748639118596'
+    publish_time_duration_ns: '2786709667'
   ros_distro: jazzy

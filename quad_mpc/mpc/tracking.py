@@ -11,8 +11,8 @@ reference instead of from the hover model::
       + sum_{i=0..N-1} |Wu (u_i - u_ref_i)|^2 + |Wdu (u_i - u_{i-1})|^2
       + [xi_N - xi_ref]^T P_T [xi_N - xi_ref] + rho sum(s)
 
-where ``u_ref_i`` and the attitude of ``xi_ref`` follow from the reference's acceleration by
-differential flatness (thrust vector = m (a - g e3 - d_acc) + kt v), ``P_T`` is the hover
+where the full-state targets (attitude and body rates) and ``u_ref_i`` (thrust and torques)
+follow from the reference by differential flatness (:class:`TrackingTargets`), ``P_T`` is the hover
 model's DARE terminal weight turned to the reference's final yaw, and the slacks ``s`` soften
 the configured state limits. At hover, with the linearization at hover, this is exactly the
 hover MPC's QP (``test/core/mpc/test_ltv.py`` checks the first moves agree).
@@ -59,7 +59,17 @@ def yaw_turn(yaw: float) -> np.ndarray:
 
 
 class TrackingTargets:
-    """Reference preview at t + i Ts (i = 1..N) and the flat full-state and input targets.
+    """Reference preview and the full-state and input targets along it (differential
+    flatness of the quadrotor).
+
+    The reference is sampled at t + k Ts, k = 0..N+1. At each sample the thrust vector
+    ``-u1 R e3 = m (a - g e3 - d_acc) + kt v`` and the yaw give thrust, roll and pitch; their
+    central differences over the grid give the Euler rates, hence the body rates (p, q, r),
+    and the differences of those give the torques that fly the reference (Euler's equation
+    with the drag and gyroscopic terms). Without the rates and torques the targets of a
+    circle hold the attitude still while it has to rotate: the terminal cost and the input
+    weights then pull against the reference, a lag that grows with omega^2 (measured on the
+    2 m circle: 0.30 m at 3 rad/s with hover rates, see docs/controller.md).
 
     Parameters
     ----------
@@ -69,7 +79,8 @@ class TrackingTargets:
 
     def __init__(self, config: MpcConfig, params: VehicleParams) -> None:
         self.config, self.params = config, params
-        self._preview = config.Ts * np.arange(1, config.N + 1)
+        self._grid = config.Ts * np.arange(0, config.N + 2)
+        self._minv = mixer_inverse_matrix(params)
         self.reset()
 
     def reset(self) -> None:
@@ -94,27 +105,31 @@ class TrackingTargets:
         Returns
         -------
         x_ref : ndarray, shape (N, 12)
-            Targets of x_1..x_N (absolute world; yaw unwrapped around the current yaw).
+            Targets of x_1..x_N at t + i Ts (absolute world; yaw unwrapped around the current
+            yaw; body rates from the attitude's motion).
         u_ref : ndarray, shape (N, 4)
-            Targets of u_0..u_{N-1}: the input that flies the reference at steps 1..N.
+            Targets of u_0..u_{N-1}: the input held over [t + i Ts, t + (i+1) Ts] that flies
+            the reference (thrust averaged over the interval, torques from the change of the
+            body rates over it).
         """
         cfg, prm, N = self.config, self.params, self.config.N
+        n = N + 2
         if reference is None:
             if self._hold is None:
                 self._hold = np.array(x_hat)
-            pos = np.broadcast_to(self._hold[0:3], (N, 3))
-            vel = acc = np.zeros((N, 3))
-            yaw = np.full(N, self._hold[PSI])
+            pos = np.broadcast_to(self._hold[0:3], (n, 3))
+            vel = acc = np.zeros((n, 3))
+            yaw = np.full(n, self._hold[PSI])
         else:
             self._hold = None
-            s = reference.sample_many(t + self._preview)
-            pos, vel, acc, yaw = (float_array(f"reference {n} samples", getattr(s, n))
-                                  for n in ("position", "velocity", "acceleration", "yaw"))
-            if (pos.shape != (N, 3) or vel.shape != (N, 3) or acc.shape != (N, 3)
-                    or yaw.shape != (N,)):
+            s = reference.sample_many(t + self._grid)
+            pos, vel, acc, yaw = (float_array(f"reference {k} samples", getattr(s, k))
+                                  for k in ("position", "velocity", "acceleration", "yaw"))
+            if (pos.shape != (n, 3) or vel.shape != (n, 3) or acc.shape != (n, 3)
+                    or yaw.shape != (n,)):
                 raise ConfigError(f"reference.sample_many returned shapes {pos.shape}, "
-                                  f"{vel.shape}, {acc.shape}, {yaw.shape}; expected ({N}, 3)"
-                                  f" for position, velocity, acceleration and ({N},) for yaw")
+                                  f"{vel.shape}, {acc.shape}, {yaw.shape}; expected ({n}, 3)"
+                                  f" for position, velocity, acceleration and ({n},) for yaw")
             if not math.isfinite(pos.sum() + vel.sum() + acc.sum() + yaw.sum()):
                 raise ConfigError("reference samples must be finite")
         if cfg.max_reference_distance > 0.0:
@@ -128,18 +143,47 @@ class TrackingTargets:
         b = -force / np.maximum(thrust, 1e-9)[:, None]           # R e3, world
         c, s_ = np.cos(yaw), np.sin(yaw)
         bx, by = c * b[:, 0] + s_ * b[:, 1], -s_ * b[:, 0] + c * b[:, 1]   # turned by -yaw
-        x_ref = np.zeros((N, NX))
-        x_ref[:, 0:3], x_ref[:, 3:6] = pos, vel
-        x_ref[:, PHI] = -np.arcsin(np.clip(by, -1.0, 1.0))
-        x_ref[:, THETA] = np.arctan2(bx, b[:, 2])
-        x_ref[:, PSI] = yaw
+        states = np.zeros((n, NX))
+        states[:, 0:3], states[:, 3:6] = pos, vel
+        phi = states[:, PHI] = -np.arcsin(np.minimum(np.maximum(by, -1.0), 1.0))
+        theta = states[:, THETA] = np.arctan2(bx, b[:, 2])
+        states[:, PSI] = yaw
+        # Body rates from the Euler rates (inverse ZYX kinematics); the Euler rates by central
+        # differences (one-sided at the ends, which no target uses; np.gradient's formulas,
+        # without its 20 us of overhead per call).
+        ts = cfg.Ts
+        euler = states[:, 6:9]
+        de = np.empty_like(euler)
+        de[1:-1] = (euler[2:] - euler[:-2]) / (2.0 * ts)
+        de[0], de[-1] = (euler[1] - euler[0]) / ts, (euler[-1] - euler[-2]) / ts
+        dphi, dth, dpsi = de.T
+        sphi, cphi, sth, cth = np.sin(phi), np.cos(phi), np.sin(theta), np.cos(theta)
+        rates = states[:, 9:12]
+        rates[:, 0] = dphi - dpsi * sth
+        rates[:, 1] = dth * cphi + dpsi * cth * sphi
+        rates[:, 2] = -dth * sphi + dpsi * cth * cphi
+        # Inputs held over each interval: torques from the rate change across it (exact for
+        # the discrete step), thrust and rates at its midpoint.
+        w_mid = 0.5 * (rates[:-2] + rates[1:-1])
+        w_dot = (rates[1:-1] - rates[:-2]) / ts
         u_ref = np.zeros((N, NU))
-        u_ref[:, 0] = thrust
+        u_ref[:, 0] = 0.5 * (thrust[:-2] + thrust[1:-1])
         ix, iy, iz = prm.inertia
-        u_ref[:, 1:] = -np.array([ix * d_acc[3] / prm.arm_length,
-                                  iy * d_acc[4] / prm.arm_length, iz * d_acc[5]])
+        kr, arm = prm.kr, prm.arm_length
+        p, q, r = w_mid.T
+        tau = np.empty((N, 3))
+        tau[:, 0] = (ix * (w_dot[:, 0] - d_acc[3]) - (iy - iz) * q * r + kr[0] * p) / arm
+        tau[:, 1] = (iy * (w_dot[:, 1] - d_acc[4]) - (iz - ix) * p * r + kr[1] * q) / arm
+        tau[:, 2] = iz * (w_dot[:, 2] - d_acc[5]) - (ix - iy) * p * q + kr[2] * r
+        u_ref[:, 1:] = tau
+        if prm.rotor_inertia:
+            # The gyroscopic moment of the rotors spinning at this input (one fixed-point
+            # pass: it changes the torques by < 1e-3 of themselves).
+            w_r = np.sqrt(np.maximum(u_ref @ self._minv.T, 0.0)) @ np.array([-1., 1., -1., 1.])
+            u_ref[:, 1] += prm.rotor_inertia * q * w_r / arm
+            u_ref[:, 2] -= prm.rotor_inertia * p * w_r / arm
         u_ref -= d_in
-        return x_ref, u_ref
+        return states[1:-1], u_ref
 
 
 class TrackingController:
@@ -183,7 +227,9 @@ class TrackingController:
                                         self._u_lb, self._u_ub)
         self._disturbance = DisturbanceTerm(model)
         self._targets = TrackingTargets(config, params)
-        self.motor_matrix = mixer_inverse_matrix(params) / params.omega_max ** 2
+        self._minv = mixer_inverse_matrix(params)
+        self._mix = np.column_stack([mixer(e, params) for e in np.eye(NU)])
+        self.motor_matrix = self._minv / params.omega_max ** 2
         self.soft = [(STATE_NAMES.index(n), lo, hi) for n, lo, hi in config.soft_limits]
         self.reset()
 
@@ -206,26 +252,32 @@ class TrackingController:
         t = yaw_turn(yaw)
         return t @ self._terminal @ t.T
 
-    def guess(self, x_hat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def guess(self, x_hat: np.ndarray, x_ref: np.ndarray | None = None,
+              u_ref: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Warm start / linearization trajectory (world): the last plan shifted one step, or
-        hover at ``x_hat``. States (N+1, 12) start at x_hat; inputs (N, 4)."""
+        (first step, after a fallback) the targets ``x_ref``, ``u_ref`` (absolute world), or
+        hover at ``x_hat`` without them. States (N+1, 12) start at x_hat; inputs (N, 4)."""
         N = self.config.N
         if self._plan is None:
-            states = np.repeat(x_hat[None, :], N + 1, axis=0)
-            states[:, 3:] = 0.0
+            if x_ref is not None and u_ref is not None:
+                states = np.vstack([x_hat[None, :], x_ref])
+                inputs = np.array(u_ref)
+            else:
+                states = np.repeat(x_hat[None, :], N + 1, axis=0)
+                states[:, 3:] = 0.0
+                inputs = np.repeat(self.model.u_op[None, :], N, axis=0)
             states[:, PSI] = x_hat[PSI]
             states[0] = x_hat
-            inputs = np.repeat(self.model.u_op[None, :], N, axis=0)
             return states, inputs
         ps, pu = self._plan
         states = np.vstack([ps[1:], ps[-1:]])
         inputs = np.vstack([pu[1:], pu[-1:]])
         states[0] = x_hat
-        # Linearized at the planned yaw, a tilted vehicle's thrust direction is linear in the
-        # yaw, and the QP steered with yaw far beyond where that holds (measured: the vehicle
-        # was lost on a 1 rad/s circle). The current yaw along the whole plan keeps yaw out
-        # of the translational model's first-order terms' reach; it tracked that circle to
-        # 26 mm.
+        # The plan is linearized at the current yaw all along (a tilted vehicle's thrust
+        # direction depends on the yaw to first order, so the planned yaw's excursions steer
+        # the translation). Measured on the envelope: the same errors as at the planned yaw
+        # (within 2 mm at 2.5 and 3 rad/s), and the yaw-free linearization is the simpler
+        # one to reason about.
         states[:, PSI] = x_hat[PSI]
         return states, inputs
 
@@ -234,13 +286,13 @@ class TrackingController:
         """States with the tilt clipped to :data:`MAX_LINEARIZATION_TILT` and inputs whose
         rotors are strictly inside their limits (see :data:`ROTOR_MARGIN`)."""
         states = np.array(states)
-        np.clip(states[:, 6:8], -MAX_LINEARIZATION_TILT, MAX_LINEARIZATION_TILT,
-                out=states[:, 6:8])
+        tilt = states[:, 6:8]
+        np.minimum(np.maximum(tilt, -MAX_LINEARIZATION_TILT, out=tilt),
+                   MAX_LINEARIZATION_TILT, out=tilt)
         w2 = self.params.omega_max ** 2
-        minv = mixer_inverse_matrix(self.params)
-        rotors = np.clip(inputs @ minv.T, ROTOR_MARGIN * w2, (1.0 - ROTOR_MARGIN) * w2)
-        inputs = np.array([mixer(r, self.params) for r in rotors])
-        return states, inputs
+        rotors = np.minimum(np.maximum(inputs @ self._minv.T, ROTOR_MARGIN * w2),
+                            (1.0 - ROTOR_MARGIN) * w2)
+        return states, rotors @ self._mix.T
 
     def update(self, t: float, x_hat: np.ndarray, reference: Any,
                disturbance: np.ndarray | None = None,
@@ -261,13 +313,14 @@ class TrackingController:
         d = np.zeros(0) if disturbance is None else np.asarray(disturbance, dtype=float)
         x_ref, u_ref = self._targets.preview(t, x_hat, reference, d, disturbance_model)
         origin = x_hat[0:3].copy()
+        self._origin = origin        # soft limits on positions are shifted by it
         x0 = x_hat.copy()
         x0[0:3] = 0.0
+        guess_x, guess_u = self.guess(x_hat, x_ref, u_ref)
+        guess_x[:, 0:3] -= origin
         x_ref[:, 0:3] -= origin
         xi_ref = np.concatenate([x_ref[-1], u_ref[-1]])
         d_in, d_acc = split_disturbance(d, disturbance_model)
-        guess_x, guess_u = self.guess(x_hat)
-        guess_x[:, 0:3] -= origin
         states, inputs, info = self._solve(x0, x_ref, u_ref, xi_ref,
                                            self.terminal_weight(x_ref[-1, PSI]), d_in, d_acc,
                                            guess_x, guess_u)
