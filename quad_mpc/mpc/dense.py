@@ -399,21 +399,9 @@ class DaqpSolver:
             if self._n_soft:
                 self._lo[self._soft_slice] = self._soft_lim_lo - self._t_x[self._state_rows]
                 self._hi[self._soft_slice] = self._soft_lim_hi - self._t_x[self._state_rows]
-            if self._cold:
-                flag = self._daqp.update(f=f, bupper=self._hi, blower=self._lo,
-                                         sense=self._sense)
-            else:
-                flag = self._daqp.update(f=f, bupper=self._hi, blower=self._lo)
-            if flag < 0:        # DAQP kept the previous data: do not solve that again
-                return self._failed(f"not solved: DAQP refused the update (exit flag {flag})",
-                                    0, t0)
-            v_daqp, _, flag, info = self._daqp.solve()
-            iterations = int(info["iterations"])
-            status = EXIT_STATUS.get(flag, f"DAQP exit flag {flag}")
-            if flag < 0 or v_daqp is None or not math.isfinite(v_daqp.sum()):
-                return self._failed(status, iterations, t0)
-            self._cold = False
-            v[:] = v_daqp
+            failed, flag, iterations = self._daqp_solve(f, v, t0)
+            if failed is not None:
+                return failed
             self._states(z)
         else:
             self._cold = True     # this step's working set is the empty one
@@ -475,21 +463,9 @@ class DaqpSolver:
                 tx = self._tx_soft @ buf[nuv:nuv + 2 * self._n]
                 np.subtract(self._soft_lim_lo, tx, out=self._lo[self._soft_slice])
                 np.subtract(self._soft_lim_hi, tx, out=self._hi[self._soft_slice])
-            if self._cold:
-                flag = self._daqp.update(f=f, bupper=self._hi, blower=self._lo,
-                                         sense=self._sense)
-            else:
-                flag = self._daqp.update(f=f, bupper=self._hi, blower=self._lo)
-            if flag < 0:        # DAQP kept the previous data: do not solve that again
-                return self._failed(f"not solved: DAQP refused the update (exit flag {flag})",
-                                    0, t0)
-            v_daqp, _, flag, info = self._daqp.solve()
-            iterations = int(info["iterations"])
-            status = EXIT_STATUS.get(flag, f"DAQP exit flag {flag}")
-            if flag < 0 or v_daqp is None or not math.isfinite(v_daqp.sum()):
-                return self._failed(status, iterations, t0)
-            self._cold = False
-            v[:] = v_daqp
+            failed, flag, iterations = self._daqp_solve(f, v, t0)
+            if failed is not None:
+                return failed
             cost = float(0.5 * (v @ (self._hessian @ v)) + f @ v)
         np.matmul(self._x_map, buf[:nuv + 2 * self._n], out=x)
         z[nxv:nxu] = v
@@ -537,6 +513,26 @@ class DaqpSolver:
             if not ((x >= self._soft_lim_lo).all() and (x <= self._soft_lim_hi).all()):
                 return False
         return bool(math.isfinite(v.sum()))
+
+    def _daqp_solve(self, f: np.ndarray, v: np.ndarray, t0: float
+                    ) -> tuple[QpSolution | None, int, int]:
+        """Hand DAQP this step's linear term and bounds (its working set warm unless cold) and
+        solve into ``v``; returns (the failure, or None; DAQP's exit flag; iterations)."""
+        if self._cold:
+            flag = self._daqp.update(f=f, bupper=self._hi, blower=self._lo, sense=self._sense)
+        else:
+            flag = self._daqp.update(f=f, bupper=self._hi, blower=self._lo)
+        if flag < 0:        # DAQP kept the previous data: do not solve that again
+            return self._failed(f"not solved: DAQP refused the update (exit flag {flag})",
+                                0, t0), flag, 0
+        v_daqp, _, flag, info = self._daqp.solve()
+        iterations = int(info["iterations"])
+        if flag < 0 or v_daqp is None or not math.isfinite(v_daqp.sum()):
+            status = EXIT_STATUS.get(flag, f"DAQP exit flag {flag}")
+            return self._failed(status, iterations, t0), flag, iterations
+        self._cold = False
+        v[:] = v_daqp
+        return None, flag, iterations
 
     def _failed(self, status: str, iterations: int, t0: float) -> QpSolution:
         self._cold = True                   # do not let a failed working set seed the next
