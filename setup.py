@@ -4,8 +4,35 @@ quad_sim (plant). Build with colcon: ``colcon build --base-paths . quad_msgs``."
 from glob import glob
 
 from setuptools import find_packages, setup
+from setuptools.command import easy_install
 
 PACKAGE = "quad_mpc"
+#: Tools whose SIGINT/SIGTERM must end them with 128 + signum whenever they arrive.
+HOLD_SIGNALS_FIRST = ("reproduce", "replay")
+
+# The console-script wrapper that colcon's `setup.py develop`/`install` writes: setuptools'
+# own, with one block first. setuptools' wrapper spends 0.1 s idle (over 0.5 s at load 12)
+# importing importlib.metadata and scanning the installed distributions before any project
+# code runs; a Ctrl-C meanwhile ended `reproduce` in a KeyboardInterrupt traceback and a
+# SIGTERM killed it outright. For the tools above, the block holds both signals from the
+# wrapper's first line; quad_mpc.tools.entry picks up what it held (`held_signals`). (pip's
+# own wrappers import the entry directly; there the entry holds them itself.)
+if "_Held" not in easy_install.ScriptWriter.template:
+    easy_install.ScriptWriter.template = (
+        "# EASY-INSTALL-ENTRY-SCRIPT: %(spec)r,%(group)r,%(name)r\n"
+        f"if %(name)r in {HOLD_SIGNALS_FIRST!r}:\n"
+        "    import signal as _signal\n"
+        "\n"
+        "    class _Held(list):\n"
+        "        \"\"\"Remembers SIGINT/SIGTERM; quad_mpc.tools.entry acts on them.\"\"\"\n"
+        "\n"
+        "        def __call__(self, signum, frame):\n"
+        "            self.append(signum)\n"
+        "\n"
+        "    _signal.signal(_signal.SIGINT, _Held())\n"
+        "    _signal.signal(_signal.SIGTERM, _signal.getsignal(_signal.SIGINT))\n"
+        + easy_install.ScriptWriter.template.split("\n", 1)[1])
+
 EXECUTABLES = {
     "sim_node": "quad_mpc.ros.entry:sim_node",
     "fleet_node": "quad_mpc.ros.entry:fleet_node",

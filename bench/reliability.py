@@ -46,7 +46,8 @@ CAMPAIGNS = ("properties", "malformed", "dropouts", "recording", "sigint", "corr
              "interrupts", "stamps")
 FULL = {"properties": 10_000, "malformed": 1000, "dropouts": 100, "clean_stops": 100,
         "kills": 20, "sigint": 50, "corrupt_bags": 1000, "loaded_kills": 100,
-        "interrupts": 50, "replay_interrupts": 20, "stamps": 10_000, "flood": 5000}
+        "interrupts": 50, "replay_interrupts": 20, "early_interrupts": 25, "stamps": 10_000,
+        "flood": 5000}
 #: CPU-bound processes beside the ``kills`` campaign (the machine has 2 cores).
 HOGS = 2
 
@@ -243,10 +244,21 @@ def kills(n: int) -> dict:
     return fig
 
 
-def interrupts(n: int, n_replay: int) -> dict:
+def interrupts(n: int, n_replay: int, n_early: int) -> dict:
     from bench.faults.common import SAMPLE_BAG
-    from bench.faults.interrupt import interrupt_campaign, replay_interrupt_campaign
+    from bench.faults.interrupt import (early_interrupt_campaign, interrupt_campaign,
+                                        replay_interrupt_campaign)
 
+    started = time.monotonic()
+    early = early_interrupt_campaign(n_early)
+    print(f"\nsignals to reproduce and replay 0-0.4 s after the wrapper's first line: "
+          f"{early['signalled']} signalled ({early['finished first']} finished first): "
+          f"{early['bad exit']} bad exit codes {early['codes']}, {early['tracebacks']} "
+          f"tracebacks, {early['orphans']} orphans; spawn -> handlers installed (the "
+          f"interpreter's start-up, unguarded) {_stats(early['unguarded seconds'])} "
+          f"({time.monotonic() - started:.0f} s, load {os.getloadavg()[0]:.1f})")
+    for p in early["problems"][:10]:
+        print(f"  {p['who']} at {p['delay']} s: {'; '.join(p['problems'])}")
     started = time.monotonic()
     fig = interrupt_campaign(n)
     fig["seconds"] = time.monotonic() - started
@@ -270,7 +282,7 @@ def interrupts(n: int, n_replay: int) -> dict:
           f"{_stats(rep['stop seconds'])} ({time.monotonic() - started:.0f} s)")
     for p in rep["problems"][:10]:
         print(f"  at {p['delay']} s: {'; '.join(p['problems'])}")
-    return {"reproduce": fig, "replay": rep}
+    return {"early": early, "reproduce": fig, "replay": rep}
 
 
 def stamps(n: int, n_flood: int, repeats: int = 1) -> dict:
@@ -356,7 +368,8 @@ def main() -> int:
     if "kills" in wanted:
         figures["kills"] = kills(counts["loaded_kills"])
     if "interrupts" in wanted:
-        figures["interrupts"] = interrupts(counts["interrupts"], counts["replay_interrupts"])
+        figures["interrupts"] = interrupts(counts["interrupts"], counts["replay_interrupts"],
+                                          counts["early_interrupts"])
     if "stamps" in wanted:
         figures["stamps"] = stamps(counts["stamps"], counts["flood"], 5 if args.full else 1)
     if args.json:

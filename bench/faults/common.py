@@ -28,8 +28,8 @@ SAMPLE_BAG = REPO / "bags" / "sample"
 #: CI shares of the campaigns (bench/reliability.py --full: 1000 / 100 / 100 + 20 / 50 / 1000 /
 #: 10,000 + 5000).
 CI = {"malformed": 100, "dropouts": 5, "clean_stops": 3, "kills": 2, "sigint": 4,
-      "corrupt_bags": 100, "interrupts": 3, "replay_interrupts": 4, "stamps": 1000,
-      "flood": 5000}
+      "corrupt_bags": 100, "interrupts": 3, "replay_interrupts": 4, "early_interrupts": 3,
+      "stamps": 1000, "flood": 5000}
 
 VEHICLE = VehicleParams()
 LOWER, UPPER = VEHICLE.input_bounds()

@@ -14,6 +14,11 @@ the run flies, during the analysis or while the report is written. Afterwards:
   only if it arrived while Python was still importing, before any child existed);
 - the stop time: signal -> the last child gone (bound: 5 s), and signal -> ``reproduce``
   exited (it writes the report of the finished runs after its children are stopped).
+
+:func:`early_interrupt_campaign` signals ``reproduce`` and ``replay`` in their first moments
+instead: 0-0.4 s after the console-script wrapper's first line (setup.py) installed its
+SIGTERM handler, while it and the application still import. There the only exit codes allowed
+are 130 / 143 (no death by the signal) and never a traceback.
 """
 
 from __future__ import annotations
@@ -36,6 +41,8 @@ from bench.faults.common import REPO
 SCENARIO = REPO / "config" / "scenarios" / "step.yaml"
 TAG = "QUAD_INTERRUPT_CAMPAIGN_TAG"
 #: Exit codes accepted per signal (see the module docstring).
+#: Placeholder in an :func:`early_attempt` command line for its output directory.
+OUT = "<out>"
 EXIT_CODES = {signal.SIGINT: (130, -signal.SIGINT), signal.SIGTERM: (143, -signal.SIGTERM)}
 
 
@@ -103,6 +110,73 @@ def signal_and_wait(p: subprocess.Popen, tag: str, sig: int, delay: float) -> di
         except OSError:
             pass
     return result
+
+
+def _catches_sigterm(pid: int) -> bool:
+    """The process has a handler for SIGTERM (its SigCgt mask in /proc): the console-script
+    wrapper has run its first line (Python itself installs none for SIGTERM)."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return False
+    caught = next((line.split()[1] for line in status.splitlines()
+                   if line.startswith("SigCgt:")), "0")
+    return bool(int(caught, 16) >> (signal.SIGTERM - 1) & 1)
+
+
+def early_attempt(argv: list[str], rng: random.Random, sig: int, window: float) -> dict:
+    """``argv`` (:data:`OUT` in it: a fresh output directory) signalled ``sig`` a uniform
+    [0, ``window``] s after its wrapper's first line (:func:`_catches_sigterm`);
+    ``result["started"]`` is False if that was not seen within 60 s."""
+    tag = uuid.uuid4().hex
+    env = {**os.environ, TAG: tag}
+    with tempfile.TemporaryDirectory(prefix="quad_early_signal_") as work, \
+            tempfile.TemporaryFile("w+") as log:
+        spawned = time.monotonic()
+        p = subprocess.Popen([work if a == OUT else a for a in argv], stdout=log,
+                             stderr=subprocess.STDOUT, env=env, cwd=REPO)
+        deadline = spawned + 60.0
+        while p.poll() is None and time.monotonic() < deadline and not _catches_sigterm(p.pid):
+            time.sleep(0.001)
+        started = p.poll() is None and _catches_sigterm(p.pid)
+        unguarded = time.monotonic() - spawned
+        result = signal_and_wait(p, tag, sig, rng.uniform(0.0, window))
+        result["started"], result["unguarded"] = started, unguarded
+        log.seek(0)
+        text = log.read()
+    result["traceback"] = "Traceback" in text
+    result["log_tail"] = text[-1500:]
+    return result
+
+
+def early_interrupt_campaign(n: int, seed: int = 11, window: float = 0.4) -> dict:
+    """``n`` attempts each on ``reproduce`` and ``replay --regression`` (bags/sample), SIGINT and
+    SIGTERM alternating, signalled in their first ``window`` s (:func:`early_attempt`).
+    ``unguarded seconds``: spawn -> the wrapper's handlers seen (interpreter start-up, the
+    window no project code can cover)."""
+    from bench.faults.common import SAMPLE_BAG
+
+    rng = random.Random(seed)
+    commands = {"reproduce": [str(executable("reproduce")), "--scenario", str(SCENARIO),
+                              "--quick", "--no-check", "--out", OUT],
+                "replay": [str(executable("replay")), str(SAMPLE_BAG), "--regression"]}
+    fig = {"attempts": 0, "signalled": 0, "finished first": 0, "not started": 0, "orphans": 0,
+           "bad exit": 0, "tracebacks": 0, "over 5 s": 0, "hung": 0, "children seconds": [],
+           "stop seconds": [], "unguarded seconds": [], "codes": {}, "problems": []}
+    for k in range(n):
+        for who, argv in commands.items():
+            sig = (signal.SIGINT, signal.SIGTERM)[k % 2]
+            r = early_attempt(argv, rng, sig, window)
+            fig["attempts"] += 1
+            fig["unguarded seconds"].append(r["unguarded"])
+            problems = tally(fig, r, (128 + sig,), who)
+            if not r["started"]:
+                fig["not started"] += 1
+                problems.append("no SIGTERM handler seen within 60 s")
+            if problems:
+                fig["problems"].append({"who": who, "delay": round(r["delay"], 3),
+                                        "problems": problems, "log": r["log_tail"]})
+    return fig
 
 
 def interrupt_attempt(work: Path, rng: random.Random, sig: int, window: float) -> dict:

@@ -1,12 +1,17 @@
-"""Console entry point of ``reproduce``, whose imports (numpy, matplotlib, OSQP) take seconds.
+"""Console entry point of ``reproduce`` and ``replay``, whose imports (numpy, matplotlib, OSQP,
+rclpy) take seconds.
 
 A Ctrl-C or SIGTERM while they load would end the program with a traceback (or kill it outright:
-SIGTERM's default action). Here the signals are held while the application is imported; one
-that arrived meanwhile ends it with its exit code (``128 + signum``) before it starts anything.
+SIGTERM's default action). So the signals are held while the application is imported; one that
+arrived meanwhile ends it with its exit code (``128 + signum``) before it starts anything.
 Afterwards both raise :class:`~quad_mpc.ros.process.Interrupted` for the whole run, which the
-CLI turns into the same exit code. (A signal before this module runs at all, while the console
-script's wrapper still imports ``importlib.metadata``, is Python's default: exit by the signal.)
-"""
+CLI turns into the same exit code. The console-script wrapper colcon installs holds them from
+its own first line already (setup.py: it imports importlib.metadata and scans the installed
+distributions before this module loads); what it held is taken over here. What remains is the
+interpreter's own start-up (site and the environment's ``.pth`` files, before any line of the
+wrapper): a signal there ends the process by the signal (a shell reports 130 / 143; a SIGINT
+while a ``.pth`` file runs prints Python's own "Fatal Python error" instead), and it has no
+child yet."""
 
 from __future__ import annotations
 
@@ -24,14 +29,25 @@ from quad_mpc.deps import load_main  # noqa: E402
 __all__ = ["analyze", "campaign", "replay", "reproduce"]
 
 
-def _start(module: str) -> int:
-    got: list[int] = []
-    previous = {sig: signal.signal(sig, lambda signum, frame: got.append(signum))
-                for sig in (signal.SIGINT, signal.SIGTERM)}
+#: What SIGINT / SIGTERM do again once the application is loaded (and outside its run).
+DEFAULTS = {signal.SIGINT: signal.default_int_handler, signal.SIGTERM: signal.SIG_DFL}
+
+
+def held_signals() -> list[int]:
+    """The signals the console-script wrapper held before this module loaded (setup.py's
+    ``_Held``: a list that is its own handler), or a new empty list."""
+    handler = signal.getsignal(signal.SIGINT)
+    return handler if isinstance(handler, list) else []
+
+
+def _start(prog: str, module: str) -> int:
+    got = held_signals()
+    for sig in DEFAULTS:
+        signal.signal(sig, lambda signum, frame: got.append(signum))
     try:
-        main = load_main(module.split(".")[-2], module)
+        main = load_main(prog, module)
     finally:
-        for sig, handler in previous.items():
+        for sig, handler in DEFAULTS.items():
             signal.signal(sig, handler)
     if got:
         return 128 + got[0]
@@ -48,7 +64,7 @@ def _start(module: str) -> int:
 
 def reproduce() -> int:
     """``reproduce``: the paper's experiments (:mod:`quad_mpc.tools.reproduce`)."""
-    return _start("quad_mpc.tools.reproduce.cli")
+    return _start("reproduce", "quad_mpc.tools.reproduce.cli")
 
 
 def _guarded(prog: str, module: str) -> int:
@@ -68,4 +84,4 @@ def campaign() -> int:
 
 def replay() -> int:
     """``replay``: bags back onto the topics, or regression (:mod:`quad_mpc.ros.replay`)."""
-    return _guarded("replay", "quad_mpc.ros.replay")
+    return _start("replay", "quad_mpc.ros.replay")

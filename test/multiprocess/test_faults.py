@@ -16,7 +16,8 @@ import pytest
 from bench.faults.common import CI, JITTER, REPO, SAMPLE_BAG, TS
 from bench.faults.corrupt import corrupt_bag_campaign, run_analyze
 from bench.faults.dropouts import dropout_campaign
-from bench.faults.interrupt import interrupt_campaign, replay_interrupt_campaign
+from bench.faults.interrupt import (early_interrupt_campaign, interrupt_campaign,
+                                    replay_interrupt_campaign)
 from bench.faults.malformed import MEASUREMENT_FAULTS, REFERENCE_FAULTS, malformed_campaign
 from bench.faults.recording import recording_campaign
 from bench.faults.sigint import sigint_campaign
@@ -94,6 +95,19 @@ def test_ctrl_c_and_sigterm_to_replay_stop_its_controller_and_leave_nothing_behi
     assert fig["problems"] == [], json.dumps(fig["problems"], indent=1)[-6000:]
     assert fig["signalled"] == CI["replay_interrupts"], fig
     assert fig["orphans"] == fig["bad exit"] == fig["over 5 s"] == fig["hung"] == 0
+
+
+def test_ctrl_c_and_sigterm_in_the_first_moments_of_reproduce_and_replay():
+    """Signalled while the console-script wrapper and the application still import (0-0.4 s
+    after the wrapper's first line): exit 130 / 143, never Python's KeyboardInterrupt traceback
+    or death by the signal (both before the handlers moved to the wrapper's first line)."""
+    fig = early_interrupt_campaign(CI["early_interrupts"])
+    print({k: (np.round(v, 3).tolist() if isinstance(v, list) else v)
+           for k, v in fig.items() if k != "problems"})
+    assert fig["problems"] == [], json.dumps(fig["problems"], indent=1)[-6000:]
+    assert fig["signalled"] + fig["finished first"] == fig["attempts"] == 2 * CI[
+        "early_interrupts"], fig
+    assert fig["orphans"] == fig["bad exit"] == fig["tracebacks"] == fig["hung"] == 0
 
 
 def test_sigint_stops_a_busy_mpc_node():
