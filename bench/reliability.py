@@ -148,12 +148,16 @@ def dropouts(n: int) -> dict:
     print(f"  latency last measurement -> MODE_STALE_STATE (node clock): "
           f"{_stats(fig['state latency'])}; {over_state} over state_timeout + Ts = "
           f"{spec_state:.3f} s")
-    print(f"  same, received by the test node: {_stats(fig['state latency received'])}")
+    print(f"  same, received by the test node: {_stats(fig['state latency received'])}; "
+          f"normal control ticks on the last measurement: max "
+          f"{max(fig['normal ticks on the last measurement'], default=0)} (bound "
+          f"state_timeout / Ts + 2 = {round(0.2 / TS) + 2})")
     print(f"  resumed normal mode {fig['state resumed']}/{fig['state cycles']}, fresh data -> "
           f"normal status: {_stats(fig['state resume latency'])}")
     print(f"reference dropouts (samples end, reference_timeout 0.5 s): "
           f"{fig['reference detected']}/{fig['reference cycles']} detected "
-          f"(MODE_STALE_REFERENCE), {fig['reference early']} early")
+          f"(MODE_STALE_REFERENCE), {fig['reference early']} early, "
+          f"{fig['normal after stale reference']} normal statuses after it")
     print(f"  latency end + reference_timeout -> MODE_STALE_REFERENCE received: "
           f"{_stats(fig['reference latency'])}; {over_ref} over Ts = {spec_ref:.3f} s")
     print(f"  resumed with a new reference {fig['reference resumed']}/"

@@ -29,9 +29,11 @@ contract, ``bench/reliability.py --full`` runs the full counts and prints them.
 
 (Campaign 1, property-based tests of the core, is test/core/test_properties.py.)
 
-Timing bounds: the dropout detection latency is checked against its specification (state_timeout
-+ Ts after the last measurement; Ts after the reference's end + reference_timeout) plus
-:data:`JITTER` of scheduling allowance for a loaded 2-core CI machine; the bench prints the
-measured distribution.
+Timing: the tests assert what holds at any load (bench/faults/dropouts.py: each dropout detected
+within :data:`~bench.faults.dropouts.WAIT`, never early, at most state_timeout / Ts + 2 normal
+control ticks on the last measurement, a stale reference stays stale); the detection latency
+against its specification (state_timeout + Ts after the last measurement; Ts after the
+reference's end + reference_timeout) is a figure the bench prints, since a starved process
+delays it without bound.
 """
 

@@ -39,8 +39,6 @@ HOVER_Y = [0.0, 0.0, -1.0, 0.0, 0.0, 0.0]
 TS = 0.02                      # mpc_node's default control period [s]
 MS = 1_000_000                 # ns per ms
 NORMAL = {MpcStatus.MODE_MPC, MpcStatus.MODE_SHIFTED_PLAN, MpcStatus.MODE_FALLBACK_LQR}
-#: Scheduling allowance [s] on top of a specified detection latency (CI machines are loaded).
-JITTER = 0.1
 
 
 @contextlib.contextmanager

@@ -88,8 +88,11 @@ def test_no_message_lost_when_the_recorder_stalls(tmp_path):
         step_ns = round(period * 1e9)
         n_grid = scenario.n_steps * round(scenario.control_period / period) + 1
         stamps = sorted(_stamp_ns(topic, m.decoded) for m in reader.messages(topics=[topic]))
+        missing = sorted({k * step_ns for k in range(n_grid)} - set(stamps))
         assert stamps == [k * step_ns for k in range(n_grid)], (
-            f"{topic}: {n_grid - len(set(stamps))} of {n_grid} grid messages missing")
+            f"{topic}: {len(missing)} of {n_grid} grid messages missing (t = "
+            f"{[t * 1e-9 for t in missing[:5]]} ... {[t * 1e-9 for t in missing[-5:]]} s, "
+            f"grid end {(n_grid - 1) * step_ns * 1e-9} s), {len(stamps)} recorded")
     assert reader.counts["/quad/measurement"] == scenario.n_steps
     # Every measurement answered once, plus the controller's final safe command.
     assert reader.counts["/quad/control"] == scenario.n_steps + 1

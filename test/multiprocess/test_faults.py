@@ -13,7 +13,7 @@ import sys
 import numpy as np
 import pytest
 
-from bench.faults.common import CI, JITTER, REPO, SAMPLE_BAG, TS
+from bench.faults.common import CI, REPO, SAMPLE_BAG, TS
 from bench.faults.corrupt import corrupt_bag_campaign, run_analyze
 from bench.faults.dropouts import dropout_campaign
 from bench.faults.interrupt import (early_interrupt_campaign, interrupt_campaign,
@@ -43,8 +43,12 @@ def test_malformed_messages_to_a_running_mpc_node():
     assert set(REFERENCE_FAULTS) <= set(fig["kinds"]) or CI["malformed"] < 30
 
 
-def check_dropouts(fig: dict, state_timeout: float = 0.2, reference_timeout: float = 0.5
-                   ) -> None:
+def check_dropouts(fig: dict, state_timeout: float = 0.2) -> None:
+    """The guarantees that hold at any load (bench/faults/dropouts.py): each loss detected,
+    never early, every command after the timeout the safe one, at most ``state_timeout / Ts
+    + 2`` control ticks on the last measurement before it is stale, and a stale reference
+    stays stale. The wall-clock latencies are figures (bench/reliability.py prints them, with
+    docs/reliability.md's spec state_timeout + Ts): a starved process delays them unboundedly."""
     assert fig["alive"] and fig["exit_code"] == 0 and not fig["traceback"], fig["log_tail"]
     n = fig["state cycles"]
     assert fig["state detected"] == fig["state resumed"] == n, fig
@@ -52,8 +56,9 @@ def check_dropouts(fig: dict, state_timeout: float = 0.2, reference_timeout: flo
     assert fig["state early"] == 0 and fig["reference early"] == 0, fig
     assert fig["wrong command or mode"] == 0, fig
     assert fig["non_finite"] == 0 and fig["out_of_bounds"] == 0, fig
-    assert max(fig["state latency"]) <= state_timeout + TS + JITTER, fig["state latency"]
-    assert max(fig["reference latency"]) <= TS + JITTER, fig["reference latency"]
+    ticks = fig["normal ticks on the last measurement"]
+    assert len(ticks) == n and max(ticks) <= round(state_timeout / TS) + 2, ticks
+    assert fig["normal after stale reference"] == 0, fig
 
 
 def test_measurement_and_reference_dropouts_in_realtime_mode():

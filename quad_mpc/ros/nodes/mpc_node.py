@@ -244,6 +244,8 @@ class MpcNode(QuadNode):
             return
         if self.reference is None and not self.start_without_reference:
             return   # confirmed once the reference arrives: the run starts on it
+        if self.pub_u.get_subscription_count() < int(self.run_config.get("control_readers", 0)):
+            return   # a reader of the commands (a recorder) not matched yet: retried (timer)
         token = int(self.run_config.get("run_token", 0))
         msg = String()
         msg.data = json.dumps({"node": self.get_fully_qualified_name(),
@@ -356,6 +358,7 @@ class MpcNode(QuadNode):
         self._control(stamp, y, self.reference)
 
     def _check_pending(self) -> None:
+        self._confirm()
         if self.pending is None:
             return
         stamp, y, since = self.pending

@@ -9,8 +9,10 @@ are derived from the state: ``reproduce`` runs publish them at the control insta
 Start handshake (lockstep): the node announces its configuration on ``/quad/run_config``
 (latched JSON: control period, output period, mode, nominal vehicle, deliberate mismatch) and
 starts the run only once a controller has confirmed it on ``/quad/controller_ready`` (mpc_node
-does so once it agrees and holds a reference), that controller's measurement subscription is
-matched, and ``min_state_subscribers`` / ``min_measurement_subscribers`` are met. So the nodes
+does so once it agrees, holds a reference and its command publisher is matched with the
+announced ``control_readers``, ``min_measurement_subscribers``), that controller's measurement
+subscription is matched, and ``min_state_subscribers`` / ``min_measurement_subscribers`` are
+met. So the nodes
 can be started in any order and at any pace without losing the t = 0 measurement.
 
 Modes (parameter ``mode``, read-only):
@@ -242,7 +244,11 @@ class SimNode(QuadNode):
             # and starting without the controller would lose t = 0.
             # The control topic must have as many readers as the measurement (this node in
             # the controller's place, and the same recorders): a recorder whose control
-            # subscription is not yet discovered would miss the first commands.
+            # subscription is not yet discovered would miss the first commands. That is this
+            # node's view of the graph; the controller confirms only once its own control
+            # publisher is matched with as many (``control_readers`` in the run config), since
+            # a reader discovered here may not be matched there yet (test_start_order: the
+            # recorder missed the first control in 2 of ~15 runs under load).
             ready = (ready and self.controller_node is not None
                      and self._controller_subscribed()
                      and self.pub_meas.get_subscription_count() >= self.min_meas_subs
@@ -288,7 +294,8 @@ class SimNode(QuadNode):
         msg.data = json.dumps({
             "control_period": cfg.control_period, "output_period": cfg.output_period,
             "mode": cfg.mode, "vehicle": cfg.vehicle.model_dump(mode="json"),
-            "mismatch": mismatch, "duration": cfg.duration, "run_token": self.pairing.token})
+            "mismatch": mismatch, "duration": cfg.duration, "run_token": self.pairing.token,
+            "control_readers": self.min_meas_subs if cfg.mode == "lockstep" else 0})
         self.pub_run_config.publish(msg)
 
     def _on_controller_ready(self, msg: String) -> None:
