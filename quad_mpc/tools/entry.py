@@ -1,17 +1,17 @@
 """Console entry point of ``reproduce`` and ``replay``, whose imports (numpy, matplotlib, OSQP,
-rclpy) take seconds.
+rclpy) take seconds (30 s of wall time at load 20).
 
-A Ctrl-C or SIGTERM while they load would end the program with a traceback (or kill it outright:
-SIGTERM's default action). So the signals are held while the application is imported; one that
-arrived meanwhile ends it with its exit code (``128 + signum``) before it starts anything.
-Afterwards both raise :class:`~quad_mpc.ros.process.Interrupted` for the whole run, which the
-CLI turns into the same exit code. The console-script wrapper colcon installs holds them from
-its own first line already (setup.py: it imports importlib.metadata and scans the installed
-distributions before this module loads); what it held is taken over here. What remains is the
-interpreter's own start-up (site and the environment's ``.pth`` files, before any line of the
-wrapper): a signal there ends the process by the signal (a shell reports 130 / 143; a SIGINT
-while a ``.pth`` file runs prints Python's own "Fatal Python error" instead), and it has no
-child yet."""
+A Ctrl-C or SIGTERM at any moment ends them with ``128 + signum`` (130 / 143), never with a
+traceback or by the signal itself: the console-script wrapper colcon installs holds both from its
+own first line (setup.py; it imports importlib.metadata and scans the installed distributions
+before this module loads), and one it held ends the program here before anything starts; while
+the application loads, a signal ends it at once (the import cut short); from then on both raise
+:class:`~quad_mpc.ros.process.Interrupted` for the whole run, which the CLI turns into the same
+exit code after stopping every child. What remains is the interpreter's own start-up (site and
+the environment's ``.pth`` files, before any line of the wrapper): a signal there ends the
+process by the signal (a shell reports 130 / 143; a SIGINT while a ``.pth`` file runs prints
+Python's own "Fatal Python error" instead), and there is no child yet.
+"""
 
 from __future__ import annotations
 
@@ -29,8 +29,21 @@ from quad_mpc.deps import load_main  # noqa: E402
 __all__ = ["analyze", "campaign", "replay", "reproduce"]
 
 
-#: What SIGINT / SIGTERM do again once the application is loaded (and outside its run).
+#: What SIGINT / SIGTERM do again once the program is done.
 DEFAULTS = {signal.SIGINT: signal.default_int_handler, signal.SIGTERM: signal.SIG_DFL}
+
+
+class _Stop(BaseException):
+    """A signal while the application loads: ends it at once (a BaseException, so that no
+    library's ``except Exception`` around an optional import swallows it)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _stop(signum: int, frame) -> None:  # noqa: ARG001 - handler signature
+    raise _Stop(signum)
 
 
 def held_signals() -> list[int]:
@@ -42,24 +55,26 @@ def held_signals() -> list[int]:
 
 def _start(prog: str, module: str) -> int:
     got = held_signals()
+    if got:                        # already signalled in the wrapper: nothing started
+        return 128 + got[0]
     for sig in DEFAULTS:
-        signal.signal(sig, lambda signum, frame: got.append(signum))
+        signal.signal(sig, _stop)
     try:
         main = load_main(prog, module)
+        if isinstance(main, int):        # a missing dependency, already said in one line
+            return main
+        from quad_mpc.ros.process import signals_raising
+
+        with signals_raising():      # from here on a signal is an exception the CLI handles
+            try:
+                return main()
+            except KeyboardInterrupt as exc:     # e.g. while the cases are still being built
+                return 128 + getattr(exc, "signum", signal.SIGINT)
+    except _Stop as exc:           # while loading (or just after the run): exit, no traceback
+        return 128 + exc.signum
     finally:
         for sig, handler in DEFAULTS.items():
             signal.signal(sig, handler)
-    if got:
-        return 128 + got[0]
-    if isinstance(main, int):        # a missing dependency, already said in one line
-        return main
-    from quad_mpc.ros.process import signals_raising
-
-    with signals_raising():      # from here on a signal is an exception the CLI handles
-        try:
-            return main()
-        except KeyboardInterrupt as exc:     # e.g. while the cases are still being built
-            return 128 + getattr(exc, "signum", signal.SIGINT)
 
 
 def reproduce() -> int:
