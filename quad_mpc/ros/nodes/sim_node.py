@@ -83,6 +83,10 @@ from quad_sim.sensor import Sensor
 from quad_sim.simulator import GridPoint, Simulator
 from quad_sim.simulator import Measurement as SimMeasurement
 
+#: [s] wall time the end of a run waits, in all, for every subscriber's acknowledgement.
+ACK_WAIT = 10.0
+
+
 class SimNode(QuadNode):
     """Holds a :class:`quad_sim.simulator.Simulator` (plant and sensor on the control and
     output grids, the object the in-process loop holds too)."""
@@ -178,10 +182,17 @@ class SimNode(QuadNode):
     def _end_run(self, code: int, why: str) -> None:
         self.awaiting_ns = None
         self.timer.cancel()
+        # Lossless hand-over to the recorder before exiting: a reader that has not acknowledged
+        # a sample gets it repaired only while this writer exists. ACK_WAIT in all (it was 2 s
+        # per topic: a recorder catching up after a stall under CPU load can need longer);
+        # bounded, since a killed reader stays matched until its lease ends.
+        deadline = time.monotonic() + ACK_WAIT
         for pub in (self.pub_state, self.pub_meas, self.pub_clock, self.pub_odom):
-            # Lossless hand-over to the recorder before exiting.
-            if pub is not None:
-                pub.wait_for_all_acked(Duration(seconds=2.0))
+            if pub is not None and not pub.wait_for_all_acked(Duration(
+                    seconds=max(0.1, deadline - time.monotonic()))):
+                self.get_logger().warning(
+                    f"{pub.topic_name}: not every subscriber acknowledged the last messages "
+                    f"within {ACK_WAIT:.0f} s: a reader may miss them")
         log = self.get_logger().info if code == 0 else self.get_logger().error
         log(f"run ended at t={self.sim.t_ns * 1e-9:.3f} s: {why}")
         self.exit_code = code
