@@ -4,7 +4,6 @@ quad_sim (plant). Build with colcon: ``colcon build --base-paths . quad_msgs``."
 from glob import glob
 
 from setuptools import find_packages, setup
-from setuptools.command import easy_install
 
 PACKAGE = "quad_mpc"
 #: Tools whose SIGINT/SIGTERM must end them with 128 + signum whenever they arrive.
@@ -17,8 +16,16 @@ HOLD_SIGNALS_FIRST = ("reproduce", "replay")
 # SIGTERM killed it outright. For the tools above, the block holds both signals from the
 # wrapper's first line; quad_mpc.tools.entry picks up what it held (`held_signals`). (pip's
 # own wrappers import the entry directly; there the entry holds them itself.)
-if "_Held" not in easy_install.ScriptWriter.template:
-    easy_install.ScriptWriter.template = (
+# Where setuptools keeps that template differs between versions (newer ones dropped
+# easy_install): without it the wrappers stay setuptools' own and the entry holds the signals
+# itself, a little later; the build never fails for it.
+try:
+    from setuptools.command.easy_install import ScriptWriter as _ScriptWriter
+    _TEMPLATE = _ScriptWriter.template
+except (ImportError, AttributeError):
+    _ScriptWriter = _TEMPLATE = None
+if isinstance(_TEMPLATE, str) and "_Held" not in _TEMPLATE:
+    _ScriptWriter.template = (
         "# EASY-INSTALL-ENTRY-SCRIPT: %(spec)r,%(group)r,%(name)r\n"
         f"if %(name)r in {HOLD_SIGNALS_FIRST!r}:\n"
         "    import signal as _signal\n"
@@ -31,7 +38,7 @@ if "_Held" not in easy_install.ScriptWriter.template:
         "\n"
         "    _signal.signal(_signal.SIGINT, _Held())\n"
         "    _signal.signal(_signal.SIGTERM, _signal.getsignal(_signal.SIGINT))\n"
-        + easy_install.ScriptWriter.template.split("\n", 1)[1])
+        + _TEMPLATE.split("\n", 1)[1])
 
 EXECUTABLES = {
     "sim_node": "quad_mpc.ros.entry:sim_node",
