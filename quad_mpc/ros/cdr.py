@@ -1,0 +1,286 @@
+"""CDR bytes of the lockstep loop's hot messages, packed and read with :mod:`struct`.
+
+Why hand-written: in a lockstep run at 50 Hz every control step builds, publishes and takes
+several messages, and rclpy's message objects are the dominant cost of a step (each field
+setter validates, ``publish`` converts the whole object to C again, a taken message is built
+field by field in Python). A message whose layout is fixed but for a few strings packs with
+one precompiled :class:`struct.Struct` in about a microsecond, and ``Publisher.publish``
+sends ``bytes`` as they are (``publish_raw``); a raw subscription hands over the bytes, of
+which a node needs a few fields. ``bench/bench_lockstep.py`` measures the effect;
+``test/nodes/test_cdr.py`` checks that every encoder's bytes deserialize (rclpy) to the message
+that :mod:`quad_mpc.ros.conversions` builds from the same values, and that the decoders read
+what rclpy serialized.
+
+The encoding is what rmw_fastrtps writes: the 4-byte encapsulation header ``00 01 00 00``
+(plain CDR, little endian), then the fields in order, each primitive aligned to its size
+(at most 8) counted from the end of the header; a string is a uint32 length including the
+terminating NUL, then the bytes and the NUL; a fixed array is its elements; a sequence is a
+uint32 count, then the elements. Padding bytes are zero (rclpy leaves them unset: the bytes
+differ there only, the messages do not).
+"""
+
+from __future__ import annotations
+
+import struct
+from functools import lru_cache
+from typing import Sequence
+
+from quad_sim.errors import ConfigError
+from quad_mpc.stamps import MAX_STAMP_NS
+
+#: Encapsulation header of little-endian plain CDR (the one this module reads and writes).
+CDR_LE = b"\x00\x01\x00\x00"
+
+_SIZES = {"b": 1, "B": 1, "?": 1, "i": 4, "I": 4, "q": 8, "Q": 8, "d": 8}
+
+
+def _split(ns: int) -> tuple[int, int]:
+    """Integer ns -> (sec, nanosec), rejected where int32 seconds cannot hold it."""
+    if not 0 <= ns <= MAX_STAMP_NS:
+        raise ConfigError(f"stamp {ns} ns is not representable: allowed 0..{MAX_STAMP_NS} ns "
+                          f"(int32 seconds)")
+    return divmod(ns, 1_000_000_000)
+
+
+class _Message:
+    """A message layout built field by field with CDR alignment: strings known when it is
+    built are constants of the layout, every other field is a value of ``pack``."""
+
+    def __init__(self) -> None:
+        self.parts = ["<4s"]   # the encapsulation header (not counted in the alignment)
+        self.offset = 0
+        self.order: list[bytes | None] = []   # None: the next value; bytes: a constant
+
+    def _align(self, size: int) -> None:
+        pad = -self.offset % size
+        if pad:
+            self.parts.append(f"{pad}x")
+            self.offset += pad
+
+    def field(self, code: str, count: int = 1) -> "_Message":
+        """``count`` primitives of struct ``code`` (one of b B ? i I q Q d)."""
+        size = _SIZES[code]
+        self._align(size)
+        self.parts.append(f"{count}{code}")
+        self.offset += size * count
+        self.order.extend([None] * count)
+        return self
+
+    def stamp(self) -> "_Message":
+        """builtin_interfaces/Time: int32 sec, uint32 nanosec."""
+        return self.field("i").field("I")
+
+    def text(self, value: str) -> "_Message":
+        """A string of the layout: its length and bytes (NUL-terminated) are a constant."""
+        data = value.encode() + b"\0"
+        self._align(4)
+        self.parts.append(f"{4 + len(data)}s")
+        self.offset += 4 + len(data)
+        self.order.append(struct.pack("<I", len(data)) + data)
+        return self
+
+    def compile(self) -> "Compiled":
+        return Compiled(struct.Struct("".join(self.parts)), self.order)
+
+
+class Compiled:
+    """``pack(values)`` -> CDR bytes, the layout's constant strings in their places."""
+
+    def __init__(self, st: struct.Struct, order: list[bytes | None]) -> None:
+        self.struct = st
+        self.const_at = [(i, c) for i, c in enumerate(order) if c is not None]
+
+    def pack(self, values: list) -> bytes:
+        """``values``: the layout's values in order (the list is modified)."""
+        for i, c in self.const_at:   # ascending positions: each insert shifts the later ones
+            values.insert(i, c)
+        return self.struct.pack(CDR_LE, *values)
+
+
+# ---------------------------------------------------------------------------- encoders
+@lru_cache(maxsize=None)
+def _quad_state(frame_id: str) -> Compiled:
+    m = _Message().stamp().text(frame_id).field("Q")
+    return m.field("d", 12).field("d", 4).compile()
+
+
+def quad_state(x: Sequence[float], stamp_ns: int, rotor_speeds: Sequence[float],
+               run_token: int, frame_id: str) -> bytes:
+    """quad_msgs/QuadState: state (12,) NED/FRD, rotor speeds (4,)."""
+    sec, nsec = _split(stamp_ns)
+    return _quad_state(frame_id).pack([sec, nsec, run_token, *x, *rotor_speeds])
+
+
+@lru_cache(maxsize=None)
+def _odometry(frame_id: str, child: str) -> Compiled:
+    m = _Message().stamp().text(frame_id).text(child)
+    # pose: position (3), orientation (4), covariance (36); twist: linear, angular, covariance
+    return m.field("d", 7).field("d", 36).field("d", 6).field("d", 36).compile()
+
+
+_ZEROS36 = (0.0,) * 36
+
+
+def odometry(position, orientation, linear, angular, stamp_ns: int, frame_id: str,
+             child_frame_id: str) -> bytes:
+    """nav_msgs/Odometry with zero covariances."""
+    sec, nsec = _split(stamp_ns)
+    return _odometry(frame_id, child_frame_id).pack(
+        [sec, nsec, *position, *orientation, *_ZEROS36, *linear, *angular, *_ZEROS36])
+
+
+_CLOCK = _Message().stamp().compile()
+
+
+def clock(stamp_ns: int) -> bytes:
+    """rosgraph_msgs/Clock."""
+    return _CLOCK.pack(list(_split(stamp_ns)))
+
+
+@lru_cache(maxsize=64)
+def _measurement(frame_id: str, indices: bytes) -> Compiled:
+    m = _Message().stamp().text(frame_id).field("Q")
+    m.field("I").field("B", len(indices))            # uint8[] indices
+    return m.field("I").field("d", len(indices)).compile()   # float64[] values
+
+
+def measurement(indices: bytes, values: Sequence[float], stamp_ns: int, run_token: int,
+                frame_id: str) -> bytes:
+    """quad_msgs/Measurement (``indices``: one byte per measured component)."""
+    if len(values) != len(indices):
+        raise ConfigError(f"measurement has {len(indices)} indices but {len(values)} values")
+    sec, nsec = _split(stamp_ns)
+    n = len(indices)
+    return _measurement(frame_id, indices).pack([sec, nsec, run_token, n, *indices, n,
+                                                 *values])
+
+
+@lru_cache(maxsize=8)
+def _control(frame_id: str) -> Compiled:
+    return _Message().stamp().text(frame_id).field("Q", 2).field("d", 4).stamp().compile()
+
+
+def control(u: Sequence[float], stamp_ns: int, valid_until_ns: int, run_token: int,
+            sequence: int, frame_id: str) -> bytes:
+    """quad_msgs/ControlInput."""
+    sec, nsec = _split(stamp_ns)
+    vsec, vnsec = _split(valid_until_ns)
+    return _control(frame_id).pack([sec, nsec, run_token, sequence, *u, vsec, vnsec])
+
+
+#: MpcStatus fields after the header, in message order: (name, struct code); "s" a string,
+#: "D" the float64[] disturbance estimate.
+STATUS_FIELDS = (
+    ("mode", "B"), ("mode_text", "s"), ("solver_status", "s"), ("iterations", "I"),
+    ("solve_time", "d"), ("step_time", "d"), ("cost", "d"), ("fallback", "?"),
+    ("clipped", "?"), ("disturbance_estimate", "D"), ("disturbance_model", "s"),
+    ("predicted_length", "I"), ("state_age", "d"), ("reference_age", "d"),
+    ("solver_failures_total", "Q"), ("fallbacks_total", "Q"), ("rejected_inputs_total", "Q"),
+    ("stamp_rejections_total", "Q"), ("rejected_out_of_range", "Q"),
+    ("rejected_duplicate", "Q"), ("rejected_out_of_order", "Q"), ("rejected_stale", "Q"),
+    ("rejected_future", "Q"), ("rejected_foreign", "Q"), ("messages_lost_total", "Q"))
+_STATUS_DEFAULTS = {"s": "", "D": (), "?": False, "d": 0.0}
+
+
+@lru_cache(maxsize=256)
+def _status(frame_id: str, texts: tuple[str, ...], n_dist: int) -> tuple[Compiled, tuple]:
+    m = _Message().stamp().text(frame_id)
+    it = iter(texts)
+    names = []
+    for name, code in STATUS_FIELDS:
+        if code == "s":
+            m.text(next(it))
+        elif code == "D":
+            m.field("I").field("d", n_dist) if n_dist else m.field("I")
+            names.append((name, "D"))
+        else:
+            m.field(code)
+            names.append((name, code))
+    return m.compile(), tuple(names)
+
+
+def mpc_status(stamp_ns: int, frame_id: str = "", **fields) -> bytes:
+    """quad_msgs/MpcStatus from keyword fields named as in the message (the others zero,
+    false or empty, as in a new message)."""
+    unknown = set(fields) - {name for name, _ in STATUS_FIELDS}
+    if unknown:
+        raise ConfigError(f"MpcStatus has no field(s) {sorted(unknown)}")
+    texts = tuple(str(fields.get(n, "")) for n, c in STATUS_FIELDS if c == "s")
+    dist = [float(v) for v in fields.get("disturbance_estimate", ())]
+    packer, names = _status(frame_id, texts, len(dist))
+    sec, nsec = _split(stamp_ns)
+    values: list = [sec, nsec]
+    for name, code in names:
+        if code == "D":
+            values.append(len(dist))
+            values.extend(dist)
+        else:
+            values.append(fields.get(name, _STATUS_DEFAULTS.get(code, 0)))
+    return packer.pack(values)
+
+
+# ---------------------------------------------------------------------------- decoders
+_U32 = struct.Struct("<I")
+_STAMP_STR = struct.Struct("<iII")     # sec, nanosec, frame_id length
+_CONTROL_TAIL = struct.Struct("<QQddddiI")
+
+
+def _little_endian(data: bytes) -> bool:
+    return len(data) >= 4 and data[:2] == CDR_LE[:2]
+
+
+def _after_header(data: bytes) -> tuple[int, int, str, int]:
+    """(sec, nanosec, frame_id, offset after the frame_id) of a message starting with a
+    std_msgs/Header; offsets count from the end of the encapsulation header."""
+    sec, nsec, n = _STAMP_STR.unpack_from(data, 4)
+    end = 16 + n
+    if n < 1 or end > len(data) or data[end - 1] != 0:
+        raise ConfigError("malformed message: bad header frame_id")
+    return sec, nsec, data[16:end - 1].decode(errors="replace"), end - 4
+
+
+def _aligned(offset: int, size: int) -> int:
+    return offset + (-offset % size)
+
+
+class Control:
+    """The fields of a quad_msgs/ControlInput that sim_node reads."""
+
+    __slots__ = ("stamp_ns", "sec", "nanosec", "frame_id", "run_token", "sequence", "u",
+                 "valid_until_ns")
+
+    def __init__(self, data: bytes) -> None:
+        try:
+            self.sec, self.nanosec, self.frame_id, off = _after_header(data)
+            (self.run_token, self.sequence, u1, u2, u3, u4, vs, vn) = _CONTROL_TAIL.unpack_from(
+                data, 4 + _aligned(off, 8))
+        except (struct.error, ConfigError) as exc:
+            raise ConfigError(f"malformed ControlInput ({len(data)} bytes): {exc}") from None
+        self.stamp_ns = self.sec * 1_000_000_000 + self.nanosec
+        self.u = (u1, u2, u3, u4)
+        self.valid_until_ns = vs * 1_000_000_000 + vn
+
+
+class MeasurementData:
+    """The fields of a quad_msgs/Measurement that mpc_node reads."""
+
+    __slots__ = ("stamp_ns", "sec", "nanosec", "run_token", "indices", "values")
+
+    def __init__(self, data: bytes) -> None:
+        try:
+            self.sec, self.nanosec, _, off = _after_header(data)
+            off = _aligned(off, 8)
+            (self.run_token,) = struct.unpack_from("<Q", data, 4 + off)
+            off += 8
+            (n,) = _U32.unpack_from(data, 4 + off)
+            off += 4
+            self.indices = bytes(data[4 + off:4 + off + n])
+            if len(self.indices) != n:
+                raise ConfigError("truncated indices")
+            off = _aligned(off + n, 4)
+            (k,) = _U32.unpack_from(data, 4 + off)
+            off = _aligned(off + 4, 8)
+            self.values = struct.unpack_from(f"<{k}d", data, 4 + off)
+        except (struct.error, ConfigError) as exc:
+            raise ConfigError(f"malformed Measurement ({len(data)} bytes): {exc}") from None
+        self.stamp_ns = self.sec * 1_000_000_000 + self.nanosec
