@@ -221,12 +221,14 @@ def mpc_status(stamp_ns: int, frame_id: str = "", **fields) -> bytes:
 
 # ---------------------------------------------------------------------------- decoders
 _U32 = struct.Struct("<I")
+_U64 = struct.Struct("<Q")
 _STAMP_STR = struct.Struct("<iII")     # sec, nanosec, frame_id length
 _CONTROL_TAIL = struct.Struct("<QQddddiI")
 
 
-def _little_endian(data: bytes) -> bool:
-    return len(data) >= 4 and data[:2] == CDR_LE[:2]
+def little_endian(data: bytes) -> bool:
+    """The bytes are plain little-endian CDR (what this module reads)."""
+    return data[:2] == CDR_LE[:2]
 
 
 def _after_header(data: bytes) -> tuple[int, int, str, int]:
@@ -244,21 +246,41 @@ def _aligned(offset: int, size: int) -> int:
 
 
 class Control:
-    """The fields of a quad_msgs/ControlInput that sim_node reads."""
+    """The fields of a quad_msgs/ControlInput that sim_node reads (``stamp``: has ``sec`` and
+    ``nanosec``, like the message's ``header.stamp``)."""
 
     __slots__ = ("stamp_ns", "sec", "nanosec", "frame_id", "run_token", "sequence", "u",
                  "valid_until_ns")
 
-    def __init__(self, data: bytes) -> None:
+    def __init__(self, sec: int, nanosec: int, frame_id: str, run_token: int, sequence: int,
+                 u: tuple[float, ...], valid_until_ns: int) -> None:
+        self.sec, self.nanosec, self.frame_id = sec, nanosec, frame_id
+        self.stamp_ns = sec * 1_000_000_000 + nanosec
+        self.run_token, self.sequence, self.u = run_token, sequence, u
+        self.valid_until_ns = valid_until_ns
+
+    @property
+    def stamp(self) -> "Control":
+        return self
+
+    @classmethod
+    def read(cls, data: bytes) -> "Control":
+        """From little-endian CDR bytes; ConfigError if they are malformed."""
         try:
-            self.sec, self.nanosec, self.frame_id, off = _after_header(data)
-            (self.run_token, self.sequence, u1, u2, u3, u4, vs, vn) = _CONTROL_TAIL.unpack_from(
+            sec, nsec, frame_id, off = _after_header(data)
+            (token, seq, u1, u2, u3, u4, vs, vn) = _CONTROL_TAIL.unpack_from(
                 data, 4 + _aligned(off, 8))
         except (struct.error, ConfigError) as exc:
             raise ConfigError(f"malformed ControlInput ({len(data)} bytes): {exc}") from None
-        self.stamp_ns = self.sec * 1_000_000_000 + self.nanosec
-        self.u = (u1, u2, u3, u4)
-        self.valid_until_ns = vs * 1_000_000_000 + vn
+        return cls(sec, nsec, frame_id, token, seq, (u1, u2, u3, u4),
+                   vs * 1_000_000_000 + vn)
+
+    @classmethod
+    def of(cls, msg) -> "Control":
+        """From a quad_msgs/ControlInput message object."""
+        s, v = msg.header.stamp, msg.valid_until
+        return cls(s.sec, s.nanosec, msg.header.frame_id, msg.run_token, msg.sequence,
+                   (msg.u1, msg.u2, msg.u3, msg.u4), v.sec * 1_000_000_000 + v.nanosec)
 
 
 class MeasurementData:
@@ -266,21 +288,38 @@ class MeasurementData:
 
     __slots__ = ("stamp_ns", "sec", "nanosec", "run_token", "indices", "values")
 
-    def __init__(self, data: bytes) -> None:
+    def __init__(self, sec: int, nanosec: int, run_token: int, indices: bytes,
+                 values: tuple[float, ...]) -> None:
+        self.sec, self.nanosec = sec, nanosec
+        self.stamp_ns = sec * 1_000_000_000 + nanosec
+        self.run_token, self.indices, self.values = run_token, indices, values
+
+    @property
+    def stamp(self) -> "MeasurementData":
+        return self
+
+    @classmethod
+    def read(cls, data: bytes) -> "MeasurementData":
+        """From little-endian CDR bytes; ConfigError if they are malformed."""
         try:
-            self.sec, self.nanosec, _, off = _after_header(data)
+            sec, nsec, _, off = _after_header(data)
             off = _aligned(off, 8)
-            (self.run_token,) = struct.unpack_from("<Q", data, 4 + off)
-            off += 8
-            (n,) = _U32.unpack_from(data, 4 + off)
-            off += 4
-            self.indices = bytes(data[4 + off:4 + off + n])
-            if len(self.indices) != n:
+            (token,) = _U64.unpack_from(data, 4 + off)
+            (n,) = _U32.unpack_from(data, 12 + off)
+            off += 12
+            indices = bytes(data[4 + off:4 + off + n])
+            if len(indices) != n:
                 raise ConfigError("truncated indices")
             off = _aligned(off + n, 4)
             (k,) = _U32.unpack_from(data, 4 + off)
-            off = _aligned(off + 4, 8)
-            self.values = struct.unpack_from(f"<{k}d", data, 4 + off)
+            off = _aligned(off + 4, 8) if k else off + 4
+            values = struct.unpack_from(f"<{k}d", data, 4 + off)
         except (struct.error, ConfigError) as exc:
             raise ConfigError(f"malformed Measurement ({len(data)} bytes): {exc}") from None
-        self.stamp_ns = self.sec * 1_000_000_000 + self.nanosec
+        return cls(sec, nsec, token, indices, values)
+
+    @classmethod
+    def of(cls, msg) -> "MeasurementData":
+        """From a quad_msgs/Measurement message object."""
+        s = msg.header.stamp
+        return cls(s.sec, s.nanosec, msg.run_token, bytes(msg.indices), tuple(msg.values))

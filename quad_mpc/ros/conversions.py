@@ -4,6 +4,10 @@ Every message <-> array conversion of the project lives here (nodes and tools im
 functions; nothing else touches message fields of quad_msgs). Frame conversion (NED -> ENU for
 the standard mirror messages) is delegated to :mod:`quad_mpc.frames`.
 
+The lockstep loop's hot messages also go as CDR bytes (``*_to_cdr``, ``*_from_cdr``, packed
+and read by :mod:`quad_mpc.ros.cdr`): the same messages as the object conversions give, at a
+fraction of the cost (``bench/bench_lockstep.py``).
+
 Inbound conversions validate: wrong sizes, out-of-range indices and non-finite values raise
 :class:`quad_sim.errors.ConfigError` with the reason, so a node can log it and keep its last good
 data instead of feeding garbage to the estimator or the solver.
@@ -19,7 +23,10 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry, Path
 from quad_msgs.msg import ControlInput, Measurement, MpcStatus, QuadState, ReferenceTrajectory
 
+from rclpy.serialization import deserialize_message
+
 from quad_mpc import frames
+from quad_mpc.ros import cdr
 from quad_mpc.stamps import MAX_STAMP_NS, clip, representable
 from quad_sim.errors import ConfigError
 from quad_sim.state import EULER, NX, POSITION, RATES, VELOCITY
@@ -118,8 +125,12 @@ def msg_to_measurement(msg: Measurement,
     expected : sequence of int, optional
         The indices the consumer was configured for; a different set is rejected.
     """
-    idx = tuple(int(i) for i in msg.indices)
-    vals = np.array(msg.values, dtype=float)
+    return _checked_measurement(tuple(int(i) for i in msg.indices),
+                                np.array(msg.values, dtype=float), expected)
+
+
+def _checked_measurement(idx: tuple[int, ...], vals: np.ndarray,
+                         expected: Sequence[int] | None) -> tuple[tuple[int, ...], np.ndarray]:
     if len(idx) != len(vals):
         raise ConfigError(f"measurement has {len(idx)} indices but {len(vals)} values")
     if not idx:
@@ -149,6 +160,85 @@ def control_to_msg(u: Sequence[float], stamp_ns: int, valid_until_ns: int,
 def msg_to_control(msg: ControlInput) -> np.ndarray:
     """quad_msgs/ControlInput -> u (4,), validated finite (bounds are the consumer's job)."""
     return _finite("control", np.array([msg.u1, msg.u2, msg.u3, msg.u4], dtype=float))
+
+
+# ---------------------------------------------------------------------------- CDR bytes
+def state_to_cdr(x: Sequence[float], stamp_ns: int,
+                 rotor_speeds: Sequence[float] = (0.0, 0.0, 0.0, 0.0),
+                 run_token: int = 0) -> bytes:
+    """:func:`state_to_msg` as CDR bytes (``Publisher.publish`` sends them as they are)."""
+    return cdr.quad_state(list(map(float, x)), int(stamp_ns), list(map(float, rotor_speeds)),
+                          int(run_token), WORLD_NED)
+
+
+def odometry_to_cdr(x: Sequence[float], stamp_ns: int) -> bytes:
+    """:func:`state_to_odometry` as CDR bytes."""
+    enu = frames.state_to_enu(x)
+    return cdr.odometry(enu["position"].tolist(), enu["orientation"].tolist(),
+                        enu["velocity_body"].tolist(), enu["angular_velocity"].tolist(),
+                        int(stamp_ns), WORLD_ENU, BODY_FLU)
+
+
+def clock_to_cdr(stamp_ns: int) -> bytes:
+    """rosgraph_msgs/Clock at ``stamp_ns`` as CDR bytes."""
+    return cdr.clock(int(stamp_ns))
+
+
+def measurement_to_cdr(indices: bytes, values: Sequence[float], stamp_ns: int,
+                       run_token: int = 0) -> bytes:
+    """:func:`measurement_to_msg` as CDR bytes (``indices``: one byte each, e.g.
+    ``bytes(sensor.indices)``)."""
+    return cdr.measurement(indices, list(map(float, values)), int(stamp_ns), int(run_token),
+                           WORLD_NED)
+
+
+def control_to_cdr(u: Sequence[float], stamp_ns: int, valid_until_ns: int,
+                   run_token: int = 0, sequence: int = 0, frame_id: str = "base_frd") -> bytes:
+    """:func:`control_to_msg` as CDR bytes (``frame_id``: the header's)."""
+    return cdr.control(list(map(float, u)), int(stamp_ns), int(valid_until_ns),
+                       int(run_token), int(sequence), frame_id)
+
+
+def status_to_cdr(stamp_ns: int, **fields) -> bytes:
+    """:func:`status_to_msg` as CDR bytes."""
+    return cdr.mpc_status(int(stamp_ns), **fields)
+
+
+def control_from_cdr(data: bytes) -> cdr.Control:
+    """A raw quad_msgs/ControlInput (CDR bytes) -> its fields; u not yet validated
+    (:func:`control_values`). Raises ConfigError if the bytes are malformed."""
+    if cdr.little_endian(data):
+        return cdr.Control.read(data)
+    return cdr.Control.of(_deserialized(data, ControlInput))
+
+
+def control_values(control: cdr.Control) -> np.ndarray:
+    """The input (4,) of a received control, validated finite (as :func:`msg_to_control`)."""
+    return _finite("control", np.array(control.u, dtype=float))
+
+
+def measurement_from_cdr(data: bytes) -> cdr.MeasurementData:
+    """A raw quad_msgs/Measurement (CDR bytes) -> its fields, not yet validated
+    (:func:`measurement_values`). Raises ConfigError if the bytes are malformed."""
+    if cdr.little_endian(data):
+        return cdr.MeasurementData.read(data)
+    return cdr.MeasurementData.of(_deserialized(data, Measurement))
+
+
+def measurement_values(m: cdr.MeasurementData, expected: Sequence[int] | None = None
+                       ) -> tuple[tuple[int, ...], np.ndarray]:
+    """(indices, values (k,)) of a received measurement, validated as by
+    :func:`msg_to_measurement`."""
+    return _checked_measurement(tuple(m.indices), np.array(m.values, dtype=float), expected)
+
+
+def _deserialized(data: bytes, kind):
+    """Bytes in another CDR encoding (e.g. big endian): rclpy reads them."""
+    try:
+        return deserialize_message(data, kind)
+    except Exception as exc:   # rclpy raises plain exceptions of several kinds here
+        raise ConfigError(clip(f"malformed {kind.__name__} ({len(data)} bytes): {exc}",
+                               300)) from None
 
 
 # ---------------------------------------------------------------------------- reference

@@ -84,7 +84,7 @@ from quad_mpc.ros.qos import DATA, LATCHED, with_deadline
 from quad_mpc.stamps import (MAX_REVISION_KEY, Cause, Pairing, StampGuard, clip, representable,
                              revision_key)
 from quad_mpc.topics import NAMES as TOPICS   # relative: resolved in the node's namespace
-from quad_sim.errors import QuadError
+from quad_sim.errors import ConfigError, QuadError
 from quad_sim.params import VehicleParams
 
 class ShiftedReference:
@@ -156,8 +156,9 @@ class MpcNode(QuadNode):
             self.create_subscription(QuadState, topic, self._on_state, sensor_qos,
                                      event_callbacks=events)
         else:
+            # Raw: the fields come straight from the bytes (quad_mpc.ros.cdr).
             self.create_subscription(Measurement, topic, self._on_measurement, sensor_qos,
-                                     event_callbacks=events)
+                                     raw=True, event_callbacks=events)
         self.create_subscription(ReferenceTrajectory, TOPICS["reference"], self._on_reference,
                                  LATCHED, event_callbacks=self.watch(
                                      TOPICS["reference"], self._on_reference_source_lost))
@@ -308,13 +309,18 @@ class MpcNode(QuadNode):
         self._confirm()
         self._check_pending()
 
-    def _on_measurement(self, msg: Measurement) -> None:
-        if not self.paired_ok(self.meas_guard, self.pairing, "measurement", msg.run_token,
-                              msg.header.stamp):
-            return
-        stamp = cv.time_to_ns(msg.header.stamp)
+    def _on_measurement(self, data: bytes) -> None:
         try:
-            _, y = cv.msg_to_measurement(msg, expected=self.measured)
+            msg = cv.measurement_from_cdr(data)
+        except ConfigError as exc:
+            self._reject("measurement", exc)   # no stamp to answer
+            return
+        if not self.paired_ok(self.meas_guard, self.pairing, "measurement", msg.run_token,
+                              msg.stamp):
+            return
+        stamp = msg.stamp_ns
+        try:
+            _, y = cv.measurement_values(msg, expected=self.measured)
         except (QuadError, ValueError) as exc:
             self._reject("measurement", exc)
             if self.mode == "lockstep" and representable(stamp + self.meas_guard.margin_ns):
@@ -441,7 +447,7 @@ class MpcNode(QuadNode):
             self.pub_path.publish(self.path_msg)
 
     def _publish_status(self, stamp, mode, res, out, step_time) -> None:
-        self.pub_status.publish(cv.status_to_msg(
+        self.pub_status.publish(cv.status_to_cdr(
             stamp, mode=int(mode), mode_text=mode.text, solver_status=res.solver_status,
             iterations=int(res.iterations), solve_time=float(res.solve_time),
             step_time=float(step_time), cost=float(res.cost) if math.isfinite(res.cost) else 0.0,
@@ -465,22 +471,21 @@ class MpcNode(QuadNode):
         ``QuadNode.watch``)."""
         return self.meas_guard.missing + self.revisions_skipped
 
-    def _command(self, u: np.ndarray, stamp: int) -> ControlInput:
-        """The command answering ``stamp``: the run's token, the next sequence number."""
+    def _command(self, u: np.ndarray, stamp: int, frame_id: str = "base_frd") -> bytes:
+        """The command answering ``stamp`` (CDR bytes): the run's token, the next sequence
+        number."""
         self.sequence += 1
-        return cv.control_to_msg(u, stamp, stamp + self.ts_ns, self.pairing.token,
-                                 self.sequence)
+        return cv.control_to_cdr(u, stamp, stamp + self.ts_ns, self.pairing.token,
+                                 self.sequence, frame_id)
 
     def _publish_safe(self, stamp: int, mode: int, frame_id: str = "base_frd") -> None:
         """Level attitude, hover thrust: the documented safe command (and its status)."""
-        msg = self._command(self.safe_u, stamp)
-        msg.header.frame_id = frame_id
-        self.pub_u.publish(msg)
+        self.pub_u.publish(self._command(self.safe_u, stamp, frame_id))
         self.pipeline.applied(self.safe_u)
         if frame_id == SAFE_STOP_FRAME:
             return   # shutting down: the command is marked, no step status
         self.counters["fallbacks"] += 1
-        self.pub_status.publish(cv.status_to_msg(
+        self.pub_status.publish(cv.status_to_cdr(
             stamp, mode=int(mode), mode_text=mode.text, fallback=True,
             disturbance_model=self.pipeline.disturbance_model, **self._totals()))
 

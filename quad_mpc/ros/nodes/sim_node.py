@@ -111,6 +111,7 @@ class SimNode(QuadNode):
             Sensor(indices=cfg.sensor.indices, noise_std=cfg.sensor.noise_std, seed=cfg.seed),
             plant.initial_state, self.ts_ns, cv.seconds_to_ns(out),
             duration_ns=cv.seconds_to_ns(self.duration))
+        self.indices = bytes(int(i) for i in self.sim.sensor.indices)   # Measurement.indices
         self.hover = hover_input(nominal)
         deadline = cfg.measurement_deadline
 
@@ -135,8 +136,9 @@ class SimNode(QuadNode):
         self.pub_odom = self.create_publisher(Odometry, TOPICS["odom"], DATA)
         self.pub_clock = (self.create_publisher(Clock, TOPICS["clock"], DATA)
                           if fleet is None else None)
+        # Raw: the few fields this node reads come straight from the bytes (quad_mpc.ros.cdr).
         self.create_subscription(ControlInput, TOPICS["control"], self._on_control, PAIRED_INPUT,
-                                 event_callbacks=self.watch(TOPICS["control"],
+                                 raw=True, event_callbacks=self.watch(TOPICS["control"],
                                                             self._on_controller_lost))
         self.pub_run_config = self.create_publisher(String, TOPICS["run_config"], LATCHED)
         self.create_subscription(String, TOPICS["controller"], self._on_controller_ready,
@@ -153,23 +155,22 @@ class SimNode(QuadNode):
     def _publish_grid(self, points: list[GridPoint]) -> None:
         """/quad/state for each output-grid point, /clock and /quad/odom (derived from it) on
         the points of the ``mirror_period`` grid."""
+        # CDR bytes, not message objects: a third of the cost (quad_mpc.ros.cdr).
         for p in points:
             mirror = not self.mirror_ns or p.t_ns % self.mirror_ns == 0
             if mirror and self.pub_clock is not None:
-                clock = Clock()
-                clock.clock = cv.ns_to_time(p.t_ns)
-                self.pub_clock.publish(clock)
-            self.pub_state.publish(cv.state_to_msg(p.x, p.t_ns, p.rotor_speeds,
+                self.pub_clock.publish(cv.clock_to_cdr(p.t_ns))
+            self.pub_state.publish(cv.state_to_cdr(p.x, p.t_ns, p.rotor_speeds,
                                                    self.pairing.token))
             if self.publish_odom and mirror:
-                self.pub_odom.publish(cv.state_to_odometry(p.x, p.t_ns))
+                self.pub_odom.publish(cv.odometry_to_cdr(p.x, p.t_ns))
 
     def _publish_measurement(self, m: SimMeasurement) -> None:
         """The sensor output at a control instant."""
         if len(self.sent_wall) > 1000:   # unanswered instants (realtime, silent control)
             self.sent_wall.clear()
         self.sent_wall[m.t_ns] = time.monotonic()
-        self.pub_meas.publish(cv.measurement_to_msg(self.sim.sensor.indices, m.y, m.t_ns,
+        self.pub_meas.publish(cv.measurement_to_cdr(self.indices, m.y, m.t_ns,
                                                     self.pairing.token))
         self.awaiting_ns = m.t_ns if self.mode == "lockstep" else None
 
@@ -324,20 +325,22 @@ class SimNode(QuadNode):
         if self.mode == "lockstep" and self.on_timeout == "stop":
             self._end_run(3, "controller lost")
 
-    def _on_control(self, msg: ControlInput) -> None:
-        self._count_control_gaps(msg)
-        if not self.paired_ok(self.guard, self.pairing, "control", msg.run_token,
-                              msg.header.stamp):
-            return
-        self.controller_stopped = msg.header.frame_id == SAFE_STOP_FRAME
+    def _on_control(self, data: bytes) -> None:
         try:
-            u = cv.msg_to_control(msg)
+            msg = cv.control_from_cdr(data)
         except ConfigError as exc:
-            self.rejected += 1
-            self.get_logger().warning(f"control rejected ({self.rejected} so far): {exc}",
-                                      throttle_duration_sec=1.0)
+            self._reject_control(exc)
             return
-        stamp = cv.time_to_ns(msg.header.stamp)
+        self._count_control_gaps(msg)
+        if not self.paired_ok(self.guard, self.pairing, "control", msg.run_token, msg.stamp):
+            return
+        self.controller_stopped = msg.frame_id == SAFE_STOP_FRAME
+        try:
+            u = cv.control_values(msg)
+        except ConfigError as exc:
+            self._reject_control(exc)
+            return
+        stamp = msg.stamp_ns
         if self.mode == "lockstep" and self.awaiting_ns is None:
             if not self.controller_stopped and self.started and not self.finished:
                 # nothing is awaited (e.g. a late answer after a timeout, a flood)
@@ -356,10 +359,15 @@ class SimNode(QuadNode):
         self.u = u
         self._apply(u)
 
+    def _reject_control(self, exc: Exception) -> None:
+        self.rejected += 1
+        self.get_logger().warning(clip(f"control rejected ({self.rejected} so far): {exc}"),
+                                  throttle_duration_sec=1.0)
+
     #: Foreign senders whose sequence numbers are followed (the oldest is dropped beyond).
     MAX_FOREIGN_SENDERS = 64
 
-    def _count_control_gaps(self, msg: ControlInput) -> None:
+    def _count_control_gaps(self, msg: cv.cdr.Control) -> None:
         """Commands lost before this one, from its sender's sequence numbers."""
         token = int(msg.run_token)
         if not self.pairing.foreign(token):
