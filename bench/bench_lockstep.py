@@ -15,9 +15,10 @@ processes (``quad_mpc.ros.launch.run_ros``), median of ``--repeat`` runs:
   The stop: from "run ended" to ``run_ros`` returning (every node stopped, the bag closed);
   and the RTF including both;
 * the CPU time of each node process per control step during the run (all its threads, from
-  /proc/<pid>/task/*/schedstat, nanosecond resolution) and the messages per control step on
-  each topic (counted in the bag: the recorder records every topic of the graph), with each
-  topic's publisher;
+  /proc/<pid>/task/*/schedstat, nanosecond resolution), of which the four busiest thread names
+  ("main" runs the node's callbacks, the others are rclpy's and Fast DDS's), and the messages
+  per control step on each topic (counted in the bag: the recorder records every topic of the
+  graph), with each topic's publisher;
 * the in-process loop's RTF on one core (``quad_mpc.closed_loop.run``, CPU time).
 """
 
@@ -57,19 +58,31 @@ NODE_NAMES = {"sim_node": "sim", "mpc_node": "mpc", "reference_node": "reference
               "recorder_node": "recorder"}
 
 
-def cpu_ns(pid: int) -> int | None:
-    """CPU time [ns] of every thread of process ``pid`` so far (None once it is gone)."""
-    total = 0
+def thread_cpu_ns(pid: int) -> dict[str, int] | None:
+    """CPU time [ns] of the threads of process ``pid`` so far, summed by thread name ("main"
+    for the thread that runs the node's callbacks; the others are rclpy's and Fast DDS's:
+    receive, event, flow-control threads...); None once the process is gone."""
+    out: dict[str, int] = {}
     try:
-        for task in os.listdir(f"/proc/{pid}/task"):
-            try:
-                with open(f"/proc/{pid}/task/{task}/schedstat") as f:
-                    total += int(f.read().split()[0])
-            except (FileNotFoundError, ProcessLookupError, ValueError):
-                continue
+        tasks = os.listdir(f"/proc/{pid}/task")
     except FileNotFoundError:
         return None
-    return total
+    for task in tasks:
+        try:
+            with open(f"/proc/{pid}/task/{task}/schedstat") as f:
+                value = int(f.read().split()[0])
+            with open(f"/proc/{pid}/task/{task}/comm") as f:
+                name = "main" if task == str(pid) else f.read().strip()
+        except (FileNotFoundError, ProcessLookupError, ValueError):
+            continue
+        out[name] = out.get(name, 0) + value
+    return out
+
+
+def cpu_ns(pid: int) -> int | None:
+    """CPU time [ns] of every thread of process ``pid`` so far (None once it is gone)."""
+    threads = thread_cpu_ns(pid)
+    return None if threads is None else sum(threads.values())
 
 
 class CpuSampler:
@@ -79,7 +92,7 @@ class CpuSampler:
     def __init__(self, period: float = 0.01) -> None:
         self.period = period
         self.pids: dict[str, int] = {}
-        self.samples: dict[str, list[tuple[float, int]]] = {}
+        self.samples: dict[str, list[tuple[float, dict[str, int]]]] = {}
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
         self._thread.start()
@@ -93,7 +106,7 @@ class CpuSampler:
         while not self._stop.is_set():
             now = time.time()
             for name, pid in list(self.pids.items()):
-                value = cpu_ns(pid)
+                value = thread_cpu_ns(pid)
                 if value is not None:
                     self.samples.setdefault(name, []).append((now, value))
             self._stop.wait(self.period)
@@ -104,13 +117,19 @@ class CpuSampler:
 
     def cpu_between(self, name: str, t0: float, t1: float) -> float:
         """CPU seconds of ``name`` between wall times t0 and t1 (nearest samples inside)."""
+        threads = self.threads_between(name, t0, t1)
+        return sum(threads.values()) if threads else float("nan")
+
+    def threads_between(self, name: str, t0: float, t1: float) -> dict[str, float]:
+        """CPU seconds of each thread name of ``name`` between wall times t0 and t1."""
         pts = self.samples.get(name, [])
         inside = [(t, c) for t, c in pts if t0 <= t <= t1]
         if len(inside) < 2:
-            return float("nan")
+            return {}
         (ta, ca), (tb, cb) = inside[0], inside[-1]
         # Scale the sampled span up to the whole window (the edges are < period apart).
-        return (cb - ca) * 1e-9 * (t1 - t0) / max(tb - ta, 1e-9)
+        scale = 1e-9 * (t1 - t0) / max(tb - ta, 1e-9)
+        return {k: (v - ca.get(k, 0)) * scale for k, v in cb.items()}
 
 
 def run_once(scenario: Scenario, pool: NodePool | None = None) -> dict:
@@ -132,9 +151,11 @@ def run_once(scenario: Scenario, pool: NodePool | None = None) -> dict:
         start, end = stamps[0], stamps[-1]
         counts = BagReader(run.bag_dir).counts
     cpu = {NODE_NAMES[n]: sampler.cpu_between(n, start, end) / steps for n in NODE_NAMES}
+    threads = {NODE_NAMES[n]: {k: v / steps for k, v in sampler.threads_between(
+        n, start, end).items()} for n in NODE_NAMES}
     return {"warm": warm, "run_rtf": sim / (end - start), "total_rtf": sim / run.wall_time,
             "startup": start - called, "stop": returned - end, "wall_per_step": (end - start)
-            / steps, "cpu": cpu, "messages": {t: c / steps for t, c in counts.items()}}
+            / steps, "cpu": cpu, "threads": threads, "messages": {t: c / steps for t, c in counts.items()}}
 
 
 def in_process_rtf(scenario: Scenario) -> float:
@@ -196,6 +217,14 @@ def _report(args: argparse.Namespace, pool: NodePool | None) -> None:
             f"{k} {v * 1e6:.0f}" for k, v in cpu.items())
               + f"; sum {sum(cpu.values()) * 1e6:.0f}, wall per step "
                 f"{med['wall_per_step'] * 1e6:.0f}")
+        parts = []
+        for node in runs[0]["threads"]:
+            names = {k for r in runs for k in r["threads"][node]}
+            med_t = {k: statistics.median(r["threads"][node].get(k, 0.0) for r in runs)
+                     for k in names}
+            top = sorted(med_t.items(), key=lambda kv: -kv[1])[:4]
+            parts.append(f"{node}: " + ", ".join(f"{k} {v * 1e6:.0f}" for k, v in top))
+        print("  of which by thread [us]: " + "; ".join(parts))
         msgs = {t: statistics.median(r["messages"].get(t, 0.0) for r in runs)
                 for t in sorted(runs[0]["messages"])}
         by_node: dict[str, list[str]] = {}

@@ -168,6 +168,41 @@ def control(u: Sequence[float], stamp_ns: int, valid_until_ns: int, run_token: i
     return _control(frame_id).pack([sec, nsec, run_token, sequence, *u, vsec, vnsec])
 
 
+@lru_cache(maxsize=16)
+def _path(frame_id: str, n: int) -> Compiled:
+    m = _Message().stamp().text(frame_id).field("I")
+    for _ in range(n):   # geometry_msgs/PoseStamped: header, position (3), orientation (4)
+        m.stamp().text(frame_id).field("d", 7)
+    return m.compile()
+
+
+def path(stamp_ns: int, stamps_ns: Sequence[int], positions: Sequence[Sequence[float]],
+         orientations: Sequence[Sequence[float]], frame_id: str) -> bytes:
+    """nav_msgs/Path: poses (position (3), quaternion xyzw (4)) stamped ``stamps_ns``, all in
+    ``frame_id``."""
+    n = len(stamps_ns)
+    if not len(positions) == len(orientations) == n:
+        raise ConfigError(f"path has {n} stamps, {len(positions)} positions and "
+                          f"{len(orientations)} orientations")
+    values: list = [*_split(stamp_ns), n]
+    for s, p, q in zip(stamps_ns, positions, orientations):
+        values.extend(_split(s))
+        values.extend(p)
+        values.extend(q)
+    return _path(frame_id, n).pack(values)
+
+
+def pose_stamped(stamp_ns: int, position: Sequence[float], orientation: Sequence[float],
+                 frame_id: str) -> bytes:
+    """geometry_msgs/PoseStamped."""
+    return _pose_stamped(frame_id).pack([*_split(stamp_ns), *position, *orientation])
+
+
+@lru_cache(maxsize=8)
+def _pose_stamped(frame_id: str) -> Compiled:
+    return _Message().stamp().text(frame_id).field("d", 7).compile()
+
+
 #: MpcStatus fields after the header, in message order: (name, struct code); "s" a string,
 #: "D" the float64[] disturbance estimate.
 STATUS_FIELDS = (

@@ -199,6 +199,22 @@ def control_to_cdr(u: Sequence[float], stamp_ns: int, valid_until_ns: int,
                        int(run_token), int(sequence), frame_id)
 
 
+def pose_stamped_enu_cdr(position_ned: Sequence[float], yaw_ned: float, stamp_ns: int) -> bytes:
+    """:func:`pose_stamped_enu` as CDR bytes."""
+    return cdr.pose_stamped(int(stamp_ns), frames.ned_to_enu(position_ned).tolist(),
+                            frames.attitude_ned_to_enu(0.0, 0.0, float(yaw_ned)).tolist(),
+                            WORLD_ENU)
+
+
+def path_enu_cdr(positions_ned: np.ndarray, yaws_ned: Sequence[float] | None,
+                 stamps_ns: Sequence[int], frame_stamp_ns: int) -> bytes:
+    """:func:`path_enu` as CDR bytes."""
+    pos = frames.ned_to_enu(np.asarray(positions_ned, dtype=float).reshape(-1, 3)).tolist()
+    yaws = np.zeros(len(pos)) if yaws_ned is None else np.asarray(yaws_ned, dtype=float)
+    quats = frames.yaw_ned_to_enu_quaternions(yaws).tolist()
+    return cdr.path(int(frame_stamp_ns), [int(s) for s in stamps_ns], pos, quats, WORLD_ENU)
+
+
 def status_to_cdr(stamp_ns: int, **fields) -> bytes:
     """:func:`status_to_msg` as CDR bytes."""
     return cdr.mpc_status(int(stamp_ns), **fields)

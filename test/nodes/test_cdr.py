@@ -34,6 +34,18 @@ def test_state_odometry_clock(stamp):
     _same(cv.clock_to_cdr(stamp), Clock(clock=cv.ns_to_time(stamp)))
 
 
+@pytest.mark.parametrize("n", [0, 1, 31])
+def test_path_and_pose(n):
+    pos, yaw = RNG.normal(size=(n, 3)), RNG.normal(size=n)
+    stamps = [20_000_000 * (i + 1) for i in range(n)]
+    _same(cv.path_enu_cdr(pos, yaw, stamps, 7), cv.path_enu(pos, yaw, stamps, 7))
+    _same(cv.path_enu_cdr(pos, None, stamps, 7), cv.path_enu(pos, None, stamps, 7))
+    p, y = RNG.normal(size=3), float(RNG.normal())
+    _same(cv.pose_stamped_enu_cdr(p, y, 5), cv.pose_stamped_enu(p, y, 5))
+    with pytest.raises(ConfigError, match="not representable"):
+        cv.path_enu_cdr(np.zeros((1, 3)), None, [-1], 0)
+
+
 @pytest.mark.parametrize("k", [0, 1, 3, 8, 12])
 def test_measurement_both_ways(k):
     idx, y = tuple(range(12 - k, 12)), RNG.normal(size=k)

@@ -112,7 +112,6 @@ class MpcNode(QuadNode):
         deadline = cfg.measurement_deadline
         self.publish_path = cfg.publish_predicted_path
         self.path_period_ns = cv.seconds_to_ns(cfg.predicted_path_period)
-        self.path_msg = None          # the last predicted path, refilled (cv.path_enu out=)
         self.last_path_ns = None
         self.vehicle = build(VehicleParams, cfg.vehicle)
         self.pipeline = self._build(cfg)
@@ -443,8 +442,7 @@ class MpcNode(QuadNode):
             self.last_path_ns = stamp
             pred = np.asarray(res.predicted_states)
             stamps = [stamp + i * self.ts_ns for i in range(len(pred))]
-            self.path_msg = cv.path_enu(pred[:, 0:3], pred[:, 8], stamps, stamp, self.path_msg)
-            self.pub_path.publish(self.path_msg)
+            self.pub_path.publish(cv.path_enu_cdr(pred[:, 0:3], pred[:, 8], stamps, stamp))
 
     def _publish_status(self, stamp, mode, res, out, step_time) -> None:
         self.pub_status.publish(cv.status_to_cdr(

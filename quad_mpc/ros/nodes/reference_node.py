@@ -264,7 +264,8 @@ class ReferenceNode(QuadNode):
         nxt = max(nxt, latest - (MAX_SETPOINT_CATCH_UP - 1) * period)
         for stamp in range(nxt, latest + 1, period):
             sample = self.sampled.sample((stamp - self.start_ns) * 1e-9)
-            self.pub_setpoint.publish(cv.pose_stamped_enu(sample.position, sample.yaw, stamp))
+            self.pub_setpoint.publish(cv.pose_stamped_enu_cdr(sample.position, sample.yaw,
+                                                              stamp))
         self.next_setpoint_ns = max(nxt, latest + period)
 
 
