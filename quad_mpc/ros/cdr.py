@@ -203,7 +203,8 @@ def _pose_stamped(frame_id: str) -> Compiled:
     return _Message().stamp().text(frame_id).field("d", 7).compile()
 
 
-#: MpcStatus fields after the header, in message order: (name, struct code); "s" a string,
+#: MpcStatus fields after the header, in message order: (name, struct code); "s" a string
+#: (mode_text, solver_status, disturbance_model: ``mpc_status`` packs them in this order),
 #: "D" the float64[] disturbance estimate.
 STATUS_FIELDS = (
     ("mode", "B"), ("mode_text", "s"), ("solver_status", "s"), ("iterations", "I"),
@@ -215,42 +216,45 @@ STATUS_FIELDS = (
     ("rejected_duplicate", "Q"), ("rejected_out_of_order", "Q"), ("rejected_stale", "Q"),
     ("rejected_future", "Q"), ("rejected_foreign", "Q"), ("messages_lost_total", "Q"))
 _STATUS_DEFAULTS = {"s": "", "D": (), "?": False, "d": 0.0}
+_STATUS_NAMES = frozenset(name for name, _ in STATUS_FIELDS)
 
 
 @lru_cache(maxsize=256)
-def _status(frame_id: str, texts: tuple[str, ...], n_dist: int) -> tuple[Compiled, tuple]:
+def _status(frame_id: str, texts: tuple[str, ...], n_dist: int
+            ) -> tuple[Compiled, tuple[tuple[str, object], ...], tuple[tuple[str, object], ...]]:
+    """The layout for these strings and estimate length, and the (name, default) of the
+    fields before and after the disturbance estimate."""
     m = _Message().stamp().text(frame_id)
     it = iter(texts)
-    names = []
+    before: list[tuple[str, object]] = []
+    after: list[tuple[str, object]] = []
+    names = before
     for name, code in STATUS_FIELDS:
         if code == "s":
             m.text(next(it))
         elif code == "D":
-            m.field("I").field("d", n_dist) if n_dist else m.field("I")
-            names.append((name, "D"))
+            m.field("I")
+            if n_dist:
+                m.field("d", n_dist)
+            names = after
         else:
             m.field(code)
-            names.append((name, code))
-    return m.compile(), tuple(names)
+            names.append((name, _STATUS_DEFAULTS.get(code, 0)))
+    return m.compile(), tuple(before), tuple(after)
 
 
 def mpc_status(stamp_ns: int, frame_id: str = "", **fields) -> bytes:
     """quad_msgs/MpcStatus from keyword fields named as in the message (the others zero,
     false or empty, as in a new message)."""
-    unknown = set(fields) - {name for name, _ in STATUS_FIELDS}
-    if unknown:
-        raise ConfigError(f"MpcStatus has no field(s) {sorted(unknown)}")
-    texts = tuple(str(fields.get(n, "")) for n, c in STATUS_FIELDS if c == "s")
-    dist = [float(v) for v in fields.get("disturbance_estimate", ())]
-    packer, names = _status(frame_id, texts, len(dist))
-    sec, nsec = _split(stamp_ns)
-    values: list = [sec, nsec]
-    for name, code in names:
-        if code == "D":
-            values.append(len(dist))
-            values.extend(dist)
-        else:
-            values.append(fields.get(name, _STATUS_DEFAULTS.get(code, 0)))
+    if not fields.keys() <= _STATUS_NAMES:
+        raise ConfigError(f"MpcStatus has no field(s) {sorted(set(fields) - _STATUS_NAMES)}")
+    get = fields.get
+    texts = (str(get("mode_text", "")), str(get("solver_status", "")),
+             str(get("disturbance_model", "")))
+    dist = list(map(float, get("disturbance_estimate", ())))
+    packer, before, after = _status(frame_id, texts, len(dist))
+    values = [*_split(stamp_ns), *[get(n, d) for n, d in before], len(dist), *dist,
+              *[get(n, d) for n, d in after]]
     return packer.pack(values)
 
 

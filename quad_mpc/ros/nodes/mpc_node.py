@@ -117,6 +117,7 @@ class MpcNode(QuadNode):
         self.pipeline = self._build(cfg)
         self.ts_ns = cv.seconds_to_ns(self.pipeline.mpc_config.Ts)
         self.lower, self.upper = self.vehicle.input_bounds()
+        self.lower_list, self.upper_list = self.lower.tolist(), self.upper.tolist()
         self.safe_u = np.array([self.vehicle.hover_thrust, 0.0, 0.0, 0.0])
         self.add_on_set_parameters_callback(self._on_set_parameters)
         tolerance = cv.seconds_to_ns(cfg.stamp_tolerance)
@@ -137,6 +138,8 @@ class MpcNode(QuadNode):
         # ordered by (stamp, revision); the range and clock rules apply to the stamps
         self.ref_guard = StampGuard(tolerance, max_ns=MAX_REVISION_KEY)
         self.revisions_skipped = 0   # superseded in the depth-1 latched queue before arrival
+        self._totals_key: tuple | None = None
+        self._totals_value: dict = {}
         self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
         self.clock_relates = realtime or self.use_sim_time
 
@@ -421,8 +424,11 @@ class MpcNode(QuadNode):
             self._publish_safe(stamp, ControlMode.INVALID_INPUT)
             return
         res = out.result
-        u = np.clip(np.nan_to_num(res.u, nan=0.0), self.lower, self.upper)
-        if not np.array_equal(u, res.u):   # last line of defence; the core already clips
+        u = res.u
+        # Last line of defence (the core already clips): a NaN fails the comparisons too.
+        if not all(lo <= v <= hi for v, lo, hi in zip(u.tolist(), self.lower_list,
+                                                       self.upper_list)):
+            u = np.clip(np.nan_to_num(res.u, nan=0.0), self.lower, self.upper)
             self.pipeline.applied(u)
         self.last_stamp = stamp
         self.pub_u.publish(self._command(u, stamp))
@@ -454,6 +460,14 @@ class MpcNode(QuadNode):
             predicted_length=len(res.predicted_states), **self._totals()))
 
     def _totals(self) -> dict:
+        """The running totals of MpcStatus (recomputed only when a count changed)."""
+        key = (self.meas_guard.rejected, self.ref_guard.rejected, self.meas_guard.missing,
+               self.revisions_skipped, *self.counters.values())
+        if key != self._totals_key:
+            self._totals_key, self._totals_value = key, self._count_totals()
+        return self._totals_value
+
+    def _count_totals(self) -> dict:
         by_cause = {c.value: self.meas_guard.counts[c.value] + self.ref_guard.counts[c.value]
                     for c in Cause if c is not Cause.NOT_AWAITED}
         return {"solver_failures_total": self.counters["solver_failures"],

@@ -57,6 +57,7 @@ from __future__ import annotations
 
 import json
 import sys
+import threading
 import time
 
 import numpy as np
@@ -76,7 +77,7 @@ from quad_mpc.topics import NAMES as TOPICS   # relative: resolved in the node's
 from quad_sim.dynamics import hover_input
 from quad_sim.errors import ConfigError
 from quad_sim.params import VehicleParams
-from quad_sim.plant import Plant
+from quad_sim.plant import Plant, compiled_kernel
 from quad_sim.sensor import Sensor
 from quad_sim.simulator import GridPoint, Simulator
 from quad_sim.simulator import Measurement as SimMeasurement
@@ -111,6 +112,14 @@ class SimNode(QuadNode):
             Sensor(indices=cfg.sensor.indices, noise_std=cfg.sensor.noise_std, seed=cfg.seed),
             plant.initial_state, self.ts_ns, cv.seconds_to_ns(out),
             duration_ns=cv.seconds_to_ns(self.duration))
+        if self.mode == "lockstep":
+            # The compiled sub-steps (numba, the same states bit for bit: quad_sim.plant) cost
+            # a tenth of the Python loop's, on the critical path of every control step
+            # (bench_lockstep: 11 us instead of ~90 us per step at 50 Hz). Loading them takes
+            # 0.3-0.5 s: done while the start handshake runs; the plant switches to them
+            # (compiled=None) at the next step after they are loaded; a served process keeps
+            # them for its later runs.
+            threading.Thread(target=compiled_kernel, name="load-kernel", daemon=True).start()
         self.indices = bytes(int(i) for i in self.sim.sensor.indices)   # Measurement.indices
         self.hover = hover_input(nominal)
         deadline = cfg.measurement_deadline
