@@ -284,6 +284,19 @@ def _aligned(offset: int, size: int) -> int:
     return offset + (-offset % size)
 
 
+_TIME = struct.Struct("<iI")
+
+
+def read_clock(data: bytes) -> int:
+    """The time [ns] of little-endian CDR rosgraph_msgs/Clock bytes (ConfigError if they are
+    malformed)."""
+    try:
+        sec, nsec = _TIME.unpack_from(data, 4)
+    except struct.error as exc:
+        raise ConfigError(f"malformed Clock ({len(data)} bytes): {exc}") from None
+    return sec * 1_000_000_000 + nsec
+
+
 class Control:
     """The fields of a quad_msgs/ControlInput that sim_node reads (``stamp``: has ``sec`` and
     ``nanosec``, like the message's ``header.stamp``)."""

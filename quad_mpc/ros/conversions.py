@@ -21,6 +21,7 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry, Path
+from rosgraph_msgs.msg import Clock
 from quad_msgs.msg import ControlInput, Measurement, MpcStatus, QuadState, ReferenceTrajectory
 
 from rclpy.serialization import deserialize_message
@@ -218,6 +219,14 @@ def path_enu_cdr(positions_ned: np.ndarray, yaws_ned: Sequence[float] | None,
 def status_to_cdr(stamp_ns: int, **fields) -> bytes:
     """:func:`status_to_msg` as CDR bytes."""
     return cdr.mpc_status(int(stamp_ns), **fields)
+
+
+def clock_from_cdr(data: bytes) -> int:
+    """A raw rosgraph_msgs/Clock (CDR bytes) -> its time [ns]. Raises ConfigError if the
+    bytes are malformed."""
+    if cdr.little_endian(data):
+        return cdr.read_clock(data)
+    return time_to_ns(_deserialized(data, Clock).clock)
 
 
 def control_from_cdr(data: bytes) -> cdr.Control:

@@ -32,6 +32,12 @@ def test_state_odometry_clock(stamp):
     _same(cv.state_to_cdr(x, stamp), cv.state_to_msg(x, stamp))
     _same(cv.odometry_to_cdr(x, stamp), cv.state_to_odometry(x, stamp))
     _same(cv.clock_to_cdr(stamp), Clock(clock=cv.ns_to_time(stamp)))
+    assert cv.clock_from_cdr(serialize_message(Clock(clock=cv.ns_to_time(stamp)))) == stamp
+
+
+def test_clock_bytes_rejected():
+    with pytest.raises(ConfigError, match="malformed Clock"):
+        cv.clock_from_cdr(cv.clock_to_cdr(5)[:8])
 
 
 @pytest.mark.parametrize("n", [0, 1, 31])

@@ -40,6 +40,9 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 from quad_msgs.msg import ReferenceTrajectory
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock_type import ClockType
+from rclpy.time import Time
+from rosgraph_msgs.msg import Clock
 
 from quad_mpc.config.nodes import ReferenceNodeParams
 from quad_mpc.config.params import unflatten
@@ -157,8 +160,51 @@ class ReferenceNode(QuadNode):
         self.add_post_set_parameters_callback(self._after_set_parameters)
         self.setpoint_period_ns = cv.seconds_to_ns(1.0 / rate) if rate > 0.0 else 0
         self.next_setpoint_ns: int | None = None
-        if rate > 0.0:
+        # On sim time the setpoints are published from a raw /clock subscription at the
+        # ticks a timer on the node clock would have fired at (see _on_clock).
+        self.setpoint_due_ns = self.setpoint_period_ns
+        clock_driven = use_sim_time and self._take_clock_raw()
+        if rate > 0.0 and not clock_driven:
             self.create_timer(1.0 / rate, self._publish_setpoint)
+
+    # ------------------------------------------------------------------ sim time
+    def _take_clock_raw(self) -> bool:
+        """Take /clock raw instead of through rclpy's TimeSource.
+
+        Why: in a lockstep run /clock comes once per control step, and rclpy builds each one
+        as a message object, sets the clock from it and re-arms a timer on the ROS clock at
+        every jump; that cost this node about 0.5 ms of CPU per step at 50 Hz, for 0.4
+        setpoints per step (bench_lockstep). Here the bytes set the node clock and the
+        setpoints due are published at once. Returns False (and changes nothing) if rclpy
+        holds no /clock subscription to replace (its TimeSource internals changed).
+        """
+        source = getattr(self, "_time_source", None)
+        sub = getattr(source, "_clock_sub", None)
+        if sub is None:
+            return False
+        qos = sub.qos_profile
+        self.destroy_subscription(sub)
+        source._clock_sub = None
+        self.create_subscription(Clock, "/clock", self._on_clock, qos, raw=True)
+        return True
+
+    def _on_clock(self, data: bytes) -> None:
+        try:
+            now_ns = cv.clock_from_cdr(data)
+        except ConfigError as exc:
+            self.get_logger().warning(f"ignored a malformed /clock: {exc}",
+                                      throttle_duration_sec=1.0)
+            return
+        self.get_clock().set_ros_time_override(Time(nanoseconds=now_ns,
+                                                    clock_type=ClockType.ROS_TIME))
+        period = self.setpoint_period_ns
+        if period and now_ns >= self.setpoint_due_ns:
+            # A timer of this period created at clock 0 fires at its first tick <= now and
+            # then waits for the next one after now (missed ticks are skipped, as rcl does).
+            self._publish_setpoint()
+            self.setpoint_due_ns = (now_ns // period + 1) * period
+        elif period and now_ns < self.setpoint_due_ns - period:
+            self.setpoint_due_ns = (now_ns // period + 1) * period   # the clock went back
 
     # ------------------------------------------------------------------ building
     def _current_spec(self, changes: dict[str, Any]) -> dict[str, Any]:
