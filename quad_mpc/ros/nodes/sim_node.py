@@ -82,6 +82,17 @@ from quad_sim.sensor import Sensor
 from quad_sim.simulator import GridPoint, Simulator
 from quad_sim.simulator import Measurement as SimMeasurement
 
+def _load_kernel(params: VehicleParams, dt_internal: float) -> None:
+    """Load the compiled plant sub-steps (quad_sim.kernel) and their cached machine code (a
+    throwaway plant steps once), so that no control step pays for it."""
+    try:
+        if compiled_kernel() is not None:
+            Plant(params, dt_internal=dt_internal, compiled=True).step(
+                np.zeros(12), hover_input(params), dt_internal)
+    except Exception:   # the run's plant goes on with whatever loaded (or its Python loop)
+        pass
+
+
 class SimNode(QuadNode):
     """Holds a :class:`quad_sim.simulator.Simulator` (plant and sensor on the control and
     output grids, the object the in-process loop holds too)."""
@@ -115,11 +126,12 @@ class SimNode(QuadNode):
         if self.mode == "lockstep":
             # The compiled sub-steps (numba, the same states bit for bit: quad_sim.plant) cost
             # a tenth of the Python loop's, on the critical path of every control step
-            # (bench_lockstep: 11 us instead of ~90 us per step at 50 Hz). Loading them takes
+            # (11 us instead of ~90 us per 20 ms step, 1 kHz RK4). Loading them takes
             # 0.3-0.5 s: done while the start handshake runs; the plant switches to them
-            # (compiled=None) at the next step after they are loaded; a served process keeps
+            # (compiled=None) at its next step after they are loaded; a served process keeps
             # them for its later runs.
-            threading.Thread(target=compiled_kernel, name="load-kernel", daemon=True).start()
+            threading.Thread(target=_load_kernel, args=(nominal, plant.dt_internal),
+                             name="load-kernel", daemon=True).start()
         self.indices = bytes(int(i) for i in self.sim.sensor.indices)   # Measurement.indices
         self.hover = hover_input(nominal)
         deadline = cfg.measurement_deadline
