@@ -13,7 +13,9 @@ Topics (names from :data:`quad_mpc.ros.qos.TOPICS`):
     The reference on the grid ``start_time + k / setpoint_rate`` of the node clock (the /clock
     time under ``use_sim_time``), stamped with its grid time and sampled from the published
     samples, i.e. exactly what the controller sees. Grid points a late timer missed are
-    published when it fires, so a recording has all of them.
+    published when it fires, so a recording has all of them. On sim time the node takes
+    ``/clock`` raw (not through rclpy's TimeSource) and publishes the setpoints at the ticks
+    the timer would fire at, straight from the ``/clock`` that reaches them.
 
 Run-time switching: setting ``trajectory.type``, ``trajectory.params_yaml`` or
 ``trajectory.file`` builds the new trajectory first; any configuration error refuses the change

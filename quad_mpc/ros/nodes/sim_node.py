@@ -56,6 +56,7 @@ reason is logged.
 from __future__ import annotations
 
 import json
+import os
 import sys
 import threading
 import time
@@ -70,14 +71,14 @@ from std_msgs.msg import String
 from quad_mpc.config.base import build
 from quad_mpc.ros import conversions as cv
 from quad_mpc.frames import SAFE_STOP_FRAME
-from quad_mpc.ros.node import QuadNode, main_for
+from quad_mpc.ros.node import SERVE_ENV, QuadNode, main_for
 from quad_mpc.ros.qos import DATA, GRID, LATCHED, PAIRED_INPUT, with_deadline
 from quad_mpc.stamps import Cause, Pairing, SequenceGaps, StampGuard, clip, draw_token
 from quad_mpc.topics import NAMES as TOPICS   # relative: resolved in the node's namespace
 from quad_sim.dynamics import hover_input
 from quad_sim.errors import ConfigError
 from quad_sim.params import VehicleParams
-from quad_sim.plant import Plant, compiled_kernel
+from quad_sim.plant import COMPILE_AFTER, Plant, compiled_kernel
 from quad_sim.sensor import Sensor
 from quad_sim.simulator import GridPoint, Simulator
 from quad_sim.simulator import Measurement as SimMeasurement
@@ -123,13 +124,15 @@ class SimNode(QuadNode):
             Sensor(indices=cfg.sensor.indices, noise_std=cfg.sensor.noise_std, seed=cfg.seed),
             plant.initial_state, self.ts_ns, cv.seconds_to_ns(out),
             duration_ns=cv.seconds_to_ns(self.duration))
-        if self.mode == "lockstep":
+        substeps = self.duration / plant.dt_internal
+        if self.mode == "lockstep" and (os.environ.get(SERVE_ENV) == "1" or not self.duration
+                                        or substeps >= COMPILE_AFTER):
             # The compiled sub-steps (numba, the same states bit for bit: quad_sim.plant) cost
             # a tenth of the Python loop's, on the critical path of every control step
             # (11 us instead of ~90 us per 20 ms step, 1 kHz RK4). Loading them takes
-            # 0.3-0.5 s: done while the start handshake runs; the plant switches to them
-            # (compiled=None) at its next step after they are loaded; a served process keeps
-            # them for its later runs.
+            # 0.3-0.5 s of CPU: done while the start handshake runs, by a served process
+            # (it keeps them for its later runs) or for a run long enough to repay it; the
+            # plant switches to them (compiled=None) at its next step after they are loaded.
             threading.Thread(target=_load_kernel, args=(nominal, plant.dt_internal),
                              name="load-kernel", daemon=True).start()
         self.indices = bytes(int(i) for i in self.sim.sensor.indices)   # Measurement.indices
