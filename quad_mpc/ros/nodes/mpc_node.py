@@ -84,7 +84,7 @@ from quad_mpc.ros.qos import DATA, LATCHED, with_deadline
 from quad_mpc.stamps import (MAX_REVISION_KEY, Cause, Pairing, StampGuard, clip, representable,
                              revision_key)
 from quad_mpc.topics import NAMES as TOPICS   # relative: resolved in the node's namespace
-from quad_sim.errors import QuadError
+from quad_sim.errors import ConfigError, QuadError
 from quad_sim.params import VehicleParams
 
 class ShiftedReference:
@@ -112,12 +112,12 @@ class MpcNode(QuadNode):
         deadline = cfg.measurement_deadline
         self.publish_path = cfg.publish_predicted_path
         self.path_period_ns = cv.seconds_to_ns(cfg.predicted_path_period)
-        self.path_msg = None          # the last predicted path, refilled (cv.path_enu out=)
         self.last_path_ns = None
         self.vehicle = build(VehicleParams, cfg.vehicle)
         self.pipeline = self._build(cfg)
         self.ts_ns = cv.seconds_to_ns(self.pipeline.mpc_config.Ts)
         self.lower, self.upper = self.vehicle.input_bounds()
+        self.lower_list, self.upper_list = self.lower.tolist(), self.upper.tolist()
         self.safe_u = np.array([self.vehicle.hover_thrust, 0.0, 0.0, 0.0])
         self.add_on_set_parameters_callback(self._on_set_parameters)
         tolerance = cv.seconds_to_ns(cfg.stamp_tolerance)
@@ -138,6 +138,8 @@ class MpcNode(QuadNode):
         # ordered by (stamp, revision); the range and clock rules apply to the stamps
         self.ref_guard = StampGuard(tolerance, max_ns=MAX_REVISION_KEY)
         self.revisions_skipped = 0   # superseded in the depth-1 latched queue before arrival
+        self._totals_key: tuple | None = None
+        self._totals_value: dict = {}
         self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
         self.clock_relates = realtime or self.use_sim_time
 
@@ -156,8 +158,9 @@ class MpcNode(QuadNode):
             self.create_subscription(QuadState, topic, self._on_state, sensor_qos,
                                      event_callbacks=events)
         else:
+            # Raw: the fields come straight from the bytes (quad_mpc.ros.cdr).
             self.create_subscription(Measurement, topic, self._on_measurement, sensor_qos,
-                                     event_callbacks=events)
+                                     raw=True, event_callbacks=events)
         self.create_subscription(ReferenceTrajectory, TOPICS["reference"], self._on_reference,
                                  LATCHED, event_callbacks=self.watch(
                                      TOPICS["reference"], self._on_reference_source_lost))
@@ -310,13 +313,18 @@ class MpcNode(QuadNode):
         self._confirm()
         self._check_pending()
 
-    def _on_measurement(self, msg: Measurement) -> None:
-        if not self.paired_ok(self.meas_guard, self.pairing, "measurement", msg.run_token,
-                              msg.header.stamp):
-            return
-        stamp = cv.time_to_ns(msg.header.stamp)
+    def _on_measurement(self, data: bytes) -> None:
         try:
-            _, y = cv.msg_to_measurement(msg, expected=self.measured)
+            msg = cv.measurement_from_cdr(data)
+        except ConfigError as exc:
+            self._reject("measurement", exc)   # no stamp to answer
+            return
+        if not self.paired_ok(self.meas_guard, self.pairing, "measurement", msg.run_token,
+                              msg.stamp):
+            return
+        stamp = msg.stamp_ns
+        try:
+            _, y = cv.measurement_values(msg, expected=self.measured)
         except (QuadError, ValueError) as exc:
             self._reject("measurement", exc)
             if self.mode == "lockstep" and representable(stamp + self.meas_guard.margin_ns):
@@ -419,8 +427,11 @@ class MpcNode(QuadNode):
             self._publish_safe(stamp, ControlMode.INVALID_INPUT)
             return
         res = out.result
-        u = np.clip(np.nan_to_num(res.u, nan=0.0), self.lower, self.upper)
-        if not np.array_equal(u, res.u):   # last line of defence; the core already clips
+        u = res.u
+        # Last line of defence (the core already clips): a NaN fails the comparisons too.
+        if not all(lo <= v <= hi for v, lo, hi in zip(u.tolist(), self.lower_list,
+                                                       self.upper_list)):
+            u = np.clip(np.nan_to_num(res.u, nan=0.0), self.lower, self.upper)
             self.pipeline.applied(u)
         self.last_stamp = stamp
         self.pub_u.publish(self._command(u, stamp))
@@ -440,11 +451,10 @@ class MpcNode(QuadNode):
             self.last_path_ns = stamp
             pred = np.asarray(res.predicted_states)
             stamps = [stamp + i * self.ts_ns for i in range(len(pred))]
-            self.path_msg = cv.path_enu(pred[:, 0:3], pred[:, 8], stamps, stamp, self.path_msg)
-            self.pub_path.publish(self.path_msg)
+            self.pub_path.publish(cv.path_enu_cdr(pred[:, 0:3], pred[:, 8], stamps, stamp))
 
     def _publish_status(self, stamp, mode, res, out, step_time) -> None:
-        self.pub_status.publish(cv.status_to_msg(
+        self.pub_status.publish(cv.status_to_cdr(
             stamp, mode=int(mode), mode_text=mode.text, solver_status=res.solver_status,
             iterations=int(res.iterations), solve_time=float(res.solve_time),
             step_time=float(step_time), cost=float(res.cost) if math.isfinite(res.cost) else 0.0,
@@ -453,6 +463,14 @@ class MpcNode(QuadNode):
             predicted_length=len(res.predicted_states), **self._totals()))
 
     def _totals(self) -> dict:
+        """The running totals of MpcStatus (recomputed only when a count changed)."""
+        key = (self.meas_guard.rejected, self.ref_guard.rejected, self.meas_guard.missing,
+               self.revisions_skipped, *self.counters.values())
+        if key != self._totals_key:
+            self._totals_key, self._totals_value = key, self._count_totals()
+        return self._totals_value
+
+    def _count_totals(self) -> dict:
         by_cause = {c.value: self.meas_guard.counts[c.value] + self.ref_guard.counts[c.value]
                     for c in Cause if c is not Cause.NOT_AWAITED}
         return {"solver_failures_total": self.counters["solver_failures"],
@@ -468,22 +486,21 @@ class MpcNode(QuadNode):
         ``QuadNode.watch``)."""
         return self.meas_guard.missing + self.revisions_skipped
 
-    def _command(self, u: np.ndarray, stamp: int) -> ControlInput:
-        """The command answering ``stamp``: the run's token, the next sequence number."""
+    def _command(self, u: np.ndarray, stamp: int, frame_id: str = "base_frd") -> bytes:
+        """The command answering ``stamp`` (CDR bytes): the run's token, the next sequence
+        number."""
         self.sequence += 1
-        return cv.control_to_msg(u, stamp, stamp + self.ts_ns, self.pairing.token,
-                                 self.sequence)
+        return cv.control_to_cdr(u, stamp, stamp + self.ts_ns, self.pairing.token,
+                                 self.sequence, frame_id)
 
     def _publish_safe(self, stamp: int, mode: int, frame_id: str = "base_frd") -> None:
         """Level attitude, hover thrust: the documented safe command (and its status)."""
-        msg = self._command(self.safe_u, stamp)
-        msg.header.frame_id = frame_id
-        self.pub_u.publish(msg)
+        self.pub_u.publish(self._command(self.safe_u, stamp, frame_id))
         self.pipeline.applied(self.safe_u)
         if frame_id == SAFE_STOP_FRAME:
             return   # shutting down: the command is marked, no step status
         self.counters["fallbacks"] += 1
-        self.pub_status.publish(cv.status_to_msg(
+        self.pub_status.publish(cv.status_to_cdr(
             stamp, mode=int(mode), mode_text=mode.text, fallback=True,
             disturbance_model=self.pipeline.disturbance_model, **self._totals()))
 

@@ -58,7 +58,9 @@ reason is logged.
 from __future__ import annotations
 
 import json
+import os
 import sys
+import threading
 import time
 
 import numpy as np
@@ -71,20 +73,31 @@ from std_msgs.msg import String
 from quad_mpc.config.base import build
 from quad_mpc.ros import conversions as cv
 from quad_mpc.frames import SAFE_STOP_FRAME
-from quad_mpc.ros.node import QuadNode, main_for
+from quad_mpc.ros.node import SERVE_ENV, QuadNode, main_for
 from quad_mpc.ros.qos import DATA, GRID, LATCHED, PAIRED_INPUT, with_deadline
 from quad_mpc.stamps import Cause, Pairing, SequenceGaps, StampGuard, clip, draw_token
 from quad_mpc.topics import NAMES as TOPICS   # relative: resolved in the node's namespace
 from quad_sim.dynamics import hover_input
 from quad_sim.errors import ConfigError
 from quad_sim.params import VehicleParams
-from quad_sim.plant import Plant
+from quad_sim.plant import COMPILE_AFTER, Plant, compiled_kernel
 from quad_sim.sensor import Sensor
 from quad_sim.simulator import GridPoint, Simulator
 from quad_sim.simulator import Measurement as SimMeasurement
 
 #: [s] wall time the end of a run waits, in all, for every subscriber's acknowledgement.
 ACK_WAIT = 10.0
+
+
+def _load_kernel(params: VehicleParams, dt_internal: float) -> None:
+    """Load the compiled plant sub-steps (quad_sim.kernel) and their cached machine code (a
+    throwaway plant steps once), so that no control step pays for it."""
+    try:
+        if compiled_kernel() is not None:
+            Plant(params, dt_internal=dt_internal, compiled=True).step(
+                np.zeros(12), hover_input(params), dt_internal)
+    except Exception:   # the run's plant goes on with whatever loaded (or its Python loop)
+        pass
 
 
 class SimNode(QuadNode):
@@ -117,6 +130,18 @@ class SimNode(QuadNode):
             Sensor(indices=cfg.sensor.indices, noise_std=cfg.sensor.noise_std, seed=cfg.seed),
             plant.initial_state, self.ts_ns, cv.seconds_to_ns(out),
             duration_ns=cv.seconds_to_ns(self.duration))
+        substeps = self.duration / plant.dt_internal
+        if self.mode == "lockstep" and (os.environ.get(SERVE_ENV) == "1" or not self.duration
+                                        or substeps >= COMPILE_AFTER):
+            # The compiled sub-steps (numba, the same states bit for bit: quad_sim.plant) cost
+            # a tenth of the Python loop's, on the critical path of every control step
+            # (11 us instead of ~90 us per 20 ms step, 1 kHz RK4). Loading them takes
+            # 0.3-0.5 s of CPU: done while the start handshake runs, by a served process
+            # (it keeps them for its later runs) or for a run long enough to repay it; the
+            # plant switches to them (compiled=None) at its next step after they are loaded.
+            threading.Thread(target=_load_kernel, args=(nominal, plant.dt_internal),
+                             name="load-kernel", daemon=True).start()
+        self.indices = bytes(int(i) for i in self.sim.sensor.indices)   # Measurement.indices
         self.hover = hover_input(nominal)
         deadline = cfg.measurement_deadline
 
@@ -141,8 +166,9 @@ class SimNode(QuadNode):
         self.pub_odom = self.create_publisher(Odometry, TOPICS["odom"], DATA)
         self.pub_clock = (self.create_publisher(Clock, TOPICS["clock"], DATA)
                           if fleet is None else None)
+        # Raw: the few fields this node reads come straight from the bytes (quad_mpc.ros.cdr).
         self.create_subscription(ControlInput, TOPICS["control"], self._on_control, PAIRED_INPUT,
-                                 event_callbacks=self.watch(TOPICS["control"],
+                                 raw=True, event_callbacks=self.watch(TOPICS["control"],
                                                             self._on_controller_lost))
         self.pub_run_config = self.create_publisher(String, TOPICS["run_config"], LATCHED)
         self.create_subscription(String, TOPICS["controller"], self._on_controller_ready,
@@ -159,23 +185,22 @@ class SimNode(QuadNode):
     def _publish_grid(self, points: list[GridPoint]) -> None:
         """/quad/state for each output-grid point, /clock and /quad/odom (derived from it) on
         the points of the ``mirror_period`` grid."""
+        # CDR bytes, not message objects: a third of the cost (quad_mpc.ros.cdr).
         for p in points:
             mirror = not self.mirror_ns or p.t_ns % self.mirror_ns == 0
             if mirror and self.pub_clock is not None:
-                clock = Clock()
-                clock.clock = cv.ns_to_time(p.t_ns)
-                self.pub_clock.publish(clock)
-            self.pub_state.publish(cv.state_to_msg(p.x, p.t_ns, p.rotor_speeds,
+                self.pub_clock.publish(cv.clock_to_cdr(p.t_ns))
+            self.pub_state.publish(cv.state_to_cdr(p.x, p.t_ns, p.rotor_speeds,
                                                    self.pairing.token))
             if self.publish_odom and mirror:
-                self.pub_odom.publish(cv.state_to_odometry(p.x, p.t_ns))
+                self.pub_odom.publish(cv.odometry_to_cdr(p.x, p.t_ns))
 
     def _publish_measurement(self, m: SimMeasurement) -> None:
         """The sensor output at a control instant."""
         if len(self.sent_wall) > 1000:   # unanswered instants (realtime, silent control)
             self.sent_wall.clear()
         self.sent_wall[m.t_ns] = time.monotonic()
-        self.pub_meas.publish(cv.measurement_to_msg(self.sim.sensor.indices, m.y, m.t_ns,
+        self.pub_meas.publish(cv.measurement_to_cdr(self.indices, m.y, m.t_ns,
                                                     self.pairing.token))
         self.awaiting_ns = m.t_ns if self.mode == "lockstep" else None
 
@@ -342,20 +367,22 @@ class SimNode(QuadNode):
         if self.mode == "lockstep" and self.on_timeout == "stop":
             self._end_run(3, "controller lost")
 
-    def _on_control(self, msg: ControlInput) -> None:
-        self._count_control_gaps(msg)
-        if not self.paired_ok(self.guard, self.pairing, "control", msg.run_token,
-                              msg.header.stamp):
-            return
-        self.controller_stopped = msg.header.frame_id == SAFE_STOP_FRAME
+    def _on_control(self, data: bytes) -> None:
         try:
-            u = cv.msg_to_control(msg)
+            msg = cv.control_from_cdr(data)
         except ConfigError as exc:
-            self.rejected += 1
-            self.get_logger().warning(f"control rejected ({self.rejected} so far): {exc}",
-                                      throttle_duration_sec=1.0)
+            self._reject_control(exc)
             return
-        stamp = cv.time_to_ns(msg.header.stamp)
+        self._count_control_gaps(msg)
+        if not self.paired_ok(self.guard, self.pairing, "control", msg.run_token, msg.stamp):
+            return
+        self.controller_stopped = msg.frame_id == SAFE_STOP_FRAME
+        try:
+            u = cv.control_values(msg)
+        except ConfigError as exc:
+            self._reject_control(exc)
+            return
+        stamp = msg.stamp_ns
         if self.mode == "lockstep" and self.awaiting_ns is None:
             if not self.controller_stopped and self.started and not self.finished:
                 # nothing is awaited (e.g. a late answer after a timeout, a flood)
@@ -374,10 +401,15 @@ class SimNode(QuadNode):
         self.u = u
         self._apply(u)
 
+    def _reject_control(self, exc: Exception) -> None:
+        self.rejected += 1
+        self.get_logger().warning(clip(f"control rejected ({self.rejected} so far): {exc}"),
+                                  throttle_duration_sec=1.0)
+
     #: Foreign senders whose sequence numbers are followed (the oldest is dropped beyond).
     MAX_FOREIGN_SENDERS = 64
 
-    def _count_control_gaps(self, msg: ControlInput) -> None:
+    def _count_control_gaps(self, msg: cv.cdr.Control) -> None:
         """Commands lost before this one, from its sender's sequence numbers."""
         token = int(msg.run_token)
         if not self.pairing.foreign(token):
