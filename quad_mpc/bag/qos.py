@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+import functools
 from typing import Any
 
 import yaml
@@ -14,6 +16,7 @@ __all__ = ["parse_qos_yaml", "qos_profile_yaml"]
 _RMW_INFINITE = {"sec": 9223372036, "nsec": 854775807}
 
 
+@functools.lru_cache(maxsize=64)
 def qos_profile_yaml(reliability: str = "reliable", durability: str = "volatile",
                      history: str = "keep_last", depth: int = 10) -> str:
     """An ``offered_qos_profiles`` string as rosbag2 (Jazzy) records it for one publisher.
@@ -30,6 +33,15 @@ def qos_profile_yaml(reliability: str = "reliable", durability: str = "volatile"
     -------
     str
         YAML list with one QoS mapping (deadline, lifespan and liveliness lease infinite).
+        Several publishers' strings concatenated are their list (what rosbag2 records).
+
+    Notes
+    -----
+    Cached: the recorder registers a topic inside the callback of its first message, and
+    (pure-Python) YAML costs ~1-2 ms of CPU per call. Four YAML calls per topic, for the ~10
+    topics whose first messages all come at a run's start, made a recorder starved of CPU
+    (2 CPU hogs, load 15-20) take one message per ~0.1 s for the first half second: a SIGKILL
+    then lost up to 0.6 s of messages (docs/reliability.md).
     """
     allowed = {"reliability": ("reliable", "best_effort", "system_default"),
                "durability": ("volatile", "transient_local", "system_default"),
@@ -58,6 +70,12 @@ def parse_qos_yaml(topic: str, qos_yaml: str) -> list[Any]:
     ConfigError
         Not YAML, or not a list of mappings.
     """
+    return copy.deepcopy(_load_qos_yaml(topic, qos_yaml))
+
+
+@functools.lru_cache(maxsize=64)
+def _load_qos_yaml(topic: str, qos_yaml: str) -> list[Any]:
+    """:func:`parse_qos_yaml`, cached (see :func:`qos_profile_yaml`'s notes)."""
     if not qos_yaml:
         return []
     try:

@@ -74,6 +74,8 @@ import yaml
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from quad_mpc.bag import BagWriter, message_class, qos_profile_yaml
+from quad_mpc.bag.definitions import message_definition, type_description_hash
+from quad_mpc.bag.qos import parse_qos_yaml
 from quad_mpc.bag.provenance import collect as collect_provenance, git_revision, package_version
 from quad_mpc.bag.stats import TopicStats, cdr_stamp_ns, starts_with_stamp
 from quad_mpc.ros.node import QuadNode, main_for
@@ -219,6 +221,12 @@ class RecorderNode(QuadNode):
         last_log = [0]
 
         first_state = (role_of(topic) or ("", ""))[1] == "state"   # of any vehicle
+        # What registering the topic needs, found now: its first message comes at the run's
+        # start together with every other topic's, when a recorder short of CPU has none to
+        # spare (the cached YAML too: see bag.qos.qos_profile_yaml).
+        definition = message_definition(type_name)
+        type_hash = type_description_hash(type_name)
+        parse_qos_yaml(topic, self._offered_qos(topic))
         latched = qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
 
         def on_message(data: bytes) -> None:
@@ -226,7 +234,8 @@ class RecorderNode(QuadNode):
             if first_state and self.first_state_stamp is None:
                 self.first_state_stamp = cdr_stamp_ns(data)
             if not stats.registered:
-                writer.add_topic(topic, type_name, self._offered_qos(topic))
+                writer.add_topic(topic, type_name, self._offered_qos(topic), definition,
+                                 type_hash)
                 stats.registered = True
             if self.time_axis == "receive":
                 log_ns = now
@@ -262,7 +271,7 @@ class RecorderNode(QuadNode):
             known = GRID
         if is_latched(topic):
             known = LATCHED
-        profiles: list[Any] = []
+        profiles: list[str] = []   # one YAML list each: concatenated, they are the list
         try:
             infos = self.get_publishers_info_by_topic(topic)
         except Exception:  # noqa: BLE001 - graph query failed: record without QoS
@@ -271,15 +280,15 @@ class RecorderNode(QuadNode):
             q = info.qos_profile
             history = _policy(q.history, ("keep_last", "keep_all"), "keep_last")
             depth = int(q.depth) if q.depth > 0 else (known.depth if known else 10)
-            profiles.extend(yaml.safe_load(qos_profile_yaml(
+            profiles.append(qos_profile_yaml(
                 _policy(q.reliability, ("reliable", "best_effort"), "reliable"),
                 _policy(q.durability, ("volatile", "transient_local"), "volatile"),
-                history, depth)))
+                history, depth))
         if not profiles and known is not None:
-            profiles = yaml.safe_load(qos_profile_yaml(
+            profiles = [qos_profile_yaml(
                 "reliable", "transient_local" if known is LATCHED else "volatile",
-                "keep_last", known.depth))
-        return yaml.safe_dump(profiles, sort_keys=False) if profiles else ""
+                "keep_last", known.depth)]
+        return "".join(profiles)
 
     def _discover(self) -> None:
         if not self.pending:
