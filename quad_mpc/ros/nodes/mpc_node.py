@@ -143,6 +143,7 @@ class MpcNode(QuadNode):
 
         self.run_config = None
         self.confirmed = False
+        self.confirmed_readers = 0      # control readers matched when last confirmed
         self.pairing = Pairing()      # any token until a run is confirmed
         self.sequence = 0             # commands published with the current token
         self.pub_ready = self.create_publisher(String, TOPICS["controller"], LATCHED)
@@ -245,15 +246,30 @@ class MpcNode(QuadNode):
         if self.reference is None and not self.start_without_reference:
             return   # confirmed once the reference arrives: the run starts on it
         token = int(self.run_config.get("run_token", 0))
+        self.pairing.pair(token)
+        self.sequence = 0
+        self._publish_confirmation()
+        self.confirmed = True
+        self.get_logger().info("configuration agreed with the simulator; ready")
+
+    def _publish_confirmation(self) -> None:
+        """The confirmation, with the number of readers the control publisher has matched:
+        the simulator starts only once that is its count of measurement readers, so that a
+        recorder whose control subscription this node has not discovered yet does not miss
+        the first commands (under CPU load that took seconds: docs/reliability.md)."""
+        self.confirmed_readers = self.pub_u.get_subscription_count()
         msg = String()
         msg.data = json.dumps({"node": self.get_fully_qualified_name(),
                                "control_period": self.pipeline.mpc_config.Ts,
-                               "run_token": token})
-        self.pairing.pair(token)
-        self.sequence = 0
+                               "run_token": self.pairing.token,
+                               "control_readers": self.confirmed_readers})
         self.pub_ready.publish(msg)
-        self.confirmed = True
-        self.get_logger().info("configuration agreed with the simulator; ready")
+
+    def _update_confirmation(self) -> None:
+        """Before the first command: confirm again when the control readers matched changed."""
+        if (self.confirmed and self.sequence == 0
+                and self.pub_u.get_subscription_count() != self.confirmed_readers):
+            self._publish_confirmation()
 
     # ------------------------------------------------------------------ inputs
     def _reject(self, what: str, exc: Exception) -> None:
@@ -356,6 +372,7 @@ class MpcNode(QuadNode):
         self._control(stamp, y, self.reference)
 
     def _check_pending(self) -> None:
+        self._update_confirmation()
         if self.pending is None:
             return
         stamp, y, since = self.pending

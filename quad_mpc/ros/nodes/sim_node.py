@@ -124,6 +124,7 @@ class SimNode(QuadNode):
         self.rejected = 0
         self.controller_stopped = False   # its final safe command arrived
         self.controller_node = None       # fully qualified name of the confirmed controller
+        self.controller_readers: int | None = None   # its matched control readers (if sent)
         self.guard = StampGuard(cv.seconds_to_ns(cfg.stamp_tolerance))
         self.pairing = Pairing(draw_token())   # OS entropy: the run's numbers stay the seed's
         self.control_gaps = SequenceGaps()     # the paired controller's commands lost
@@ -247,7 +248,11 @@ class SimNode(QuadNode):
                      and self._controller_subscribed()
                      and self.pub_meas.get_subscription_count() >= self.min_meas_subs
                      and self.count_publishers(TOPICS["control"]) > 0
-                     and self.count_subscribers(TOPICS["control"]) >= self.min_meas_subs)
+                     and self.count_subscribers(TOPICS["control"]) >= self.min_meas_subs
+                     # the controller's own count of matched control readers (mpc_node
+                     # sends it): the graph above may list a reader it has not matched yet
+                     and (self.controller_readers is None
+                          or self.controller_readers >= self.min_meas_subs))
         if not ready:
             self.ready_since = None
             return False
@@ -296,6 +301,8 @@ class SimNode(QuadNode):
             data = json.loads(msg.data)
             node, ts = str(data["node"]), float(data["control_period"])
             token = int(data.get("run_token", 0))
+            readers = data.get("control_readers")
+            readers = None if readers is None else int(readers)
         except (ValueError, KeyError, TypeError) as exc:
             self.get_logger().warning(clip(f"ignored a malformed controller confirmation: "
                                            f"{exc}"), throttle_duration_sec=1.0)
@@ -311,6 +318,7 @@ class SimNode(QuadNode):
         if self.controller_node is None:
             self.get_logger().info(f"controller {node} confirmed the configuration")
         self.controller_node = node
+        self.controller_readers = readers
         self.pairing.pair(token)
 
     def _on_controller_lost(self) -> None:
