@@ -56,17 +56,25 @@ def finish(proc: Proc) -> tuple[str, str]:
     return out, err
 
 
-def recording_run(directory: Path, rng: random.Random, ending: str) -> dict:
+#: When a kill comes [s after the run started]: drawn uniformly from this window.
+KILL_WINDOW = (0.3, 3.0)
+
+
+def recording_run(directory: Path, rng: random.Random, ending: str,
+                  kill_window: tuple[float, float] = KILL_WINDOW,
+                  recorder_params: dict | None = None) -> dict:
     """One run of sim_node + mpc_node + recorder_node (lockstep), ended by ``ending``:
     "orchestrated" (SIGINT to mpc_node, recorder_node, then sim_node, as ``reproduce`` does),
     "simultaneous" (SIGINT to all three at once, like Ctrl-C on a launch) or "kill" (SIGKILL to
-    the recorder, then SIGINT to the others)."""
+    the recorder ``kill_window`` s into the run, then SIGINT to the others).
+    ``recorder_params``: extra recorder_node parameters (name -> value)."""
+    args = (directory, rng, ending, kill_window, recorder_params or {})
     if ending == "kill":
         with _StateObserver() as observer:
-            result = _recording_run(directory, rng, ending)
+            result = _recording_run(*args)
         result["observed"] = dict(observer.seen)
         return result
-    return _recording_run(directory, rng, ending)
+    return _recording_run(*args)
 
 
 class _StateObserver:
@@ -104,9 +112,11 @@ class _StateObserver:
         self._ctx.__exit__(None, None, None)
 
 
-def _recording_run(directory: Path, rng: random.Random, ending: str) -> dict:
+def _recording_run(directory: Path, rng: random.Random, ending: str,
+                   kill_window: tuple[float, float], recorder_params: dict) -> dict:
     bag = directory / "bag"
-    rec = Proc("recorder_node", ["--ros-args", "-p", f"output_dir:={bag}"])
+    extra = [a for k, v in recorder_params.items() for a in ("-p", f"{k}:={v}")]
+    rec = Proc("recorder_node", ["--ros-args", "-p", f"output_dir:={bag}", *extra])
     mpc = Proc("mpc_node", ["--ros-args", "-p", "mode:=lockstep",
                             "-p", "start_without_reference:=true"])
     sim = Proc("sim_node", ["--ros-args", "-p",
@@ -118,7 +128,7 @@ def _recording_run(directory: Path, rng: random.Random, ending: str) -> dict:
     poll = first_on_disk_poller(bag)
     try:
         result["started"] = wait_for_text(sim, "starting the run", 60.0)
-        wait = rng.uniform(0.1, 2.5) if ending != "kill" else rng.uniform(0.3, 3.0)
+        wait = rng.uniform(0.1, 2.5) if ending != "kill" else rng.uniform(*kill_window)
         time.sleep(wait)
         if ending == "orchestrated":
             result["codes"]["mpc_node"] = mpc.stop(signal.SIGINT)
@@ -324,10 +334,14 @@ def check_bag(bag: Path, ending: str) -> dict:
 
 
 def recording_campaign(n_clean: int, n_kill: int, seed: int = 4,
-                       loss_limit: float = LOSS_LIMIT, hogs: int = 0) -> dict:
-    """``n_clean`` SIGINT-stopped runs and ``n_kill`` recorder SIGKILLs, beside ``hogs``
-    CPU-bound processes. A kill losing more than ``loss_limit`` wall seconds of received
-    messages is a problem (tests pass a generous limit: the 0.25 s figure is the bench's)."""
+                       loss_limit: float = LOSS_LIMIT, hogs: int = 0,
+                       kill_window: tuple[float, float] = KILL_WINDOW,
+                       recorder_params: dict | None = None) -> dict:
+    """``n_clean`` SIGINT-stopped runs and ``n_kill`` recorder SIGKILLs (``kill_window`` s
+    into the run), beside ``hogs`` CPU-bound processes. A kill losing more than ``loss_limit``
+    wall seconds of received messages, or whose topics' tails differ by more than that, is a
+    problem (tests pass a limit with a margin for their load: the 0.25 s figure is the
+    bench's). ``recorder_params``: extra recorder_node parameters."""
     rng = random.Random(seed)
     fig = {"clean runs": 0, "clean ok": 0, "kill runs": 0, "kill ok": 0, "not started": 0,
            "tracebacks": 0, "bad exit codes": 0, "incomplete": 0, "problems": [],
@@ -338,19 +352,21 @@ def recording_campaign(n_clean: int, n_kill: int, seed: int = 4,
            "endings": {}, "hogs": hogs, "loss limit": loss_limit}
     work = Path(tempfile.mkdtemp(prefix="quad_recording_campaign_"))
     with cpu_hogs(hogs):
-        _campaign(fig, work, rng, n_clean, n_kill, loss_limit)
+        _campaign(fig, work, n_clean, n_kill, loss_limit,
+                  lambda d, ending: recording_run(d, rng, ending, kill_window,
+                                                  recorder_params))
     return fig
 
 
-def _campaign(fig: dict, work: Path, rng: random.Random, n_clean: int, n_kill: int,
-              loss_limit: float) -> None:
+def _campaign(fig: dict, work: Path, n_clean: int, n_kill: int, loss_limit: float,
+              run) -> None:
     try:
         plan = ["orchestrated" if k % 2 == 0 else "simultaneous" for k in range(n_clean)]
         plan += ["kill"] * n_kill
         for k, ending in enumerate(plan):
             run_dir = work / f"run{k:03d}"
             run_dir.mkdir()
-            r = recording_run(run_dir, rng, ending)
+            r = run(run_dir, ending)
             fig["endings"][ending] = fig["endings"].get(ending, 0) + 1
             problems = list(r["problems"])
             if not r["started"]:

@@ -62,16 +62,37 @@ def test_measurement_and_reference_dropouts_in_realtime_mode():
     check_dropouts(fig)
 
 
+#: What the kill test allows a SIGKILL to lose, and the topics' tails to differ by [s, wall]:
+#: the documented 0.25 s (flush_period 0.1 s; bench/reliability.py --only kills measures it
+#: beside 2 CPU hogs) with a margin for a test machine under `make test` or
+#: scripts/test-under-load.sh, whose recorder may get a tenth of a core for a while.
+KILL_LOSS_LIMIT = 1.0
+#: Kills come this long into the run [s]: later than the limit, so that a recorder that
+#: writes nothing after its first chunk loses more than KILL_LOSS_LIMIT and fails the check
+#: (test_a_recorder_that_never_flushes_fails_the_kill_check).
+KILL_WINDOW = (1.5, 3.0)
+
+
 def test_recording_survives_clean_stops_and_a_killed_recorder():
-    """A killed recorder's bag holds what it received up to shortly before the kill (the
-    0.25 s figure under CPU load is bench/reliability.py's; the bound here only says that
-    chunks are written while the run goes, not at the stop) and, reindexed, is read by
-    rosbags and python mcap's indexed reader."""
-    fig = recording_campaign(CI["clean_stops"], CI["kills"], loss_limit=3.0)
+    """A killed recorder's bag holds what it received up to shortly before the kill (within
+    KILL_LOSS_LIMIT; the 0.25 s figure under CPU load is bench/reliability.py's) and,
+    reindexed, is read by rosbags and python mcap's indexed reader."""
+    fig = recording_campaign(CI["clean_stops"], CI["kills"], loss_limit=KILL_LOSS_LIMIT,
+                             kill_window=KILL_WINDOW)
     print({k: v for k, v in fig.items() if k != "problems"})
     assert fig["problems"] == [], json.dumps(fig["problems"], indent=1)[-6000:]
     assert fig["clean ok"] == CI["clean_stops"] and fig["kill ok"] == CI["kills"]
     assert fig["recovered"] == fig["readable elsewhere"] == CI["kills"]
+
+
+def test_a_recorder_that_never_flushes_fails_the_kill_check():
+    """The check above can fail: a recorder that writes only its first chunk (an hour's
+    flush_period, 1 GB chunks) loses everything of the run to the kill."""
+    fig = recording_campaign(0, 1, loss_limit=KILL_LOSS_LIMIT, kill_window=KILL_WINDOW,
+                             recorder_params={"flush_period": 3600.0,
+                                              "chunk_size": 1 << 30})
+    problems = [p for run in fig["problems"] for p in run["problems"]]
+    assert fig["kill ok"] == 0 and any(p.startswith("lost ") for p in problems), problems
 
 
 def test_ctrl_c_and_sigterm_to_reproduce_leave_nothing_behind():
