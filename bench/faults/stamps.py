@@ -112,6 +112,18 @@ class Injector:
         self.sent["controls"] += n
         return time.monotonic() - started
 
+    def flood_measurements(self, last: int, n: int) -> float:
+        """``n`` measurements of a foreign sensor (a random token) at once, stamped from the
+        instant being handled on; returns the seconds the publishing took."""
+        started = time.monotonic()
+        msg = self.measurement("foreign", last)
+        msg.run_token = self.rng.getrandbits(64) or 1
+        for k in range(n):
+            msg.header.stamp = cv.ns_to_time(last + (k + 1) * TS_NS)
+            self.client.pub_meas.publish(msg)
+        self.sent["measurements"] += n
+        return time.monotonic() - started
+
     def measurement(self, kind: str, stamp: int) -> Measurement:
         if kind == "replayed earlier run" and stamp in self.earlier["measurements"]:
             return self.earlier["measurements"][stamp]
@@ -182,13 +194,15 @@ def _count(text: str, pattern: str) -> dict[str, int]:
 def lockstep_run(duration: float, inject: int, seed: int = 11,
                  clean_states: dict[int, np.ndarray] | None = None,
                  flood_controls: int = 0, earlier: dict | None = None,
+                 flood_measurements: int = 0,
                  initial: str = "[0.5,-0.3,-0.8,0.,0.,0.,0.,0.,0.,0.,0.,0.]") -> dict:
     """One lockstep run (sim_node + mpc_node); the states on the control grid and figures.
 
     ``inject``: about that many wrong messages in all, spread over the control instants the
     campaign sees (a campaign starved of CPU sees fewer: its bursts grow).
 
-    ``flood_controls``: that many wrong controls at once, when the run is 0.2 s old.
+    ``flood_controls``, ``flood_measurements``: that many foreign controls / measurements at
+    once, when the run is 0.2 s old.
     ``earlier``: a recorded run to replay among the injections (``fig["recorded"]`` of an
     earlier call)."""
     sim_args = ["--ros-args", "-p", "mode:=lockstep", "-p", f"duration:={duration}",
@@ -224,7 +238,7 @@ def lockstep_run(duration: float, inject: int, seed: int = 11,
             client.pub_ref.wait_for_all_acked(Duration(seconds=5.0))
             with Proc("sim_node", sim_args) as sim:
                 injector = None
-                if inject or flood_controls:
+                if inject or flood_controls or flood_measurements:
                     injector = Injector(client, clean_states or {}, seed,
                                         lambda: run["token"] or 0, earlier)
                 done = lambda: sim.popen.poll() is not None      # noqa: E731
@@ -252,6 +266,10 @@ def lockstep_run(duration: float, inject: int, seed: int = 11,
                         injector.burst(instant - TS_NS, max(0, -(-todo // left)))
                     if flood_controls and instant >= 10 * TS_NS and not fig.get("flooded"):
                         fig["flooded"] = injector.flood_controls(instant, flood_controls)
+                        fig["flood during the run"] = not done()
+                    if flood_measurements and instant >= 10 * TS_NS and not fig.get("flooded"):
+                        fig["flooded"] = injector.flood_measurements(instant,
+                                                                     flood_measurements)
                         fig["flood during the run"] = not done()
                 # take what is still queued (a client starved of CPU lags behind the run)
                 seen, deadline = -1, time.monotonic() + 30.0
@@ -361,6 +379,34 @@ def control_flood_campaign(n: int = 5000, duration: float = 4.0, attempts: int =
             "states bit-identical": sorted(a) == sorted(b) and all(
                 np.array_equal(a[t], b[t]) for t in a),
             "sim exit codes": (clean["sim_exit"], dirty["sim_exit"]),
+            "sim hung": sum(bool(f.get("sim_hung")) for f in (clean, dirty))}
+
+
+def measurement_flood_campaign(n: int = 5000, duration: float = 4.0, attempts: int = 3
+                               ) -> dict:
+    """``n`` measurements of a foreign sensor at once into a lockstep run (the mirror image of
+    :func:`control_flood_campaign`): does the run go on bit-identical, or does the flood push
+    the simulator's measurement out of mpc_node's keep-last queue (a lockstep stall)? What
+    mpc_node rejected as foreign is counted; a foreign sample its queue dropped is not (no
+    stamp of the run's grid is missing, and measurements carry no sequence numbers)."""
+    clean = lockstep_run(duration, 0)
+    for attempt in range(1, attempts + 1):
+        dirty = lockstep_run(duration, 0, flood_measurements=n)
+        if dirty.get("flood during the run"):
+            break
+    a, b = clean["states"], dirty["states"]
+    status = dirty.get("mpc_status", {})
+    return {"sent": n, "publish seconds": dirty.get("flooded"), "flooded runs": attempt,
+            "flood during the run": bool(dirty.get("flood during the run")),
+            "mpc rejected foreign": status.get("rejected_foreign"),
+            "mpc messages lost": status.get("messages_lost_total"),
+            "reached the estimator": dirty["mpc_measurements"].get("accepted", -1)
+            - clean["mpc_measurements"].get("accepted", 0),
+            "states bit-identical": sorted(a) == sorted(b) and all(
+                np.array_equal(a[t], b[t]) for t in a),
+            "sim exit codes": (clean["sim_exit"], dirty["sim_exit"]),
+            "mpc exit codes": (clean["exit_code"], dirty["exit_code"]),
+            "mpc alive": dirty.get("mpc_alive"),
             "sim hung": sum(bool(f.get("sim_hung")) for f in (clean, dirty))}
 
 
