@@ -274,7 +274,8 @@ def interrupts(n: int, n_replay: int) -> dict:
 
 
 def stamps(n: int, n_flood: int, repeats: int = 1) -> dict:
-    from bench.faults.stamps import control_flood_campaign, flood_campaign, injection_campaign
+    from bench.faults.stamps import (control_flood_campaign, flood_campaign, injection_campaign,
+                                     measurement_flood_campaign)
 
     GAPS = "controller's controls lost (sequence gaps)"   # noqa: N806 - a key, not a constant
     started = time.monotonic()
@@ -313,7 +314,19 @@ def stamps(n: int, n_flood: int, repeats: int = 1) -> dict:
               f"{c['states bit-identical']}, sim exit codes (clean, flooded) "
               f"{c['sim exit codes']}, hung {c['sim hung']}; flooded runs flown "
               f"{c['flooded runs']} (flood during the run: {c['flood during the run']})")
-    return {"injection": fig, "flood": flood, "control floods": controls}
+    sensors = []
+    for _ in range(repeats):
+        m = measurement_flood_campaign(n_flood)
+        sensors.append(m)
+        print(f"foreign measurement flood into a lockstep run: {m['sent']} sent in "
+              f"{m['publish seconds']:.2f} s, {m['mpc rejected foreign']} rejected as foreign "
+              f"by mpc_node (the rest dropped by its keep-last queue, not counted), "
+              f"{m['mpc messages lost']} of the run's counted lost; run bit-identical: "
+              f"{m['states bit-identical']}, sim exit codes (clean, flooded) "
+              f"{m['sim exit codes']} (3: lockstep timeout), mpc_node alive {m['mpc alive']}; "
+              f"flooded runs flown {m['flooded runs']}")
+    return {"injection": fig, "flood": flood, "control floods": controls,
+            "measurement floods": sensors}
 
 
 def main() -> int:
