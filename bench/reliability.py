@@ -320,7 +320,8 @@ def stamps(n: int, n_flood: int, repeats: int = 1) -> dict:
         sensors.append(m)
         print(f"foreign measurement flood into a lockstep run: {m['sent']} sent in "
               f"{m['publish seconds']:.2f} s, {m['mpc rejected foreign']} rejected as foreign "
-              f"by mpc_node (the rest dropped by its keep-last queue, not counted), "
+              f"by mpc_node (stop summary; the rest dropped by its keep-last queue, not "
+              f"counted), "
               f"{m['mpc messages lost']} of the run's counted lost; run bit-identical: "
               f"{m['states bit-identical']}, sim exit codes (clean, flooded) "
               f"{m['sim exit codes']} (3: lockstep timeout), mpc_node alive {m['mpc alive']}; "

@@ -398,7 +398,8 @@ def measurement_flood_campaign(n: int = 5000, duration: float = 4.0, attempts: i
     status = dirty.get("mpc_status", {})
     return {"sent": n, "publish seconds": dirty.get("flooded"), "flooded runs": attempt,
             "flood during the run": bool(dirty.get("flood during the run")),
-            "mpc rejected foreign": status.get("rejected_foreign"),
+            "mpc rejected foreign": dirty["mpc_measurements"].get("foreign", 0),
+            "mpc rejected foreign (last MpcStatus)": status.get("rejected_foreign"),
             "mpc messages lost": status.get("messages_lost_total"),
             "reached the estimator": dirty["mpc_measurements"].get("accepted", -1)
             - clean["mpc_measurements"].get("accepted", 0),

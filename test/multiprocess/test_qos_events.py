@@ -5,6 +5,9 @@ and the opt-in measurement deadline.
   lost") as soon as its controller's process dies without a final safe command: the
   ``/quad/control`` subscription loses its last publisher once the DDS participant lease
   (3 s in the project's profile) runs out. Without this it would wait ``lockstep_timeout``.
+- A foreign publisher that keeps sending on ``/quad/control`` (another token) does not hide
+  the paired controller's death: the simulator looks for the controller itself among the
+  topic's publishers while it waits, and ends the run the same way.
 - A controller stopped by SIGINT publishes its final safe command first: the simulator logs a
   deliberate stop and does not end the run as a failure.
 - ``mpc_node`` in realtime with ``measurement_deadline`` requests that QoS deadline: a missed
@@ -14,8 +17,10 @@ and the opt-in measurement deadline.
 
 from __future__ import annotations
 
+import random
 import shutil
 import signal
+import threading
 import time
 
 import pytest
@@ -23,7 +28,7 @@ import pytest
 from quad_mpc.ros import conversions as cv
 from quad_mpc.ros.qos import DATA, with_deadline
 from quad_mpc.topics import TOPICS
-from quad_msgs.msg import Measurement, MpcStatus
+from quad_msgs.msg import ControlInput, Measurement, MpcStatus
 from ros_utils import Proc, ros_context
 from bench.faults.common import HOVER, NORMAL, TS, Client, check_command, wait_for_text
 
@@ -68,6 +73,48 @@ def test_sim_ends_the_run_when_its_controller_dies():
         assert "Traceback" not in out + err
     finally:
         _cleanup(sim, mpc)
+
+
+def test_a_foreign_control_publisher_does_not_hide_a_dead_controller():
+    """Before, the foreign publisher kept /quad/control's publisher count above 0: the run
+    ended only after the 60 s lockstep timeout."""
+    sim, mpc = _start_pair()
+    stop = threading.Event()
+    with ros_context() as ctx:
+        from rclpy.node import Node
+
+        node = Node("foreign_controller", context=ctx)
+        pub = node.create_publisher(ControlInput, TOPICS["control"], DATA)
+
+        def keep_sending() -> None:
+            msg = ControlInput()
+            msg.run_token, msg.u1 = random.getrandbits(64) or 1, 30.0
+            while not stop.is_set():
+                msg.sequence += 1
+                pub.publish(msg)
+                time.sleep(0.02)
+
+        sender = threading.Thread(target=keep_sending, daemon=True)
+        sender.start()
+        try:
+            deadline = time.monotonic() + 20.0
+            while pub.get_subscription_count() < 1 and time.monotonic() < deadline:
+                time.sleep(0.05)
+            time.sleep(0.5)
+            mpc.stop(signal.SIGKILL)
+            killed = time.monotonic()
+            code = sim.wait(LEASE + 15.0)
+            elapsed = time.monotonic() - killed
+            out, err = sim.output()
+            assert code == 3, out + err
+            assert "controller lost" in out + err and "Traceback" not in out + err
+            print(f"controller lost detected {elapsed:.2f} s after the SIGKILL")
+            assert elapsed < TIMEOUT / 2, elapsed
+        finally:
+            stop.set()
+            sender.join(5.0)
+            node.destroy_node()
+            _cleanup(sim, mpc)
 
 
 def test_a_stopped_controller_is_not_a_lost_one():

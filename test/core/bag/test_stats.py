@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import struct
 
-from quad_mpc.bag.stats import PERIOD_SAMPLES, TopicStats, cdr_stamp_ns, starts_with_stamp
+from quad_mpc.bag.stats import (PERIOD_SAMPLES, TopicStats, carries_run_token, cdr_run_token,
+                                 cdr_stamp_ns, starts_with_stamp)
 
 NS = 1_000_000_000
 PERIOD = 20_000_000  # [ns]
@@ -80,3 +81,71 @@ def test_starts_with_stamp_from_the_generated_class():
     assert not starts_with_stamp(Point)
     assert starts_with_stamp(Clock)       # its first field is a builtin_interfaces/Time
     assert not starts_with_stamp(int)
+
+
+# ------------------------------------------------------------------ run tokens
+RUN, FOREIGN, EARLIER = 0x1234_5678_9ABC_DEF0, 77, 2 ** 64 - 3
+
+
+def state_cdr(stamp_ns: int, token: int, frame_id: str = "world_ned") -> bytes:
+    """A QuadState as rclpy serializes it (the recorder's raw bytes)."""
+    from rclpy.serialization import serialize_message
+
+    from quad_mpc.ros import conversions as cv
+
+    msg = cv.state_to_msg([0.0] * 12, stamp_ns, run_token=token)
+    msg.header.frame_id = frame_id
+    return serialize_message(msg)
+
+
+def test_run_token_read_from_the_cdr_bytes_of_every_tokened_type():
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import serialize_message
+
+    from quad_mpc.ros import conversions as cv
+    from quad_msgs.msg import ControlInput, Measurement, QuadState
+
+    for frame in ("", "w", "world_ned", "a_longer_frame_id"):   # every alignment padding
+        assert cdr_run_token(state_cdr(5 * PERIOD, RUN, frame)) == RUN
+    meas = cv.measurement_to_msg([0, 1, 2], [1.0, 2.0, 3.0], PERIOD, run_token=EARLIER)
+    assert cdr_run_token(serialize_message(meas)) == EARLIER
+    control = cv.control_to_msg([1.0, 0.0, 0.0, 0.0], PERIOD, 2 * PERIOD, run_token=FOREIGN,
+                                sequence=9)
+    assert cdr_run_token(serialize_message(control)) == FOREIGN
+    assert all(carries_run_token(c) for c in (QuadState, Measurement, ControlInput))
+    assert not carries_run_token(Odometry)
+    assert cdr_run_token(state_cdr(0, RUN)[:20]) is None
+
+
+def tokened(stamps_tokens) -> TopicStats:
+    stats = TopicStats("/quad/state", "quad_msgs/msg/QuadState", True, has_token=True)
+    for stamp, token in stamps_tokens:
+        stats.note_stamp(state_cdr(stamp, token))
+    return stats
+
+
+def test_foreign_publishers_and_replayed_runs_make_no_gaps_in_the_runs_stream():
+    """Before, a foreign publisher 10 s ahead of the run, or an earlier run replayed from 0,
+    counted hundreds of the run's messages missing; now each token is its own stream."""
+    run = [(k * PERIOD, RUN) for k in range(300)]
+    mixed = list(run)
+    for k in range(0, 300, 10):                 # a foreign publisher 10 s ahead, every 10th
+        mixed.insert(k + k // 10, (10 * NS + k * PERIOD, FOREIGN))
+    mixed += [(k * PERIOD, EARLIER) for k in range(0, 200, 2)]   # an earlier run, every 2nd
+    stats = tokened(mixed)
+    assert stats.gaps() == (0, PERIOD) and stats.backwards == 0
+    assert stats.run_token == RUN
+    assert stats.foreign == 30 + 100 and stats.foreign_tokens == 2
+    # the same messages judged as one stream: what the recorder reported before
+    old = TopicStats("/quad/state", "quad_msgs/msg/QuadState", True)
+    for stamp, token in mixed:
+        old.note_stamp(state_cdr(stamp, token))
+    assert old.gaps() is None or old.gaps()[0] > 0 or old.backwards > 0
+
+
+def test_the_announced_token_is_the_runs_even_when_outnumbered():
+    stats = tokened([(k * PERIOD, RUN) for k in range(100) if k != 50]
+                    + [(k * PERIOD, FOREIGN) for k in range(500)])
+    assert stats.run_token == FOREIGN and stats.gaps() == (0, PERIOD)   # nothing announced
+    stats.run_tokens = {RUN}
+    assert stats.run_token == RUN and stats.gaps() == (1, PERIOD) and stats.foreign == 500
