@@ -1,7 +1,13 @@
 """Recorder statistics: missing messages inferred from gaps in a topic's ``header.stamp``.
 
-The recorder hands raw CDR bytes to the writer without deserializing them; the stamp is read
-straight from those bytes (:func:`cdr_stamp_ns`).
+The recorder hands raw CDR bytes to the writer without deserializing them; the stamp (and the
+run token of the messages that carry one) is read straight from those bytes
+(:func:`cdr_stamp_ns`, :func:`cdr_run_token`).
+
+Gaps are counted per run token (``run_token`` after the header of QuadState, Measurement,
+ControlInput): a foreign publisher or a replayed earlier run on the topic is a stream of its
+own, so its stamps make no gaps in the run's (before, one foreign message stamped 10 s ahead
+reported 500 measurements missing).
 """
 
 from __future__ import annotations
@@ -10,7 +16,8 @@ import struct
 
 from quad_mpc.stamps import representable
 
-__all__ = ["PERIOD_SAMPLES", "TopicStats", "cdr_stamp_ns", "starts_with_stamp"]
+__all__ = ["PERIOD_SAMPLES", "TopicStats", "carries_run_token", "cdr_run_token", "cdr_stamp_ns",
+           "starts_with_stamp"]
 
 #: Stamp differences used to find a topic's period before gaps are counted.
 PERIOD_SAMPLES = 64
@@ -46,46 +53,51 @@ def cdr_stamp_ns(data: bytes) -> int | None:
     return sec * 1_000_000_000 + nsec
 
 
-class TopicStats:
-    """Per-topic counters (updated for every received message, read at stop).
+def carries_run_token(cls: type) -> bool:
+    """True if the message class is ``std_msgs/Header header`` then ``uint64 run_token`` (the
+    project's QuadState, Measurement, ControlInput)."""
+    try:
+        fields = list(cls.get_fields_and_field_types().items())
+    except AttributeError:
+        return False
+    return fields[:2] == [("header", "std_msgs/Header"), ("run_token", "uint64")]
 
-    Stamp gaps: the period is the most frequent of the first :data:`PERIOD_SAMPLES` positive
-    header.stamp differences (if at least half of them); afterwards every difference of k
-    periods counts k - 1 missing messages. A topic whose differences are off that grid (more
-    than 5 %) is irregular and not judged. Stamps that are not representable (negative: an
-    overflowing stamp wrapped to -2^31 s on the wire) or more than :data:`FUTURE_PERIODS` past
-    the previous one are counted in ``rejected`` and left out of the gap count.
 
-    Parameters
-    ----------
-    name, type_name : str
-        Topic and message type.
-    has_stamp : bool
-        Whether the messages start with a stamp (:func:`starts_with_stamp`).
+def cdr_run_token(data: bytes) -> int | None:
+    """The ``run_token`` after the leading Header of a CDR-serialized message, None if too
+    short (only for types where :func:`carries_run_token` holds).
+
+    Header: ``int32 sec, uint32 nanosec, string frame_id`` (uint32 length with the NUL, then
+    the bytes); the uint64 is aligned to 8 bytes from the start of the data (after the
+    4-byte encapsulation header), as CDR aligns primitives to their size.
     """
+    if len(data) < 16:
+        return None
+    order = "<" if data[1] == 1 else ">"
+    (length,) = struct.unpack_from(order + "I", data, 12)
+    offset = ((12 + length + 7) & ~7) + 4       # body offset 8 + 4 + length, aligned
+    if len(data) < offset + 8:
+        return None
+    return struct.unpack_from(order + "Q", data, offset)[0]
 
-    __slots__ = ("name", "type_name", "registered", "count", "has_stamp", "last_stamp",
-                 "early", "period", "irregular", "missing", "on_grid", "off_grid",
-                 "backwards", "rejected", "tick_count", "peak_tick")
 
-    def __init__(self, name: str, type_name: str, has_stamp: bool) -> None:
-        self.name, self.type_name, self.has_stamp = name, type_name, has_stamp
-        self.registered = False
+class _Stream:
+    """Stamp-gap counters of one stream (one run token of one topic)."""
+
+    __slots__ = ("count", "last_stamp", "early", "period", "irregular", "missing", "on_grid",
+                 "off_grid", "backwards", "rejected")
+
+    def __init__(self) -> None:
         self.count = 0
         self.last_stamp: int | None = None
         self.early: list[int] = []          # the first positive differences [ns]
         self.period = 0                     # [ns]; 0 = not known yet
         self.irregular = False
         self.missing = self.on_grid = self.off_grid = self.backwards = self.rejected = 0
-        self.tick_count = 0
-        self.peak_tick = 0
 
-    def note_stamp(self, data: bytes) -> None:
-        """Account for one message's CDR bytes."""
+    def note(self, stamp: int) -> None:
+        self.count += 1
         if self.irregular:
-            return
-        stamp = cdr_stamp_ns(data)
-        if stamp is None:
             return
         if not representable(stamp) or (self.period and self.last_stamp is not None and
                                         stamp - self.last_stamp > FUTURE_PERIODS * self.period):
@@ -126,7 +138,6 @@ class TopicStats:
             self.off_grid += 1
 
     def gaps(self) -> tuple[int, int] | None:
-        """(messages missing, period [ns]) from the stamp gaps; None if not judged."""
         if not self.period and not self.irregular and len(self.early) >= 10:
             self._find_period()
         if self.irregular or not self.period:
@@ -134,3 +145,87 @@ class TopicStats:
         if self.off_grid > 0.05 * (self.on_grid + self.off_grid):
             return None
         return self.missing, self.period
+
+
+class TopicStats:
+    """Per-topic counters (updated for every received message, read at stop).
+
+    Stamp gaps, per run token (one stream without tokens for the other types): the period is
+    the most frequent of the first :data:`PERIOD_SAMPLES` positive header.stamp differences
+    (if at least half of them); afterwards every difference of k periods counts k - 1 missing
+    messages. A stream whose differences are off that grid (more than 5 %) is irregular and
+    not judged. Stamps that are not representable (negative: an overflowing stamp wrapped to
+    -2^31 s on the wire) or more than :data:`FUTURE_PERIODS` past the previous one are counted
+    in ``rejected`` and left out of the gap count.
+
+    The run's stream is that of :attr:`run_tokens` (the tokens announced on the vehicle's
+    ``run_config``, set by the recorder) with the most messages, else the stream with the
+    most messages. The gap figures (:meth:`gaps`, ``missing``, ``rejected``, ...) are the
+    run's stream's; the others' messages are counted in :attr:`foreign`, not in the gaps.
+
+    Parameters
+    ----------
+    name, type_name : str
+        Topic and message type.
+    has_stamp : bool
+        Whether the messages start with a stamp (:func:`starts_with_stamp`).
+    has_token : bool
+        Whether a ``run_token`` follows the header (:func:`carries_run_token`).
+    """
+
+    __slots__ = ("name", "type_name", "registered", "count", "has_stamp", "has_token",
+                 "streams", "run_tokens", "tick_count", "peak_tick")
+
+    def __init__(self, name: str, type_name: str, has_stamp: bool,
+                 has_token: bool = False) -> None:
+        self.name, self.type_name, self.has_stamp = name, type_name, has_stamp
+        self.has_token = has_token
+        self.registered = False
+        self.count = 0
+        self.streams: dict[int | None, _Stream] = {}
+        self.run_tokens: set[int] = set()
+        self.tick_count = 0
+        self.peak_tick = 0
+
+    def note_stamp(self, data: bytes) -> None:
+        """Account for one message's CDR bytes."""
+        stamp = cdr_stamp_ns(data)
+        if stamp is None:
+            return
+        token = cdr_run_token(data) if self.has_token else None
+        stream = self.streams.get(token)
+        if stream is None:
+            stream = self.streams[token] = _Stream()
+        stream.note(stamp)
+
+    @property
+    def run_token(self) -> int | None:
+        """Token of the run's stream (None: the topic carries none, or nothing arrived)."""
+        if not self.streams:
+            return None
+        announced = [t for t in self.streams if t in self.run_tokens]
+        return max(announced or self.streams, key=lambda t: self.streams[t].count)
+
+    def _run(self) -> _Stream:
+        return self.streams.get(self.run_token) or _Stream()
+
+    @property
+    def foreign(self) -> int:
+        """Messages of the other run tokens (foreign publishers, replayed runs)."""
+        run = self.run_token
+        return sum(s.count for t, s in self.streams.items() if t != run)
+
+    @property
+    def foreign_tokens(self) -> int:
+        """How many other run tokens came."""
+        return max(0, len(self.streams) - 1)
+
+    missing = property(lambda self: self._run().missing, doc="the run's messages missing")
+    rejected = property(lambda self: self._run().rejected, doc="the run's unbelievable stamps")
+    backwards = property(lambda self: self._run().backwards, doc="the run's stamps not rising")
+    irregular = property(lambda self: self._run().irregular, doc="the run's stamps off a grid")
+    period = property(lambda self: self._run().period, doc="the run's period [ns], 0: unknown")
+
+    def gaps(self) -> tuple[int, int] | None:
+        """(messages missing, period [ns]) of the run's stream; None if not judged."""
+        return self._run().gaps()

@@ -277,6 +277,43 @@ def test_sigterm_closes_the_bag_discovers_types_and_reports_stamp_gaps(tmp_path)
     assert (bag / "metadata.yaml").is_file()
 
 
+def test_gap_statistics_count_per_run_token(tmp_path):
+    """A foreign publisher (stamps 10 s ahead) and a replayed earlier run (another token,
+    stamps from 0) on /quad/state: the run's stream, announced on /quad/run_config, has one
+    gap; the other tokens' messages are counted apart. Before, the recorder reported the
+    foreign stamps as hundreds of the run's messages missing."""
+    from quad_mpc.ros.qos import LATCHED
+
+    run, foreign, earlier = 0xABCDEF, 12345, 999
+    bag = tmp_path / "bag"
+    with recorder(tmp_path, output_dir=str(bag), topics=["/quad/state", "/quad/run_config"]
+                  ) as rec, publisher_node() as (node, pubs):
+        (pub,) = pubs
+        announce = node.create_publisher(String, "/quad/run_config", LATCHED)
+        assert recorder_listens(node, ["/quad/state", "/quad/run_config"]), rec.output()
+        assert _wait_for(lambda: pub.get_subscription_count() and
+                         announce.get_subscription_count(), 20.0)
+        announce.publish(String(data=json.dumps({"control_period": 0.02,
+                                                 "run_token": run})))
+        x = np.zeros(12)
+        for k in range(100):
+            if k != 40:                                   # the run's one lost state
+                pub.publish(cv.state_to_msg(x, k * 10**7, run_token=run))
+            if k % 5 == 0:
+                pub.publish(cv.state_to_msg(x, 10 * 10**9 + k * 10**7, run_token=foreign))
+            if k % 2 == 0:
+                pub.publish(cv.state_to_msg(x, k * 10**7, run_token=earlier))
+        assert pub.wait_for_all_acked(Duration(seconds=5.0))
+        assert announce.wait_for_all_acked(Duration(seconds=5.0))
+        code, _ = stop_timed(rec, signal.SIGTERM)
+        out, err = rec.output()
+    log = out + err
+    assert code == 0 and "Traceback" not in log, log
+    assert BagReader(bag).counts["/quad/state"] == 99 + 20 + 50     # all recorded
+    assert "/quad/state: 1 message(s) missing" in log, log
+    assert f"/quad/state: 70 message(s) of 2 other run token(s) than the run's ({run})" in log
+
+
 def _wait_for(predicate, timeout: float) -> bool:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:

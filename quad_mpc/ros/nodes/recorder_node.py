@@ -65,6 +65,7 @@ from __future__ import annotations
 
 import datetime
 import json
+import struct
 import sys
 import time
 from pathlib import Path
@@ -77,7 +78,7 @@ from quad_mpc.bag import BagWriter, message_class, qos_profile_yaml
 from quad_mpc.bag.definitions import message_definition, type_description_hash
 from quad_mpc.bag.qos import parse_qos_yaml
 from quad_mpc.bag.provenance import collect as collect_provenance, git_revision, package_version
-from quad_mpc.bag.stats import TopicStats, cdr_stamp_ns, starts_with_stamp
+from quad_mpc.bag.stats import TopicStats, carries_run_token, cdr_stamp_ns, starts_with_stamp
 from quad_mpc.ros.node import QuadNode, main_for
 from quad_mpc.ros.qos import DATA, GRID, LATCHED, RECORD
 from quad_mpc.topics import NAMES as TOPICS, is_latched, role_of, type_of
@@ -191,6 +192,7 @@ class RecorderNode(QuadNode):
         self.clock_topic = self.resolve_topic_name(TOPICS["clock"])
         self.clock_recorded = self.clock_topic in {self.resolve_topic_name(t) for t in topics}
         self.sim_ns = 0                       # latest /clock received [ns]
+        self.run_tokens: dict[str, set[int]] = {}   # announced on each namespace's run_config
         for topic in dict.fromkeys(topics):
             full = self.resolve_topic_name(topic)
             if full in self.stats or full in self.pending:
@@ -214,13 +216,15 @@ class RecorderNode(QuadNode):
     # ------------------------------------------------------------------ subscriptions
     def _subscribe(self, topic: str, type_name: str, qos: QoSProfile) -> None:
         cls = message_class(type_name)
-        stats = TopicStats(topic, type_name, starts_with_stamp(cls))
+        stats = TopicStats(topic, type_name, starts_with_stamp(cls), carries_run_token(cls))
         self.stats[topic] = stats
         writer = self.writer
         is_clock = topic == self.clock_topic
         last_log = [0]
 
-        first_state = (role_of(topic) or ("", ""))[1] == "state"   # of any vehicle
+        namespace, role = role_of(topic) or ("", "")
+        first_state = role == "state"   # of any vehicle
+        announces = role == "run_config"
         # What registering the topic needs, found now: its first message comes at the run's
         # start together with every other topic's, when a recorder short of CPU has none to
         # spare (the cached YAML too: see bag.qos.qos_profile_yaml).
@@ -247,6 +251,8 @@ class RecorderNode(QuadNode):
             stats.tick_count += 1
             if stats.has_stamp:
                 stats.note_stamp(data)
+            if announces:
+                self._note_run_token(namespace, data)
             if not latched:   # a latched message comes on joining: no sign of a run
                 self.last_rx = time.monotonic()
                 if self.first_rx is None:
@@ -254,6 +260,17 @@ class RecorderNode(QuadNode):
 
         sub = self.create_subscription(cls, topic, on_message, qos, raw=True)
         self.subscriptions_raw.append((sub, on_message))
+
+    def _note_run_token(self, namespace: str, data: bytes) -> None:
+        """The run token a /quad/run_config message announces (std_msgs/String CDR: uint32
+        length with the NUL, then the JSON text); the gap statistics count that run's
+        messages, the other tokens' apart (bag.stats)."""
+        try:
+            (length,) = struct.unpack_from("<I" if data[1] == 1 else ">I", data, 4)
+            token = int(json.loads(bytes(data[8:8 + length]).rstrip(b"\0"))["run_token"])
+        except (ValueError, KeyError, TypeError, IndexError, struct.error):
+            return   # not an announcement of a run: nothing to pair the statistics with
+        self.run_tokens.setdefault(namespace, set()).add(token)
 
     def _sim_log_time(self, stamp: int | None, is_clock: bool) -> int:
         """A message's log time on the simulated time axis (rules in the module docstring)."""
@@ -384,6 +401,12 @@ class RecorderNode(QuadNode):
         log.info("\n".join(lines))
         for stats in self.stats.values():
             stats.peak_tick = max(stats.peak_tick, stats.tick_count)
+            stats.run_tokens = self.run_tokens.get((role_of(stats.name) or ("", ""))[0], set())
+            if stats.foreign:
+                log.warning(f"{stats.name}: {stats.foreign} message(s) of "
+                            f"{stats.foreign_tokens} other run token(s) than the run's "
+                            f"({stats.run_token}): foreign publishers or a replayed run, "
+                            "recorded, left out of the gap count")
             gaps = stats.gaps()
             if gaps is not None and gaps[0]:
                 log.warning(f"{stats.name}: {gaps[0]} message(s) missing: gaps in the "
