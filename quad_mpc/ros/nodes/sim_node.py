@@ -81,6 +81,11 @@ from quad_sim.sensor import Sensor
 from quad_sim.simulator import GridPoint, Simulator
 from quad_sim.simulator import Measurement as SimMeasurement
 
+#: While a lockstep control is awaited, the paired controller is looked for among the
+#: control topic's publishers this often [s wall] (a graph query: not on every step).
+PRESENCE_PERIOD = 0.5
+
+
 class SimNode(QuadNode):
     """Holds a :class:`quad_sim.simulator.Simulator` (plant and sensor on the control and
     output grids, the object the in-process loop holds too)."""
@@ -116,6 +121,8 @@ class SimNode(QuadNode):
 
         self.u = None                 # input being applied
         self.awaiting_ns = None       # stamp of the measurement waiting for its control
+        self.presence_checked = 0.0   # wait [s] at which the controller was last looked for
+        self.controller_gone = False  # its loss (or stop) was reported
         self.sent_wall = {}           # stamp -> wall time the measurement was sent (latency)
         self.latencies = []
         self.started = False
@@ -173,6 +180,7 @@ class SimNode(QuadNode):
         self.pub_meas.publish(cv.measurement_to_msg(self.sim.sensor.indices, m.y, m.t_ns,
                                                     self.pairing.token))
         self.awaiting_ns = m.t_ns if self.mode == "lockstep" else None
+        self.presence_checked = 0.0
 
     def _end_run(self, code: int, why: str) -> None:
         self.awaiting_ns = None
@@ -211,6 +219,12 @@ class SimNode(QuadNode):
             return
         if self.awaiting_ns is not None:
             waited = time.monotonic() - self.sent_wall.get(self.awaiting_ns, time.monotonic())
+            if waited >= self.presence_checked + PRESENCE_PERIOD:
+                self.presence_checked = waited
+                if not self._controller_publishes():
+                    self._on_controller_lost()
+                    if self.finished:
+                        return
             if waited > self.timeout:
                 self.timeouts += 1
                 self.get_logger().warning(
@@ -278,6 +292,15 @@ class SimNode(QuadNode):
         self._publish_measurement(self.sim.measure())
         self._publish_grid([self.sim.current()])
 
+    def _controller_publishes(self) -> bool:
+        """The paired controller is still among the control topic's publishers (the
+        matched event alone fires only once the last publisher is gone, so a foreign
+        publisher on the topic would hide the controller's death until lockstep_timeout)."""
+        if self.controller_node is None:
+            return True
+        return any(f"{i.node_namespace.rstrip('/')}/{i.node_name}" == self.controller_node
+                   for i in self.get_publishers_info_by_topic(TOPICS["control"]))
+
     def _controller_subscribed(self) -> bool:
         for info in self.get_subscriptions_info_by_topic(self.pub_meas.topic_name):
             name = f"{info.node_namespace.rstrip('/')}/{info.node_name}"
@@ -322,13 +345,15 @@ class SimNode(QuadNode):
         self.pairing.pair(token)
 
     def _on_controller_lost(self) -> None:
-        if not self.started or self.finished:
+        if not self.started or self.finished or self.controller_gone:
             return
+        self.controller_gone = True
         if self.controller_stopped:
             self.get_logger().info("controller stopped (its final safe command arrived)")
             return
-        self.get_logger().error("controller lost: /quad/control has no publisher left and no "
-                                "final safe command came (crashed or killed?)")
+        self.get_logger().error(f"controller lost: {self.controller_node} no longer publishes "
+                                "on /quad/control and no final safe command came (crashed or "
+                                "killed?)")
         if self.mode == "lockstep" and self.on_timeout == "stop":
             self._end_run(3, "controller lost")
 
