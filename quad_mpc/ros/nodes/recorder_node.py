@@ -51,7 +51,8 @@ On SIGINT/SIGTERM (or when ``stop_after_idle`` seconds passed without a message 
 one) the node takes what is still queued (at most ``drain_timeout`` s), closes the bag complete
 (summary, footer, metadata.yaml) and logs the message count per topic together with the drop
 checks: missing messages inferred from gaps in the ``header.stamp`` sequence of regularly
-stamped topics, and a warning when so many messages were taken between two 50 ms watchdog ticks
+stamped topics (per run token: the run's is the one announced on ``run_config``; messages of
+other tokens, from foreign publishers or a replayed run, are counted apart), and a warning when so many messages were taken between two 50 ms watchdog ticks
 that a subscription queue (depth 10000) may have overflowed.
 
 Crash safety: the open chunk is written and flushed to the OS once its oldest message is

@@ -22,8 +22,10 @@ lockstep (default)
     seconds, the simulator logs it and either holds the last applied input for one control
     period (``on_timeout: hold``; hover thrust if there was none) or ends the run with exit
     code 3 (``on_timeout: stop``). It never hangs. A controller that disappears from the graph
-    without its final safe command (crashed or killed: /quad/control loses its last publisher)
-    ends the run at once with ``on_timeout: stop``, instead of after the timeout.
+    without its final safe command (crashed or killed: /quad/control loses its last publisher,
+    or, with a foreign publisher on the topic, the paired controller is no longer among its
+    publishers while a control is awaited) ends the run at once with ``on_timeout: stop``,
+    instead of after the timeout.
 realtime
     A wall-clock timer advances the plant by ``output_period`` per tick with the latest control;
     late controls are applied when they arrive and their latency (wall time from measurement to
