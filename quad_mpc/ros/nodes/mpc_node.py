@@ -250,15 +250,19 @@ class MpcNode(QuadNode):
         if self.pub_u.get_subscription_count() < int(self.run_config.get("control_readers", 0)):
             return   # a reader of the commands (a recorder) not matched yet: retried (timer)
         token = int(self.run_config.get("run_token", 0))
+        self.pairing.pair(token)
+        self.sequence = 0
+        self._publish_confirmation()
+        self.confirmed = True
+        self.get_logger().info("configuration agreed with the simulator; ready")
+
+    def _publish_confirmation(self) -> None:
+        """The confirmation of the announced configuration, for this run's token."""
         msg = String()
         msg.data = json.dumps({"node": self.get_fully_qualified_name(),
                                "control_period": self.pipeline.mpc_config.Ts,
-                               "run_token": token})
-        self.pairing.pair(token)
-        self.sequence = 0
+                               "run_token": self.pairing.token})
         self.pub_ready.publish(msg)
-        self.confirmed = True
-        self.get_logger().info("configuration agreed with the simulator; ready")
 
     # ------------------------------------------------------------------ inputs
     def _reject(self, what: str, exc: Exception) -> None:
