@@ -423,6 +423,13 @@ def flood_campaign(n: int = 5000) -> dict:
             assert client.wait_for_mpc_node(), proc.output()
             stamp = client.handshake(0)
             base = len(client.controls)
+            # answers counted by their sequence numbers (1, 2, ... per run token), not by what
+            # this client received: a starved client's own queue may drop some of them
+            seq0 = client.controls[-1][1].sequence if base else 0
+
+            def answered() -> int:
+                return client.controls[-1][1].sequence - seq0 if len(client.controls) > base \
+                    else 0
             started = time.monotonic()
             for k in range(n):
                 client.measurement(stamp + k * TS_NS)
@@ -432,7 +439,7 @@ def flood_campaign(n: int = 5000) -> dict:
                 if not client.statuses:
                     return False
                 lost = client.statuses[-1][1].messages_lost_total
-                return len(client.controls) - base + lost >= n
+                return answered() + lost >= n
             # the keep-all queue holds the whole flood: each is answered with a solve, which
             # on a loaded machine takes minutes for 5,000
             client.spin_until(settled, 600.0)
@@ -440,7 +447,8 @@ def flood_campaign(n: int = 5000) -> dict:
             while last_len != len(client.controls):     # until the answers stop coming
                 last_len = len(client.controls)
                 client.spin_for(3.0)
-            fig["answered"] = len(client.controls) - base
+            fig["answered"] = answered()
+            fig["answers this client missed"] = answered() - (len(client.controls) - base)
             fig["lost (MpcStatus)"] = int(client.statuses[-1][1].messages_lost_total)
             fig["accounted"] = fig["answered"] + fig["lost (MpcStatus)"]
             fig["alive"] = proc.popen.poll() is None
