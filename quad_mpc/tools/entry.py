@@ -5,7 +5,7 @@ A Ctrl-C or SIGTERM at any moment ends them with ``128 + signum`` (130 / 143), n
 traceback or by the signal itself: the console-script wrapper colcon installs holds both from its
 own first line (setup.py; it imports importlib.metadata and scans the installed distributions
 before this module loads), and one it held ends the program here before anything starts; while
-the application loads, a signal ends it at once (the import cut short); from then on both raise
+the application loads, a signal ends it at once (``os._exit``: nothing has started); from then on both raise
 :class:`~quad_mpc.ros.process.Interrupted` for the whole run, which the CLI turns into the same
 exit code after stopping every child. What remains is the interpreter's own start-up (site and
 the environment's ``.pth`` files, before any line of the wrapper): a signal there ends the
@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import os
 import signal
+import sys
 
 # One BLAS thread, as in the node processes (quad_mpc.ros.nodes), set before numpy loads: the
 # controller's products are small, and OpenBLAS's sums depend on its thread count, so a run in
@@ -33,17 +34,19 @@ __all__ = ["analyze", "campaign", "replay", "reproduce"]
 DEFAULTS = {signal.SIGINT: signal.default_int_handler, signal.SIGTERM: signal.SIG_DFL}
 
 
-class _Stop(BaseException):
-    """A signal while the application loads: ends it at once (a BaseException, so that no
-    library's ``except Exception`` around an optional import swallows it)."""
-
-    def __init__(self, signum: int) -> None:
-        super().__init__(signum)
-        self.signum = signum
-
-
 def _stop(signum: int, frame) -> None:  # noqa: ARG001 - handler signature
-    raise _Stop(signum)
+    """A signal while the application loads: exit at once with ``128 + signum``.
+
+    Nothing has started yet (no child process, no bag), so there is nothing to clean up.
+    Raising instead is not safe there: an exception raised while importlib runs one of its
+    weakref callbacks is printed as "Exception ignored" and the import (and then the whole
+    run) went on, exit 0 (seen once in the early-signal campaign at load 7)."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except Exception:   # interrupted in the middle of a write: what is written stays
+            pass
+    os._exit(128 + signum)
 
 
 def held_signals() -> list[int]:
@@ -70,8 +73,6 @@ def _start(prog: str, module: str) -> int:
                 return main()
             except KeyboardInterrupt as exc:     # e.g. while the cases are still being built
                 return 128 + getattr(exc, "signum", signal.SIGINT)
-    except _Stop as exc:           # while loading (or just after the run): exit, no traceback
-        return 128 + exc.signum
     finally:
         for sig, handler in DEFAULTS.items():
             signal.signal(sig, handler)
