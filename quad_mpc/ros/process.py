@@ -426,9 +426,16 @@ class NodePool:
         SIGINT/SIGTERM are held meanwhile (a Ctrl-C cut into a serial close left the servers
         not yet closed running) and raised again afterwards, so the caller still sees them.
         """
+        self.close_all([self], timeout)
+
+    @staticmethod
+    def close_all(pools: Sequence["NodePool"], timeout: float = 2.0) -> None:
+        """:meth:`close` of every pool of ``pools`` at once: every server is told to quit
+        before any is waited for, so the pools end in the time of one."""
         with signals_deferred() as got:
-            servers = list(self.servers.values())
-            self.servers.clear()
+            servers = [server for pool in pools for server in pool.servers.values()]
+            for pool in pools:
+                pool.servers.clear()
             for server in servers:
                 server.command(cmd="quit")
             deadline = time.monotonic() + timeout

@@ -11,8 +11,9 @@ import signal
 import sys
 import threading
 import time
-from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+from typing import Any
 
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
@@ -21,11 +22,6 @@ from rich.table import Table
 from quad_sim.errors import QuadError
 
 __all__ = ["main"]
-
-
-def _worker(args: tuple) -> list[dict]:
-    case, out = args
-    return _run(case, out, check=False)
 
 
 def _run(case, out: Path, **kwargs) -> list[dict]:
@@ -60,6 +56,8 @@ def _summary(results: list[dict]) -> Table:
 def main(argv: list[str] | None = None) -> int:
     from quad_mpc.ros.process import signals_raising     # ROS-free, but not loaded by the core
     from quad_mpc.tools import reproduce as pkg
+    from quad_mpc.tools.reproduce.background import Background, Done
+    from quad_mpc.tools.reproduce.runner import fly_case
 
     parser = argparse.ArgumentParser(prog="reproduce", description=pkg.__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -118,6 +116,14 @@ def main(argv: list[str] | None = None) -> int:
                TextColumn("{task.fields[info]}"), TimeElapsedColumn(), TextColumn("ETA"),
                TimeRemainingColumn())
     interrupted = 0
+    # The analyses (bag -> figures, verdict), the in-process twins of the ROS runs and the
+    # in-process runs go to background processes that only take the CPU the lockstep graph
+    # leaves idle, so the graph flies one run after another without waiting for them.
+    # The longest flights first (most control steps): the two domains end together and the
+    # last analyses are of short runs. The records stay in case order.
+    order = sorted(ros_cases, key=lambda c: -c.scenario.n_steps)
+    post = Background(args.jobs, [c for c in order if not _is_fleet(c)]
+                      if not args.no_check else [], local_cases, out)
     try:
         with Progress(*columns, console=console, transient=False) as progress, \
                 signals_raising(), contextlib.ExitStack() as servers:
@@ -129,14 +135,28 @@ def main(argv: list[str] | None = None) -> int:
             # without process start-up and discovery (quad_mpc.ros.process.NodePool).
             from quad_mpc.ros.process import NodePool
             pools: dict = {}
+            servers.callback(lambda: NodePool.close_all(list(pools.values())))
+            rtf: list[float] = []          # real-time factors of the flights so far
+
+            def shown(case, recs):
+                progress.update(tasks[case.scenario.name], completed=sim_of(case),
+                                info=_line(recs[0]) if len(recs) == 1
+                                else f"{len(recs)} vehicles: " + ", ".join(
+                                    r["verdict"]["level"] for r in recs))
+                for rec in recs:
+                    _verbose(console, rec, args.verbose)
+
+            tasks: dict = {}
+
+            def sim_of(case) -> float:
+                return case.scenario.n_steps * case.scenario.control_period
 
             def fly(case):
                 s = case.scenario
-                sim = s.n_steps * s.control_period
-                done_rtf = [r["real_time_factor"] for r in results if r.get("real_time_factor")]
-                guess = sum(done_rtf) / len(done_rtf) if done_rtf else None
-                task = progress.add_task(f"{s.name:<26}", total=sim,
-                                         info=f"{sim:.0f} s simulated, running")
+                sim = sim_of(case)
+                guess = sum(rtf) / len(rtf) if rtf else None
+                task = tasks[s.name] = progress.add_task(
+                    f"{s.name:<26}", total=sim, info=f"{sim:.0f} s simulated, running")
 
                 def tick(elapsed, task=task, guess=guess, sim=sim):
                     # The node processes do not report their simulated time; the bar moves at
@@ -147,28 +167,32 @@ def main(argv: list[str] | None = None) -> int:
                 domain = domains.get()   # a free domain: no two flights share one
                 if domain not in pools:
                     pools[domain] = NodePool(out / "_node_servers" / str(domain), domain)
-                    servers.callback(pools[domain].close)
                 try:
-                    recs = _run(case, out, check=not args.no_check, progress=tick,
-                                domain_id=domain, cancel=cancel, pool=pools[domain])
+                    if _is_fleet(case):
+                        recs = _run(case, out, check=not args.no_check, progress=tick,
+                                    domain_id=domain, cancel=cancel)
+                        shown(case, recs)
+                        done = post.analyses[s.name] = Done(recs)
+                        return done
+                    rec = fly_case(case, out, progress=tick, cancel=cancel, pool=pools[domain])
                 finally:
                     domains.put(domain)
-                progress.update(task, completed=sim, info=_line(recs[0]) if len(recs) == 1
-                                else f"{len(recs)} vehicles: " + ", ".join(
-                                    r["verdict"]["level"] for r in recs))
-                for rec in recs:
-                    _verbose(console, rec, args.verbose)
-                return recs
+                if rec.get("wall_time"):
+                    rtf.append(sim / rec["wall_time"])
+                progress.update(task, completed=0.99 * sim, info="flown, analysing")
+                return post.analyse(case, rec, not args.no_check,
+                                    lambda recs, case=case: shown(case, recs))
 
+            analysed: dict[int, Any] = {}
             if args.ros_jobs <= 1:
                 # In this thread: the run takes SIGINT/SIGTERM itself (see run_ros).
-                for case in ros_cases:
-                    results.extend(fly(case))
+                for case in order:
+                    analysed[id(case)] = fly(case)
             else:
                 flights = ThreadPoolExecutor(max_workers=args.ros_jobs)
                 try:
-                    for recs in flights.map(fly, ros_cases):   # in case order
-                        results.extend(recs)
+                    for case, done in zip(order, flights.map(fly, order)):
+                        analysed[id(case)] = done
                 except KeyboardInterrupt:
                     # Signals reach this thread only: the flights stop through ``cancel``,
                     # each stopping its nodes as run_ros does on a SIGINT.
@@ -176,18 +200,25 @@ def main(argv: list[str] | None = None) -> int:
                     raise
                 finally:
                     flights.shutdown(wait=True, cancel_futures=True)
+            # Every flight is over: the node servers end while the last analyses run.
+            servers.close()
+            for case in ros_cases:
+                results.extend(analysed[id(case)].result())
             if local_cases:
                 task = progress.add_task(f"{'in process':<26}", total=len(local_cases),
                                          info=f"{len(local_cases)} runs")
-                with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-                    for recs in pool.map(_worker, [(c, out) for c in local_cases]):
-                        results.extend(recs)
-                        for rec in recs:
-                            progress.update(task, info=f"{rec['name']}: {_line(rec)}")
-                            _verbose(console, rec, args.verbose)
-                        progress.update(task, advance=1)
+                for recs in post.local_results():
+                    results.extend(recs)
+                    for rec in recs:
+                        progress.update(task, info=f"{rec['name']}: {_line(rec)}")
+                        _verbose(console, rec, args.verbose)
+                    progress.update(task, advance=1)
+        post.close()
     except KeyboardInterrupt as exc:
-        # run_ros stopped every node and closed (or reindexed) the bag before this arrives
+        # run_ros stopped every node and closed (or reindexed) the bag before this arrives;
+        # the report has the runs analysed so far
+        post.terminate()
+        results[:] = post.finished(cases)
         signum = getattr(exc, "signum", signal.SIGINT)
         interrupted = 128 + signum
         console.print(f"reproduce: interrupted ({signal.Signals(signum).name}); writing the "

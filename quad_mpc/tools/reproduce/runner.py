@@ -6,12 +6,11 @@ import json
 from pathlib import Path
 from typing import Any, Callable
 
-from quad_mpc.analysis.verdict import classify
 from quad_mpc.tools.reproduce.cases import Case
-from quad_mpc.tools.reproduce.figures import run_figures
 from quad_sim.errors import QuadError
 
-__all__ = ["HEADLINE", "SECONDARY", "run_case", "run_fleet_case"]
+__all__ = ["HEADLINE", "SECONDARY", "analyse_flight", "fly_case", "run_case", "run_fleet_case",
+           "twin_tracking"]
 
 #: The headline normalization of every table, sentence and summary (stdout, report, README):
 #: RMSE / RMS(reference) x 100, defined on every axis of the paper's trajectories (the
@@ -51,28 +50,70 @@ def run_case(case: Case, out: Path, check: bool = True, figures: bool = True,
         Served node processes on ``domain_id`` that fly the ROS run (kept for the next).
     """
     from quad_mpc import closed_loop
-    from quad_mpc.analysis import extract
 
+    if case.ros:
+        rec = fly_case(case, out, progress, domain_id, cancel, pool)
+        return analyse_flight(case, rec, out, check, figures)
     s = case.scenario
     rec = _record(case, s)
     run = None
     try:
-        if case.ros:
-            from quad_mpc.ros import launch
-
-            ros = launch.run_ros(s, out / s.name, progress=progress,
-                                 domain_id=None if pool is not None else domain_id,
-                                 cancel=cancel, pool=pool)
-            _ros_fields(rec, ros)
-            run = extract(ros.bag_dir)
-        else:
-            run = closed_loop.run(s)
-            rec["wall_time"] = run.wall_time
-            if run.error:
-                rec["error"] = run.error
+        run = closed_loop.run(s)
+        rec["wall_time"] = run.wall_time
+        if run.error:
+            rec["error"] = run.error
     except (QuadError, ValueError, OSError) as exc:
         rec["error"] = rec["error"] or f"{type(exc).__name__}: {exc}"
     return _judge(case, s, rec, run, out, check, figures, out / s.name / "analysis.json")
+
+
+def fly_case(case: Case, out: Path, progress: Callable[[float], None] | None = None,
+             domain_id: int | None = None, cancel: Any = None,
+             pool: Any = None) -> dict[str, Any]:
+    """The ROS flight of ``case`` (a single vehicle): its record with the flight's fields
+    (wall time, bag, logs, exit codes, or the error), not yet analysed (see
+    :func:`analyse_flight`; ``reproduce`` analyses a flight in another process while the
+    graph flies the next). Parameters as for :func:`run_case`."""
+    from quad_mpc.ros import launch
+
+    s = case.scenario
+    rec = _record(case, s)
+    try:
+        ros = launch.run_ros(s, out / s.name, progress=progress,
+                             domain_id=None if pool is not None else domain_id,
+                             cancel=cancel, pool=pool)
+        _ros_fields(rec, ros)
+    except (QuadError, ValueError, OSError) as exc:
+        rec["error"] = rec["error"] or f"{type(exc).__name__}: {exc}"
+    return rec
+
+
+def analyse_flight(case: Case, rec: dict[str, Any], out: Path, check: bool = True,
+                   figures: bool = True, local: dict | None = None) -> dict[str, Any]:
+    """The record of a flight :func:`fly_case` returned, analysed from its bag: what
+    :func:`run_case` returns for a ROS case. ``local``: the in-process twin's tracking
+    (:func:`twin_tracking`) when already computed (else, with ``check``, it is computed
+    here)."""
+    from quad_mpc.analysis import extract
+
+    s = case.scenario
+    run = None
+    if "bag" in rec:
+        try:
+            run = extract(Path(rec["bag"]))
+        except (QuadError, ValueError, OSError) as exc:
+            rec["error"] = rec["error"] or f"{type(exc).__name__}: {exc}"
+    return _judge(case, s, rec, run, out, check, figures, out / s.name / "analysis.json",
+                  local)
+
+
+def twin_tracking(scenario: Any) -> dict[str, Any]:
+    """The tracking figures (``AnalysisResult.to_json()["tracking"]``) of ``scenario`` run in
+    process: what a ROS run of it is checked against (bit-identical in lockstep)."""
+    from quad_mpc import closed_loop
+    from quad_mpc.analysis import evaluate
+
+    return evaluate(closed_loop.run(scenario)).to_json()["tracking"]
 
 
 def run_fleet_case(case: Case, out: Path, check: bool = True, figures: bool = True,
@@ -131,10 +172,12 @@ def _ros_fields(rec: dict[str, Any], ros: Any) -> None:
 
 
 def _judge(case: Case, s: Any, rec: dict[str, Any], run: Any, out: Path, check: bool,
-           figures: bool, analysis_path: Path) -> dict[str, Any]:
-    """Evaluate ``run`` (None: it failed) into ``rec``: figures, in-process check, verdict."""
-    from quad_mpc import closed_loop
+           figures: bool, analysis_path: Path, local: dict | None = None) -> dict[str, Any]:
+    """Evaluate ``run`` (None: it failed) into ``rec``: figures, in-process check (against
+    ``local``, the twin's tracking, if given), verdict."""
     from quad_mpc.analysis import evaluate
+    from quad_mpc.analysis.verdict import classify
+    from quad_mpc.tools.reproduce.figures import run_figures
 
     result = None
     try:
@@ -151,7 +194,8 @@ def _judge(case: Case, s: Any, rec: dict[str, Any], run: Any, out: Path, check: 
         rec["control"] = data["control"]
         rec["warnings"] = data["warnings"]
         if case.ros and check:
-            local = evaluate(closed_loop.run(s)).to_json()["tracking"]
+            if local is None:
+                local = twin_tracking(s)
             rec["in_process_max_diff"] = max(abs(a - b) for a, b in zip(
                 _rmse(rec["tracking"]), _rmse(local)))
     except (QuadError, ValueError, OSError) as exc:

@@ -1,0 +1,157 @@
+"""The work of a reproduction that is not a flight, in background processes.
+
+A lockstep flight through the ROS graph waits on DDS round trips as much as it computes: on a
+2-core machine two flights leave part of a core idle. Everything else a reproduction computes
+(each flight's analysis: bag -> RunData -> figures and verdict; the in-process twin of each ROS
+run, which its RMSE is checked against; the in-process sweep runs) needs no ROS and no flight
+to wait for it, so it runs here, in worker processes that the kernel schedules only on CPU
+time nobody else wants (``SCHED_IDLE``; ``nice 19`` where that is refused). The flights then
+follow one another without a pause, and a flight's analysis overlaps the next flights.
+
+The records are the ones :func:`~quad_mpc.tools.reproduce.runner.run_case` gives: the same
+functions compute them, only in another process (the twin is computed by
+:func:`~quad_mpc.tools.reproduce.runner.twin_tracking` before its flight's analysis starts,
+and the analysis compares with it).
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
+from typing import Any, Callable, Iterator
+
+__all__ = ["Background", "Done"]
+
+
+def _idle() -> None:
+    """Worker initializer: run on idle CPU only; Ctrl-C is the parent's to handle (it ends
+    the workers), SIGTERM ends a worker (the parent's handlers are inherited by the fork)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    try:
+        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+    except (AttributeError, OSError):
+        try:
+            os.nice(19)
+        except OSError:
+            pass
+
+
+def _twin(scenario: Any) -> dict:
+    from quad_mpc.tools.reproduce.runner import twin_tracking
+
+    return twin_tracking(scenario)
+
+
+def _analyse(case: Any, rec: dict, out: Path, check: bool, local: dict | None) -> dict:
+    from quad_mpc.tools.reproduce.runner import analyse_flight
+
+    return analyse_flight(case, rec, out, check, local=local)
+
+
+def _local(case: Any, out: Path) -> list[dict]:
+    from quad_mpc.tools.reproduce.cli import _run
+
+    return _run(case, out, check=False)
+
+
+class Done:
+    """A result already there, with the ``result()`` of a future."""
+
+    def __init__(self, value: Any) -> None:
+        self.value = value
+
+    def result(self) -> Any:
+        return self.value
+
+    def done(self) -> bool:
+        return True
+
+    def exception(self) -> None:
+        return None
+
+
+class Background:
+    """Worker processes for a reproduction's analyses, twins and in-process runs.
+
+    Parameters
+    ----------
+    jobs : int
+        Worker processes.
+    twins : list of Case
+        ROS cases whose in-process twin is computed (in this order: the flight order).
+    local : list of Case
+        In-process cases, run after the twins.
+    out : Path
+        The reproduction's folder.
+    """
+
+    def __init__(self, jobs: int, twins: list, local: list, out: Path) -> None:
+        self.out = out
+        # fork: a worker starts without importing again what this process has imported
+        self.pool = ProcessPoolExecutor(max_workers=max(1, jobs), initializer=_idle,
+                                        mp_context=multiprocessing.get_context("fork"))
+        self.waiters = ThreadPoolExecutor(max_workers=16,
+                                          thread_name_prefix="analysis")
+        self.twins = {c.scenario.name: self.pool.submit(_twin, c.scenario) for c in twins}
+        self.local = [(c, self.pool.submit(_local, c, out)) for c in local]
+        self.analyses: dict[str, Any] = {}
+
+    def analyse(self, case: Any, rec: dict, check: bool,
+                shown: Callable[[list[dict]], None]) -> Future:
+        """The future of ``[record]`` of a flown case (``rec`` from ``fly_case``), analysed in
+        a worker once its twin is there; ``shown(records)`` is called when it is."""
+        twin = self.twins.get(case.scenario.name)
+
+        def wait() -> list[dict]:
+            local = None
+            if twin is not None:
+                try:
+                    local = twin.result()
+                except Exception:        # noqa: BLE001 - the analysis runs it again, records why
+                    local = None
+            try:
+                recs = [self.pool.submit(_analyse, case, rec, self.out, check, local).result()]
+            except BrokenProcessPool:    # a worker died: analyse here instead
+                from quad_mpc.tools.reproduce.runner import analyse_flight
+
+                recs = [analyse_flight(case, rec, self.out, check, local=local)]
+            shown(recs)
+            return recs
+
+        future = self.analyses[case.scenario.name] = self.waiters.submit(wait)
+        return future
+
+    def local_results(self) -> Iterator[list[dict]]:
+        """The records of each in-process case, in case order."""
+        for case, future in self.local:
+            try:
+                yield future.result()
+            except BrokenProcessPool:
+                yield _local(case, self.out)
+
+    def finished(self, cases: list) -> list[dict]:
+        """The records analysed so far, in case order (after an interruption)."""
+        local = dict((id(c), f) for c, f in self.local)
+        out: list[dict] = []
+        for case in cases:
+            future = self.analyses.get(case.scenario.name) if case.ros else local.get(id(case))
+            if future is not None and future.done() and future.exception() is None:
+                out.extend(future.result())
+        return out
+
+    def terminate(self) -> None:
+        """Drop the work not started and end the workers now."""
+        self.pool.shutdown(wait=False, cancel_futures=True)
+        for process in list(getattr(self.pool, "_processes", {}).values()):
+            process.terminate()
+        self.waiters.shutdown(wait=False, cancel_futures=True)
+
+    def close(self) -> None:
+        """Wait for the workers to end (every result has been taken)."""
+        self.waiters.shutdown(wait=True)
+        self.pool.shutdown(wait=True)
