@@ -5,7 +5,8 @@ A lockstep flight through the ROS graph waits on DDS round trips as much as it c
 (each flight's analysis: bag -> RunData -> figures and verdict; the in-process twin of each ROS
 run, which its RMSE is checked against; the in-process sweep runs) needs no ROS and no flight
 to wait for it, so it runs here, in worker processes that the kernel schedules only on CPU
-time nobody else wants (``SCHED_IDLE``; ``nice 19`` where that is refused). The flights then
+time nobody else wants (``SCHED_IDLE``; ``nice 19`` where that is refused) while flights fly,
+and at normal priority once the last has landed (:meth:`Background.promote`). The flights then
 follow one another without a pause, and a flight's analysis overlaps the next flights.
 
 The records are the ones :func:`~quad_mpc.tools.reproduce.runner.run_case` gives: the same
@@ -125,6 +126,15 @@ class Background:
 
         future = self.analyses[case.scenario.name] = self.waiters.submit(wait)
         return future
+
+    def promote(self) -> None:
+        """Give the workers a normal share of the CPU (the flights are over: what is left is
+        theirs to finish; the machine's other jobs would starve an idle-priority worker)."""
+        for process in list(getattr(self.pool, "_processes", {}).values()):
+            try:
+                os.sched_setscheduler(process.pid, os.SCHED_OTHER, os.sched_param(0))
+            except (AttributeError, OSError):
+                pass
 
     def local_results(self) -> Iterator[list[dict]]:
         """The records of each in-process case, in case order."""

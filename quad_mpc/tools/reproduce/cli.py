@@ -200,7 +200,9 @@ def main(argv: list[str] | None = None) -> int:
                     raise
                 finally:
                     flights.shutdown(wait=True, cancel_futures=True)
-            # Every flight is over: the node servers end while the last analyses run.
+            # Every flight is over: the node servers end while the last analyses run, which
+            # now get their share of the CPU.
+            post.promote()
             servers.close()
             for case in ros_cases:
                 results.extend(analysed[id(case)].result())
