@@ -6,6 +6,7 @@
 #
 #   scripts/bootstrap.sh            # .venv + build into install/
 #   QUAD_MPC_PYTHON=python3.11 ...  # choose the interpreter (default: python3.11, else python3)
+#   QUAD_MPC_BOOTSTRAP_FULL=1 ...   # always compare the hashes (skip the fast path)
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
@@ -13,6 +14,23 @@ VENV="$ROOT/.venv"
 PY="${QUAD_MPC_PYTHON:-$(command -v python3.11 || command -v python3)}"
 
 log() { printf '[bootstrap] %s\n' "$*" >&2; }
+
+# ---------------------------------------------------------------- 0. fast path
+# Nothing to do when no build input, requirement file or directory holding them (a file added
+# or removed changes its directory's time) is newer than the last build's stamp and the venv's
+# stamp is not either: one `find`, no hashing. Anything newer (an edit, a checkout, another
+# worktree's bootstrap of the shared venv) takes the full check below, which compares hashes.
+stamp="$ROOT/install/.quad_mpc_build"
+if [ -f "$stamp" ] && [ -f "$ROOT/install/setup.bash" ] && [ -x "$VENV/bin/python" ] \
+    && [ -f "$VENV/.quad_mpc_requirements" ] && [ -z "${QUAD_MPC_BOOTSTRAP_FULL:-}" ] \
+    && [ -z "$(find requirements.txt constraints.txt package.xml setup.py setup.cfg resource \
+               quad_msgs/package.xml quad_msgs/CMakeLists.txt quad_msgs/cmake quad_msgs/msg \
+               config config/scenarios config/campaigns config/ros config/foxglove \
+               "$VENV/.quad_mpc_requirements" -maxdepth 1 -newer "$stamp" -print -quit \
+               2>/dev/null)" ]; then
+  log "environment and build up to date (no input newer than install/.quad_mpc_build)"
+  exit 0
+fi
 
 hash_of() { cat "$@" 2>/dev/null | sha256sum | cut -d" " -f1 || true; }
 
@@ -46,6 +64,7 @@ build_inputs=(package.xml setup.py setup.cfg resource/quad_mpc quad_msgs/package
 build_hash="$( (echo "$req_hash"; ls -1 "${build_inputs[@]}" 2>/dev/null || true; hash_of "${build_inputs[@]}") | sha256sum | cut -d' ' -f1)"
 if [ -f install/setup.bash ] && [ "$(cat install/.quad_mpc_build 2>/dev/null)" = "$build_hash" ]; then
   log "build up to date (install/)"
+  touch install/.quad_mpc_build   # the hashes match: the next run can take the fast path
 else
   log "colcon build (quad_msgs, quad_mpc)"
   mkdir -p log

@@ -410,6 +410,13 @@ class NodePool:
         return all(name in self.servers and self.servers[name].idle
                    and self.servers[name].runs > 0 for name in names)
 
+    def start(self, names: Sequence[str]) -> None:
+        """Start the servers of ``names`` now (each imports and joins the graph meanwhile),
+        before their first run asks for them."""
+        for name in names:
+            if name not in self.servers:
+                self.servers[name] = ServedNode(name, self.log_dir, env=self.env)
+
     def run(self, name: str, log_dir: Path, params: Mapping[str, Any] | None = None,
             args: Sequence[str] = ()) -> ServedRun:
         server = self.servers.get(name)

@@ -60,6 +60,13 @@ def _local(case: Any, out: Path) -> list[dict]:
     return _run(case, out, check=False)
 
 
+def _sweeps(records: list[dict], folder: Path) -> dict[str, str]:
+    from quad_mpc.tools.reproduce.figures import sweep_figures
+    from quad_mpc.tools.reproduce.runner import HEADLINE
+
+    return sweep_figures(records, folder, HEADLINE)
+
+
 class Done:
     """A result already there, with the ``result()`` of a future."""
 
@@ -126,6 +133,19 @@ class Background:
 
         future = self.analyses[case.scenario.name] = self.waiters.submit(wait)
         return future
+
+    def sweep_figures(self, futures: list, folder: Path) -> Future:
+        """The future of the Figure 2 and 3 files (``sweep_figures``' dict) of the records
+        of ``futures`` (each of a list of records), drawn in a worker once they are all in."""
+
+        def wait() -> dict[str, str]:
+            records = [r for future in futures for r in future.result()]
+            try:
+                return self.pool.submit(_sweeps, records, folder).result()
+            except BrokenProcessPool:
+                return _sweeps(records, folder)
+
+        return self.waiters.submit(wait)
 
     def promote(self) -> None:
         """Give the workers a normal share of the CPU (the flights are over: what is left is

@@ -23,6 +23,9 @@ from quad_sim.errors import QuadError
 
 __all__ = ["main"]
 
+#: The groups of the Figure 2 and 3 sweeps (drawn from their records together).
+SWEEP_GROUPS = ("fig2", "fig3")
+
 
 def _run(case, out: Path, **kwargs) -> list[dict]:
     """The records of a case: one, or one per vehicle of a fleet."""
@@ -116,6 +119,7 @@ def main(argv: list[str] | None = None) -> int:
                TextColumn("{task.fields[info]}"), TimeElapsedColumn(), TextColumn("ETA"),
                TimeRemainingColumn())
     interrupted = 0
+    figures = None
     # The analyses (bag -> figures, verdict), the in-process twins of the ROS runs and the
     # in-process runs go to background processes that only take the CPU the lockstep graph
     # leaves idle, so the graph flies one run after another without waiting for them.
@@ -136,6 +140,13 @@ def main(argv: list[str] | None = None) -> int:
             from quad_mpc.ros.process import NodePool
             pools: dict = {}
             servers.callback(lambda: NodePool.close_all(list(pools.values())))
+            # The servers of the first flights start now: they import and join the graph
+            # while the flights are being prepared.
+            from quad_mpc.ros.launch import NODES
+            served = sum(not _is_fleet(c) for c in ros_cases)
+            for domain in list(domains.queue)[:served]:
+                pools[domain] = NodePool(out / "_node_servers" / str(domain), domain)
+                pools[domain].start(NODES)
             rtf: list[float] = []          # real-time factors of the flights so far
 
             def shown(case, recs):
@@ -204,6 +215,11 @@ def main(argv: list[str] | None = None) -> int:
             # now get their share of the CPU.
             post.promote()
             servers.close()
+            # The sweep figures need the sweep records only (in ``make demo`` the in-process
+            # runs, done during the flights): a worker draws them beside the last analyses.
+            sweeps = post.sweep_figures(
+                [analysed[id(c)] for c in ros_cases if c.group in SWEEP_GROUPS]
+                + [f for c, f in post.local if c.group in SWEEP_GROUPS], out / "figures")
             for case in ros_cases:
                 results.extend(analysed[id(case)].result())
             if local_cases:
@@ -215,6 +231,7 @@ def main(argv: list[str] | None = None) -> int:
                         progress.update(task, info=f"{rec['name']}: {_line(rec)}")
                         _verbose(console, rec, args.verbose)
                     progress.update(task, advance=1)
+            figures = sweeps.result()
         post.close()
     except KeyboardInterrupt as exc:
         # run_ros stopped every node and closed (or reindexed) the bag before this arrives;
@@ -227,7 +244,7 @@ def main(argv: list[str] | None = None) -> int:
                       "report of the finished runs", markup=False)
     try:
         with signals_raising():
-            report = _write_outputs(out, cases, results, start, args.quick)
+            report = _write_outputs(out, cases, results, start, args.quick, figures)
     except KeyboardInterrupt as exc:
         console.print("reproduce: interrupted while writing the report", markup=False)
         return 128 + getattr(exc, "signum", signal.SIGINT)
@@ -268,14 +285,17 @@ def _ros_domains(jobs: int) -> list[int | None]:
 
 
 def _write_outputs(out: Path, cases: list, results: list[dict], start: float,
-                   quick: bool) -> Path:
-    """Sweep figures, report and summary table of ``results``; returns the report's path."""
+                   quick: bool, figs: dict | None = None) -> Path:
+    """Sweep figures (unless drawn already: ``figs``), report and summary table of
+    ``results``; returns the report's path."""
     from quad_mpc.bag.provenance import collect
-    from quad_mpc.tools.reproduce.figures import sweep_figures
     from quad_mpc.tools.reproduce.report import write_report
-    from quad_mpc.tools.reproduce.runner import HEADLINE
 
-    figs = sweep_figures(results, out / "figures", HEADLINE)
+    if figs is None:
+        from quad_mpc.tools.reproduce.figures import sweep_figures
+        from quad_mpc.tools.reproduce.runner import HEADLINE
+
+        figs = sweep_figures(results, out / "figures", HEADLINE)
     prov = collect([c.scenario.to_mapping() for c in cases])   # a fleet: every vehicle
     report = write_report(out, results, time.monotonic() - start, prov, quick, figs)
     Console(width=None if sys.stdout.isatty() else 140).print(_summary(results))
