@@ -4,10 +4,11 @@ A lockstep flight through the ROS graph waits on DDS round trips as much as it c
 2-core machine two flights leave part of a core idle. Everything else a reproduction computes
 (each flight's analysis: bag -> RunData -> figures and verdict; the in-process twin of each ROS
 run, which its RMSE is checked against; the in-process sweep runs) needs no ROS and no flight
-to wait for it, so it runs here, in worker processes that the kernel schedules only on CPU
-time nobody else wants (``SCHED_IDLE``; ``nice 19`` where that is refused) while flights fly,
-and at normal priority once the last has landed (:meth:`Background.promote`). The flights then
-follow one another without a pause, and a flight's analysis overlaps the next flights.
+to wait for it, so it runs here, in worker processes, while the graph flies the next runs
+without a pause. The workers are ``SCHED_BATCH``: their fair share of the CPU (an idle-priority
+worker, ``SCHED_IDLE``, starved behind the other engineers' jobs on the shared machine and made
+``reproduce`` slower, not faster), but a node woken by its message is never kept waiting for
+one (batch tasks do not preempt on wake-up; woken nodes preempt them).
 
 The records are the ones :func:`~quad_mpc.tools.reproduce.runner.run_case` gives: the same
 functions compute them, only in another process (the twin is computed by
@@ -28,18 +29,16 @@ from typing import Any, Callable, Iterator
 __all__ = ["Background", "Done"]
 
 
-def _idle() -> None:
-    """Worker initializer: run on idle CPU only; Ctrl-C is the parent's to handle (it ends
-    the workers), SIGTERM ends a worker (the parent's handlers are inherited by the fork)."""
+def _batch() -> None:
+    """Worker initializer: ``SCHED_BATCH`` (see the module's docstring); Ctrl-C is the
+    parent's to handle (it ends the workers), SIGTERM ends a worker (the parent's handlers
+    are inherited by the fork)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     try:
-        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+        os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
     except (AttributeError, OSError):
-        try:
-            os.nice(19)
-        except OSError:
-            pass
+        pass                          # not Linux: the normal policy
 
 
 def _twin(scenario: Any) -> dict:
@@ -101,13 +100,14 @@ class Background:
     def __init__(self, jobs: int, twins: list, local: list, out: Path) -> None:
         self.out = out
         # fork: a worker starts without importing again what this process has imported
-        self.pool = ProcessPoolExecutor(max_workers=max(1, jobs), initializer=_idle,
+        self.pool = ProcessPoolExecutor(max_workers=max(1, jobs), initializer=_batch,
                                         mp_context=multiprocessing.get_context("fork"))
         self.waiters = ThreadPoolExecutor(max_workers=16,
                                           thread_name_prefix="analysis")
         self.twins = {c.scenario.name: self.pool.submit(_twin, c.scenario) for c in twins}
         self.local = [(c, self.pool.submit(_local, c, out)) for c in local]
         self.analyses: dict[str, Any] = {}
+        self.stopped = False
 
     def analyse(self, case: Any, rec: dict, check: bool,
                 shown: Callable[[list[dict]], None]) -> Future:
@@ -125,6 +125,8 @@ class Background:
             try:
                 recs = [self.pool.submit(_analyse, case, rec, self.out, check, local).result()]
             except BrokenProcessPool:    # a worker died: analyse here instead
+                if self.stopped:
+                    raise
                 from quad_mpc.tools.reproduce.runner import analyse_flight
 
                 recs = [analyse_flight(case, rec, self.out, check, local=local)]
@@ -143,18 +145,11 @@ class Background:
             try:
                 return self.pool.submit(_sweeps, records, folder).result()
             except BrokenProcessPool:
+                if self.stopped:
+                    raise
                 return _sweeps(records, folder)
 
         return self.waiters.submit(wait)
-
-    def promote(self) -> None:
-        """Give the workers a normal share of the CPU (the flights are over: what is left is
-        theirs to finish; the machine's other jobs would starve an idle-priority worker)."""
-        for process in list(getattr(self.pool, "_processes", {}).values()):
-            try:
-                os.sched_setscheduler(process.pid, os.SCHED_OTHER, os.sched_param(0))
-            except (AttributeError, OSError):
-                pass
 
     def local_results(self) -> Iterator[list[dict]]:
         """The records of each in-process case, in case order."""
@@ -162,6 +157,8 @@ class Background:
             try:
                 yield future.result()
             except BrokenProcessPool:
+                if self.stopped:
+                    raise
                 yield _local(case, self.out)
 
     def finished(self, cases: list) -> list[dict]:
@@ -170,14 +167,17 @@ class Background:
         out: list[dict] = []
         for case in cases:
             future = self.analyses.get(case.scenario.name) if case.ros else local.get(id(case))
-            if future is not None and future.done() and future.exception() is None:
+            if (future is not None and future.done() and not future.cancelled()
+                    and future.exception() is None):
                 out.extend(future.result())
         return out
 
     def terminate(self) -> None:
-        """Drop the work not started and end the workers now."""
+        """Drop the work not started and end the workers now (what waits for them ends)."""
+        self.stopped = True
+        processes = list((getattr(self.pool, "_processes", None) or {}).values())
         self.pool.shutdown(wait=False, cancel_futures=True)
-        for process in list(getattr(self.pool, "_processes", {}).values()):
+        for process in processes:
             process.terminate()
         self.waiters.shutdown(wait=False, cancel_futures=True)
 

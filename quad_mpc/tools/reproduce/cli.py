@@ -211,9 +211,7 @@ def main(argv: list[str] | None = None) -> int:
                     raise
                 finally:
                     flights.shutdown(wait=True, cancel_futures=True)
-            # Every flight is over: the node servers end while the last analyses run, which
-            # now get their share of the CPU.
-            post.promote()
+            # Every flight is over: the node servers end while the last analyses run.
             servers.close()
             # The sweep figures need the sweep records only (in ``make demo`` the in-process
             # runs, done during the flights): a worker draws them beside the last analyses.
