@@ -35,6 +35,10 @@ def _batch() -> None:
     are inherited by the fork)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    # A worker lives for many runs: its plants integrate with the compiled sub-steps from the
+    # first (the same states bit for bit, quad_sim.plant; a twin of the longest run costs
+    # 3.9 s of CPU instead of 5.9 s at load 15, its RMSE unchanged to the last digit).
+    os.environ.setdefault("QUAD_SIM_NUMBA", "1")
     try:
         os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
     except (AttributeError, OSError):
