@@ -6,6 +6,40 @@ from glob import glob
 from setuptools import find_packages, setup
 
 PACKAGE = "quad_mpc"
+#: Tools whose SIGINT/SIGTERM must end them with 128 + signum whenever they arrive.
+HOLD_SIGNALS_FIRST = ("reproduce", "replay")
+
+# The console-script wrapper that colcon's `setup.py develop`/`install` writes: setuptools'
+# own, with one block first. setuptools' wrapper spends 0.1 s idle (over 0.5 s at load 12)
+# importing importlib.metadata and scanning the installed distributions before any project
+# code runs; a Ctrl-C meanwhile ended `reproduce` in a KeyboardInterrupt traceback and a
+# SIGTERM killed it outright. For the tools above, the block holds both signals from the
+# wrapper's first line; quad_mpc.tools.entry picks up what it held (`held_signals`). (pip's
+# own wrappers import the entry directly; there the entry holds them itself.)
+# Where setuptools keeps that template differs between versions (newer ones dropped
+# easy_install): without it the wrappers stay setuptools' own and the entry holds the signals
+# itself, a little later; the build never fails for it.
+try:
+    from setuptools.command.easy_install import ScriptWriter as _ScriptWriter
+    _TEMPLATE = _ScriptWriter.template
+except (ImportError, AttributeError):
+    _ScriptWriter = _TEMPLATE = None
+if isinstance(_TEMPLATE, str) and "_Held" not in _TEMPLATE:
+    _ScriptWriter.template = (
+        "# EASY-INSTALL-ENTRY-SCRIPT: %(spec)r,%(group)r,%(name)r\n"
+        f"if %(name)r in {HOLD_SIGNALS_FIRST!r}:\n"
+        "    import signal as _signal\n"
+        "\n"
+        "    class _Held(list):\n"
+        "        \"\"\"Remembers SIGINT/SIGTERM; quad_mpc.tools.entry acts on them.\"\"\"\n"
+        "\n"
+        "        def __call__(self, signum, frame):\n"
+        "            self.append(signum)\n"
+        "\n"
+        "    _signal.signal(_signal.SIGINT, _Held())\n"
+        "    _signal.signal(_signal.SIGTERM, _signal.getsignal(_signal.SIGINT))\n"
+        + _TEMPLATE.split("\n", 1)[1])
+
 EXECUTABLES = {
     "sim_node": "quad_mpc.ros.entry:sim_node",
     "fleet_node": "quad_mpc.ros.entry:fleet_node",

@@ -28,8 +28,8 @@ SAMPLE_BAG = REPO / "bags" / "sample"
 #: CI shares of the campaigns (bench/reliability.py --full: 1000 / 100 / 100 + 20 / 50 / 1000 /
 #: 10,000 + 5000).
 CI = {"malformed": 100, "dropouts": 5, "clean_stops": 3, "kills": 2, "sigint": 4,
-      "corrupt_bags": 100, "interrupts": 3, "replay_interrupts": 4, "stamps": 1000,
-      "flood": 5000}
+      "corrupt_bags": 100, "interrupts": 3, "replay_interrupts": 4, "early_interrupts": 3,
+      "stamps": 1000, "flood": 5000}
 
 VEHICLE = VehicleParams()
 LOWER, UPPER = VEHICLE.input_bounds()
@@ -39,8 +39,6 @@ HOVER_Y = [0.0, 0.0, -1.0, 0.0, 0.0, 0.0]
 TS = 0.02                      # mpc_node's default control period [s]
 MS = 1_000_000                 # ns per ms
 NORMAL = {MpcStatus.MODE_MPC, MpcStatus.MODE_SHIFTED_PLAN, MpcStatus.MODE_FALLBACK_LQR}
-#: Scheduling allowance [s] on top of a specified detection latency (CI machines are loaded).
-JITTER = 0.1
 
 
 @contextlib.contextmanager

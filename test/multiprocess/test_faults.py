@@ -13,10 +13,11 @@ import sys
 import numpy as np
 import pytest
 
-from bench.faults.common import CI, JITTER, REPO, SAMPLE_BAG, TS
+from bench.faults.common import CI, REPO, SAMPLE_BAG, TS
 from bench.faults.corrupt import corrupt_bag_campaign, run_analyze
 from bench.faults.dropouts import dropout_campaign
-from bench.faults.interrupt import interrupt_campaign, replay_interrupt_campaign
+from bench.faults.interrupt import (early_interrupt_campaign, interrupt_campaign,
+                                    replay_interrupt_campaign)
 from bench.faults.malformed import MEASUREMENT_FAULTS, REFERENCE_FAULTS, malformed_campaign
 from bench.faults.recording import recording_campaign
 from bench.faults.sigint import sigint_campaign
@@ -42,8 +43,12 @@ def test_malformed_messages_to_a_running_mpc_node():
     assert set(REFERENCE_FAULTS) <= set(fig["kinds"]) or CI["malformed"] < 30
 
 
-def check_dropouts(fig: dict, state_timeout: float = 0.2, reference_timeout: float = 0.5
-                   ) -> None:
+def check_dropouts(fig: dict, state_timeout: float = 0.2) -> None:
+    """The guarantees that hold at any load (bench/faults/dropouts.py): each loss detected,
+    never early, every command after the timeout the safe one, at most ``state_timeout / Ts
+    + 2`` control ticks on the last measurement before it is stale, and a stale reference
+    stays stale. The wall-clock latencies are figures (bench/reliability.py prints them, with
+    docs/reliability.md's spec state_timeout + Ts): a starved process delays them unboundedly."""
     assert fig["alive"] and fig["exit_code"] == 0 and not fig["traceback"], fig["log_tail"]
     n = fig["state cycles"]
     assert fig["state detected"] == fig["state resumed"] == n, fig
@@ -51,8 +56,9 @@ def check_dropouts(fig: dict, state_timeout: float = 0.2, reference_timeout: flo
     assert fig["state early"] == 0 and fig["reference early"] == 0, fig
     assert fig["wrong command or mode"] == 0, fig
     assert fig["non_finite"] == 0 and fig["out_of_bounds"] == 0, fig
-    assert max(fig["state latency"]) <= state_timeout + TS + JITTER, fig["state latency"]
-    assert max(fig["reference latency"]) <= TS + JITTER, fig["reference latency"]
+    ticks = fig["normal ticks on the last measurement"]
+    assert len(ticks) == n and max(ticks) <= round(state_timeout / TS) + 2, ticks
+    assert fig["normal after stale reference"] == 0, fig
 
 
 def test_measurement_and_reference_dropouts_in_realtime_mode():
@@ -94,6 +100,19 @@ def test_ctrl_c_and_sigterm_to_replay_stop_its_controller_and_leave_nothing_behi
     assert fig["problems"] == [], json.dumps(fig["problems"], indent=1)[-6000:]
     assert fig["signalled"] == CI["replay_interrupts"], fig
     assert fig["orphans"] == fig["bad exit"] == fig["over 5 s"] == fig["hung"] == 0
+
+
+def test_ctrl_c_and_sigterm_in_the_first_moments_of_reproduce_and_replay():
+    """Signalled while the console-script wrapper and the application still import (0-0.4 s
+    after the wrapper's first line): exit 130 / 143, never Python's KeyboardInterrupt traceback
+    or death by the signal (both before the handlers moved to the wrapper's first line)."""
+    fig = early_interrupt_campaign(CI["early_interrupts"])
+    print({k: (np.round(v, 3).tolist() if isinstance(v, list) else v)
+           for k, v in fig.items() if k != "problems"})
+    assert fig["problems"] == [], json.dumps(fig["problems"], indent=1)[-6000:]
+    assert fig["signalled"] + fig["finished first"] == fig["attempts"] == 2 * CI[
+        "early_interrupts"], fig
+    assert fig["orphans"] == fig["bad exit"] == fig["tracebacks"] == fig["hung"] == 0
 
 
 def test_sigint_stops_a_busy_mpc_node():

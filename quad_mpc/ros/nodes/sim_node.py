@@ -9,8 +9,10 @@ are derived from the state: ``reproduce`` runs publish them at the control insta
 Start handshake (lockstep): the node announces its configuration on ``/quad/run_config``
 (latched JSON: control period, output period, mode, nominal vehicle, deliberate mismatch) and
 starts the run only once a controller has confirmed it on ``/quad/controller_ready`` (mpc_node
-does so once it agrees and holds a reference), that controller's measurement subscription is
-matched, and ``min_state_subscribers`` / ``min_measurement_subscribers`` are met. So the nodes
+does so once it agrees, holds a reference and its command publisher is matched with the
+announced ``control_readers``, ``min_measurement_subscribers``), that controller's measurement
+subscription is matched, and ``min_state_subscribers`` / ``min_measurement_subscribers`` are
+met. So the nodes
 can be started in any order and at any pace without losing the t = 0 measurement.
 
 Modes (parameter ``mode``, read-only):
@@ -56,7 +58,9 @@ reason is logged.
 from __future__ import annotations
 
 import json
+import os
 import sys
+import threading
 import time
 
 import numpy as np
@@ -69,17 +73,32 @@ from std_msgs.msg import String
 from quad_mpc.config.base import build
 from quad_mpc.ros import conversions as cv
 from quad_mpc.frames import SAFE_STOP_FRAME
-from quad_mpc.ros.node import QuadNode, main_for
+from quad_mpc.ros.node import SERVE_ENV, QuadNode, main_for
 from quad_mpc.ros.qos import DATA, GRID, LATCHED, PAIRED_INPUT, with_deadline
 from quad_mpc.stamps import Cause, Pairing, SequenceGaps, StampGuard, clip, draw_token
 from quad_mpc.topics import NAMES as TOPICS   # relative: resolved in the node's namespace
 from quad_sim.dynamics import hover_input
 from quad_sim.errors import ConfigError
 from quad_sim.params import VehicleParams
-from quad_sim.plant import Plant
+from quad_sim.plant import COMPILE_AFTER, Plant, compiled_kernel
 from quad_sim.sensor import Sensor
 from quad_sim.simulator import GridPoint, Simulator
 from quad_sim.simulator import Measurement as SimMeasurement
+
+#: [s] wall time the end of a run waits, in all, for every subscriber's acknowledgement.
+ACK_WAIT = 10.0
+
+
+def _load_kernel(params: VehicleParams, dt_internal: float) -> None:
+    """Load the compiled plant sub-steps (quad_sim.kernel) and their cached machine code (a
+    throwaway plant steps once), so that no control step pays for it."""
+    try:
+        if compiled_kernel() is not None:
+            Plant(params, dt_internal=dt_internal, compiled=True).step(
+                np.zeros(12), hover_input(params), dt_internal)
+    except Exception:   # the run's plant goes on with whatever loaded (or its Python loop)
+        pass
+
 
 class SimNode(QuadNode):
     """Holds a :class:`quad_sim.simulator.Simulator` (plant and sensor on the control and
@@ -111,6 +130,18 @@ class SimNode(QuadNode):
             Sensor(indices=cfg.sensor.indices, noise_std=cfg.sensor.noise_std, seed=cfg.seed),
             plant.initial_state, self.ts_ns, cv.seconds_to_ns(out),
             duration_ns=cv.seconds_to_ns(self.duration))
+        substeps = self.duration / plant.dt_internal
+        if self.mode == "lockstep" and (os.environ.get(SERVE_ENV) == "1" or not self.duration
+                                        or substeps >= COMPILE_AFTER):
+            # The compiled sub-steps (numba, the same states bit for bit: quad_sim.plant) cost
+            # a tenth of the Python loop's, on the critical path of every control step
+            # (11 us instead of ~90 us per 20 ms step, 1 kHz RK4). Loading them takes
+            # 0.3-0.5 s of CPU: done while the start handshake runs, by a served process
+            # (it keeps them for its later runs) or for a run long enough to repay it; the
+            # plant switches to them (compiled=None) at its next step after they are loaded.
+            threading.Thread(target=_load_kernel, args=(nominal, plant.dt_internal),
+                             name="load-kernel", daemon=True).start()
+        self.indices = bytes(int(i) for i in self.sim.sensor.indices)   # Measurement.indices
         self.hover = hover_input(nominal)
         deadline = cfg.measurement_deadline
 
@@ -135,8 +166,9 @@ class SimNode(QuadNode):
         self.pub_odom = self.create_publisher(Odometry, TOPICS["odom"], DATA)
         self.pub_clock = (self.create_publisher(Clock, TOPICS["clock"], DATA)
                           if fleet is None else None)
+        # Raw: the few fields this node reads come straight from the bytes (quad_mpc.ros.cdr).
         self.create_subscription(ControlInput, TOPICS["control"], self._on_control, PAIRED_INPUT,
-                                 event_callbacks=self.watch(TOPICS["control"],
+                                 raw=True, event_callbacks=self.watch(TOPICS["control"],
                                                             self._on_controller_lost))
         self.pub_run_config = self.create_publisher(String, TOPICS["run_config"], LATCHED)
         self.create_subscription(String, TOPICS["controller"], self._on_controller_ready,
@@ -153,33 +185,39 @@ class SimNode(QuadNode):
     def _publish_grid(self, points: list[GridPoint]) -> None:
         """/quad/state for each output-grid point, /clock and /quad/odom (derived from it) on
         the points of the ``mirror_period`` grid."""
+        # CDR bytes, not message objects: a third of the cost (quad_mpc.ros.cdr).
         for p in points:
             mirror = not self.mirror_ns or p.t_ns % self.mirror_ns == 0
             if mirror and self.pub_clock is not None:
-                clock = Clock()
-                clock.clock = cv.ns_to_time(p.t_ns)
-                self.pub_clock.publish(clock)
-            self.pub_state.publish(cv.state_to_msg(p.x, p.t_ns, p.rotor_speeds,
+                self.pub_clock.publish(cv.clock_to_cdr(p.t_ns))
+            self.pub_state.publish(cv.state_to_cdr(p.x, p.t_ns, p.rotor_speeds,
                                                    self.pairing.token))
             if self.publish_odom and mirror:
-                self.pub_odom.publish(cv.state_to_odometry(p.x, p.t_ns))
+                self.pub_odom.publish(cv.odometry_to_cdr(p.x, p.t_ns))
 
     def _publish_measurement(self, m: SimMeasurement) -> None:
         """The sensor output at a control instant."""
         if len(self.sent_wall) > 1000:   # unanswered instants (realtime, silent control)
             self.sent_wall.clear()
         self.sent_wall[m.t_ns] = time.monotonic()
-        self.pub_meas.publish(cv.measurement_to_msg(self.sim.sensor.indices, m.y, m.t_ns,
+        self.pub_meas.publish(cv.measurement_to_cdr(self.indices, m.y, m.t_ns,
                                                     self.pairing.token))
         self.awaiting_ns = m.t_ns if self.mode == "lockstep" else None
 
     def _end_run(self, code: int, why: str) -> None:
         self.awaiting_ns = None
         self.timer.cancel()
+        # Lossless hand-over to the recorder before exiting: a reader that has not acknowledged
+        # a sample gets it repaired only while this writer exists. ACK_WAIT in all (it was 2 s
+        # per topic: a recorder catching up after a stall under CPU load can need longer);
+        # bounded, since a killed reader stays matched until its lease ends.
+        deadline = time.monotonic() + ACK_WAIT
         for pub in (self.pub_state, self.pub_meas, self.pub_clock, self.pub_odom):
-            # Lossless hand-over to the recorder before exiting.
-            if pub is not None:
-                pub.wait_for_all_acked(Duration(seconds=2.0))
+            if pub is not None and not pub.wait_for_all_acked(Duration(
+                    seconds=max(0.1, deadline - time.monotonic()))):
+                self.get_logger().warning(
+                    f"{pub.topic_name}: not every subscriber acknowledged the last messages "
+                    f"within {ACK_WAIT:.0f} s: a reader may miss them")
         log = self.get_logger().info if code == 0 else self.get_logger().error
         log(f"run ended at t={self.sim.t_ns * 1e-9:.3f} s: {why}")
         self.exit_code = code
@@ -242,7 +280,11 @@ class SimNode(QuadNode):
             # and starting without the controller would lose t = 0.
             # The control topic must have as many readers as the measurement (this node in
             # the controller's place, and the same recorders): a recorder whose control
-            # subscription is not yet discovered would miss the first commands.
+            # subscription is not yet discovered would miss the first commands. That is this
+            # node's view of the graph; the controller confirms only once its own control
+            # publisher is matched with as many (``control_readers`` in the run config), since
+            # a reader discovered here may not be matched there yet (test_start_order: the
+            # recorder missed the first control in 2 of ~15 runs under load).
             ready = (ready and self.controller_node is not None
                      and self._controller_subscribed()
                      and self.pub_meas.get_subscription_count() >= self.min_meas_subs
@@ -288,7 +330,8 @@ class SimNode(QuadNode):
         msg.data = json.dumps({
             "control_period": cfg.control_period, "output_period": cfg.output_period,
             "mode": cfg.mode, "vehicle": cfg.vehicle.model_dump(mode="json"),
-            "mismatch": mismatch, "duration": cfg.duration, "run_token": self.pairing.token})
+            "mismatch": mismatch, "duration": cfg.duration, "run_token": self.pairing.token,
+            "control_readers": self.min_meas_subs if cfg.mode == "lockstep" else 0})
         self.pub_run_config.publish(msg)
 
     def _on_controller_ready(self, msg: String) -> None:
@@ -324,20 +367,22 @@ class SimNode(QuadNode):
         if self.mode == "lockstep" and self.on_timeout == "stop":
             self._end_run(3, "controller lost")
 
-    def _on_control(self, msg: ControlInput) -> None:
-        self._count_control_gaps(msg)
-        if not self.paired_ok(self.guard, self.pairing, "control", msg.run_token,
-                              msg.header.stamp):
-            return
-        self.controller_stopped = msg.header.frame_id == SAFE_STOP_FRAME
+    def _on_control(self, data: bytes) -> None:
         try:
-            u = cv.msg_to_control(msg)
+            msg = cv.control_from_cdr(data)
         except ConfigError as exc:
-            self.rejected += 1
-            self.get_logger().warning(f"control rejected ({self.rejected} so far): {exc}",
-                                      throttle_duration_sec=1.0)
+            self._reject_control(exc)
             return
-        stamp = cv.time_to_ns(msg.header.stamp)
+        self._count_control_gaps(msg)
+        if not self.paired_ok(self.guard, self.pairing, "control", msg.run_token, msg.stamp):
+            return
+        self.controller_stopped = msg.frame_id == SAFE_STOP_FRAME
+        try:
+            u = cv.control_values(msg)
+        except ConfigError as exc:
+            self._reject_control(exc)
+            return
+        stamp = msg.stamp_ns
         if self.mode == "lockstep" and self.awaiting_ns is None:
             if not self.controller_stopped and self.started and not self.finished:
                 # nothing is awaited (e.g. a late answer after a timeout, a flood)
@@ -356,10 +401,15 @@ class SimNode(QuadNode):
         self.u = u
         self._apply(u)
 
+    def _reject_control(self, exc: Exception) -> None:
+        self.rejected += 1
+        self.get_logger().warning(clip(f"control rejected ({self.rejected} so far): {exc}"),
+                                  throttle_duration_sec=1.0)
+
     #: Foreign senders whose sequence numbers are followed (the oldest is dropped beyond).
     MAX_FOREIGN_SENDERS = 64
 
-    def _count_control_gaps(self, msg: ControlInput) -> None:
+    def _count_control_gaps(self, msg: cv.cdr.Control) -> None:
         """Commands lost before this one, from its sender's sequence numbers."""
         token = int(msg.run_token)
         if not self.pairing.foreign(token):
