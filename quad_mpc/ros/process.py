@@ -410,6 +410,13 @@ class NodePool:
         return all(name in self.servers and self.servers[name].idle
                    and self.servers[name].runs > 0 for name in names)
 
+    def start(self, names: Sequence[str]) -> None:
+        """Start the servers of ``names`` now (each imports and joins the graph meanwhile),
+        before their first run asks for them."""
+        for name in names:
+            if name not in self.servers:
+                self.servers[name] = ServedNode(name, self.log_dir, env=self.env)
+
     def run(self, name: str, log_dir: Path, params: Mapping[str, Any] | None = None,
             args: Sequence[str] = ()) -> ServedRun:
         server = self.servers.get(name)
@@ -426,9 +433,16 @@ class NodePool:
         SIGINT/SIGTERM are held meanwhile (a Ctrl-C cut into a serial close left the servers
         not yet closed running) and raised again afterwards, so the caller still sees them.
         """
+        self.close_all([self], timeout)
+
+    @staticmethod
+    def close_all(pools: Sequence["NodePool"], timeout: float = 2.0) -> None:
+        """:meth:`close` of every pool of ``pools`` at once: every server is told to quit
+        before any is waited for, so the pools end in the time of one."""
         with signals_deferred() as got:
-            servers = list(self.servers.values())
-            self.servers.clear()
+            servers = [server for pool in pools for server in pool.servers.values()]
+            for pool in pools:
+                pool.servers.clear()
             for server in servers:
                 server.command(cmd="quit")
             deadline = time.monotonic() + timeout
