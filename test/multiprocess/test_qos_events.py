@@ -57,20 +57,27 @@ def _cleanup(*procs: Proc) -> None:
         shutil.rmtree(proc.dir, ignore_errors=True)
 
 
+def _kill_controller(sim, mpc, wait: float) -> tuple[float, str]:
+    """SIGKILL the controller; the sim must end the run as "controller lost" (exit 3).
+    Returns the seconds from the kill to the sim's exit and the sim's output."""
+    mpc.stop(signal.SIGKILL)
+    killed = time.monotonic()
+    code = sim.wait(wait)
+    elapsed = time.monotonic() - killed
+    out, err = sim.output()
+    assert code == 3, out + err
+    assert "controller lost" in out + err
+    print(f"controller lost detected {elapsed:.2f} s after the SIGKILL")
+    return elapsed, out + err
+
+
 def test_sim_ends_the_run_when_its_controller_dies():
     sim, mpc = _start_pair()
     try:
-        mpc.stop(signal.SIGKILL)
-        killed = time.monotonic()
-        code = sim.wait(LEASE + 10.0)
-        elapsed = time.monotonic() - killed
-        out, err = sim.output()
-        assert code == 3, out + err
-        assert "controller lost" in out + err
-        print(f"controller lost detected {elapsed:.2f} s after the SIGKILL")
+        elapsed, text = _kill_controller(sim, mpc, LEASE + 10.0)
         # detected through the participant lease, not the 60 s lockstep timeout
         assert elapsed < LEASE + 5.0, elapsed
-        assert "Traceback" not in out + err
+        assert "Traceback" not in text
     finally:
         _cleanup(sim, mpc)
 
@@ -101,14 +108,8 @@ def test_a_foreign_control_publisher_does_not_hide_a_dead_controller():
             while pub.get_subscription_count() < 1 and time.monotonic() < deadline:
                 time.sleep(0.05)
             time.sleep(0.5)
-            mpc.stop(signal.SIGKILL)
-            killed = time.monotonic()
-            code = sim.wait(LEASE + 15.0)
-            elapsed = time.monotonic() - killed
-            out, err = sim.output()
-            assert code == 3, out + err
-            assert "controller lost" in out + err and "Traceback" not in out + err
-            print(f"controller lost detected {elapsed:.2f} s after the SIGKILL")
+            elapsed, text = _kill_controller(sim, mpc, LEASE + 15.0)
+            assert "Traceback" not in text
             assert elapsed < TIMEOUT / 2, elapsed
         finally:
             stop.set()
