@@ -45,8 +45,14 @@ So a replayed earlier run (its old token) or a controller paired with another si
 rejected wherever a pairing exists, and sources that know nothing of tokens still work where no
 pairing can exist. The token is not an authentication: a sender that copies it is not foreign.
 
-Losses on a stream without a stamp grid (controls) are counted from a per-token sequence number
-(:class:`SequenceGaps`).
+Losses are counted from a per-token sequence number that controls and measurements carry
+(:class:`SequenceGaps`, per sender :class:`SenderGaps`); a measurement's stamp grid counts the
+partner's losses too.
+
+Lockstep re-send: a simulator that has waited ``resend_period`` for the control of a
+measurement publishes that measurement again, same stamp and number (a flood on the topic may
+have pushed it out of the controller's queue); a controller that already answered it sends the
+same answer again, and the repeated answer is no loss and no rejection for the simulator.
 """
 
 from __future__ import annotations
@@ -55,8 +61,8 @@ import secrets
 from dataclasses import dataclass, field
 from enum import Enum
 
-__all__ = ["Cause", "MAX_REVISION_KEY", "MAX_STAMP_NS", "NO_TOKEN", "Pairing", "SequenceGaps",
-           "StampGuard", "clip", "draw_token", "representable", "revision_key"]
+__all__ = ["Cause", "MAX_REVISION_KEY", "MAX_STAMP_NS", "NO_TOKEN", "Pairing", "SenderGaps",
+           "SequenceGaps", "StampGuard", "clip", "draw_token", "representable", "revision_key"]
 
 #: The run token of a message from outside the start handshake.
 NO_TOKEN = 0
@@ -251,3 +257,34 @@ class SequenceGaps:
         self.missing += gap
         self.last = max(self.last, int(sequence))
         return gap
+
+
+@dataclass
+class SenderGaps:
+    """Samples lost on one topic, per sender, from the gaps in each sender's numbers.
+
+    The partner's stream (``partner`` token) and every foreign token are followed apart; a
+    sender first seen at number n lost the n - 1 before it (numbers start at 1: a keep-last
+    queue that a flood overflows drops the oldest). At most ``max_senders`` foreign tokens are
+    followed (the oldest is forgotten beyond, so a flood of fresh tokens costs bounded memory).
+    """
+
+    max_senders: int = 64
+    partner: SequenceGaps = field(default_factory=SequenceGaps)
+    foreign: dict[int, SequenceGaps] = field(default_factory=dict)
+
+    def observe(self, token: int, sequence: int, is_partner: bool) -> int:
+        """Take one received (token, number); returns how many of that sender's samples
+        before it were lost."""
+        if is_partner:
+            return self.partner.observe(sequence)
+        gaps = self.foreign.get(int(token))
+        if gaps is None:
+            if len(self.foreign) >= self.max_senders:
+                self.foreign.pop(next(iter(self.foreign)))
+            gaps = self.foreign[int(token)] = SequenceGaps()
+        return gaps.observe(sequence)
+
+    @property
+    def foreign_missing(self) -> int:
+        return sum(g.missing for g in self.foreign.values())

@@ -120,6 +120,7 @@ class Injector:
         msg.run_token = self.rng.getrandbits(64) or 1
         for k in range(n):
             msg.header.stamp = cv.ns_to_time(last + (k + 1) * TS_NS)
+            msg.sequence = k + 1     # numbered, as a sensor of another run numbers its own
             self.client.pub_meas.publish(msg)
         self.sent["measurements"] += n
         return time.monotonic() - started
@@ -283,7 +284,11 @@ def lockstep_run(duration: float, inject: int, seed: int = 11,
                                   r"of foreign senders", out + err)
                 fig["sim_gaps"] = int(lost[-1][0]) if lost else None
                 fig["sim_lost"] = int(lost[-1][1]) if lost else None
+                resent = re.findall(r"measurements re-sent: (\d+), repeated answers dropped: "
+                                    r"(\d+)", out + err)
+                fig["sim_resent"] = tuple(map(int, resent[-1])) if resent else None
                 fig["sim_traceback"] = "Traceback" in out + err
+                fig["sim_log_tail"] = (out + err)[-3000:]
                 shutil.rmtree(sim.dir, ignore_errors=True)
             run["controls"] = {cv.time_to_ns(m.header.stamp): m for _, m in client.controls
                                if m.run_token == run["token"]}
@@ -305,6 +310,10 @@ def lockstep_run(duration: float, inject: int, seed: int = 11,
         stop_and_report(mpc, fig)
         fig["mpc_measurements"] = _count(fig["log_tail"], "measurement stamps:")
         fig["mpc_references"] = _count(fig["log_tail"], "reference revisions:")
+        gaps = re.findall(r"\((\d+) of foreign measurement senders\); re-sent measurements "
+                          r"answered again: (\d+)", fig["log_tail"])
+        fig["mpc_foreign_lost"], fig["mpc_repeats"] = map(int, gaps[-1]) if gaps else (None,
+                                                                                      None)
     fig["states"] = states
     return fig
 
@@ -384,11 +393,12 @@ def control_flood_campaign(n: int = 5000, duration: float = 4.0, attempts: int =
 
 def measurement_flood_campaign(n: int = 5000, duration: float = 4.0, attempts: int = 3
                                ) -> dict:
-    """``n`` measurements of a foreign sensor at once into a lockstep run (the mirror image of
-    :func:`control_flood_campaign`): does the run go on bit-identical, or does the flood push
-    the simulator's measurement out of mpc_node's keep-last queue (a lockstep stall)? What
-    mpc_node rejected as foreign is counted; a foreign sample its queue dropped is not (no
-    stamp of the run's grid is missing, and measurements carry no sequence numbers)."""
+    """``n`` measurements of a foreign sensor (numbered 1..n) at once into a lockstep run (the
+    mirror image of :func:`control_flood_campaign`): the flood can push the simulator's
+    measurement out of mpc_node's keep-last queue; the simulator then sends it again after
+    ``resend_period`` and the run must go on bit-identical. Every foreign sample is rejected
+    (``foreign``) or counted lost from the flooder's sequence gaps; ``not accounted`` is the
+    rest."""
     clean = lockstep_run(duration, 0)
     for attempt in range(1, attempts + 1):
         dirty = lockstep_run(duration, 0, flood_measurements=n)
@@ -401,6 +411,11 @@ def measurement_flood_campaign(n: int = 5000, duration: float = 4.0, attempts: i
             "mpc rejected foreign": dirty["mpc_measurements"].get("foreign", 0),
             "mpc rejected foreign (last MpcStatus)": status.get("rejected_foreign"),
             "mpc messages lost": status.get("messages_lost_total"),
+            "mpc foreign measurements lost (sequence gaps)": dirty.get("mpc_foreign_lost"),
+            "not accounted": None if dirty.get("mpc_foreign_lost") is None else
+            n - dirty["mpc_measurements"].get("foreign", 0) - dirty["mpc_foreign_lost"],
+            "sim re-sent, repeated answers dropped": dirty.get("sim_resent"),
+            "mpc answered again": dirty.get("mpc_repeats"),
             "reached the estimator": dirty["mpc_measurements"].get("accepted", -1)
             - clean["mpc_measurements"].get("accepted", 0),
             "states bit-identical": sorted(a) == sorted(b) and all(

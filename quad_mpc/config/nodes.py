@@ -39,6 +39,10 @@ class SimNodeParams(Schema):
                               le=1e7)
     lockstep_timeout: Real = quantity(5.0, "wall time to wait for a control before "
                                       "on_timeout applies", "s", ge=0.01, le=3600.0)
+    resend_period: Real = quantity(
+        1.0, "lockstep: publish the awaited measurement again (same stamp and sequence number) "
+        "after each such wall-time period without its control (a flood on the topic may have "
+        "pushed it out of the controller's queue); 0 = never", "s", ge=0.0, le=3600.0)
     on_timeout: Literal["hold", "stop"] = quantity(
         "hold", "lockstep, no control in time: hold (the last input) or stop (end the run, "
         "exit code 3)")

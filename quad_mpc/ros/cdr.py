@@ -139,20 +139,20 @@ def clock(stamp_ns: int) -> bytes:
 
 @lru_cache(maxsize=64)
 def _measurement(frame_id: str, indices: bytes) -> Compiled:
-    m = _Message().stamp().text(frame_id).field("Q")
+    m = _Message().stamp().text(frame_id).field("Q", 2)   # run_token, sequence
     m.field("I").field("B", len(indices))            # uint8[] indices
     return m.field("I").field("d", len(indices)).compile()   # float64[] values
 
 
 def measurement(indices: bytes, values: Sequence[float], stamp_ns: int, run_token: int,
-                frame_id: str) -> bytes:
+                sequence: int, frame_id: str) -> bytes:
     """quad_msgs/Measurement (``indices``: one byte per measured component)."""
     if len(values) != len(indices):
         raise ConfigError(f"measurement has {len(indices)} indices but {len(values)} values")
     sec, nsec = _split(stamp_ns)
     n = len(indices)
-    return _measurement(frame_id, indices).pack([sec, nsec, run_token, n, *indices, n,
-                                                 *values])
+    return _measurement(frame_id, indices).pack([sec, nsec, run_token, sequence, n, *indices,
+                                                 n, *values])
 
 
 @lru_cache(maxsize=8)
@@ -260,7 +260,7 @@ def mpc_status(stamp_ns: int, frame_id: str = "", **fields) -> bytes:
 
 # ---------------------------------------------------------------------------- decoders
 _U32 = struct.Struct("<I")
-_U64 = struct.Struct("<Q")
+_2U64 = struct.Struct("<2Q")
 _STAMP_STR = struct.Struct("<iII")     # sec, nanosec, frame_id length
 _CONTROL_TAIL = struct.Struct("<QQddddiI")
 
@@ -338,13 +338,14 @@ class Control:
 class MeasurementData:
     """The fields of a quad_msgs/Measurement that mpc_node reads."""
 
-    __slots__ = ("stamp_ns", "sec", "nanosec", "run_token", "indices", "values")
+    __slots__ = ("stamp_ns", "sec", "nanosec", "run_token", "sequence", "indices", "values")
 
-    def __init__(self, sec: int, nanosec: int, run_token: int, indices: bytes,
+    def __init__(self, sec: int, nanosec: int, run_token: int, sequence: int, indices: bytes,
                  values: tuple[float, ...]) -> None:
         self.sec, self.nanosec = sec, nanosec
         self.stamp_ns = sec * 1_000_000_000 + nanosec
-        self.run_token, self.indices, self.values = run_token, indices, values
+        self.run_token, self.sequence = run_token, sequence
+        self.indices, self.values = indices, values
 
     @property
     def stamp(self) -> "MeasurementData":
@@ -356,9 +357,9 @@ class MeasurementData:
         try:
             sec, nsec, _, off = _after_header(data)
             off = _aligned(off, 8)
-            (token,) = _U64.unpack_from(data, 4 + off)
-            (n,) = _U32.unpack_from(data, 12 + off)
-            off += 12
+            token, seq = _2U64.unpack_from(data, 4 + off)
+            (n,) = _U32.unpack_from(data, 20 + off)
+            off += 20
             indices = bytes(data[4 + off:4 + off + n])
             if len(indices) != n:
                 raise ConfigError("truncated indices")
@@ -368,10 +369,11 @@ class MeasurementData:
             values = struct.unpack_from(f"<{k}d", data, 4 + off)
         except (struct.error, ConfigError) as exc:
             raise ConfigError(f"malformed Measurement ({len(data)} bytes): {exc}") from None
-        return cls(sec, nsec, token, indices, values)
+        return cls(sec, nsec, token, seq, indices, values)
 
     @classmethod
     def of(cls, msg) -> "MeasurementData":
         """From a quad_msgs/Measurement message object."""
         s = msg.header.stamp
-        return cls(s.sec, s.nanosec, msg.run_token, bytes(msg.indices), tuple(msg.values))
+        return cls(s.sec, s.nanosec, msg.run_token, msg.sequence, bytes(msg.indices),
+                   tuple(msg.values))

@@ -105,12 +105,14 @@ def msg_to_state(msg: QuadState) -> np.ndarray:
 
 # ---------------------------------------------------------------------------- measurement
 def measurement_to_msg(indices: Sequence[int], values: Sequence[float],
-                       stamp_ns: int, run_token: int = 0) -> Measurement:
-    """Measured state components -> quad_msgs/Measurement (of the run ``run_token``)."""
+                       stamp_ns: int, run_token: int = 0, sequence: int = 0) -> Measurement:
+    """Measured state components -> quad_msgs/Measurement (number ``sequence`` of the run
+    ``run_token``)."""
     msg = Measurement()
     msg.header.stamp = ns_to_time(stamp_ns)
     msg.header.frame_id = WORLD_NED
     msg.run_token = int(run_token)
+    msg.sequence = int(sequence)
     msg.indices = bytes(int(i) for i in indices)
     msg.values = [float(v) for v in values]
     return msg
@@ -186,11 +188,11 @@ def clock_to_cdr(stamp_ns: int) -> bytes:
 
 
 def measurement_to_cdr(indices: bytes, values: Sequence[float], stamp_ns: int,
-                       run_token: int = 0) -> bytes:
+                       run_token: int = 0, sequence: int = 0) -> bytes:
     """:func:`measurement_to_msg` as CDR bytes (``indices``: one byte each, e.g.
     ``bytes(sensor.indices)``)."""
     return cdr.measurement(indices, list(map(float, values)), int(stamp_ns), int(run_token),
-                           WORLD_NED)
+                           int(sequence), WORLD_NED)
 
 
 def control_to_cdr(u: Sequence[float], stamp_ns: int, valid_until_ns: int,

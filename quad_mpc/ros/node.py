@@ -134,6 +134,7 @@ class QuadNode(Node):
         #: Nodes of the same process that main_for spins, stops and destroys with this one.
         self.companions: list[QuadNode] = []
         self.kind = name              # the executable's node name (before any remapping)
+        self._quiet_until: dict[str, float] = {}   # log key -> monotonic time it may log again
         self.schema: Any = None
         self.open_prefixes: tuple[str, ...] = ()
         if self.sim_time_default and "use_sim_time" not in self._parameter_overrides:
@@ -202,6 +203,21 @@ class QuadNode(Node):
                                       f"graph; waiting up to {TWIN_GRACE} s for it to go")
         return seen if now - self._twins_since >= TWIN_GRACE else None
 
+    # ------------------------------------------------------------------ logging
+    def quiet(self, key: str, period: float = 1.0) -> bool:
+        """True if a line of kind ``key`` was logged less than ``period`` s ago; else False,
+        and the next ``period`` s are quiet for it.
+
+        Called before the line is built: rclpy's own ``throttle_duration_sec`` decides only
+        after the message is formatted and the caller's frame inspected, which measured
+        1.4-8 ms per suppressed call here (a flood of 5,000 rejected messages took a
+        simulator 7 s, and starved its timers)."""
+        now = time.monotonic()
+        if now < self._quiet_until.get(key, 0.0):
+            return True
+        self._quiet_until[key] = now + period
+        return False
+
     # ------------------------------------------------------------------ received stamps
     def stamp_ok(self, guard: StampGuard, what: str, stamp_ns: int, now_ns: int | None = None,
                  **kwargs: Any) -> bool:
@@ -210,10 +226,11 @@ class QuadNode(Node):
         cause = guard.check(stamp_ns, now_ns, **kwargs)
         if cause is None:
             return True
-        self.get_logger().warning(clip(
-            f"{what} stamped {stamp_ns} ns rejected: {cause.value} (last accepted "
-            f"{guard.last_ns} ns, clock {now_ns} ns; {guard.counts[cause.value]} {cause.value} "
-            f"so far, {guard.rejected} in all)"), throttle_duration_sec=1.0)
+        if not self.quiet(f"{what} {cause.value}"):
+            self.get_logger().warning(clip(
+                f"{what} stamped {stamp_ns} ns rejected: {cause.value} (last accepted "
+                f"{guard.last_ns} ns, clock {now_ns} ns; {guard.counts[cause.value]} "
+                f"{cause.value} so far, {guard.rejected} in all)"))
         return False
 
     def paired_ok(self, guard: StampGuard, pairing: Pairing, what: str, token: int,
@@ -224,11 +241,12 @@ class QuadNode(Node):
         if not pairing.foreign(token):
             return True
         guard.reject(Cause.FOREIGN)
-        self.get_logger().warning(clip(
-            f"{what} from another run rejected: foreign (token {token}, paired with "
-            f"{pairing.token if pairing.paired else 'none'}; stamp {stamp.sec} s "
-            f"{stamp.nanosec} ns; {guard.counts[Cause.FOREIGN.value]} foreign so far, "
-            f"{guard.rejected} in all)"), throttle_duration_sec=1.0)
+        if not self.quiet(f"{what} foreign"):
+            self.get_logger().warning(clip(
+                f"{what} from another run rejected: foreign (token {token}, paired with "
+                f"{pairing.token if pairing.paired else 'none'}; stamp {stamp.sec} s "
+                f"{stamp.nanosec} ns; {guard.counts[Cause.FOREIGN.value]} foreign so far, "
+                f"{guard.rejected} in all)"))
         return False
 
     # ------------------------------------------------------------------ parameters

@@ -13,7 +13,11 @@ std_msgs/Header header
 # run_token pairs the message with one run (quad_mpc.stamps, docs/reliability.md): the random
 # token sim_node draws for its run and announces on /quad/run_config. 0 = no token (a source
 # outside the start handshake). A node paired with a run rejects messages with another token.
+# sequence: 1, 2, 3, ... over the measurements the sender published with this token, so the
+# controller counts lost samples (its own sender's and foreign ones) from the gaps. A lockstep
+# simulator that re-sends an unanswered measurement sends it with the same sequence number.
 uint64 run_token
+uint64 sequence
 
 uint8[] indices    # which state components are measured (each 0..11, no repeats)
 float64[] values   # measured values, same length and order as indices

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from quad_mpc.stamps import (MAX_REVISION_KEY, MAX_STAMP_NS, NO_TOKEN, Cause, Pairing,
-                             SequenceGaps, StampGuard, clip, draw_token, representable,
+                             SenderGaps, SequenceGaps, StampGuard, clip, draw_token, representable,
                              revision_key)
 
 TS = 20_000_000
@@ -133,3 +133,14 @@ def test_sequence_gaps_count_lost_samples_once():
     assert SequenceGaps().observe(0) == 0          # a sender without numbers
     first_lost = SequenceGaps()
     assert first_lost.observe(3) == 2              # numbering starts at 1 per token
+
+
+def test_sender_gaps_follow_partner_and_foreign_senders_apart():
+    g = SenderGaps(max_senders=2)
+    assert g.observe(7, 1, True) == 0 and g.observe(7, 4, True) == 2     # the partner's
+    assert g.observe(9, 3, False) == 2            # a foreign sender first seen at 3: 1, 2 lost
+    assert g.observe(9, 5, False) == 1 and g.observe(8, 1, False) == 0
+    assert (g.partner.missing, g.foreign_missing) == (2, 3)
+    g.observe(10, 2, False)                       # a third foreign sender: the oldest forgotten
+    assert sorted(g.foreign) == [8, 10] and g.foreign_missing == 1
+    assert g.observe(5, 0, False) == 0            # a sender without numbers loses nothing

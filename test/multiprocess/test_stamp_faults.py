@@ -6,7 +6,8 @@ from __future__ import annotations
 import pytest
 
 from bench.faults.common import CI
-from bench.faults.stamps import control_flood_campaign, flood_campaign, injection_campaign
+from bench.faults.stamps import (control_flood_campaign, flood_campaign, injection_campaign,
+                                 measurement_flood_campaign)
 
 pytestmark = pytest.mark.multiprocess
 
@@ -54,3 +55,17 @@ def test_a_control_flood_is_counted_and_does_not_stall_the_run():
     assert fig["accounted"] == fig["sent"], fig
     assert fig["reached the plant"] == 0 and fig["states bit-identical"], fig
     assert fig["controller's controls lost (sequence gaps)"] == 0, fig
+
+
+def test_a_foreign_measurement_flood_is_counted_and_does_not_stall_the_run():
+    """5,000 numbered measurements of a foreign sensor at once into a lockstep run: every one
+    rejected as foreign or counted lost from its sequence gaps, none estimated, and the run
+    unharmed: a measurement of the simulator's that the flood pushed out of mpc_node's queue
+    is sent again after ``resend_period`` (it was a lockstep stall before)."""
+    fig = measurement_flood_campaign(CI["flood"])
+    print(fig)
+    assert fig["flood during the run"], fig
+    assert fig["sim exit codes"] == (0, 0) and fig["mpc alive"], fig
+    assert fig["reached the estimator"] == 0 and fig["states bit-identical"], fig
+    assert fig["not accounted"] == 0, fig
+    assert fig["mpc rejected foreign"] > 0, fig

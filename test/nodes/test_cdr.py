@@ -55,13 +55,13 @@ def test_path_and_pose(n):
 @pytest.mark.parametrize("k", [0, 1, 3, 8, 12])
 def test_measurement_both_ways(k):
     idx, y = tuple(range(12 - k, 12)), RNG.normal(size=k)
-    data = cv.measurement_to_cdr(bytes(idx), y, 5_000_000, 42)
-    msg = cv.measurement_to_msg(idx, y, 5_000_000, 42)
+    data = cv.measurement_to_cdr(bytes(idx), y, 5_000_000, 42, 2 ** 64 - 1)
+    msg = cv.measurement_to_msg(idx, y, 5_000_000, 42, 2 ** 64 - 1)
     _same(data, msg)
     for raw in (data, serialize_message(msg)):
         m = cv.measurement_from_cdr(raw)
-        assert (m.stamp_ns, m.stamp.sec, m.stamp.nanosec, m.run_token) == (5_000_000, 0,
-                                                                          5_000_000, 42)
+        assert (m.stamp_ns, m.stamp.sec, m.stamp.nanosec, m.run_token, m.sequence) == (
+            5_000_000, 0, 5_000_000, 42, 2 ** 64 - 1)
         if k:
             got_idx, got_y = cv.measurement_values(m, expected=idx)
             assert got_idx == idx and got_y.tolist() == y.tolist()
@@ -136,7 +136,7 @@ def test_layouts_follow_the_message_definitions():
     assert list(QuadState.get_fields_and_field_types()) == [
         "header", "run_token", "position", "velocity", "euler", "body_rates", "rotor_speeds"]
     assert list(Measurement.get_fields_and_field_types()) == [
-        "header", "run_token", "indices", "values"]
+        "header", "run_token", "sequence", "indices", "values"]
     assert list(ControlInput.get_fields_and_field_types()) == [
         "header", "run_token", "sequence", "u1", "u2", "u3", "u4", "valid_until"]
     assert list(Odometry.get_fields_and_field_types()) == [

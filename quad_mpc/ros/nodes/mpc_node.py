@@ -34,9 +34,12 @@ than, the last accepted stamp; more than ``stamp_tolerance`` past the previous a
 node clock minus ``state_timeout``. References are ordered by (``header.stamp``, ``revision``):
 one that is not later than the last accepted is a duplicate or out of order; their stamps must be
 representable and, where the node clock relates to them, not in the future.
-Measurements missing from the Ts grid of accepted stamps and skipped reference revisions
-(superseded in the depth-1 latched queue) are counted in ``messages_lost_total`` and logged
-(QoS message-lost events are not armed: see ``QuadNode.watch``).
+Measurements missing from the Ts grid of accepted stamps, foreign senders' measurements missing
+from their sequence numbers, and skipped reference revisions (superseded in the depth-1 latched
+queue) are counted in ``messages_lost_total`` and logged (QoS message-lost events are not armed:
+see ``QuadNode.watch``). A measurement of the paired simulator with the stamp and sequence
+number of the last one taken is a lockstep re-send (sim_node ``resend_period``): it is answered
+with the same command again (bytes and sequence number unchanged) and not estimated again.
 
 Pairing (:class:`quad_mpc.stamps.Pairing`): the node confirms the run token announced in
 ``/quad/run_config`` and from then on takes measurements (states) only with that token; any
@@ -47,7 +50,8 @@ sources, ``replay --regression``). Every command carries the confirmed token (0 
 sequence number (1, 2, ... per token), from which the simulator counts lost commands. The input
 subscription stays keep-last (``qos.DATA``): a flood overflowing it drops the oldest samples and
 the newest arrive, so the Ts grid shows every loss (a full keep-all queue drops the newest: the
-tail of a flood vanished uncounted, docs/reliability.md).
+tail of a flood vanished uncounted, docs/reliability.md); a flood that pushes the simulator's
+measurement out is answered by its re-send.
 
 Safety in both modes: a malformed or non-finite measurement is rejected with a logged reason
 and answered with the safe command (MODE_INVALID_INPUT); a bad reference is rejected and the
@@ -81,11 +85,12 @@ from quad_mpc.mpc import MpcStatus as CoreStatus
 from quad_mpc.ros.node import QuadNode, main_for
 from quad_mpc.pipeline import ControlPipeline
 from quad_mpc.ros.qos import DATA, LATCHED, with_deadline
-from quad_mpc.stamps import (MAX_REVISION_KEY, Cause, Pairing, StampGuard, clip, representable,
-                             revision_key)
+from quad_mpc.stamps import (MAX_REVISION_KEY, Cause, Pairing, SenderGaps, StampGuard, clip,
+                             representable, revision_key)
 from quad_mpc.topics import NAMES as TOPICS   # relative: resolved in the node's namespace
 from quad_sim.errors import ConfigError, QuadError
 from quad_sim.params import VehicleParams
+
 
 class ShiftedReference:
     """A reference whose trajectory time zero is at ROS time ``offset`` [s]."""
@@ -147,6 +152,10 @@ class MpcNode(QuadNode):
         self.confirmed = False
         self.pairing = Pairing()      # any token until a run is confirmed
         self.sequence = 0             # commands published with the current token
+        self.meas_gaps = SenderGaps()  # measurements lost, per sender (sequence gaps)
+        self.meas_seen = (None, 0)    # (stamp, sequence) of the partner's last measurement
+        self.last_command = (None, b"")   # (stamp answered, CDR bytes) of the last command
+        self.repeats = 0              # re-sent measurements (lockstep) answered again
         self.pub_ready = self.create_publisher(String, TOPICS["controller"], LATCHED)
         self.pub_u = self.create_publisher(ControlInput, TOPICS["control"], DATA)
         self.pub_status = self.create_publisher(MpcStatus, TOPICS["status"], DATA)
@@ -267,8 +276,9 @@ class MpcNode(QuadNode):
     # ------------------------------------------------------------------ inputs
     def _reject(self, what: str, exc: Exception) -> None:
         self.counters["rejected"] += 1
-        self.get_logger().warning(clip(f"{what} rejected ({self.counters['rejected']} so far): "
-                                       f"{exc}"), throttle_duration_sec=1.0)
+        if not self.quiet(f"{what} rejected"):
+            self.get_logger().warning(clip(f"{what} rejected ({self.counters['rejected']} so "
+                                           f"far): {exc}"))
 
     def _now(self) -> int | None:
         """The node clock [ns] if it relates to the stamps (realtime, use_sim_time), else None.
@@ -323,10 +333,20 @@ class MpcNode(QuadNode):
         except ConfigError as exc:
             self._reject("measurement", exc)   # no stamp to answer
             return
+        stamp, partner = msg.stamp_ns, not self.pairing.foreign(msg.run_token)
+        if partner and msg.sequence and (stamp, msg.sequence) == self.meas_seen:
+            self._answer_again(stamp)
+            return
+        lost = self.meas_gaps.observe(msg.run_token, msg.sequence, partner)
+        if lost and not partner and not self.quiet("foreign measurements lost"):
+            self.get_logger().warning(
+                f"{lost} measurement(s) of a foreign sender (token {msg.run_token}) before "
+                f"number {msg.sequence} never arrived ({self.meas_gaps.foreign_missing} of "
+                "foreign senders so far)")
         if not self.paired_ok(self.meas_guard, self.pairing, "measurement", msg.run_token,
                               msg.stamp):
             return
-        stamp = msg.stamp_ns
+        self.meas_seen = (stamp, msg.sequence)
         try:
             _, y = cv.measurement_values(msg, expected=self.measured)
         except (QuadError, ValueError) as exc:
@@ -336,12 +356,24 @@ class MpcNode(QuadNode):
             return
         missing = self.meas_guard.missing
         if self.stamp_ok(self.meas_guard, "measurement", stamp, self._now()):
-            if self.meas_guard.missing > missing:
+            if self.meas_guard.missing > missing and not self.quiet("measurements lost"):
                 self.get_logger().warning(
                     f"{self.meas_guard.missing - missing} measurement(s) before t="
-                    f"{stamp * 1e-9:.3f} s never arrived ({self.meas_guard.missing} so far)",
-                    throttle_duration_sec=1.0)
+                    f"{stamp * 1e-9:.3f} s never arrived ({self.meas_guard.missing} so far)")
             self._accept(stamp, y)
+
+    def _answer_again(self, stamp: int) -> None:
+        """A lockstep simulator re-sent the measurement stamped ``stamp`` (it has waited
+        ``resend_period`` for the answer): the same command again, bytes and sequence number
+        unchanged, so the estimator and the plan see it once. Not answered yet (waiting for
+        the reference): the pending answer will be."""
+        self.repeats += 1
+        answered, data = self.last_command
+        if answered == stamp:
+            self.pub_u.publish(data)
+        self.get_logger().info(f"measurement t={stamp * 1e-9:.3f} s received again "
+                               f"({'answered again' if answered == stamp else 'not answered yet'}"
+                               f"; {self.repeats} so far)", throttle_duration_sec=1.0)
 
     def _on_state(self, msg: QuadState) -> None:
         if not self.paired_ok(self.meas_guard, self.pairing, "state", msg.run_token,
@@ -391,7 +423,8 @@ class MpcNode(QuadNode):
         self._mark_stale()
 
     def _on_deadline_missed(self) -> None:
-        self.get_logger().warning("measurement deadline missed", throttle_duration_sec=1.0)
+        if not self.quiet("deadline"):
+            self.get_logger().warning("measurement deadline missed")
         self._mark_stale()
 
     def _mark_stale(self) -> None:
@@ -445,10 +478,9 @@ class MpcNode(QuadNode):
         failed = res.status in (CoreStatus.SHIFTED_PLAN, CoreStatus.FALLBACK_LQR)
         self.counters["solver_failures"] += int(failed)
         self.counters["fallbacks"] += int(bool(res.fallback))
-        if failed:
+        if failed and not self.quiet("solver"):
             self.get_logger().warning(f"solver: {res.solver_status} -> {mode.text} "
-                                      f"({self.counters['solver_failures']} failures so far)",
-                                      throttle_duration_sec=1.0)
+                                      f"({self.counters['solver_failures']} failures so far)")
         self._publish_status(stamp, mode, res, out, time.perf_counter() - started)
         if self.publish_path and (self.last_path_ns is None or stamp < self.last_path_ns
                                   or stamp - self.last_path_ns >= self.path_period_ns):
@@ -469,7 +501,7 @@ class MpcNode(QuadNode):
     def _totals(self) -> dict:
         """The running totals of MpcStatus (recomputed only when a count changed)."""
         key = (self.meas_guard.rejected, self.ref_guard.rejected, self.meas_guard.missing,
-               self.revisions_skipped, *self.counters.values())
+               self.revisions_skipped, self.meas_gaps.foreign_missing, *self.counters.values())
         if key != self._totals_key:
             self._totals_key, self._totals_value = key, self._count_totals()
         return self._totals_value
@@ -486,16 +518,18 @@ class MpcNode(QuadNode):
 
     def _lost(self) -> int:
         """Samples lost on the way: measurements missing from the Ts grid of accepted stamps,
-        and skipped reference revisions (QoS message-lost events are not armed:
-        ``QuadNode.watch``)."""
-        return self.meas_guard.missing + self.revisions_skipped
+        foreign senders' measurements missing from their sequence numbers, and skipped
+        reference revisions (QoS message-lost events are not armed: ``QuadNode.watch``)."""
+        return self.meas_guard.missing + self.meas_gaps.foreign_missing + self.revisions_skipped
 
     def _command(self, u: np.ndarray, stamp: int, frame_id: str = "base_frd") -> bytes:
         """The command answering ``stamp`` (CDR bytes): the run's token, the next sequence
         number."""
         self.sequence += 1
-        return cv.control_to_cdr(u, stamp, stamp + self.ts_ns, self.pairing.token,
+        data = cv.control_to_cdr(u, stamp, stamp + self.ts_ns, self.pairing.token,
                                  self.sequence, frame_id)
+        self.last_command = (stamp, data)
+        return data
 
     def _publish_safe(self, stamp: int, mode: int, frame_id: str = "base_frd") -> None:
         """Level attitude, hover thrust: the documented safe command (and its status)."""
@@ -516,7 +550,9 @@ class MpcNode(QuadNode):
                                f"totals: {self.counters}; measurement stamps: "
                                f"{self.meas_guard.summary()}; reference revisions: "
                                f"{self.ref_guard.summary()}; messages lost: "
-                               f"{self._lost()}")
+                               f"{self._lost()} ({self.meas_gaps.foreign_missing} of foreign "
+                               f"measurement senders); re-sent measurements answered again: "
+                               f"{self.repeats}")
 
 
 def main(args=None) -> int:

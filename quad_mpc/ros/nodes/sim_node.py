@@ -27,7 +27,12 @@ lockstep (default)
     without its final safe command (crashed or killed: /quad/control loses its last publisher,
     or, with a foreign publisher on the topic, the paired controller is no longer among its
     publishers while a control is awaited) ends the run at once with ``on_timeout: stop``,
-    instead of after the timeout.
+    instead of after the timeout. After each ``resend_period`` without the control, the
+    awaited measurement is published again, unchanged (same stamp, same sequence number): a
+    flood on the measurement topic can push it out of the controller's queue, a full control
+    queue can drop the answer, and DDS reports neither. The controller answers a repeat with
+    the same command; a second copy of an applied command is dropped (counted as a repeated
+    answer, not as a rejection).
 realtime
     A wall-clock timer advances the plant by ``output_period`` per tick with the latest control;
     late controls are applied when they arrive and their latency (wall time from measurement to
@@ -42,8 +47,8 @@ are counted per cause, logged (throttled, <= 1 KB) and listed in the stop summar
 
 Pairing (:class:`quad_mpc.stamps.Pairing`): each run draws a random run token (not from the seed:
 the run's numbers do not depend on it), announced in ``/quad/run_config`` and carried by every
-measurement and state. Only a controller confirmation with that token starts the run; from then
-on a control with any other token (another vehicle's controller, a replayed earlier run, a
+measurement (numbered 1, 2, ... like the controls) and state. Only a controller confirmation
+with that token starts the run; from then on a control with any other token (another vehicle's controller, a replayed earlier run, a
 source that sets none) is rejected before anything else is done with it, counted (``foreign``)
 and logged. Controls carry a sequence number per token: gaps in it are commands lost on the
 way, counted for the paired controller and for each foreign sender that numbers its commands
@@ -77,7 +82,7 @@ from quad_mpc.ros import conversions as cv
 from quad_mpc.frames import SAFE_STOP_FRAME
 from quad_mpc.ros.node import SERVE_ENV, QuadNode, main_for
 from quad_mpc.ros.qos import DATA, GRID, LATCHED, PAIRED_INPUT, with_deadline
-from quad_mpc.stamps import Cause, Pairing, SequenceGaps, StampGuard, clip, draw_token
+from quad_mpc.stamps import Cause, Pairing, SenderGaps, StampGuard, clip, draw_token
 from quad_mpc.topics import NAMES as TOPICS   # relative: resolved in the node's namespace
 from quad_sim.dynamics import hover_input
 from quad_sim.errors import ConfigError
@@ -121,6 +126,7 @@ class SimNode(QuadNode):
         self.config = cfg
         self.mode, self.duration = cfg.mode, cfg.duration
         self.timeout, self.on_timeout = cfg.lockstep_timeout, cfg.on_timeout
+        self.resend_period = cfg.resend_period
         self.min_subs, self.start_delay = cfg.min_state_subscribers, cfg.start_delay
         self.min_meas_subs = cfg.min_measurement_subscribers
         self.publish_odom = cfg.publish_odom
@@ -153,6 +159,13 @@ class SimNode(QuadNode):
 
         self.u = None                 # input being applied
         self.awaiting_ns = None       # stamp of the measurement waiting for its control
+        self.awaiting_cdr = b""       # that measurement as sent (re-sent unchanged)
+        self.resends = 0              # re-sends of the awaited measurement so far (this step)
+        self.resent_at = 0.0          # wait [s] at the last of them
+        self.resent_total = 0
+        self.meas_sequence = 0        # measurements published with this run's token
+        self.applied = (None, None)   # (stamp, sequence) of the last control applied
+        self.repeats = 0              # repeated answers to a re-sent measurement (dropped)
         self.presence_checked = 0.0   # wait [s] at which the controller was last looked for
         self.controller_gone = False  # its loss (or stop) was reported
         self.sent_wall = {}           # stamp -> wall time the measurement was sent (latency)
@@ -165,8 +178,7 @@ class SimNode(QuadNode):
         self.controller_node = None       # fully qualified name of the confirmed controller
         self.guard = StampGuard(cv.seconds_to_ns(cfg.stamp_tolerance))
         self.pairing = Pairing(draw_token())   # OS entropy: the run's numbers stay the seed's
-        self.control_gaps = SequenceGaps()     # the paired controller's commands lost
-        self.foreign_gaps: dict[int, SequenceGaps] = {}   # token -> a foreign sender's
+        self.control_gaps = SenderGaps()       # commands lost, the controller's and foreign
 
         self.pub_state = self.create_publisher(QuadState, TOPICS["state"], GRID)
         self.pub_meas = self.create_publisher(Measurement, TOPICS["measurement"],
@@ -208,10 +220,28 @@ class SimNode(QuadNode):
         if len(self.sent_wall) > 1000:   # unanswered instants (realtime, silent control)
             self.sent_wall.clear()
         self.sent_wall[m.t_ns] = time.monotonic()
-        self.pub_meas.publish(cv.measurement_to_cdr(self.indices, m.y, m.t_ns,
-                                                    self.pairing.token))
+        self.meas_sequence += 1
+        data = cv.measurement_to_cdr(self.indices, m.y, m.t_ns, self.pairing.token,
+                                     self.meas_sequence)
+        self.pub_meas.publish(data)
         self.awaiting_ns = m.t_ns if self.mode == "lockstep" else None
+        self.awaiting_cdr, self.resends, self.resent_at = data, 0, 0.0
         self.presence_checked = 0.0
+
+    def _resend(self, waited: float) -> None:
+        """Publish the awaited measurement again once per ``resend_period`` without its
+        control: a flood from another writer can push it out of the controller's keep-last
+        queue (or a full keep-all queue drops it), and DDS raises no event for that."""
+        if not self.resend_period or waited - self.resent_at < self.resend_period:
+            return
+        self.resends += 1
+        self.resent_total += 1
+        self.resent_at = waited
+        self.pub_meas.publish(self.awaiting_cdr)
+        self.get_logger().warning(
+            f"no control for t={self.awaiting_ns * 1e-9:.3f} s after {waited:.1f} s: "
+            f"measurement sent again (#{self.resends}; {self.resent_total} re-sent in all)",
+            throttle_duration_sec=1.0)
 
     def _end_run(self, code: int, why: str) -> None:
         self.awaiting_ns = None
@@ -263,7 +293,7 @@ class SimNode(QuadNode):
                     self._on_controller_lost()
                     if self.finished:
                         return
-            if waited > self.timeout:
+            if waited > self.timeout and self._resend_had_its_chance(waited):
                 self.timeouts += 1
                 self.get_logger().warning(
                     f"no control for t={self.awaiting_ns * 1e-9:.3f} s within "
@@ -273,6 +303,16 @@ class SimNode(QuadNode):
                     return
                 self.awaiting_ns = None
                 self._apply(self.hover if self.u is None else self.u)
+                return
+            self._resend(waited)
+
+    def _resend_had_its_chance(self, waited: float) -> bool:
+        """The timeout may apply: re-sends are off (or not sooner than the timeout), or the
+        last one is ``resend_period`` old. A tick delayed past the timeout (this node was
+        starved, e.g. while it worked through a flood) re-sends first instead of giving up."""
+        if not 0 < self.resend_period < self.timeout:
+            return True
+        return self.resends > 0 and waited - self.resent_at >= self.resend_period
 
     def _apply(self, u: np.ndarray) -> None:
         """Advance holding u now, or in a fleet once every vehicle has its input."""
@@ -399,6 +439,10 @@ class SimNode(QuadNode):
         except ConfigError as exc:
             self._reject_control(exc)
             return
+        if (msg.stamp_ns, msg.sequence) == self.applied and not self.pairing.foreign(
+                msg.run_token):
+            self.repeats += 1     # the answer to a re-sent measurement, applied already
+            return
         self._count_control_gaps(msg)
         if not self.paired_ok(self.guard, self.pairing, "control", msg.run_token, msg.stamp):
             return
@@ -424,41 +468,33 @@ class SimNode(QuadNode):
             self.u = u
             return
         self.awaiting_ns = None
+        self.applied = (stamp, msg.sequence)
         self.u = u
         self._apply(u)
 
     def _reject_control(self, exc: Exception) -> None:
         self.rejected += 1
-        self.get_logger().warning(clip(f"control rejected ({self.rejected} so far): {exc}"),
-                                  throttle_duration_sec=1.0)
-
-    #: Foreign senders whose sequence numbers are followed (the oldest is dropped beyond).
-    MAX_FOREIGN_SENDERS = 64
+        if not self.quiet("control rejected"):
+            self.get_logger().warning(clip(f"control rejected ({self.rejected} so far): {exc}"))
 
     def _count_control_gaps(self, msg: cv.cdr.Control) -> None:
         """Commands lost before this one, from its sender's sequence numbers."""
-        token = int(msg.run_token)
-        if not self.pairing.foreign(token):
-            gaps, who = self.control_gaps, "the controller"
-        else:
-            gaps, who = self.foreign_gaps.get(token), f"a foreign sender (token {token})"
-            if gaps is None:
-                if len(self.foreign_gaps) >= self.MAX_FOREIGN_SENDERS:
-                    self.foreign_gaps.pop(next(iter(self.foreign_gaps)))
-                # counted from its first command seen here: its earlier ones were not for us
-                gaps = SequenceGaps(last=max(0, int(msg.sequence) - 1))
-                self.foreign_gaps[token] = gaps
-        lost = gaps.observe(msg.sequence)
-        if lost:
+        partner = not self.pairing.foreign(msg.run_token)
+        lost = self.control_gaps.observe(msg.run_token, msg.sequence, partner)
+        if lost and not self.quiet("controls lost"):
+            who = "the controller" if partner else f"a foreign sender (token {msg.run_token})"
             self.get_logger().warning(
                 f"{lost} control(s) of {who} before number {msg.sequence} never arrived "
-                f"({gaps.missing} so far)", throttle_duration_sec=1.0)
+                f"({self.control_gaps.partner.missing} of the controller's, "
+                f"{self.control_gaps.foreign_missing} of foreign senders so far)")
 
     def on_stop(self) -> None:
-        foreign = sum(g.missing for g in self.foreign_gaps.values())
+        gaps = self.control_gaps
         self.get_logger().info(f"control stamps: {self.guard.summary()}; control messages "
-                               f"lost: {self.control_gaps.missing} of the controller's, "
-                               f"{foreign} of foreign senders (sequence gaps)")
+                               f"lost: {gaps.partner.missing} of the controller's, "
+                               f"{gaps.foreign_missing} of foreign senders (sequence gaps); "
+                               f"measurements re-sent: {self.resent_total}, repeated answers "
+                               f"dropped: {self.repeats}")
         if self.latencies:
             lat = np.array(self.latencies) * 1e3
             self.get_logger().info(
