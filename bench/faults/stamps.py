@@ -45,7 +45,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
-from bench.faults.common import Client, MEASURED, MS, reference, stop_and_report
+from bench.faults.common import (Client, MEASURED, MS, reference, stop_and_report,
+                                 wait_for_text)
 
 S = 1_000_000_000
 TS_NS = 20 * MS
@@ -364,11 +365,21 @@ def injection_campaign(n_messages: int, duration: float = 4.0, seed: int = 11) -
     }
 
 
-def control_flood_campaign(n: int = 5000, duration: float = 4.0, attempts: int = 3) -> dict:
+def flood_duration(n: int) -> float:
+    """Simulated length [s] of a flooded run: long enough that the simulator (or controller)
+    is still running when the last of ``n`` flooded messages arrives (a sample that arrives
+    after the node exited is counted by nobody). 4 s per 5,000: floods of 50,000 took 2.5-5.5 s
+    to publish here, and a 4 s run at 6x real time lasts under a second."""
+    return 4.0 * max(1.0, n / 5000)
+
+
+def control_flood_campaign(n: int = 5000, duration: float | None = None,
+                           attempts: int = 3) -> dict:
     """``n`` controls at once into a lockstep run: rejected + reported lost = n, the states
     bit-identical to a clean run. The flood is sent once the campaign has seen the run 0.2 s
     old; a campaign starved of CPU may see that only after the run ended: such a flooded run
-    is flown again (at most ``attempts`` in all)."""
+    is flown again (at most ``attempts`` in all). ``duration``: :func:`flood_duration`."""
+    duration = flood_duration(n) if duration is None else duration
     clean = lockstep_run(duration, 0)
     for attempt in range(1, attempts + 1):
         dirty = lockstep_run(duration, 0, flood_controls=n)
@@ -391,14 +402,15 @@ def control_flood_campaign(n: int = 5000, duration: float = 4.0, attempts: int =
             "sim hung": sum(bool(f.get("sim_hung")) for f in (clean, dirty))}
 
 
-def measurement_flood_campaign(n: int = 5000, duration: float = 4.0, attempts: int = 3
-                               ) -> dict:
+def measurement_flood_campaign(n: int = 5000, duration: float | None = None,
+                               attempts: int = 3) -> dict:
     """``n`` measurements of a foreign sensor (numbered 1..n) at once into a lockstep run (the
     mirror image of :func:`control_flood_campaign`): the flood can push the simulator's
     measurement out of mpc_node's keep-last queue; the simulator then sends it again after
     ``resend_period`` and the run must go on bit-identical. Every foreign sample is rejected
     (``foreign``) or counted lost from the flooder's sequence gaps; ``not accounted`` is the
-    rest."""
+    rest. ``duration``: :func:`flood_duration`."""
+    duration = flood_duration(n) if duration is None else duration
     clean = lockstep_run(duration, 0)
     for attempt in range(1, attempts + 1):
         dirty = lockstep_run(duration, 0, flood_measurements=n)
@@ -471,4 +483,42 @@ def flood_campaign(n: int = 5000) -> dict:
             client.close()
         stop_and_report(proc, fig)
     fig["lost logged"] = "never arrived" in fig["log_tail"]
+    return fig
+
+
+def reference_flood_campaign(n: int = 5000) -> dict:
+    """``n`` revisions of one reference (same stamp, revisions 1..n) as fast as one publisher
+    can send them to a lockstep ``mpc_node`` that holds revision 0: the latched depth-1 queue
+    keeps only the newest, and every revision is either taken or counted lost (a skipped
+    revision of the same stamp: ``messages_lost_total``); the node stays alive, holds the
+    last revision, and still answers."""
+    fig = {"sent": n, "alive": False}
+    with Proc("mpc_node", ["--ros-args", "-p", "mode:=lockstep",
+                           "-p", "publish_predicted_path:=false"]) as proc, \
+            ros_context() as ctx:
+        client = Client(ctx, "reference_flooder")
+        try:
+            assert client.wait_for_mpc_node(), proc.output()
+            stamp_ns = 1_000_000_000
+            msg = reference(stamp_ns)
+            client.pub_ref.publish(msg)
+            assert wait_for_text(proc, "revision 0 received", 30.0), proc.output()
+            started = time.monotonic()
+            for k in range(1, n + 1):
+                msg.revision = k
+                client.pub_ref.publish(msg)
+            fig["publish seconds"] = time.monotonic() - started
+            fig["last revision taken"] = wait_for_text(proc, f"revision {n} received", 120.0)
+            client.handshake(0)        # an answer carries the totals (MpcStatus)
+            status = client.statuses[-1][1] if client.statuses else None
+            fig["lost (MpcStatus)"] = None if status is None else int(
+                status.messages_lost_total)
+            fig["alive"] = proc.popen.poll() is None
+        finally:
+            client.close()
+        stop_and_report(proc, fig)
+    refs = _count(fig["log_tail"], "reference revisions:")
+    fig["taken"] = refs.get("accepted", 0) - 1          # revision 0 before the flood
+    fig["rejected"] = sum(v for k, v in refs.items() if k != "accepted")
+    fig["accounted"] = fig["taken"] + fig["rejected"] + (fig["lost (MpcStatus)"] or 0)
     return fig
