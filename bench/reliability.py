@@ -291,7 +291,7 @@ def interrupts(n: int, n_replay: int, n_early: int) -> dict:
 
 def stamps(n: int, n_flood: int, repeats: int = 1) -> dict:
     from bench.faults.stamps import (control_flood_campaign, flood_campaign, injection_campaign,
-                                     measurement_flood_campaign)
+                                     measurement_flood_campaign, reference_flood_campaign)
 
     GAPS = "controller's controls lost (sequence gaps)"   # noqa: N806 - a key, not a constant
     started = time.monotonic()
@@ -331,19 +331,28 @@ def stamps(n: int, n_flood: int, repeats: int = 1) -> dict:
               f"{c['sim exit codes']}, hung {c['sim hung']}; flooded runs flown "
               f"{c['flooded runs']} (flood during the run: {c['flood during the run']})")
     sensors = []
-    for _ in range(repeats):
-        m = measurement_flood_campaign(n_flood)
+    for size in [n_flood] * repeats + ([10 * n_flood] * repeats if repeats > 1 else []):
+        m = measurement_flood_campaign(size)
         sensors.append(m)
         print(f"foreign measurement flood into a lockstep run: {m['sent']} sent in "
               f"{m['publish seconds']:.2f} s, {m['mpc rejected foreign']} rejected as foreign "
-              f"by mpc_node (stop summary; the rest dropped by its keep-last queue, not "
-              f"counted), "
-              f"{m['mpc messages lost']} of the run's counted lost; run bit-identical: "
+              f"by mpc_node, {m['mpc foreign measurements lost (sequence gaps)']} counted "
+              f"lost (the flooder's sequence gaps), {m['not accounted']} not accounted; "
+              f"re-sent by the sim / repeated answers dropped "
+              f"{m['sim re-sent, repeated answers dropped']}, answered again by mpc_node "
+              f"{m['mpc answered again']}; run bit-identical: "
               f"{m['states bit-identical']}, sim exit codes (clean, flooded) "
               f"{m['sim exit codes']} (3: lockstep timeout), mpc_node alive {m['mpc alive']}; "
               f"flooded runs flown {m['flooded runs']}")
+    r = reference_flood_campaign(n_flood)
+    r.pop("log_tail")
+    print(f"reference flood (revisions 1..n of one reference): {r['sent']} sent in "
+          f"{r['publish seconds']:.2f} s, {r['taken']} taken, {r['rejected']} rejected, "
+          f"{r['lost (MpcStatus)']} counted lost (skipped revisions), {r['accounted']} "
+          f"accounted; last revision in use: {r['last revision taken']}; node alive: "
+          f"{r['alive']}")
     return {"injection": fig, "flood": flood, "control floods": controls,
-            "measurement floods": sensors}
+            "measurement floods": sensors, "reference flood": r}
 
 
 def main() -> int:

@@ -7,7 +7,7 @@ import pytest
 
 from bench.faults.common import CI
 from bench.faults.stamps import (control_flood_campaign, flood_campaign, injection_campaign,
-                                 measurement_flood_campaign)
+                                 measurement_flood_campaign, reference_flood_campaign)
 
 pytestmark = pytest.mark.multiprocess
 
@@ -69,3 +69,13 @@ def test_a_foreign_measurement_flood_is_counted_and_does_not_stall_the_run():
     assert fig["reached the estimator"] == 0 and fig["states bit-identical"], fig
     assert fig["not accounted"] == 0, fig
     assert fig["mpc rejected foreign"] > 0, fig
+
+
+def test_a_reference_flood_is_taken_or_counted_lost():
+    """5,000 revisions of one reference at once: the latched depth-1 queue keeps the newest;
+    each revision is taken or counted lost, the last one is in use, the node still answers."""
+    fig = reference_flood_campaign(CI["flood"])
+    print({k: v for k, v in fig.items() if k != "log_tail"})
+    assert fig["alive"] and fig["exit_code"] == 0 and not fig["traceback"], fig["log_tail"]
+    assert fig["last revision taken"], fig["log_tail"]
+    assert fig["accounted"] == fig["sent"] and fig["taken"] >= 1, fig
