@@ -368,9 +368,10 @@ def injection_campaign(n_messages: int, duration: float = 4.0, seed: int = 11) -
 def flood_duration(n: int) -> float:
     """Simulated length [s] of a flooded run: long enough that the simulator (or controller)
     is still running when the last of ``n`` flooded messages arrives (a sample that arrives
-    after the node exited is counted by nobody). 4 s per 5,000: floods of 50,000 took 2.5-5.5 s
-    to publish here, and a 4 s run at 6x real time lasts under a second."""
-    return 4.0 * max(1.0, n / 5000)
+    after the node exited is counted by nobody). 4 s per 2,500: floods of 50,000 took 2.5-5.5 s
+    to publish here, a 4 s run at 6x real time lasts under a second, and with 4 s per 5,000 one
+    of 5 floods of 50,000 was still arriving when the run ended (16,110 never taken)."""
+    return 4.0 * max(1.0, n / 2500)
 
 
 def control_flood_campaign(n: int = 5000, duration: float | None = None,
