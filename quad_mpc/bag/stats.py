@@ -174,7 +174,10 @@ class TopicStats:
     """
 
     __slots__ = ("name", "type_name", "registered", "count", "has_stamp", "has_token",
-                 "streams", "run_tokens", "tick_count", "peak_tick")
+                 "streams", "run_tokens", "tick_count", "peak_tick", "last_by_token", "repeats")
+
+    #: Run tokens whose last message is kept for :meth:`repeated` (the oldest dropped beyond).
+    MAX_TOKENS = 64
 
     def __init__(self, name: str, type_name: str, has_stamp: bool,
                  has_token: bool = False) -> None:
@@ -186,6 +189,26 @@ class TopicStats:
         self.run_tokens: set[int] = set()
         self.tick_count = 0
         self.peak_tick = 0
+        self.last_by_token: dict[int | None, bytes] = {}
+        self.repeats = 0
+
+    def repeated(self, data: bytes) -> bool:
+        """True (and counted in ``repeats``) if ``data`` equals, byte for byte, the last
+        message of the same run token on this topic: a lockstep simulator's re-sent
+        measurement, or the controller's repeated answer to it (sim_node ``resend_period``),
+        which the recorder records once. Only for topics that carry a run token: their
+        messages carry a stamp and, for measurements and commands, a sequence number, so two
+        different samples never have the same bytes."""
+        if not self.has_token:
+            return False
+        token = cdr_run_token(data)
+        if self.last_by_token.get(token) == data:
+            self.repeats += 1
+            return True
+        if token not in self.last_by_token and len(self.last_by_token) >= self.MAX_TOKENS:
+            self.last_by_token.pop(next(iter(self.last_by_token)))
+        self.last_by_token[token] = data
+        return False
 
     def note_stamp(self, data: bytes) -> None:
         """Account for one message's CDR bytes."""

@@ -149,3 +149,17 @@ def test_the_announced_token_is_the_runs_even_when_outnumbered():
     assert stats.run_token == FOREIGN and stats.gaps() == (0, PERIOD)   # nothing announced
     stats.run_tokens = {RUN}
     assert stats.run_token == RUN and stats.gaps() == (1, PERIOD) and stats.foreign == 500
+
+
+def test_a_resent_message_is_recognised_per_run_token_and_only_byte_for_byte():
+    from quad_mpc.ros import conversions as cv
+
+    stats = TopicStats("/quad/measurement", "quad_msgs/msg/Measurement", True, has_token=True)
+    first = cv.measurement_to_cdr(bytes((0, 1, 2)), [1.0, 2.0, 3.0], PERIOD, RUN, 1)
+    foreign = cv.measurement_to_cdr(bytes((0, 1, 2)), [9.0, 9.0, 9.0], PERIOD, FOREIGN, 7)
+    same_stamp_new_number = cv.measurement_to_cdr(bytes((0, 1, 2)), [1.0, 2.0, 3.0], PERIOD,
+                                                  RUN, 2)
+    seen = [stats.repeated(m) for m in (first, foreign, first, same_stamp_new_number, first)]
+    assert seen == [False, False, True, False, False] and stats.repeats == 1
+    untokened = TopicStats("/quad/odom", "nav_msgs/msg/Odometry", True)
+    assert not untokened.repeated(first) and not untokened.repeated(first)
