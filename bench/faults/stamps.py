@@ -395,6 +395,7 @@ def control_flood_campaign(n: int = 5000, duration: float | None = None,
             "foreign controls lost (sequence gaps)": dirty.get("sim_lost"),
             "controller's controls lost (sequence gaps)": dirty.get("sim_gaps"),
             "accounted": rejected + (dirty.get("sim_lost") or 0),
+            "sim re-sent, repeated answers dropped": dirty.get("sim_resent"),
             "reached the plant": dirty["sim_controls"].get("accepted", -1)
             - clean["sim_controls"].get("accepted", 0),
             "states bit-identical": sorted(a) == sorted(b) and all(
