@@ -15,6 +15,7 @@ from rclpy.node import Node
 from std_msgs.msg import String
 
 from bench.faults.common import Client
+from quad_mpc.bag import BagReader
 from quad_mpc.ros import conversions as cv
 from quad_mpc.ros.harness import Proc, ros_context, spin_until
 from quad_mpc.ros.qos import DATA, LATCHED, PAIRED_INPUT
@@ -72,10 +73,13 @@ class StandInController:
         self.node.destroy_node()
 
 
-def test_sim_node_resends_an_unanswered_measurement_and_drops_a_repeated_answer():
+def test_sim_node_resends_an_unanswered_measurement_and_drops_a_repeated_answer(tmp_path):
+    bag = tmp_path / "bag"
     args = ["--ros-args", "-p", "duration:=0.2", "-p", "resend_period:=0.3",
-            "-p", "lockstep_timeout:=30.0", "-p", "on_timeout:=stop"]
-    with Proc("sim_node", args) as sim, ros_context() as ctx:
+            "-p", "lockstep_timeout:=30.0", "-p", "on_timeout:=stop",
+            "-p", "min_state_subscribers:=1", "-p", "min_measurement_subscribers:=2"]
+    with Proc("recorder_node", ["--ros-args", "-p", f"output_dir:={bag}"]) as rec, \
+            Proc("sim_node", args) as sim, ros_context() as ctx:
         controller = StandInController(ctx)
         try:
             assert spin_until(controller.executor, lambda: sim.popen.poll() is not None,
@@ -83,6 +87,8 @@ def test_sim_node_resends_an_unanswered_measurement_and_drops_a_repeated_answer(
         finally:
             controller.close()
         out, err = sim.output()
+        assert rec.stop(signal.SIGINT) == 0
+        rec_out, rec_err = rec.output()
     assert sim.popen.returncode == 0, out + err
     assert "Traceback" not in out + err
     # the silent instant arrived twice, same number; every other instant once
@@ -98,6 +104,15 @@ def test_sim_node_resends_an_unanswered_measurement_and_drops_a_repeated_answer(
     # the repeated answer is neither a rejection nor a lost command
     assert re.search(r"control stamps: \d+ accepted; none rejected", out + err), out + err
     assert "lost: 0 of the controller's, 0 of foreign senders" in out + err
+    # the bag has each measurement and each command once (the re-send and the repeated answer
+    # were recorded once), one command per measurement
+    stamps = {}
+    for m in BagReader(bag).messages([TOPICS["measurement"], TOPICS["control"]]):
+        stamps.setdefault(m.topic, []).append(cv.time_to_ns(m.decoded.header.stamp))
+    measured, commanded = stamps[TOPICS["measurement"]], stamps[TOPICS["control"]]
+    assert measured == sorted(set(measured)) and commanded == sorted(set(commanded)), stamps
+    assert SILENT in measured and SILENT in commanded and set(commanded) <= set(measured)
+    assert "repeated message(s)" in rec_out + rec_err, rec_out + rec_err
 
 
 def test_mpc_node_answers_a_resent_measurement_with_the_same_command():

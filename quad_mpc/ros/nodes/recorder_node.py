@@ -52,8 +52,11 @@ one) the node takes what is still queued (at most ``drain_timeout`` s), closes t
 (summary, footer, metadata.yaml) and logs the message count per topic together with the drop
 checks: missing messages inferred from gaps in the ``header.stamp`` sequence of regularly
 stamped topics (per run token: the run's is the one announced on ``run_config``; messages of
-other tokens, from foreign publishers or a replayed run, are counted apart), and a warning when so many messages were taken between two 50 ms watchdog ticks
-that a subscription queue (depth 10000) may have overflowed.
+other tokens, from foreign publishers or a replayed run, are counted apart), and a warning when
+so many messages were taken between two 50 ms watchdog ticks that a subscription queue (depth
+10000) may have overflowed. A message byte-identical to the last one of its run token on its
+topic (a lockstep re-send of an unanswered measurement, or the repeated answer to it: sim_node
+``resend_period``) is recorded once and counted in the stop summary.
 
 Crash safety: the open chunk is written and flushed to the OS once its oldest message is
 ``flush_period`` s old (checked on every message and by a timer), so a SIGKILL loses at most
@@ -236,6 +239,8 @@ class RecorderNode(QuadNode):
 
         def on_message(data: bytes) -> None:
             now = time.time_ns()
+            if stats.repeated(data):
+                return   # a lockstep re-send (or its repeated answer): recorded once
             if first_state and self.first_state_stamp is None:
                 self.first_state_stamp = cdr_stamp_ns(data)
             if not stats.registered:
@@ -415,6 +420,10 @@ class RecorderNode(QuadNode):
             if stats.rejected:
                 log.warning(f"{stats.name}: {stats.rejected} message(s) with an unbelievable "
                             f"header.stamp (negative or far ahead) left out of the gap count")
+            if stats.repeats:
+                log.info(f"{stats.name}: {stats.repeats} repeated message(s) (byte-identical "
+                         "to the one before of their run token: lockstep re-sends) recorded "
+                         "once")
             if stats.peak_tick >= RECORD.depth // 2:
                 log.warning(f"{stats.name}: {stats.peak_tick} messages were taken within one "
                             f"{WATCH_PERIOD} s watchdog period: the subscription queue (depth "
