@@ -74,8 +74,10 @@ class StandInController:
 
 
 def test_sim_node_resends_an_unanswered_measurement_and_drops_a_repeated_answer(tmp_path):
+    # resend_period 2 s: far above any answered step's wall time on a loaded machine, so
+    # only the silent instant is re-sent
     bag = tmp_path / "bag"
-    args = ["--ros-args", "-p", "duration:=0.2", "-p", "resend_period:=0.3",
+    args = ["--ros-args", "-p", "duration:=0.2", "-p", "resend_period:=2.0",
             "-p", "lockstep_timeout:=30.0", "-p", "on_timeout:=stop",
             "-p", "min_state_subscribers:=1", "-p", "min_measurement_subscribers:=2"]
     with Proc("recorder_node", ["--ros-args", "-p", f"output_dir:={bag}"]) as rec, \
