@@ -218,6 +218,8 @@ def corrupt(n: int) -> dict:
 
 
 def _print_kills(fig: dict, lost: list, sim_lost: list) -> None:
+    own, slowest = (_stats(fig.get(f"self first on disk{k} seconds", []))
+                    for k in ("", " slowest topic"))
     print(f"recorder SIGKILL ({fig['hogs']} CPU hogs beside): {fig['kill ok']}/"
           f"{fig['kill runs']} bags readable with a gap-free prefix and loss <= "
           f"{fig['loss limit']} s; {fig['recovered']} reindexed complete, "
@@ -227,7 +229,11 @@ def _print_kills(fig: dict, lost: list, sim_lost: list) -> None:
           + (f", max {np.nanmax(sim_lost):.2f} s simulated" if sim_lost else "")
           + f"; kill - last message on disk (upper bound, includes pauses of the run): "
           f"{_stats(fig.get('kill after last on disk seconds', []))}"
-          + f"; first message on disk after its reception: "
+          + f"; first message on disk after its reception, as the recorder measured it "
+          f"(callback start -> return of write + flush to the OS page cache): the "
+          f"recording's first {own}, each run's slowest topic {slowest} "
+          f"({fig.get('self first on disk missing', 0)} runs without the figure); as a separate "
+          f"poller process saw it (5 ms polls, itself short of CPU): "
           f"{_stats(fig['first on disk seconds'])}; topics' tails beyond the shortest one "
           f"(reception span): {_stats(fig.get('tail skew seconds', []))}")
 
@@ -353,6 +359,9 @@ def main() -> int:
     parser.add_argument("--only", default=",".join(CAMPAIGNS),
                         help=f"comma-separated subset of {CAMPAIGNS}")
     parser.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
+    parser.add_argument("--kills", type=int, metavar="N",
+                        help="recorder SIGKILLs of the 'kills' campaign (default: CI share, "
+                        "--full: 100)")
     args = parser.parse_args()
     wanted = [c.strip() for c in args.only.split(",") if c.strip()]
     unknown = sorted(set(wanted) - set(CAMPAIGNS))
@@ -366,7 +375,9 @@ def main() -> int:
     os.environ["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(1, 100))
     from bench.faults.common import CI
 
-    counts = FULL if args.full else {"properties": 500, **CI, "loaded_kills": CI["kills"]}
+    counts = dict(FULL if args.full else {"properties": 500, **CI, "loaded_kills": CI["kills"]})
+    if args.kills is not None:
+        counts["loaded_kills"] = args.kills
     print(f"reliability campaigns ({'full' if args.full else 'CI share'}), "
           f"{datetime.now():%Y-%m-%d %H:%M}, ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']}, "
           f"{os.cpu_count()} CPUs")

@@ -23,6 +23,7 @@ from quad_mpc.ros import conversions as cv
 from quad_mpc.bag import BagReader, reindex
 from quad_mpc.topics import TOPICS
 from quad_mpc.ros.harness import Proc, ros_context
+from quad_mpc.ros.nodes.recorder_node import parse_first_on_disk
 from quad_mpc.ros.qos import RECORD
 from quad_msgs.msg import QuadState
 
@@ -159,6 +160,9 @@ def _recording_run(directory: Path, rng: random.Random, ending: str,
         for name, p in procs.items():
             out, err = finish(p)
             logs.append(f"--- {name}\n{out}{err}")
+            if name == "recorder_node":
+                # logged by the recorder the moment each topic's first message was flushed
+                result["self_first_on_disk"] = parse_first_on_disk(out + err)
             if "Traceback" in out + err:
                 result["traceback"] = True
         result["logs"] = "\n".join(logs)[-4000:]
@@ -347,6 +351,8 @@ def recording_campaign(n_clean: int, n_kill: int, seed: int = 4,
            "tracebacks": 0, "bad exit codes": 0, "incomplete": 0, "problems": [],
            "lost wall seconds": [], "lost sim seconds": [], "recovered": 0,
            "readable elsewhere": 0, "first on disk seconds": [],
+           "self first on disk seconds": [], "self first on disk slowest topic seconds": [],
+           "self first on disk missing": 0,
            "kill after last on disk seconds": [], "sim seconds": [],
            "tail skew seconds": [],
            "endings": {}, "hogs": hogs, "loss limit": loss_limit}
@@ -401,6 +407,13 @@ def _campaign(fig: dict, work: Path, n_clean: int, n_kill: int, loss_limit: floa
                     if r.get("first_on_disk_ns") is not None:
                         fig["first on disk seconds"].append(
                             (r["first_on_disk_ns"] - r["first_receive_ns"]) * 1e-9)
+                    own = r.get("self_first_on_disk") or {}
+                    if own:   # the recording's first message, the slowest topic's first
+                        fig["self first on disk seconds"].append(next(iter(own.values())))
+                        fig["self first on disk slowest topic seconds"].append(
+                            max(own.values()))
+                    else:
+                        fig["self first on disk missing"] += 1
                     try:
                         summary = reindex(run_dir / "bag")
                         fixed = BagReader(run_dir / "bag")

@@ -51,6 +51,8 @@ class _Topic:
     qos_yaml: str
     type_hash: str
     count: int = 0
+    first_received: float | None = None   # monotonic [s] its first message was received
+    first_on_disk: float | None = None    # ... to the return of the flush that wrote it [s]
 
 
 def _check_str_dict(what: str, data: Mapping[str, str]) -> dict[str, str]:
@@ -80,8 +82,9 @@ class BagWriter:
     flush_period : float, optional
         Also write the open chunk (and flush it to the OS) once its oldest message is this old
         [s, wall clock], checked on every :meth:`write` and :meth:`flush_due`. Bounds what a
-        killed process loses whatever the message rate; the bag's first message is flushed at
-        once. ``None`` = size-based chunks only (call :meth:`flush` yourself).
+        killed process loses whatever the message rate; the first message of every topic is
+        flushed at once (:attr:`first_on_disk`). ``None`` = size-based chunks only (call
+        :meth:`flush` yourself).
     metadata_extra : mapping of str to str, optional
         Goes into metadata.yaml's ``custom_data``.
     search_paths : sequence of str, optional
@@ -120,7 +123,7 @@ class BagWriter:
                               f"got {flush_period!r}")
         self._flush_period = flush_period
         self._pending_since: float | None = None   # monotonic time of the open chunk's first
-        self._wrote_chunk = False
+        self._awaiting_disk: list[_Topic] = []     # topics whose first message is not flushed
         self._custom_data = _check_str_dict("metadata_extra", metadata_extra or {})
         self._compression = compression
         self._search_paths = search_paths
@@ -171,6 +174,16 @@ class BagWriter:
     def closed(self) -> bool:
         """True after :meth:`close`."""
         return self._closed
+
+    @property
+    def first_on_disk(self) -> dict[str, float]:
+        """Per topic, the seconds [monotonic clock] from the reception of its first message
+        (``received`` of :meth:`write`, default: the call) to the return of the write + flush
+        that put that message's chunk into the OS page cache (with ``fsync=True``: on the
+        device); topics whose first message is not flushed yet are absent."""
+        with self._lock:
+            return {name: t.first_on_disk for name, t in self._topics.items()
+                    if t.first_on_disk is not None}
 
     @property
     def counts(self) -> dict[str, int]:
@@ -238,7 +251,7 @@ class BagWriter:
             return channel_id
 
     def write(self, topic: str, data: bytes | bytearray | memoryview, log_time_ns: int,
-              publish_time_ns: int | None = None) -> None:
+              publish_time_ns: int | None = None, received: float | None = None) -> None:
         """Append one CDR-serialized message.
 
         Parameters
@@ -254,6 +267,9 @@ class BagWriter:
         publish_time_ns : int, optional
             Publish time [ns]; default ``log_time_ns`` (the recorder: wall-clock receive
             time).
+        received : float, optional
+            When the message was received [s, ``time.monotonic()``]; default: this call. Only
+            a topic's first message uses it (:attr:`first_on_disk`).
         """
         with self._lock:
             self._check_open()
@@ -268,6 +284,9 @@ class BagWriter:
             self._writer.add_message(entry.channel_id, log_time=log_time_ns, data=bytes(data),
                                      publish_time=publish_time_ns,
                                      sequence=entry.count & 0xFFFFFFFF)
+            if entry.count == 0:
+                entry.first_received = time.monotonic() if received is None else received
+                self._awaiting_disk.append(entry)
             entry.count += 1
             if not self._wall_ns:
                 self._wall_ns = [publish_time_ns, publish_time_ns]
@@ -275,9 +294,9 @@ class BagWriter:
                              max(self._wall_ns[1], publish_time_ns)]
             if self._flush_period is not None:
                 now = time.monotonic()
-                if not self._wrote_chunk:
-                    self._flush_locked()     # the bag's first message: on disk at once
-                    self._wrote_chunk = True
+                if self._awaiting_disk:
+                    # a topic's first message: on disk at once (a few tiny chunks per run)
+                    self._flush_locked()
                 elif self._pending_since is None:
                     self._pending_since = now
                 elif now - self._pending_since >= self._flush_period:
@@ -350,6 +369,15 @@ class BagWriter:
         self._pending_since = None
         if self._fsync:
             os.fsync(self._stream.fileno())
+        self._note_on_disk()
+
+    def _note_on_disk(self) -> None:
+        """The first messages written so far are on disk now: their :attr:`first_on_disk`."""
+        if self._awaiting_disk:
+            done = time.monotonic()
+            for entry in self._awaiting_disk:
+                entry.first_on_disk = done - entry.first_received
+            self._awaiting_disk.clear()
 
     def bag_info(self) -> dict[str, Any]:
         """The ``rosbag2_bagfile_information`` mapping (metadata.yaml content) as of now."""
@@ -407,6 +435,7 @@ class BagWriter:
                 self._stream.flush()
                 if self._fsync:
                     os.fsync(self._stream.fileno())
+                self._note_on_disk()
             finally:
                 self._stream.close()
             text = yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False,

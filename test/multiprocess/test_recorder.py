@@ -19,6 +19,7 @@ from std_msgs.msg import String
 
 from quad_mpc.ros import conversions as cv
 from quad_mpc.bag import BagReader, recover
+from quad_mpc.ros.nodes.recorder_node import parse_first_on_disk
 from quad_mpc.ros.qos import DATA
 from quad_msgs.msg import QuadState
 from ros_utils import Proc, ros_context, wait_for_graph
@@ -217,6 +218,20 @@ def test_recorder_logs_counts_and_no_drop_warning(run):
     assert "missing" not in log and "overflow" not in log
 
 
+def test_recorder_measures_when_each_topics_first_message_was_on_disk(run):
+    """Self-measured: callback start -> write + flush returned, for every recorded topic's
+    first message, logged at once and kept in the metadata record 'recording' (no bound
+    here: bench/reliability.py --only kills prints the figures under load)."""
+    log = run["logs"]["recorder_node"]
+    logged = parse_first_on_disk(log)
+    stored = json.loads(BagReader(run["bag"]).metadata["recording"]["first_on_disk_s"])
+    assert set(logged) == set(stored) == set(BagReader(run["bag"]).counts), log
+    assert all(s >= 0.0 for s in stored.values()), stored
+    assert all(abs(logged[t] - stored[t]) < 1e-5 for t in stored), (logged, stored)
+    assert "first messages on disk (write + flush to the OS page cache)" in log
+    print("first messages on disk after their arrival [s]:", stored)
+
+
 # ------------------------------------------------------------------------ other endings
 @contextlib.contextmanager
 def publisher_node(extra_topics=()):
@@ -349,7 +364,12 @@ def test_sigkill_leaves_a_bag_readable_up_to_the_last_flushed_chunk(tmp_path):
         # on disk without a stop or a further message (the speed is bench/faults' figure)
         assert _wait_for(lambda: _on_disk(bag) == n, 30.0), _on_disk(bag)
         code = rec.stop(signal.SIGKILL)
+        log = "\n".join(rec.output())
     assert code == -signal.SIGKILL
+    # logged when the first message was flushed, so a SIGKILL leaves it (the figure under
+    # load is bench/reliability.py --only kills')
+    on_disk = parse_first_on_disk(log)
+    assert list(on_disk) == ["/quad/state"] and on_disk["/quad/state"] >= 0.0, log
     assert not (bag / "metadata.yaml").exists()
     reader = BagReader(bag)
     assert reader.truncated                        # no summary/footer: killed mid-file

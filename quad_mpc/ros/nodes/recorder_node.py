@@ -57,15 +57,24 @@ that a subscription queue (depth 10000) may have overflowed.
 
 Crash safety: the open chunk is written and flushed to the OS once its oldest message is
 ``flush_period`` s old (checked on every message and by a timer), so a SIGKILL loses at most
-that much and the first messages are on disk that soon. Such a bag has no summary and no
-metadata.yaml; ``recorder_node --reindex BAG`` (or ``python -m quad_mpc.bag reindex BAG``, or
-just ``analyze``/``replay``, which do it by themselves) completes it in place.
+that much; the first message of every topic is written and flushed at once. How soon: for
+each topic's first message the node measures the seconds (monotonic clock) from the start of
+its callback to the return of the write + flush that put it into the OS page cache (not
+fsynced) and logs them at once, ``first message of /quad/state on disk 0.000412 s after its
+arrival`` (:data:`FIRST_ON_DISK_LOG`; :func:`parse_first_on_disk` reads a log, a killed
+recorder's too); the stop summary repeats the recording's first and the slowest topic's, and
+the metadata record ``recording`` holds them all as ``first_on_disk_s`` (JSON: topic ->
+seconds; a clean stop only). A killed recorder's bag has no summary and no metadata.yaml;
+``recorder_node --reindex BAG`` (or ``python -m quad_mpc.bag reindex BAG``, or just
+``analyze``/``replay``, which do it by themselves) completes it in place.
 """
 
 from __future__ import annotations
 
 import datetime
 import json
+import math
+import re
 import struct
 import sys
 import time
@@ -97,6 +106,22 @@ LATCHED_RECORD = QoSProfile(history=LATCHED.history, depth=RECORD.depth,
 
 #: Watchdog period [s]: idle detection and the queue-overflow estimate.
 WATCH_PERIOD = 0.05
+
+
+#: The line logged when a topic's first message is on disk (BagWriter.first_on_disk: from the
+#: callback's start to the return of the write + flush into the OS page cache, monotonic
+#: clock); :func:`parse_first_on_disk` reads it back from a log, e.g. a killed recorder's.
+FIRST_ON_DISK_LOG = "first message of {topic} on disk {seconds:.6f} s after its arrival"
+_FIRST_ON_DISK_RE = re.compile(r"first message of (\S+) on disk ([0-9.]+) s after its arrival")
+
+
+def parse_first_on_disk(log: str) -> dict[str, float]:
+    """The :data:`FIRST_ON_DISK_LOG` figures in a recorder's log: topic -> seconds, in the
+    order the topics' first messages came (the first is the recording's first message)."""
+    out: dict[str, float] = {}
+    for match in _FIRST_ON_DISK_RE.finditer(log):
+        out.setdefault(match.group(1), float(match.group(2)))
+    return out
 
 
 #: How far [ns] a stamp may lead the latest /clock received and still be its message's log time
@@ -187,6 +212,7 @@ class RecorderNode(QuadNode):
         self.pending: list[str] = []          # topics whose type is not known yet
         self.subscriptions_raw: list[Any] = []
         self.first_rx: float | None = None
+        self.first_topic: str | None = None   # the topic of the recording's first message
         self.first_state_stamp: int | None = None   # joined late if > 0
         self.last_rx = 0.0
         self.stopped = False
@@ -235,10 +261,12 @@ class RecorderNode(QuadNode):
         latched = qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
 
         def on_message(data: bytes) -> None:
+            arrived = time.monotonic()
             now = time.time_ns()
             if first_state and self.first_state_stamp is None:
                 self.first_state_stamp = cdr_stamp_ns(data)
-            if not stats.registered:
+            first = not stats.registered
+            if first:
                 writer.add_topic(topic, type_name, self._offered_qos(topic), definition,
                                  type_hash)
                 stats.registered = True
@@ -247,7 +275,9 @@ class RecorderNode(QuadNode):
             else:
                 log_ns = last_log[0] = max(last_log[0], self._sim_log_time(
                     cdr_stamp_ns(data) if stats.has_stamp else None, is_clock))
-            writer.write(topic, data, log_ns, now)
+            writer.write(topic, data, log_ns, now, arrived)
+            if first:
+                self._log_first_on_disk(topic)
             stats.count += 1
             stats.tick_count += 1
             if stats.has_stamp:
@@ -255,12 +285,22 @@ class RecorderNode(QuadNode):
             if announces:
                 self._note_run_token(namespace, data)
             if not latched:   # a latched message comes on joining: no sign of a run
-                self.last_rx = time.monotonic()
+                self.last_rx = arrived
                 if self.first_rx is None:
                     self.first_rx = self.last_rx
 
         sub = self.create_subscription(cls, topic, on_message, qos, raw=True)
         self.subscriptions_raw.append((sub, on_message))
+
+    def _log_first_on_disk(self, topic: str) -> None:
+        """Log (:data:`FIRST_ON_DISK_LOG`) when the topic's first message reached the OS page
+        cache, at once: a SIGKILL later leaves the line in the log (the writer flushes a
+        topic's first message in its write, so it is known when the callback returns)."""
+        if self.first_topic is None:
+            self.first_topic = topic        # the recording's first message
+        delay = self.writer.first_on_disk.get(topic)
+        if delay is not None:
+            self.get_logger().info(FIRST_ON_DISK_LOG.format(topic=topic, seconds=delay))
 
     def _note_run_token(self, namespace: str, data: bytes) -> None:
         """The run token a /quad/run_config message announces (std_msgs/String CDR: uint32
@@ -359,7 +399,8 @@ class RecorderNode(QuadNode):
         first = self.first_state_stamp
         late = first is not None and first > 0
         self.writer.add_metadata("recording", {
-            "first_state_stamp_ns": json.dumps(first), "joined_late": json.dumps(late)})
+            "first_state_stamp_ns": json.dumps(first), "joined_late": json.dumps(late),
+            "first_on_disk_s": json.dumps(self.writer.first_on_disk)})
         if late:
             self.get_logger().warning(f"joined the run late: the first recorded state is at "
                                       f"t = {first * 1e-9:.3f} s (metadata 'recording')")
@@ -396,6 +437,14 @@ class RecorderNode(QuadNode):
         total = sum(counts.values())
         lines = [f"bag closed: {self.writer.directory} ({total} messages, {drained} taken "
                  "after the stop signal)"] + [f"  {topic}: {n}" for topic, n in counts.items()]
+        on_disk = self.writer.first_on_disk
+        if on_disk:
+            first = self.first_topic
+            slowest = max(on_disk, key=on_disk.get)
+            lines.append(f"  first messages on disk (write + flush to the OS page cache) after "
+                         f"their arrival: the recording's first ({first}) "
+                         f"{on_disk.get(first, math.nan):.6f} s, slowest topic ({slowest}) "
+                         f"{on_disk[slowest]:.6f} s")
         silent = [t for t, s in self.stats.items() if s.count == 0] + self.pending
         if silent:
             lines.append(f"  no message on: {', '.join(silent)}")

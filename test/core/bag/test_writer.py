@@ -318,3 +318,31 @@ def test_qos_profile_yaml_round_trips_through_rosbags():
     assert qos.durability.name == "TRANSIENT_LOCAL"
     with pytest.raises(ConfigError):
         qos_profile_yaml("sometimes")
+
+
+def test_each_topics_first_message_is_flushed_at_once_and_timed(tmp_path):
+    """With flush_period, a topic's first message is in the file when its write returns (read
+    back while the writer is open, as after a SIGKILL), and first_on_disk says how long after
+    its reception; later messages wait for the period."""
+    import time
+
+    writer = BagWriter(tmp_path / "f", flush_period=3600.0, search_paths=PATHS)
+    try:
+        for topic in ("/pose", "/other_pose"):
+            writer.add_topic(topic, "geometry_msgs/msg/PoseStamped")
+        assert writer.first_on_disk == {}
+        received = time.monotonic()
+        writer.write("/pose", serialize_message(pose(1)), T0, received=received)
+        assert BagReader(tmp_path / "f").counts == {"/pose": 1}
+        writer.write("/pose", serialize_message(pose(2)), T0 + 1)     # waits for the period
+        assert BagReader(tmp_path / "f").counts == {"/pose": 1}
+        assert list(writer.first_on_disk) == ["/pose"]
+        writer.write("/other_pose", serialize_message(pose(3)), T0 + 2)
+        assert BagReader(tmp_path / "f").counts == {"/pose": 2, "/other_pose": 1}
+        on_disk = writer.first_on_disk
+        assert list(on_disk) == ["/pose", "/other_pose"]
+        assert all(0.0 <= s < float("inf") for s in on_disk.values()), on_disk
+        assert on_disk["/pose"] <= time.monotonic() - received
+    finally:
+        writer.close()
+    assert writer.first_on_disk == on_disk                # unchanged by later writes/close
