@@ -18,6 +18,7 @@ and the opt-in measurement deadline.
 from __future__ import annotations
 
 import random
+import re
 import shutil
 import signal
 import threading
@@ -132,8 +133,22 @@ def test_a_stopped_controller_is_not_a_lost_one():
         _cleanup(sim, mpc)
 
 
+#: The dropout test's state_timeout [s]: the schema's maximum, longer than the test waits for
+#: a stale state (STALE_WAIT), so only the deadline event can have caused one.
+STATE_TIMEOUT = 60.0
+STALE_WAIT = 20.0
+
+
 def test_measurement_deadline_detects_a_dropout_before_state_timeout():
-    deadline, state_timeout = 0.05, 1.0
+    """Each dropout switches to MODE_STALE_STATE by the deadline event, not by state_timeout:
+    the stale status is stamped with the node's clock when it decided (``_publish_safe``:
+    max(measurement stamp, now)), which is less than state_timeout after the last measurement's
+    stamp, while the timeout path needs more (the measurement was received after its stamp
+    was taken). This holds at any load; how soon (deadline + check period + scheduling) is a
+    figure, printed here and by bench/reliability.py (dropouts). Without the requested
+    deadline no stale status would come within STALE_WAIT and the test fails."""
+    deadline, state_timeout = 0.05, STATE_TIMEOUT
+    assert STALE_WAIT < state_timeout
     # Fed with wall-clock stamps and no simulator: the controller runs on wall time.
     args = ["--ros-args", "-p", "mode:=realtime", "-p", "use_sim_time:=false",
             "-p", f"state_timeout:={state_timeout}",
@@ -155,31 +170,48 @@ def test_measurement_deadline_detects_a_dropout_before_state_timeout():
                 client.spin_for(0.3)
                 feed["on"] = False
                 last, k0, c0 = feed["last"], len(client.statuses), len(client.controls)
-                assert client.spin_until(lambda: any(
-                    s.mode == MpcStatus.MODE_STALE_STATE for _, s in client.statuses[k0:]),
-                    state_timeout), proc.output()
-                received = next(r for r, s in client.statuses[k0:]
-                                if s.mode == MpcStatus.MODE_STALE_STATE)
+
+                def dropout_stale() -> list:
+                    """Stale statuses decided after the last measurement was sent (one
+                    stamped earlier answers a gap in the feed, e.g. a starved sender)."""
+                    return [(r, s) for r, s in client.statuses[k0:]
+                            if s.mode == MpcStatus.MODE_STALE_STATE
+                            and cv.time_to_ns(s.header.stamp) >= last]
+
+                assert client.spin_until(dropout_stale, STALE_WAIT), proc.output()
+                received, status = dropout_stale()[0]
                 latencies.append((received - last) * 1e-9)
-                client.spin_for(0.1)
-                stale = [m for _, m in client.controls[c0:]
-                         if cv.time_to_ns(m.header.stamp) > last + (deadline + TS) * 1e9]
-                assert stale and all((check_command(m, fig) == HOVER).all() for m in stale)
+                # decided (the status stamp: the node's clock) before state_timeout could
+                # have expired: the deadline event did it
+                decided = cv.time_to_ns(status.header.stamp) - last
+                assert decided < state_timeout * 1e9, (decided, proc.output())
+
+                def stale_commands() -> list:
+                    return [m for _, m in client.controls[c0:]
+                            if cv.time_to_ns(m.header.stamp) > last + (deadline + TS) * 1e9]
+
+                assert client.spin_until(stale_commands, STALE_WAIT), proc.output()
+                assert all((check_command(m, fig) == HOVER).all() for m in stale_commands())
+            # deadline + one deadline-check period + scheduling (a figure, no bound here)
             print("deadline detection latencies [s]:", latencies)
-            # deadline + one deadline-check period + scheduling, far below state_timeout
-            assert max(latencies) < deadline + TS + 0.15 < state_timeout, latencies
+            # the other cause of an immediate stale state did not occur (it does at the end,
+            # when the client leaves)
+            assert "measurement source lost" not in "".join(proc.output())
             # fresh data: normal control again
             feed["on"] = True
             resume = time.time_ns()
             assert client.spin_until(lambda: any(
                 s.mode in NORMAL and cv.time_to_ns(s.header.stamp) >= resume
-                for _, s in client.statuses), 3.0)
+                for _, s in client.statuses), STALE_WAIT)
             assert plain.get_subscription_count() == 0     # incompatible: not matched
         finally:
             client.close()
         assert proc.stop(signal.SIGINT) == 0
         out, err = proc.output()
     assert "measurement deadline missed" in out + err and "Traceback" not in out + err
+    # QuadNode.watch counts every deadline event (the log line is throttled): >= 1 a dropout
+    events = re.search(r"'measurement deadline missed': (\d+)", out + err)
+    assert events and int(events.group(1)) >= len(latencies), out + err
     assert "incompatible QoS" in out + err and "DEADLINE" in out + err    # rclpy's warning
     assert fig["non_finite"] == fig["out_of_bounds"] == 0
     shutil.rmtree(proc.dir, ignore_errors=True)
