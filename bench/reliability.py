@@ -218,8 +218,8 @@ def corrupt(n: int) -> dict:
 
 
 def _print_kills(fig: dict, lost: list, sim_lost: list) -> None:
-    own, slowest = (_stats(fig.get(f"self first on disk{k} seconds", []))
-                    for k in ("", " slowest topic"))
+    own, slowest, cpu = (_stats(fig.get(f"self first on disk{k} seconds", []))
+                         for k in ("", " slowest topic", " slowest topic cpu"))
     print(f"recorder SIGKILL ({fig['hogs']} CPU hogs beside): {fig['kill ok']}/"
           f"{fig['kill runs']} bags readable with a gap-free prefix and loss <= "
           f"{fig['loss limit']} s; {fig['recovered']} reindexed complete, "
@@ -231,7 +231,8 @@ def _print_kills(fig: dict, lost: list, sim_lost: list) -> None:
           f"{_stats(fig.get('kill after last on disk seconds', []))}"
           + f"; first message on disk after its reception, as the recorder measured it "
           f"(callback start -> return of write + flush to the OS page cache): the "
-          f"recording's first {own}, each run's slowest topic {slowest} "
+          f"recording's first {own}, each run's slowest topic {slowest} (its callback's CPU "
+          f"time: {cpu}) "
           f"({fig.get('self first on disk missing', 0)} runs without the figure); as a separate "
           f"poller process saw it (5 ms polls, itself short of CPU): "
           f"{_stats(fig['first on disk seconds'])}; topics' tails beyond the shortest one "

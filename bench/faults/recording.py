@@ -163,6 +163,7 @@ def _recording_run(directory: Path, rng: random.Random, ending: str,
             if name == "recorder_node":
                 # logged by the recorder the moment each topic's first message was flushed
                 result["self_first_on_disk"] = parse_first_on_disk(out + err)
+                result["self_first_on_disk_cpu"] = parse_first_on_disk(out + err, cpu=True)
             if "Traceback" in out + err:
                 result["traceback"] = True
         result["logs"] = "\n".join(logs)[-4000:]
@@ -352,7 +353,7 @@ def recording_campaign(n_clean: int, n_kill: int, seed: int = 4,
            "lost wall seconds": [], "lost sim seconds": [], "recovered": 0,
            "readable elsewhere": 0, "first on disk seconds": [],
            "self first on disk seconds": [], "self first on disk slowest topic seconds": [],
-           "self first on disk missing": 0,
+           "self first on disk missing": 0, "self first on disk slowest topic cpu seconds": [],
            "kill after last on disk seconds": [], "sim seconds": [],
            "tail skew seconds": [],
            "endings": {}, "hogs": hogs, "loss limit": loss_limit}
@@ -410,8 +411,10 @@ def _campaign(fig: dict, work: Path, n_clean: int, n_kill: int, loss_limit: floa
                     own = r.get("self_first_on_disk") or {}
                     if own:   # the recording's first message, the slowest topic's first
                         fig["self first on disk seconds"].append(next(iter(own.values())))
-                        fig["self first on disk slowest topic seconds"].append(
-                            max(own.values()))
+                        slowest = max(own, key=own.get)
+                        fig["self first on disk slowest topic seconds"].append(own[slowest])
+                        fig["self first on disk slowest topic cpu seconds"].append(
+                            r["self_first_on_disk_cpu"].get(slowest, math.nan))
                     else:
                         fig["self first on disk missing"] += 1
                     try:

@@ -227,6 +227,8 @@ def test_recorder_measures_when_each_topics_first_message_was_on_disk(run):
     stored = json.loads(BagReader(run["bag"]).metadata["recording"]["first_on_disk_s"])
     assert set(logged) == set(stored) == set(BagReader(run["bag"]).counts), log
     assert all(s >= 0.0 for s in stored.values()), stored
+    cpu = parse_first_on_disk(log, cpu=True)     # the callback's CPU time beside it
+    assert set(cpu) == set(stored) and all(c >= 0.0 for c in cpu.values()), log
     assert all(abs(logged[t] - stored[t]) < 1e-5 for t in stored), (logged, stored)
     assert "first messages on disk (write + flush to the OS page cache)" in log
     print("first messages on disk after their arrival [s]:", stored)

@@ -61,8 +61,9 @@ that much; the first message of every topic is written and flushed at once. How 
 each topic's first message the node measures the seconds (monotonic clock) from the start of
 its callback to the return of the write + flush that put it into the OS page cache (not
 fsynced) and logs them at once, ``first message of /quad/state on disk 0.000412 s after its
-arrival`` (:data:`FIRST_ON_DISK_LOG`; :func:`parse_first_on_disk` reads a log, a killed
-recorder's too); the stop summary repeats the recording's first and the slowest topic's, and
+arrival (0.000380 s of CPU)``, the callback thread's CPU time beside it
+(:data:`FIRST_ON_DISK_LOG`; :func:`parse_first_on_disk` reads a log, a killed recorder's
+too); the stop summary repeats the recording's first and the slowest topic's, and
 the metadata record ``recording`` holds them all as ``first_on_disk_s`` (JSON: topic ->
 seconds; a clean stop only). A killed recorder's bag has no summary and no metadata.yaml;
 ``recorder_node --reindex BAG`` (or ``python -m quad_mpc.bag reindex BAG``, or just
@@ -112,15 +113,18 @@ WATCH_PERIOD = 0.05
 #: callback's start to the return of the write + flush into the OS page cache, monotonic
 #: clock); :func:`parse_first_on_disk` reads it back from a log, e.g. a killed recorder's.
 FIRST_ON_DISK_LOG = "first message of {topic} on disk {seconds:.6f} s after its arrival"
-_FIRST_ON_DISK_RE = re.compile(r"first message of (\S+) on disk ([0-9.]+) s after its arrival")
+_FIRST_ON_DISK_RE = re.compile(r"first message of (\S+) on disk ([0-9.]+) s after its arrival"
+                               r"(?: \(([0-9.]+) s of CPU\))?")
 
 
-def parse_first_on_disk(log: str) -> dict[str, float]:
+def parse_first_on_disk(log: str, cpu: bool = False) -> dict[str, float]:
     """The :data:`FIRST_ON_DISK_LOG` figures in a recorder's log: topic -> seconds, in the
-    order the topics' first messages came (the first is the recording's first message)."""
+    order the topics' first messages came (the first is the recording's first message);
+    ``cpu=True``: the CPU seconds the callback spent on it instead (NaN if not logged)."""
     out: dict[str, float] = {}
     for match in _FIRST_ON_DISK_RE.finditer(log):
-        out.setdefault(match.group(1), float(match.group(2)))
+        value = match.group(3 if cpu else 2)
+        out.setdefault(match.group(1), float(value) if value else math.nan)
     return out
 
 
@@ -267,6 +271,7 @@ class RecorderNode(QuadNode):
                 self.first_state_stamp = cdr_stamp_ns(data)
             first = not stats.registered
             if first:
+                cpu = time.thread_time()
                 writer.add_topic(topic, type_name, self._offered_qos(topic), definition,
                                  type_hash)
                 stats.registered = True
@@ -277,7 +282,7 @@ class RecorderNode(QuadNode):
                     cdr_stamp_ns(data) if stats.has_stamp else None, is_clock))
             writer.write(topic, data, log_ns, now, arrived)
             if first:
-                self._log_first_on_disk(topic)
+                self._log_first_on_disk(topic, time.thread_time() - cpu)
             stats.count += 1
             stats.tick_count += 1
             if stats.has_stamp:
@@ -292,15 +297,18 @@ class RecorderNode(QuadNode):
         sub = self.create_subscription(cls, topic, on_message, qos, raw=True)
         self.subscriptions_raw.append((sub, on_message))
 
-    def _log_first_on_disk(self, topic: str) -> None:
+    def _log_first_on_disk(self, topic: str, cpu: float) -> None:
         """Log (:data:`FIRST_ON_DISK_LOG`) when the topic's first message reached the OS page
         cache, at once: a SIGKILL later leaves the line in the log (the writer flushes a
-        topic's first message in its write, so it is known when the callback returns)."""
+        topic's first message in its write, so it is known when the callback returns).
+        ``cpu``: the thread's CPU time [s] for registering and writing it (the rest of the wall
+        figure is waiting for a CPU or the kernel)."""
         if self.first_topic is None:
             self.first_topic = topic        # the recording's first message
         delay = self.writer.first_on_disk.get(topic)
         if delay is not None:
-            self.get_logger().info(FIRST_ON_DISK_LOG.format(topic=topic, seconds=delay))
+            self.get_logger().info(FIRST_ON_DISK_LOG.format(topic=topic, seconds=delay)
+                                   + f" ({cpu:.6f} s of CPU)")
 
     def _note_run_token(self, namespace: str, data: bytes) -> None:
         """The run token a /quad/run_config message announces (std_msgs/String CDR: uint32
