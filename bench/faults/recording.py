@@ -254,7 +254,8 @@ def readable_elsewhere(bag: Path) -> list[str]:
 def _tail_skew(reader: BagReader, cutoff_ns: int) -> float:
     """Wall seconds [s] between the recorder's reception of the first message stamped after
     ``cutoff_ns`` on a grid topic and of the last message of the bag (0: none after it)."""
-    topics = [TOPICS[k] for k in ("state", "clock", "odom", "measurement", "control")]
+    topics = [TOPICS[k] for k in ("state", "clock", "odom", "measurement", "control",
+                                  "status")]
     tail, last = None, None
     for topic in topics:
         for stamp, m in zip(_stamps(reader, topic), reader.messages(topic)):
@@ -298,8 +299,9 @@ def check_bag(bag: Path, ending: str) -> dict:
     if len(set(answered)) != len(answered):
         problems.append("a measurement answered twice")
     shorter, longer = sorted((status, answered), key=len)
+    # a kill: either tail may be longer (reception lag, judged by tail_skew below)
     if longer[:len(shorter)] != shorter or len(longer) - len(shorter) > (
-            0 if ending == "orchestrated" else 1):
+            0 if ending == "orchestrated" else 1 if ending == "simultaneous" else math.inf):
         problems.append("status stamps differ from the answered control stamps")
     if ending == "orchestrated":
         # Nothing was in flight when the recorder stopped: everything the sim published is in.
@@ -319,7 +321,7 @@ def check_bag(bag: Path, ending: str) -> dict:
         # within the last ``tail_skew`` seconds of reception (what was still on its way to
         # the recorder on the other topics: under load, whole repair periods).
         streams = {"state": state, "clock": clock, "odom": odom, "measurement": meas,
-                   "control": answered}
+                   "control": answered, "status": status}
         cutoff = min((s[-1] if s else -1) for s in streams.values())
         if [s for s in meas if s <= cutoff] != [s for s in answered if s <= cutoff]:
             problems.append(f"the answered controls are not the recorded measurements up to "
