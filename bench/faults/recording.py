@@ -23,6 +23,7 @@ from quad_mpc.ros import conversions as cv
 from quad_mpc.bag import BagReader, reindex
 from quad_mpc.topics import TOPICS
 from quad_mpc.ros.harness import Proc, ros_context
+from quad_mpc.ros.nodes.recorder_node import parse_first_on_disk
 from quad_mpc.ros.qos import RECORD
 from quad_msgs.msg import QuadState
 
@@ -159,6 +160,10 @@ def _recording_run(directory: Path, rng: random.Random, ending: str,
         for name, p in procs.items():
             out, err = finish(p)
             logs.append(f"--- {name}\n{out}{err}")
+            if name == "recorder_node":
+                # logged by the recorder the moment each topic's first message was flushed
+                result["self_first_on_disk"] = parse_first_on_disk(out + err)
+                result["self_first_on_disk_cpu"] = parse_first_on_disk(out + err, cpu=True)
             if "Traceback" in out + err:
                 result["traceback"] = True
         result["logs"] = "\n".join(logs)[-4000:]
@@ -249,7 +254,8 @@ def readable_elsewhere(bag: Path) -> list[str]:
 def _tail_skew(reader: BagReader, cutoff_ns: int) -> float:
     """Wall seconds [s] between the recorder's reception of the first message stamped after
     ``cutoff_ns`` on a grid topic and of the last message of the bag (0: none after it)."""
-    topics = [TOPICS[k] for k in ("state", "clock", "odom", "measurement", "control")]
+    topics = [TOPICS[k] for k in ("state", "clock", "odom", "measurement", "control",
+                                  "status")]
     tail, last = None, None
     for topic in topics:
         for stamp, m in zip(_stamps(reader, topic), reader.messages(topic)):
@@ -293,8 +299,9 @@ def check_bag(bag: Path, ending: str) -> dict:
     if len(set(answered)) != len(answered):
         problems.append("a measurement answered twice")
     shorter, longer = sorted((status, answered), key=len)
+    # a kill: either tail may be longer (reception lag, judged by tail_skew below)
     if longer[:len(shorter)] != shorter or len(longer) - len(shorter) > (
-            0 if ending == "orchestrated" else 1):
+            0 if ending == "orchestrated" else 1 if ending == "simultaneous" else math.inf):
         problems.append("status stamps differ from the answered control stamps")
     if ending == "orchestrated":
         # Nothing was in flight when the recorder stopped: everything the sim published is in.
@@ -314,7 +321,7 @@ def check_bag(bag: Path, ending: str) -> dict:
         # within the last ``tail_skew`` seconds of reception (what was still on its way to
         # the recorder on the other topics: under load, whole repair periods).
         streams = {"state": state, "clock": clock, "odom": odom, "measurement": meas,
-                   "control": answered}
+                   "control": answered, "status": status}
         cutoff = min((s[-1] if s else -1) for s in streams.values())
         if [s for s in meas if s <= cutoff] != [s for s in answered if s <= cutoff]:
             problems.append(f"the answered controls are not the recorded measurements up to "
@@ -347,6 +354,8 @@ def recording_campaign(n_clean: int, n_kill: int, seed: int = 4,
            "tracebacks": 0, "bad exit codes": 0, "incomplete": 0, "problems": [],
            "lost wall seconds": [], "lost sim seconds": [], "recovered": 0,
            "readable elsewhere": 0, "first on disk seconds": [],
+           "self first on disk seconds": [], "self first on disk slowest topic seconds": [],
+           "self first on disk missing": 0, "self first on disk slowest topic cpu seconds": [],
            "kill after last on disk seconds": [], "sim seconds": [],
            "tail skew seconds": [],
            "endings": {}, "hogs": hogs, "loss limit": loss_limit}
@@ -401,6 +410,15 @@ def _campaign(fig: dict, work: Path, n_clean: int, n_kill: int, loss_limit: floa
                     if r.get("first_on_disk_ns") is not None:
                         fig["first on disk seconds"].append(
                             (r["first_on_disk_ns"] - r["first_receive_ns"]) * 1e-9)
+                    own = r.get("self_first_on_disk") or {}
+                    if own:   # the recording's first message, the slowest topic's first
+                        fig["self first on disk seconds"].append(next(iter(own.values())))
+                        slowest = max(own, key=own.get)
+                        fig["self first on disk slowest topic seconds"].append(own[slowest])
+                        fig["self first on disk slowest topic cpu seconds"].append(
+                            r["self_first_on_disk_cpu"].get(slowest, math.nan))
+                    else:
+                        fig["self first on disk missing"] += 1
                     try:
                         summary = reindex(run_dir / "bag")
                         fixed = BagReader(run_dir / "bag")
