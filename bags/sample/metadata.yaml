@@ -30,28 +30,6 @@ rosbag2_bagfile_information:
       type_description_hash: RIHS01_43c676bcb39a9c7b719af867fbfa769d4e2de0d736b4896e8a84357e8ec26c7e
     message_count: 1
   - topic_metadata:
-      name: /quad/reference_path
-      type: nav_msgs/msg/Path
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 1
-        reliability: reliable
-        durability: transient_local
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_1957a5bb3cee5da65c4e52e52b65a93df227efce4c20f8458b36e73066ca334b
-    message_count: 1
-  - topic_metadata:
       name: /quad/run_config
       type: std_msgs/msg/String
       serialization_format: cdr
@@ -72,6 +50,28 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
+    message_count: 1
+  - topic_metadata:
+      name: /quad/reference_path
+      type: nav_msgs/msg/Path
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: transient_local
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_1957a5bb3cee5da65c4e52e52b65a93df227efce4c20f8458b36e73066ca334b
     message_count: 1
   - topic_metadata:
       name: /quad/controller_ready
@@ -116,72 +116,6 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_0874ac4bc1e5e3a03ecca3209d6a6bf57066465ef0c8e98cf562227450513a5e
-    message_count: 80
-  - topic_metadata:
-      name: /quad/control
-      type: quad_msgs/msg/ControlInput
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 2000
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_35e564ee02f9e82215f0bfe48d27c4b476ce3c078517905017c755b9a27a7570
-    message_count: 81
-  - topic_metadata:
-      name: /quad/mpc/status
-      type: quad_msgs/msg/MpcStatus
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 2000
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_5abc4a212e24ef3e0c669b7c741929604bb5ab7f4bb16761e49b032e5fe77438
-    message_count: 80
-  - topic_metadata:
-      name: /quad/mpc/predicted_path
-      type: nav_msgs/msg/Path
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 2000
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_1957a5bb3cee5da65c4e52e52b65a93df227efce4c20f8458b36e73066ca334b
     message_count: 80
   - topic_metadata:
       name: /clock
@@ -250,6 +184,72 @@ rosbag2_bagfile_information:
       type_description_hash: RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
     message_count: 81
   - topic_metadata:
+      name: /quad/control
+      type: quad_msgs/msg/ControlInput
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 2000
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_35e564ee02f9e82215f0bfe48d27c4b476ce3c078517905017c755b9a27a7570
+    message_count: 81
+  - topic_metadata:
+      name: /quad/mpc/status
+      type: quad_msgs/msg/MpcStatus
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 2000
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_5abc4a212e24ef3e0c669b7c741929604bb5ab7f4bb16761e49b032e5fe77438
+    message_count: 80
+  - topic_metadata:
+      name: /quad/mpc/predicted_path
+      type: nav_msgs/msg/Path
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 2000
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_1957a5bb3cee5da65c4e52e52b65a93df227efce4c20f8458b36e73066ca334b
+    message_count: 80
+  - topic_metadata:
       name: /quad/setpoint
       type: geometry_msgs/msg/PoseStamped
       serialization_format: cdr
@@ -284,6 +284,6 @@ rosbag2_bagfile_information:
     message_count: 2884
   custom_data:
     mcap_chunk_compression: zstd
-    publish_time_start_ns: '1797737648092081048'
-    publish_time_duration_ns: '3040650352'
+    publish_time_start_ns: '1797739729532352978'
+    publish_time_duration_ns: '3517245098'
   ros_distro: jazzy
