@@ -288,3 +288,11 @@ class SenderGaps:
     @property
     def foreign_missing(self) -> int:
         return sum(g.missing for g in self.foreign.values())
+
+    @property
+    def foreign_numbered(self) -> int:
+        """How many samples the foreign senders numbered up to the last one that arrived
+        (the sum of their highest numbers): each of them arrived or is in ``foreign_missing``.
+        Samples after a sender's last arrival are unknown (still in flight when the node
+        stopped, or dropped at a flood's very end)."""
+        return sum(g.last for g in self.foreign.values())

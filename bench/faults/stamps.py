@@ -285,6 +285,8 @@ def lockstep_run(duration: float, inject: int, seed: int = 11,
                                   r"of foreign senders", out + err)
                 fig["sim_gaps"] = int(lost[-1][0]) if lost else None
                 fig["sim_lost"] = int(lost[-1][1]) if lost else None
+                numbered = re.findall(r"foreign numbers up to (\d+)", out + err)
+                fig["sim_numbered"] = int(numbered[-1]) if numbered else None
                 resent = re.findall(r"measurements re-sent: (\d+), repeated answers dropped: "
                                     r"(\d+)", out + err)
                 fig["sim_resent"] = tuple(map(int, resent[-1])) if resent else None
@@ -315,6 +317,8 @@ def lockstep_run(duration: float, inject: int, seed: int = 11,
                           r"answered again: (\d+)", fig["log_tail"])
         fig["mpc_foreign_lost"], fig["mpc_repeats"] = map(int, gaps[-1]) if gaps else (None,
                                                                                       None)
+        numbered = re.findall(r"foreign measurement numbers up to (\d+)", fig["log_tail"])
+        fig["mpc_numbered"] = int(numbered[-1]) if numbered else None
     fig["states"] = states
     return fig
 
@@ -395,6 +399,12 @@ def control_flood_campaign(n: int = 5000, duration: float | None = None,
             "foreign controls lost (sequence gaps)": dirty.get("sim_lost"),
             "controller's controls lost (sequence gaps)": dirty.get("sim_gaps"),
             "accounted": rejected + (dirty.get("sim_lost") or 0),
+            # every flooded control up to the last that arrived is rejected or counted lost;
+            # the rest were still on the way when the run ended (nobody can count them)
+            "numbered up to the last arrival": dirty.get("sim_numbered"),
+            "not accounted": None if dirty.get("sim_numbered") is None else
+            dirty["sim_numbered"] - dirty["sim_controls"].get("foreign", 0)
+            - (dirty.get("sim_lost") or 0),
             "sim re-sent, repeated answers dropped": dirty.get("sim_resent"),
             "reached the plant": dirty["sim_controls"].get("accepted", -1)
             - clean["sim_controls"].get("accepted", 0),
@@ -410,8 +420,8 @@ def measurement_flood_campaign(n: int = 5000, duration: float | None = None,
     mirror image of :func:`control_flood_campaign`): the flood can push the simulator's
     measurement out of mpc_node's keep-last queue; the simulator then sends it again after
     ``resend_period`` and the run must go on bit-identical. Every foreign sample is rejected
-    (``foreign``) or counted lost from the flooder's sequence gaps; ``not accounted`` is the
-    rest. ``duration``: :func:`flood_duration`."""
+    (``foreign``) or counted lost from the flooder's sequence gaps, up to the last one that
+    arrived; ``not accounted`` is the rest of those (0). ``duration``: :func:`flood_duration`."""
     duration = flood_duration(n) if duration is None else duration
     clean = lockstep_run(duration, 0)
     for attempt in range(1, attempts + 1):
@@ -426,8 +436,10 @@ def measurement_flood_campaign(n: int = 5000, duration: float | None = None,
             "mpc rejected foreign (last MpcStatus)": status.get("rejected_foreign"),
             "mpc messages lost": status.get("messages_lost_total"),
             "mpc foreign measurements lost (sequence gaps)": dirty.get("mpc_foreign_lost"),
-            "not accounted": None if dirty.get("mpc_foreign_lost") is None else
-            n - dirty["mpc_measurements"].get("foreign", 0) - dirty["mpc_foreign_lost"],
+            "numbered up to the last arrival": dirty.get("mpc_numbered"),
+            "not accounted": None if dirty.get("mpc_numbered") is None else
+            dirty["mpc_numbered"] - dirty["mpc_measurements"].get("foreign", 0)
+            - (dirty.get("mpc_foreign_lost") or 0),
             "sim re-sent, repeated answers dropped": dirty.get("sim_resent"),
             "mpc answered again": dirty.get("mpc_repeats"),
             "reached the estimator": dirty["mpc_measurements"].get("accepted", -1)

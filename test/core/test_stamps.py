@@ -140,7 +140,7 @@ def test_sender_gaps_follow_partner_and_foreign_senders_apart():
     assert g.observe(7, 1, True) == 0 and g.observe(7, 4, True) == 2     # the partner's
     assert g.observe(9, 3, False) == 2            # a foreign sender first seen at 3: 1, 2 lost
     assert g.observe(9, 5, False) == 1 and g.observe(8, 1, False) == 0
-    assert (g.partner.missing, g.foreign_missing) == (2, 3)
+    assert (g.partner.missing, g.foreign_missing, g.foreign_numbered) == (2, 3, 6)
     g.observe(10, 2, False)                       # a third foreign sender: the oldest forgotten
     assert sorted(g.foreign) == [8, 10] and g.foreign_missing == 1
     assert g.observe(5, 0, False) == 0            # a sender without numbers loses nothing

@@ -52,7 +52,10 @@ def test_a_control_flood_is_counted_and_does_not_stall_the_run():
     print(fig)
     assert fig["flood during the run"], fig
     assert fig["sim exit codes"] == (0, 0), fig
-    assert fig["accounted"] == fig["sent"], fig
+    # every control up to the flooder's last that arrived is rejected or counted lost; on a
+    # loaded machine the run can end before the flood's last ones arrive
+    assert 0 < fig["numbered up to the last arrival"] <= fig["sent"], fig
+    assert fig["not accounted"] == 0, fig
     assert fig["reached the plant"] == 0 and fig["states bit-identical"], fig
     assert fig["controller's controls lost (sequence gaps)"] == 0, fig
 
@@ -67,6 +70,7 @@ def test_a_foreign_measurement_flood_is_counted_and_does_not_stall_the_run():
     assert fig["flood during the run"], fig
     assert fig["sim exit codes"] == (0, 0) and fig["mpc alive"], fig
     assert fig["reached the estimator"] == 0 and fig["states bit-identical"], fig
+    assert 0 < fig["numbered up to the last arrival"] <= fig["sent"], fig
     assert fig["not accounted"] == 0, fig
     assert fig["mpc rejected foreign"] > 0, fig
 

@@ -552,7 +552,8 @@ class MpcNode(QuadNode):
                                f"{self.ref_guard.summary()}; messages lost: "
                                f"{self._lost()} ({self.meas_gaps.foreign_missing} of foreign "
                                f"measurement senders); re-sent measurements answered again: "
-                               f"{self.repeats}")
+                               f"{self.repeats}; foreign measurement numbers up to "
+                               f"{self.meas_gaps.foreign_numbered}")
 
 
 def main(args=None) -> int:

@@ -492,7 +492,8 @@ class SimNode(QuadNode):
         gaps = self.control_gaps
         self.get_logger().info(f"control stamps: {self.guard.summary()}; control messages "
                                f"lost: {gaps.partner.missing} of the controller's, "
-                               f"{gaps.foreign_missing} of foreign senders (sequence gaps); "
+                               f"{gaps.foreign_missing} of foreign senders (sequence gaps; "
+                               f"foreign numbers up to {gaps.foreign_numbered}); "
                                f"measurements re-sent: {self.resent_total}, repeated answers "
                                f"dropped: {self.repeats}")
         if self.latencies:

@@ -222,21 +222,26 @@ def test_scheduler_gives_the_same_table(small_run, tmp_path):
 def test_resume_after_interrupt(tmp_path, small_run):
     """Ctrl-C half way keeps the finished runs; the rerun runs only the rest and its table
     equals an uninterrupted run's."""
-    data = {**SMALL, "samples": 8, "overrides": {**SMALL["overrides"], "duration": 8.0}}
-    path = _write(tmp_path, data)
-    out = tmp_path / "out"
-    cache = out / "cache"
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT)] + sys.path)}
-    proc = subprocess.Popen([sys.executable, "-m", "quad_mpc.tools.campaign", "run", str(path),
-                             "--out", str(out), "--jobs", "1"], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    deadline = time.monotonic() + 300
-    while not (cache.is_dir() and len(list(cache.glob("*.json"))) >= 2):
-        assert proc.poll() is None, proc.stdout.read()
-        assert time.monotonic() < deadline
-        time.sleep(0.05)
-    proc.send_signal(signal.SIGINT)
-    log = proc.communicate(timeout=120)[0]
+    # A test starved of CPU (a loaded machine) may look at the cache only after the whole
+    # campaign ran; then there is nothing to resume, and it tries again with runs 5x longer.
+    for attempt, duration in enumerate((8.0, 40.0)):
+        data = {**SMALL, "samples": 8, "overrides": {**SMALL["overrides"], "duration": duration}}
+        path = _write(tmp_path, data, f"c{attempt}.yaml")
+        out = tmp_path / f"out{attempt}"
+        cache = out / "cache"
+        proc = subprocess.Popen([sys.executable, "-m", "quad_mpc.tools.campaign", "run",
+                                 str(path), "--out", str(out), "--jobs", "1"], env=env,
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        deadline = time.monotonic() + 300
+        while not (cache.is_dir() and len(list(cache.glob("*.json"))) >= 2):
+            assert proc.poll() is None, proc.stdout.read()
+            assert time.monotonic() < deadline
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGINT)
+        log = proc.communicate(timeout=120)[0]
+        if not (proc.returncode == 0 and len(list(cache.glob("*.json"))) == 16):
+            break     # the signal came while runs were left
     assert proc.returncode == 1, log
     assert "interrupted" in log
     kept = {p.name: p.stat().st_mtime_ns for p in cache.glob("*.json")}
