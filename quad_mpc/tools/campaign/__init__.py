@@ -15,8 +15,8 @@ only what is missing. Output in ``<out>`` (default ``bags/campaign_<name>/``):
 ``results.parquet`` (one row per run: :mod:`.results`), ``report.md`` + ``figures/``
 (:mod:`.report`) and ``scenarios/<run>.yaml`` for the worst runs.
 
-Exit codes: 0 done (failed runs are results, not errors), 1 interrupted (finished runs
-kept), 2 bad campaign file or arguments, or no scheduler at ``--scheduler``.
+Exit codes: 0 done (failed runs are results, not errors), 1 interrupted by SIGINT or SIGTERM
+(finished runs kept), 2 bad campaign file or arguments, or no scheduler at ``--scheduler``.
 """
 
 from quad_mpc.tools.campaign.cli import main

@@ -177,8 +177,15 @@ def _run(args: argparse.Namespace, campaign, runs) -> int:
             line.advance(result["verdict"] in failure)
 
         domain = args.domain_base if args.domain_base is not None else default_domain_base()
+        from quad_mpc.ros.process import signals_raising
+
         try:
-            with line.progress, cluster(args.scheduler, args.jobs, args.dashboard) as client:
+            # SIGINT and SIGTERM interrupt explicitly: a campaign started from a script in the
+            # background inherits SIGINT ignored, and Python then raises no KeyboardInterrupt
+            # (a `kill -INT` did nothing and the campaign ran to its end); SIGTERM's default
+            # would end the process without closing the cluster.
+            with signals_raising(), line.progress, \
+                    cluster(args.scheduler, args.jobs, args.dashboard) as client:
                 run_all(client, [(k, mapping[k]) for k in todo], on_result, ros=args.ros,
                         bag_root=str((out / "bags").resolve()) if args.ros else None,
                         domain_base=domain)
