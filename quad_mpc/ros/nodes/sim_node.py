@@ -48,8 +48,8 @@ are counted per cause, logged (throttled, <= 1 KB) and listed in the stop summar
 Pairing (:class:`quad_mpc.stamps.Pairing`): each run draws a random run token (not from the seed:
 the run's numbers do not depend on it), announced in ``/quad/run_config`` and carried by every
 measurement (numbered 1, 2, ... like the controls) and state. Only a controller confirmation
-with that token starts the run; from then on a control with any other token (another vehicle's controller, a replayed earlier run, a
-source that sets none) is rejected before anything else is done with it, counted (``foreign``)
+with that token starts the run; from then on a control with any other token (another
+vehicle's controller, a replayed earlier run, a source that sets none) is rejected before anything else is done with it, counted (``foreign``)
 and logged. Controls carry a sequence number per token: gaps in it are commands lost on the
 way, counted for the paired controller and for each foreign sender that numbers its commands
 (logged, in the stop summary; QoS message-lost events are not armed: ``QuadNode.watch``). The
