@@ -49,8 +49,8 @@ Pairing (:class:`quad_mpc.stamps.Pairing`): each run draws a random run token (n
 the run's numbers do not depend on it), announced in ``/quad/run_config`` and carried by every
 measurement (numbered 1, 2, ... like the controls) and state. Only a controller confirmation
 with that token starts the run; from then on a control with any other token (another
-vehicle's controller, a replayed earlier run, a source that sets none) is rejected before anything else is done with it, counted (``foreign``)
-and logged. Controls carry a sequence number per token: gaps in it are commands lost on the
+vehicle's controller, a replayed earlier run, a source that sets none) is rejected before
+anything else is done with it, counted (``foreign``) and logged. Controls carry a sequence number per token: gaps in it are commands lost on the
 way, counted for the paired controller and for each foreign sender that numbers its commands
 (logged, in the stop summary; QoS message-lost events are not armed: ``QuadNode.watch``). The
 control subscription keeps every sample (``qos.PAIRED_INPUT``), so a flood on the topic cannot
