@@ -44,9 +44,9 @@ queue can still drop the controller's command (floods of 50,000: a lockstep time
 runs before the simulator re-sent unanswered measurements, sim_node ``resend_period``; the
 controller then answers again). The flooder's drops show as gaps in its sequence numbers.
 Foreign samples are rejected by run token in the callback (:class:`quad_mpc.stamps.Pairing`).
-Durability and reliability match ``DATA`` publishers. mpc_node keeps ``DATA`` for its measurements: there the newest samples
-must arrive, so that the Ts grid of their stamps shows every loss; a simulator's measurement that
-a flood pushes out is re-sent."""
+Durability and reliability match ``DATA`` publishers. mpc_node keeps ``DATA`` for its
+measurements: there the newest samples must arrive, so that the Ts grid of their stamps shows
+every loss; a simulator's measurement that a flood pushes out is re-sent."""
 
 
 LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,

@@ -45,16 +45,17 @@ simulated time is rejected before it reaches the plant; in lockstep so is one wh
 the awaited control instant (``not_awaited``: e.g. a late answer after a timeout). Rejections
 are counted per cause, logged (throttled, <= 1 KB) and listed in the stop summary.
 
-Pairing (:class:`quad_mpc.stamps.Pairing`): each run draws a random run token (not from the seed:
-the run's numbers do not depend on it), announced in ``/quad/run_config`` and carried by every
-measurement (numbered 1, 2, ... like the controls) and state. Only a controller confirmation
-with that token starts the run; from then on a control with any other token (another
-vehicle's controller, a replayed earlier run, a source that sets none) is rejected before
-anything else is done with it, counted (``foreign``) and logged. Controls carry a sequence number per token: gaps in it are commands lost on the
-way, counted for the paired controller and for each foreign sender that numbers its commands
-(logged, in the stop summary; QoS message-lost events are not armed: ``QuadNode.watch``). The
-control subscription keeps every sample (``qos.PAIRED_INPUT``), so a flood on the topic cannot
-push the controller's command out of the queue.
+Pairing (:class:`quad_mpc.stamps.Pairing`): each run draws a random run token (not from the
+seed: the run's numbers do not depend on it), announced in ``/quad/run_config`` and carried by
+every measurement (numbered 1, 2, ... like the controls) and state. Only a controller
+confirmation with that token starts the run; from then on a control with any other token
+(another vehicle's controller, a replayed earlier run, a source that sets none) is rejected
+before anything else is done with it, counted (``foreign``) and logged. Controls carry a
+sequence number per token: gaps in it are commands lost on the way, counted for the paired
+controller and for each foreign sender that numbers its commands (logged, in the stop summary;
+QoS message-lost events are not armed: ``QuadNode.watch``). The control subscription keeps every
+sample (``qos.PAIRED_INPUT``), so a flood on the topic cannot push the controller's command out
+of the queue.
 
 The run ends at ``duration`` simulated seconds (0 = run until stopped): the node waits until
 subscribers acknowledged every message, then exits with code 0. If the vehicle leaves the
