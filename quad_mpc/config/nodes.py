@@ -63,7 +63,8 @@ class SimNodeParams(Schema):
     publish_odom: Flag = quantity(True, "mirror the state as ENU nav_msgs/Odometry")
     mirror_period: Real = quantity(
         0.0, "grid of /clock and /quad/odom, both derived from /quad/state (0 = every "
-        "output_period point); a multiple of output_period that divides control_period",
+        "output_period point); a multiple of output_period that divides control_period or a "
+        "multiple of control_period",
         "s", ge=0.0, le=10.0)
     seed: Integer = quantity(0, "seed of every random disturbance and of the sensor noise",
                              "1", ge=0, le=2 ** 31 - 1)
@@ -79,10 +80,11 @@ class SimNodeParams(Schema):
             raise ValueError(f"output_period ({self.output_period} s) must divide "
                              f"control_period ({self.control_period} s)")
         mirror = round(self.mirror_period * 1e9)
-        if mirror and (mirror % out or ts % mirror):
+        if mirror and (mirror % out or (ts % mirror and mirror % ts)):
             raise ValueError(f"mirror_period ({self.mirror_period} s) must be a multiple of "
                              f"output_period ({self.output_period} s) that divides "
-                             f"control_period ({self.control_period} s), or 0")
+                             f"control_period ({self.control_period} s) or is a multiple of "
+                             "it, or 0")
         return self
 
 

@@ -15,6 +15,7 @@ and, under ``fleet``, each vehicle's). Node logs go to ``<logs>/<vehicle>/``.
 from __future__ import annotations
 
 import json
+import math
 import signal
 import subprocess
 import sys
@@ -85,6 +86,17 @@ def stop_nodes(procs: dict[str, NodeProcess], interrupted: bool, bag_dir: Path) 
     return codes
 
 
+#: Coarsest spacing [s] of /clock and /quad/odom in a ``reproduce`` run: the control instants
+#: at most this far apart (both are derived from /quad/state, which keeps every output point).
+MIRROR_PERIOD = 0.1
+
+
+def mirror_period(control_period: float) -> float:
+    """The /clock and /quad/odom grid of a run [s]: the smallest multiple of
+    ``control_period`` [s] that is at least :data:`MIRROR_PERIOD`."""
+    return control_period * max(1, math.ceil(MIRROR_PERIOD / control_period - 1e-9))
+
+
 def node_models(scenario: Scenario, bag_dir: Path,
                 start_delay: float = START_DELAY) -> dict[str, Any]:
     """The validated parameters (quad_mpc.config.nodes schemas) of every node for
@@ -99,7 +111,7 @@ def node_models(scenario: Scenario, bag_dir: Path,
         mode="lockstep", control_period=cfg.Ts, output_period=scenario.output_dt,
         duration=scenario.n_steps * cfg.Ts, lockstep_timeout=10.0, on_timeout="stop",
         min_state_subscribers=1, min_measurement_subscribers=2, start_delay=start_delay,
-        mirror_period=cfg.Ts, seed=scenario.seed, vehicle=vehicle,
+        mirror_period=mirror_period(cfg.Ts), seed=scenario.seed, vehicle=vehicle,
         plant={"mismatch": dict(scenario.mismatch), "dt_internal": scenario.dt_internal,
                "initial_state": scenario.initial_state,
                "input_disturbances": plain(list(scenario.input_disturbances)),

@@ -4,10 +4,11 @@ process look like to DDS).
 
 The paper's 4 Hz configuration runs at ~20x real time in lockstep: sim_node then publishes
 /quad/state at over 2,000 messages/s, in bursts of 25 per control step (and /clock and
-/quad/odom once per control step: launch's mirror_period). Messages a frozen reader misses must
-come back through the reliable protocol once it
-runs again, and they do only if the writer still holds them: qos.DATA's depth is that repair
-window. With the 200 it had, a CPU-starved recorder lost up to 1,502 of 6,301 states of a run.
+/quad/odom once per control step here: launch's mirror_period is the control period when it
+is 0.1 s or more). Messages a frozen reader misses must come back through the reliable
+protocol once it runs again, and they do only if the writer still holds them: qos.DATA's depth
+is that repair window. With the 200 it had, a CPU-starved recorder lost up to 1,502 of 6,301
+states of a run.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ from quad_mpc.tools import reproduce
 
 pytestmark = pytest.mark.e2e
 
-#: Topic -> its grid: the output grid, or the control grid (launch sets mirror_period = Ts).
+#: Topic -> its grid: the output grid, or the control grid (launch's mirror_period = Ts here).
 GRID_TOPICS = {"/quad/state": "output", "/clock": "control", "/quad/odom": "control"}
 FREEZE = 0.5        # wall seconds the recorder is stopped (~1,000 grid messages per topic)
 

@@ -56,3 +56,22 @@ def test_node_parameters_of_a_scenario_round_trip(name, tmp_path):
     ref = node_models(scenario, tmp_path)["reference_node"]
     assert parameters(ref)["trajectory.radius"] == 2.0
     assert isinstance(ref, ReferenceNodeParams)
+
+
+@pytest.mark.parametrize(("preset", "mirror"), [("paper", 0.25), ("fast", 0.1)])
+def test_a_run_mirrors_clock_and_odom_at_control_instants_at_most_10_hz(preset, mirror,
+                                                                         tmp_path):
+    scenario = Scenario.load("circle").with_changes(mpc=load_preset(preset)["mpc"])
+    sim = node_models(scenario, tmp_path)["sim_node"]
+    assert sim.mirror_period == pytest.approx(mirror, abs=1e-12)
+
+
+@pytest.mark.parametrize("mirror", [0.0, 0.01, 0.02, 0.1, 1.0])
+def test_mirror_period_divides_the_control_period_or_is_a_multiple_of_it(mirror):
+    SimNodeParams(control_period=0.02, output_period=0.01, mirror_period=mirror)
+
+
+@pytest.mark.parametrize("mirror", [0.015, 0.03, 0.05])
+def test_any_other_mirror_period_is_refused_with_the_rule(mirror):
+    with pytest.raises(ValueError, match="multiple of output_period .* or is a multiple of it"):
+        SimNodeParams(control_period=0.02, output_period=0.01, mirror_period=mirror)
