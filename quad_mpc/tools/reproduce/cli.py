@@ -83,10 +83,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default=None, help="output directory (default bags/<run>)")
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
                         help="processes for in-process runs")
-    parser.add_argument("--ros-jobs", type=int, default=2,
-                        help="ROS runs flown side by side, each on its own ROS_DOMAIN_ID "
-                             "(default 2: a lockstep run waits on DDS round trips more than it "
-                             "computes, so two share 2 cores well; 1 = the caller's domain)")
+    parser.add_argument("--ros-jobs", type=int, default=1,
+                        help="ROS runs flown side by side, each on a ROS_DOMAIN_ID of its own, "
+                             "never the caller's (default 1: the flights' node processes and "
+                             "the two workers that analyse them keep 2 cores busy; a second "
+                             "concurrent flight made make demo slower: README, Results)")
     parser.add_argument("--envelope", action="store_true",
                         help="the flight envelope instead: circles up to 3 rad/s for each "
                              "controller model, in process (docs/controller.md, section 8)")
@@ -270,12 +271,10 @@ def _is_fleet(case) -> bool:
     return isinstance(case.scenario, Fleet)
 
 
-def _ros_domains(jobs: int) -> list[int | None]:
-    """One ROS_DOMAIN_ID per concurrent ROS run: the caller's when runs fly one at a time;
-    otherwise ``jobs`` distinct domains, never the caller's (a run meets neither nodes started by
-    hand nor its neighbour)."""
-    if jobs <= 1:
-        return [None]
+def _ros_domains(jobs: int) -> list[int]:
+    """One ROS_DOMAIN_ID per concurrent ROS run (at least one): ``jobs`` distinct domains,
+    never the caller's, so a run meets neither nodes started by hand nor its neighbour."""
+    jobs = max(1, jobs)
     own = int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
     free = [d for d in range(1, 233) if d != own]
     base = random.SystemRandom().randrange(len(free) - jobs)

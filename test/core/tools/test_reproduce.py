@@ -115,3 +115,14 @@ def test_a_fleet_file_is_one_case_with_a_record_per_vehicle(tmp_path):
         ("two_a", "/a", "two"), ("two_b", "/b", "two")]
     assert all(not r["error"] and r["verdict"]["level"] in ("ok", "degraded") for r in recs)
     assert recs[0]["tracking"]["x"]["rmse"] != recs[1]["tracking"]["x"]["rmse"]
+
+
+@pytest.mark.parametrize("jobs", [0, 1, 2, 5])
+def test_flights_use_private_domains_never_the_callers(jobs, monkeypatch):
+    from quad_mpc.tools.reproduce.cli import _ros_domains
+
+    monkeypatch.setenv("ROS_DOMAIN_ID", "7")
+    for _ in range(20):
+        domains = _ros_domains(jobs)
+        assert len(domains) == max(1, jobs) == len(set(domains))
+        assert all(isinstance(d, int) and 1 <= d <= 232 and d != 7 for d in domains)
