@@ -22,6 +22,8 @@ load average is printed with each part and at the end):
    (``bench/bench_envelope.py --quick``): p99 <= 2 ms;
 6. the ROS lockstep loop, recorder on (``bench/bench_lockstep.py --duration 30 --repeat 3``):
    >= 20x for the run at 50 Hz, start-up of a run <= 1 s, CPU and messages per control step;
+   and the floor under it: a bare round trip between two rclpy processes
+   (``bench/bench_dds_floor.py``);
 7. ``make demo``'s wall time (``reproduce``, environment built): target <= 60 s.
 """
 
@@ -126,7 +128,7 @@ def script(name: str, *args: str) -> None:
 
 def demo() -> None:
     """Wall time of what ``make demo`` runs (``reproduce``), into a temporary directory."""
-    print(f"\n=== make demo (reproduce: Table 2 through ROS two at a time, sweeps in process; "
+    print(f"\n=== make demo (reproduce: Table 2 through ROS one at a time, sweeps in process; "
           f"{_load()})", flush=True)
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.monotonic()
@@ -158,6 +160,7 @@ def main(argv: list[str] | None = None) -> None:
     script("bench_envelope.py", "--quick")
     if not args.quick:
         script("bench_lockstep.py", "--duration", "30", "--repeat", "3")
+        script("bench_dds_floor.py", "--round-trips", "3000", "--repeat", "3")
         demo()
     print(f"\ndone, {_load()}")
 

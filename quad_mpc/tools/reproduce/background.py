@@ -1,7 +1,7 @@
 """The work of a reproduction that is not a flight, in background processes.
 
 A lockstep flight through the ROS graph waits on DDS round trips as much as it computes: on a
-2-core machine two flights leave part of a core idle. Everything else a reproduction computes
+2-core machine a flight leaves part of the CPU idle. Everything else a reproduction computes
 (each flight's analysis: bag -> RunData -> figures and verdict; the in-process twin of each ROS
 run, which its RMSE is checked against; the in-process sweep runs) needs no ROS and no flight
 to wait for it, so it runs here, in worker processes, while the graph flies the next runs
