@@ -170,8 +170,8 @@ def main() -> None:
 
     configure_dds()   # loopback-only profile, inherited by every process started here
     os.environ["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(101, 200))
-    print(f"DDS floor, {datetime.now():%Y-%m-%d %H:%M}, ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']}, "
-          f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs", flush=True)
+    print(f"DDS floor, {datetime.now():%Y-%m-%d %H:%M}, "
+          f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']}, load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs", flush=True)
     for with_sink in (False, True):
         wall, cpu = _run_series(args, with_sink)
         what = "with a recorder-like third reader" if with_sink else "two processes alone"

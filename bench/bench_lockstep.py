@@ -154,8 +154,9 @@ def run_once(scenario: Scenario, pool: NodePool | None = None) -> dict:
     threads = {NODE_NAMES[n]: {k: v / steps for k, v in sampler.threads_between(
         n, start, end).items()} for n in NODE_NAMES}
     return {"warm": warm, "run_rtf": sim / (end - start), "total_rtf": sim / run.wall_time,
-            "startup": start - called, "stop": returned - end, "wall_per_step": (end - start)
-            / steps, "cpu": cpu, "threads": threads, "messages": {t: c / steps for t, c in counts.items()}}
+            "startup": start - called, "stop": returned - end,
+            "wall_per_step": (end - start) / steps, "cpu": cpu, "threads": threads,
+            "messages": {t: c / steps for t, c in counts.items()}}
 
 
 def in_process_rtf(scenario: Scenario) -> float:
