@@ -44,6 +44,9 @@ PAYLOAD = b"\x00\x01\x00\x00" + bytes(8)
 def _node(name: str):
     import rclpy
 
+    from quad_mpc.ros.dds import configure_dds
+
+    configure_dds()   # the loopback-only profile in every process of this script
     rclpy.init()
     return rclpy.create_node(name)
 

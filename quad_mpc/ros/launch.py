@@ -15,7 +15,6 @@ and, under ``fleet``, each vehicle's). Node logs go to ``<logs>/<vehicle>/``.
 from __future__ import annotations
 
 import json
-import math
 import signal
 import subprocess
 import sys
@@ -86,15 +85,17 @@ def stop_nodes(procs: dict[str, NodeProcess], interrupted: bool, bag_dir: Path) 
     return codes
 
 
-#: Coarsest spacing [s] of /clock and /quad/odom in a ``reproduce`` run: the control instants
+#: Coarsest spacing [ns] of /clock and /quad/odom in a ``reproduce`` run: the control instants
 #: at most this far apart (both are derived from /quad/state, which keeps every output point).
-MIRROR_PERIOD = 0.1
+MIRROR_PERIOD_NS = 100_000_000
 
 
 def mirror_period(control_period: float) -> float:
     """The /clock and /quad/odom grid of a run [s]: the smallest multiple of
-    ``control_period`` [s] that is at least :data:`MIRROR_PERIOD`."""
-    return control_period * max(1, math.ceil(MIRROR_PERIOD / control_period - 1e-9))
+    ``control_period`` [s] that is at least :data:`MIRROR_PERIOD_NS`, on the integer-ns grid
+    that sim_node and its parameter check use."""
+    ts_ns = round(control_period * 1e9)
+    return max(1, -(-MIRROR_PERIOD_NS // ts_ns)) * ts_ns * 1e-9
 
 
 def node_models(scenario: Scenario, bag_dir: Path,
