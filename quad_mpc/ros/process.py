@@ -140,16 +140,21 @@ class NodeProcess:
         Keep stdout and stderr in separate files (tests read them separately).
     package : str
         Package holding the executable.
+    prefix : sequence of str, optional
+        Command words that run the executable, e.g. ``("ip", "netns", "exec", "hostA")`` for
+        a network namespace; they must ``exec`` it (the process is the node's: signals reach
+        the node).
     """
 
     def __init__(self, name: str, log_dir: Path, params: Mapping[str, Any] | None = None,
                  args: Sequence[str] = (), env: Mapping[str, str] | None = None,
                  split_output: bool = False, package: str = "quad_mpc",
-                 sections: Mapping[str, Mapping[str, Any]] | None = None) -> None:
+                 sections: Mapping[str, Mapping[str, Any]] | None = None,
+                 prefix: Sequence[str] = ()) -> None:
         self.name = name
         self.log_dir = Path(log_dir)
         self.log_dir.mkdir(parents=True, exist_ok=True)
-        argv = [str(executable(name, package))]
+        argv = [*prefix, str(executable(name, package))]
         if params is not None:
             pfile = write_params_file(self.log_dir / f"{name}.params.yaml", params, sections)
             argv += ["--ros-args", "--params-file", str(pfile)]
