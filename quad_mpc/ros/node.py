@@ -349,7 +349,12 @@ def main_for(factory: Callable[[], QuadNode], args: Sequence[str] | None = None)
 
     With ``QUAD_MPC_SERVE=1`` the process serves runs instead (:mod:`quad_mpc.ros.serve`).
     """
-    configure_dds()
+    try:
+        configure_dds()
+    except (OSError, ValueError) as exc:   # QUAD_MPC_DDS_PROFILE / _PEERS name no profile
+        argv0 = (sys.argv if args is None else args)[:1]
+        print(f"{Path(argv0[0]).name if argv0 else 'node'}: {exc}", file=sys.stderr)
+        return 2
     stop = threading.Event()
 
     # SIGINT/SIGTERM are blocked in every thread (the entry points block them before rclpy

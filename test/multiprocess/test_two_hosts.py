@@ -28,6 +28,7 @@ from quad_mpc.ros.dds import PEERS, PEERS_ENV, PROFILE_ENV
 from quad_mpc.ros.process import NodeProcess
 from quad_mpc.scenario import Scenario
 from quad_mpc.tools import reproduce
+from ros_utils import Proc
 
 pytestmark = pytest.mark.multiprocess
 
@@ -139,9 +140,9 @@ def test_a_run_split_over_two_hosts_is_the_single_host_run(two_hosts, tmp_path):
             host = sim_host if name == "sim_node" else ctl_host
             procs[name] = NodeProcess(run.exe, logs, params=run.params, args=run.args, env=env,
                                       prefix=host.prefix)
-        deadline = time.monotonic() + 180
+        deadline = time.monotonic() + 120
         while procs["sim_node"].alive():
-            assert time.monotonic() < deadline, "the split run did not end within 180 s"
+            assert time.monotonic() < deadline, "the split run did not end within 120 s"
             for h in two_hosts:
                 found = _udp_sockets(h)
                 if len(found) >= len(sockets.get(h.netns, [])):
@@ -164,12 +165,24 @@ def test_a_run_split_over_two_hosts_is_the_single_host_run(two_hosts, tmp_path):
     assert np.array_equal(split.states, alone.states)
     assert np.linalg.norm(split.states[-1, :3] - split.states[0, :3]) > 0.1   # it flew
 
-    # The lockstep traffic crossed the link: each measurement one way, each control back.
-    sent, received = _counters(sim_host)["tx"], _counters(sim_host)["rx"]
-    assert sent["packets"] >= scenario.n_steps and received["packets"] >= scenario.n_steps, (
-        sent, received)
+    # The lockstep traffic crossed the link, each measurement one way and each control back,
+    # and none of it was multicast (discovery too went by unicast to the named peers).
+    link = {h.netns: _counters(h) for h in two_hosts}
+    for stats in link.values():
+        assert stats["rx"]["packets"] >= scenario.n_steps, link
+        assert stats["rx"]["multicast"] == 0, link
     # Every UDP socket of the run was on loopback or the namespaces' own addresses.
     assert sockets.get(sim_host.netns) and sockets.get(ctl_host.netns), sockets
     strays = [(ns, s) for ns, found in sockets.items() for s in found
               if not (_ours(s[0]) and _ours(s[1]))]
     assert not strays, strays
+
+
+def test_a_node_without_peers_is_one_line_and_exit_code_2():
+    with Proc("sim_node", env={PROFILE_ENV: PEERS, PEERS_ENV: "robot.local"}) as proc:
+        code = proc.wait(60)
+        out, err = proc.output()
+    assert code == 2, out + err
+    assert err.strip() == ("sim_node: QUAD_MPC_DDS_PEERS: 'robot.local' is not an IPv4 unicast "
+                           "address (give the address of every computer of the run, e.g. "
+                           "QUAD_MPC_DDS_PEERS=192.168.1.10,192.168.1.11)"), err
