@@ -1,29 +1,50 @@
-"""Real-time factor of a fleet in one graph vs the number of vehicles (printed, not asserted).
+"""Fleet scaling: real-time factor against the number of vehicles (printed, never asserted).
 
-    scripts/run.sh python bench/bench_fleet.py [--duration 10] [--vehicles 1,2,3]
+    scripts/run.sh python bench/bench_fleet.py [--duration 5] [--graph 1,3,10]
+                                               [--in-process 1,3,10,30,100]
 
-The first n vehicles of ``config/scenarios/fleet_circles.yaml`` (fast configuration, control at
-50 Hz) fly ``--duration`` simulated seconds through the ROS graph (fleet_node, per vehicle an
-mpc_node and a reference_node, one recorder). Printed per n: the RTF of the run itself
-(simulated time / wall time from fleet_node's "starting the run" to "fleet run ended"), the RTF
-including process start-up, controller steps per wall second, and the largest difference of a
-vehicle's RMSE from its solo in-process run (0: each vehicle flies its solo run bit for bit).
+Every vehicle flies the fast configuration (control at 50 Hz) for ``--duration`` simulated
+seconds on one circle (radius 2 m, 4 m up), phase-shifted by 360/n degrees, starting at rest on
+its first reference point (the layout of ``config/scenarios/fleet_circles.yaml``, for any n,
+without its disturbance).
+
+- graph: the fleet in lockstep through the ROS graph (:func:`quad_mpc.ros.launch.run_ros`: one
+  fleet_node, per vehicle an mpc_node and a reference_node, one recorder recording every
+  vehicle). "RTF run" is simulated time / wall time from fleet_node's "every vehicle is ready" to
+  "fleet run ended"; "RTF w/ start" includes starting and stopping the processes; "max
+  |RMSE - solo|" is the largest difference of a vehicle's RMSE from its solo in-process run
+  (0: each vehicle flies its solo run).
+- in process: the vehicles' closed loops (:func:`quad_mpc.closed_loop.run`, the objects the nodes
+  hold) one after another in this one process: the work of stepping them together on one clock,
+  since no vehicle's step depends on another's. "RTF run" counts the loops' own time, "RTF w/
+  start" also building each vehicle's controller, plant and reference.
+
+Each row ends with the 1-minute load average (what ``uptime`` prints) taken when the row was
+done; ``uptime`` itself is printed before and after the table. Judge rows by ratios taken in
+one run: the figures scale with the machine and with what else runs on it.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import re
+import subprocess
 import tempfile
+import time
 from pathlib import Path
 
 from quad_mpc import closed_loop
 from quad_mpc.analysis import evaluate, extract
-from quad_mpc.fleet import Fleet, load_scenario
+from quad_mpc.fleet import Fleet
 from quad_mpc.ros import launch
 
 _STAMP = re.compile(r"\[INFO\] \[(\d+\.\d+)\] \[fleet_node\]: "
                     r"(every vehicle is ready|fleet run ended)")
+
+#: The issue's target for the graph: 10 vehicles at >= 1x real time on 2 cores.
+TARGET = "target: 10 vehicles through the graph >= 1x real time on 2 cores"
 
 
 def _run_window(log: Path) -> float:
@@ -32,43 +53,103 @@ def _run_window(log: Path) -> float:
 
 
 def fleet_of(n: int, duration: float) -> Fleet:
-    """The first ``n`` vehicles of the example fleet, flying ``duration`` s."""
-    example = load_scenario("fleet_circles")
+    """``n`` vehicles on one circle, ``2 pi / n`` apart, each at rest on its first reference
+    point, flying ``duration`` s in the fast configuration (seeds 1..n)."""
+    circle = {"type": "circle", "radius": 2.0, "omega": 0.3, "altitude": 4.0}
     data = {"name": f"bench_fleet_{n}", "duration": duration, "controller": {"preset": "fast"},
-            "fleet": {}}
-    for ns, s in list(example)[:n]:
-        data["fleet"][ns[1:]] = {
-            "seed": s.seed, "trajectory": dict(s.trajectory),
-            "plant": {"initial_state": list(s.initial_state),
-                      "input_disturbances": [dict(d) for d in s.input_disturbances]}}
+            "trajectory": circle,
+            "fleet": {f"uav{i + 1}": {"seed": i + 1,
+                                      "trajectory": {"phase": 2.0 * math.pi * i / n}}
+                      for i in range(n)}}
+    for ns, scenario in Fleet.from_mapping(data):      # start on the first reference point
+        p0 = scenario.build_trajectory().sample(0.0).position
+        data["fleet"][ns[1:]]["plant"] = {"initial_state": [*map(float, p0), *[0.0] * 9]}
     return Fleet.from_mapping(data)
+
+
+def in_process(fleet: Fleet) -> tuple[float, float, dict]:
+    """(RTF of the loops, RTF with building, the runs by namespace) of ``fleet`` in process."""
+    runs, loops = {}, 0.0
+    start = time.perf_counter()
+    for ns, scenario in fleet:
+        runs[ns] = closed_loop.run(scenario)
+        loops += runs[ns].wall_time
+    total = time.perf_counter() - start
+    sim = fleet.n_steps * fleet.control_period
+    return sim / loops, sim / total, runs
+
+
+def through_graph(fleet: Fleet, solo: dict) -> tuple[float, float, float] | str:
+    """(RTF of the run, RTF with start-up, max |RMSE - solo|), or why the run failed."""
+    with tempfile.TemporaryDirectory() as tmp:
+        run = launch.run_ros(fleet, Path(tmp) / "bag", timeout=1800)
+        if not run.ok:
+            return f"failed: {run.exit_codes}"
+        window = _run_window(run.logs / "fleet_node.log")
+        diff = 0.0
+        for ns, _ in fleet:
+            ros = evaluate(extract(run.bag_dir, ns)).to_json()["tracking"]
+            alone = evaluate(solo[ns]).to_json()["tracking"]
+            diff = max(diff, *(abs(ros[a]["rmse"] - alone[a]["rmse"]) for a in "xyz"))
+    sim = fleet.n_steps * fleet.control_period
+    return sim / window, sim / run.wall_time, diff
+
+
+def _uptime() -> str:
+    try:
+        return subprocess.run(["uptime"], capture_output=True, text=True,
+                              timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "load average: {:.2f}, {:.2f}, {:.2f}".format(*os.getloadavg())
+
+
+def _sizes(text: str) -> list[int]:
+    sizes = [int(v) for v in text.split(",") if v.strip()]
+    if any(n < 1 for n in sizes):
+        raise argparse.ArgumentTypeError(f"fleet sizes are positive integers, got {text!r}")
+    return sizes
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--duration", type=float, default=10.0)
-    parser.add_argument("--vehicles", default="1,2,3", help="comma-separated fleet sizes")
+    parser.add_argument("--duration", type=float, default=5.0, help="simulated s per run")
+    parser.add_argument("--graph", type=_sizes, default=[1, 3, 10],
+                        help="fleet sizes through the ROS graph (comma-separated)")
+    parser.add_argument("--in-process", type=_sizes, default=[1, 3, 10, 30, 100],
+                        help="fleet sizes in process (comma-separated)")
     args = parser.parse_args()
-    print(f"fleet in one graph, fast configuration (50 Hz), {args.duration:g} s simulated")
-    print(f"{'vehicles':>8} {'RTF run':>9} {'RTF w/ start':>13} {'steps/s':>9} "
-          f"{'max |RMSE - solo|':>18}")
-    for n in (int(v) for v in args.vehicles.split(",")):
-        fleet = fleet_of(n, args.duration)
-        with tempfile.TemporaryDirectory() as tmp:
-            run = launch.run_ros(fleet, Path(tmp) / "bag", timeout=900)
-            if not run.ok:
-                print(f"{n:>8} failed: {run.exit_codes} (logs in {run.logs})")
-                continue
-            window = _run_window(run.logs / "fleet_node.log")
+    print(f"fleet scaling: fast configuration (50 Hz), {args.duration:g} s simulated per "
+          f"vehicle, {os.cpu_count()} cores")
+    print(f"before: {_uptime()}")
+    print(f"{'':10} {'vehicles':>8} {'RTF run':>9} {'RTF w/ start':>13} {'steps/s':>9} "
+          f"{'max |RMSE - solo|':>18} {'load1':>6}")
+    solo: dict[int, dict] = {}
+    try:
+        for n in sorted(set(args.in_process) | set(args.graph)):
+            fleet = fleet_of(n, args.duration)
             sim = fleet.n_steps * fleet.control_period
-            diff = 0.0
-            for ns, s in fleet:
-                ros = evaluate(extract(run.bag_dir, ns)).to_json()["tracking"]
-                solo = evaluate(closed_loop.run(s)).to_json()["tracking"]
-                diff = max(diff, *(abs(ros[a]["rmse"] - solo[a]["rmse"]) for a in "xyz"))
-        print(f"{n:>8} {sim / window:>8.2f}x {sim / run.wall_time:>12.2f}x "
-              f"{n * fleet.n_steps / window:>9.0f} {diff:>18.1e}")
+            rtf, rtf_all, solo[n] = in_process(fleet)
+            if n in args.in_process:
+                print(f"{'in process':10} {n:>8} {rtf:>8.2f}x {rtf_all:>12.2f}x "
+                      f"{n * fleet.n_steps * rtf / sim:>9.0f} {'':>18} "
+                      f"{os.getloadavg()[0]:>6.2f}", flush=True)
+        for n in args.graph:
+            fleet = fleet_of(n, args.duration)
+            sim = fleet.n_steps * fleet.control_period
+            row = through_graph(fleet, solo[n])
+            if isinstance(row, str):
+                print(f"{'graph':10} {n:>8} {row}", flush=True)
+                continue
+            rtf, rtf_all, diff = row
+            print(f"{'graph':10} {n:>8} {rtf:>8.2f}x {rtf_all:>12.2f}x "
+                  f"{n * fleet.n_steps * rtf / sim:>9.0f} {diff:>18.1e} "
+                  f"{os.getloadavg()[0]:>6.2f}", flush=True)
+    except KeyboardInterrupt:       # launch stopped every node before this arrived
+        print("interrupted")
+        raise SystemExit(130) from None
+    print(f"after:  {_uptime()}")
+    print(TARGET)
 
 
 if __name__ == "__main__":
