@@ -133,7 +133,7 @@ def test_a_run_split_over_two_hosts_is_the_single_host_run(two_hosts, tmp_path):
     bag_dir, logs = tmp_path / "bag", tmp_path / "logs"
     env = {PROFILE_ENV: PEERS, PEERS_ENV: f"{sim_host.address},{ctl_host.address}"}
     procs: dict[str, NodeProcess] = {}
-    sockets: dict[str, list] = {}
+    sockets: dict[str, set] = {h.netns: set() for h in two_hosts}
     failed = True
     try:
         for name, run in launch.processes(scenario, bag_dir).items():   # the simulator last
@@ -144,9 +144,7 @@ def test_a_run_split_over_two_hosts_is_the_single_host_run(two_hosts, tmp_path):
         while procs["sim_node"].alive():
             assert time.monotonic() < deadline, "the split run did not end within 120 s"
             for h in two_hosts:
-                found = _udp_sockets(h)
-                if len(found) >= len(sockets.get(h.netns, [])):
-                    sockets[h.netns] = found
+                sockets[h.netns].update(_udp_sockets(h))
             time.sleep(0.5)
         failed = False
     finally:
@@ -172,7 +170,7 @@ def test_a_run_split_over_two_hosts_is_the_single_host_run(two_hosts, tmp_path):
         assert stats["rx"]["packets"] >= scenario.n_steps, link
         assert stats["rx"]["multicast"] == 0, link
     # Every UDP socket of the run was on loopback or the namespaces' own addresses.
-    assert sockets.get(sim_host.netns) and sockets.get(ctl_host.netns), sockets
+    assert all(sockets.values()), sockets
     strays = [(ns, s) for ns, found in sockets.items() for s in found
               if not (_ours(s[0]) and _ours(s[1]))]
     assert not strays, strays
