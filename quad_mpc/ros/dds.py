@@ -102,11 +102,14 @@ def peers_profile(peers: Sequence[str], directory: Path | None = None) -> Path:
     >>> "<address>10.0.0.2</address>" in path.read_text()
     True
     """
-    locators = "\n".join(f"            <locator><udpv4><address>{p}</address></udpv4></locator>"
-                          for p in peers)
-    text = _PEERS_TEMPLATE.read_text().replace(f"            {_PEERS_MARK}", locators)
+    locators = "\n            ".join(f"<locator><udpv4><address>{p}</address></udpv4></locator>"
+                                     for p in peers)
+    text = _PEERS_TEMPLATE.read_text().replace(_PEERS_MARK, locators)
     folder = directory or Path(tempfile.gettempdir()) / f"quad_mpc-dds-{os.getuid()}"
     folder.mkdir(mode=0o700, parents=True, exist_ok=True)
+    if folder.stat().st_uid != os.getuid():   # a shared temporary directory: not someone else's
+        raise DdsProfileError(f"{folder} belongs to another user; the named-peers profile is "
+                              "written only into a folder of this user's")
     path = folder / f"peers-{hashlib.sha256(text.encode()).hexdigest()[:16]}.xml"
     if not path.is_file() or path.read_text() != text:
         # Written aside and renamed: processes starting together never read half a file.

@@ -72,3 +72,9 @@ def test_a_missing_profile_file_says_what_is_allowed(tmp_path):
 
 def test_parse_peers_keeps_order_and_drops_repeats():
     assert parse_peers("10.0.0.2,10.0.0.1\t10.0.0.2") == ["10.0.0.2", "10.0.0.1"]
+
+
+def test_the_profile_is_never_written_into_another_users_folder(tmp_path, monkeypatch):
+    monkeypatch.setattr(dds.os, "getuid", lambda: tmp_path.stat().st_uid + 1)
+    with pytest.raises(DdsProfileError, match="belongs to another user"):
+        peers_profile(["10.0.0.1"], tmp_path)
