@@ -19,6 +19,10 @@ without its disturbance).
   since no vehicle's step depends on another's. "RTF run" counts the loops' own time, "RTF w/
   start" also building each vehicle's controller, plant and reference.
 
+"sim s/CPU s" is simulated vehicle-seconds per CPU second of every process involved (this one
+in process; every node process through the graph), start-up included: unlike the real-time
+factors it hardly depends on what else the machine runs.
+
 Each row ends with the 1-minute load average (what ``uptime`` prints) taken when the row was
 done; ``uptime`` itself is printed before and after the table. Judge rows by ratios taken in
 one run: the figures scale with the machine and with what else runs on it.
@@ -30,6 +34,7 @@ import argparse
 import math
 import os
 import re
+import resource
 import subprocess
 import tempfile
 import time
@@ -67,22 +72,31 @@ def fleet_of(n: int, duration: float) -> Fleet:
     return Fleet.from_mapping(data)
 
 
-def in_process(fleet: Fleet) -> tuple[float, float, dict]:
-    """(RTF of the loops, RTF with building, the runs by namespace) of ``fleet`` in process."""
+def in_process(fleet: Fleet) -> tuple[float, float, float, dict]:
+    """(RTF of the loops, RTF with building, CPU seconds, the runs by namespace) of ``fleet``
+    in process."""
     runs, loops = {}, 0.0
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     for ns, scenario in fleet:
         runs[ns] = closed_loop.run(scenario)
         loops += runs[ns].wall_time
-    total = time.perf_counter() - start
+    total, cpu = time.perf_counter() - start, time.process_time() - cpu
     sim = fleet.n_steps * fleet.control_period
-    return sim / loops, sim / total, runs
+    return sim / loops, sim / total, cpu, runs
 
 
-def through_graph(fleet: Fleet, solo: dict) -> tuple[float, float, float] | str:
-    """(RTF of the run, RTF with start-up, max |RMSE - solo|), or why the run failed."""
+def _children_cpu() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def through_graph(fleet: Fleet, solo: dict) -> tuple[float, float, float, float] | str:
+    """(RTF of the run, RTF with start-up, CPU seconds of every node process, max |RMSE -
+    solo|), or why the run failed."""
     with tempfile.TemporaryDirectory() as tmp:
+        cpu = _children_cpu()
         run = launch.run_ros(fleet, Path(tmp) / "bag", timeout=1800)
+        cpu = _children_cpu() - cpu      # launch waited for every node: all of them counted
         if not run.ok:
             return f"failed: {run.exit_codes}"
         window = _run_window(run.logs / "fleet_node.log")
@@ -92,7 +106,7 @@ def through_graph(fleet: Fleet, solo: dict) -> tuple[float, float, float] | str:
             alone = evaluate(solo[ns]).to_json()["tracking"]
             diff = max(diff, *(abs(ros[a]["rmse"] - alone[a]["rmse"]) for a in "xyz"))
     sim = fleet.n_steps * fleet.control_period
-    return sim / window, sim / run.wall_time, diff
+    return sim / window, sim / run.wall_time, cpu, diff
 
 
 def _uptime() -> str:
@@ -123,16 +137,16 @@ def main() -> None:
           f"vehicle, {os.cpu_count()} cores")
     print(f"before: {_uptime()}")
     print(f"{'':10} {'vehicles':>8} {'RTF run':>9} {'RTF w/ start':>13} {'steps/s':>9} "
-          f"{'max |RMSE - solo|':>18} {'load1':>6}")
+          f"{'sim s/CPU s':>12} {'max |RMSE - solo|':>18} {'load1':>6}")
     solo: dict[int, dict] = {}
     try:
         for n in sorted(set(args.in_process) | set(args.graph)):
             fleet = fleet_of(n, args.duration)
             sim = fleet.n_steps * fleet.control_period
-            rtf, rtf_all, solo[n] = in_process(fleet)
+            rtf, rtf_all, cpu, solo[n] = in_process(fleet)
             if n in args.in_process:
                 print(f"{'in process':10} {n:>8} {rtf:>8.2f}x {rtf_all:>12.2f}x "
-                      f"{n * fleet.n_steps * rtf / sim:>9.0f} {'':>18} "
+                      f"{n * fleet.n_steps * rtf / sim:>9.0f} {n * sim / cpu:>12.2f} {'':>18} "
                       f"{os.getloadavg()[0]:>6.2f}", flush=True)
         for n in args.graph:
             fleet = fleet_of(n, args.duration)
@@ -141,9 +155,9 @@ def main() -> None:
             if isinstance(row, str):
                 print(f"{'graph':10} {n:>8} {row}", flush=True)
                 continue
-            rtf, rtf_all, diff = row
+            rtf, rtf_all, cpu, diff = row
             print(f"{'graph':10} {n:>8} {rtf:>8.2f}x {rtf_all:>12.2f}x "
-                  f"{n * fleet.n_steps * rtf / sim:>9.0f} {diff:>18.1e} "
+                  f"{n * fleet.n_steps * rtf / sim:>9.0f} {n * sim / cpu:>12.2f} {diff:>18.1e} "
                   f"{os.getloadavg()[0]:>6.2f}", flush=True)
     except KeyboardInterrupt:       # launch stopped every node before this arrived
         print("interrupted")
