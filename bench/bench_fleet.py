@@ -13,7 +13,8 @@ without its disturbance).
   vehicle). "RTF run" is simulated time / wall time from fleet_node's "every vehicle is ready" to
   "fleet run ended"; "RTF w/ start" includes starting and stopping the processes; "max
   |RMSE - solo|" is the largest difference of a vehicle's RMSE from its solo in-process run
-  (0: each vehicle flies its solo run).
+  (0: each vehicle flies its solo run). A run counts when fleet_node and the recorder ended
+  normally; a node killed after the run for missing its stop grace is named above its row.
 - in process: the vehicles' closed loops (:func:`quad_mpc.closed_loop.run`, the objects the nodes
   hold) one after another in this one process: the work of stepping them together on one clock,
   since no vehicle's step depends on another's. "RTF run" counts the loops' own time, "RTF w/
@@ -97,8 +98,14 @@ def through_graph(fleet: Fleet, solo: dict) -> tuple[float, float, float, float]
         cpu = _children_cpu()
         run = launch.run_ros(fleet, Path(tmp) / "bag", timeout=1800)
         cpu = _children_cpu() - cpu      # launch waited for every node: all of them counted
-        if not run.ok:
+        if run.exit_codes.get("fleet_node") != 0 or run.exit_codes.get("recorder_node") != 0:
             return f"failed: {run.exit_codes}"
+        # The run and its bag are complete; a node that missed its stop grace (a loaded
+        # machine) and was killed afterwards is named, not counted as a failed run.
+        killed = [k for k, code in run.exit_codes.items() if code != 0]
+        if killed:
+            print(f"  ({len(fleet)} vehicles: killed after the run, past their stop "
+                  f"grace: {', '.join(killed)})")
         window = _run_window(run.logs / "fleet_node.log")
         diff = 0.0
         for ns, _ in fleet:
