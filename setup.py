@@ -75,5 +75,7 @@ setup(
     maintainer_email="maintainers@quad-mpc.dev",
     description="Quadcopter linear MPC (OSQP) over ROS 2: plant, controller, reference, recorder.",
     license="Apache-2.0",
-    entry_points={"console_scripts": [f"{k} = {v}" for k, v in EXECUTABLES.items()]},
+    entry_points={"console_scripts": [f"{k} = {v}" for k, v in EXECUTABLES.items()],
+                  # installing the package makes the fixtures of quad_mpc.testing available
+                  "pytest11": ["quad_mpc = quad_mpc.testing.plugin"]},
 )

@@ -1,0 +1,90 @@
+"""The pytest plugin quad_mpc.testing against real node processes: readiness on the graph,
+topic probes, timeouts that say what was missing, process logs in a failed test's report."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+import time
+
+import pytest
+
+from quad_mpc.ros import conversions as cv
+from quad_mpc.ros.qos import DATA
+from quad_mpc.testing import GraphTimeout
+from quad_mpc.topics import TOPICS
+from quad_msgs.msg import ControlInput, Measurement, MpcStatus
+
+pytestmark = pytest.mark.multiprocess
+
+
+def hover_measurement(stamp_ns: int) -> Measurement:
+    msg = Measurement()
+    msg.header.stamp = cv.ns_to_time(stamp_ns)
+    msg.header.frame_id = cv.WORLD_NED
+    msg.indices = bytes([0, 1, 2, 6, 7, 8])
+    msg.values = [0.0, 0.0, -1.0, 0.0, 0.0, 0.0]
+    return msg
+
+
+def test_a_started_node_is_ready_and_answers_its_first_measurement(ros_graph):
+    """Once start() returns, mpc_node's endpoints are on the graph; once the test's own
+    publisher is matched, the first measurement is answered (none sent in vain)."""
+    mpc = ros_graph.start("mpc_node", params={"mode": "lockstep",
+                                               "publish_predicted_path": False})
+    names = ros_graph.node.get_publisher_names_and_types_by_node("mpc_node", "/quad")
+    assert TOPICS["control"] in {n for n, _ in names}
+    controls = ros_graph.probe(TOPICS["control"], ControlInput, DATA)
+    controls.wait_for_publishers(1)
+    pub = ros_graph.publisher(TOPICS["measurement"], Measurement, DATA)
+    assert ros_graph.node.count_subscribers(TOPICS["measurement"]) == 1
+    pub.publish(hover_measurement(0))
+    (u,) = controls.wait(1, timeout=30.0)
+    assert cv.time_to_ns(u.header.stamp) == 0 and u.u1 > 0.0
+    assert mpc.alive()
+
+
+def test_a_probe_times_out_saying_what_it_got(ros_graph):
+    """mpc_node without measurements sends no command: the probe's timeout says how many
+    arrived and how many publishers it was matched with."""
+    ros_graph.start("mpc_node", params={"mode": "lockstep", "publish_predicted_path": False})
+    probe = ros_graph.probe(TOPICS["control"], ControlInput, DATA)
+    probe.wait_for_publishers(1)
+    started = time.monotonic()
+    with pytest.raises(GraphTimeout, match=r"/quad/control: 0 of 1 message\(s\) within 0.5 s "
+                                           r"\(0 in all, 1 matched publisher\(s\)\)"):
+        probe.wait(1, timeout=0.5)
+    assert time.monotonic() - started < 5.0
+    with pytest.raises(GraphTimeout, match="/quad/nowhere: 0 matched publisher"):
+        ros_graph.probe("/quad/nowhere", MpcStatus).wait_for_publishers(1, timeout=0.2)
+
+
+def test_a_node_that_exits_is_reported_at_once(ros_graph):
+    started = time.monotonic()
+    with pytest.raises(GraphTimeout, match="mpc_node exited with code"):
+        ros_graph.start("mpc_node", params={"mode": "sideways"})
+    assert time.monotonic() - started < 30.0
+
+
+def test_a_failed_test_shows_each_process_log(tmp_path):
+    """Run in a pytest of its own (the plugin loaded from its entry point): the report of the
+    failing test has the node's stderr; the node is stopped afterwards."""
+    (tmp_path / "test_user.py").write_text(textwrap.dedent("""
+        def test_fails(ros_graph):
+            proc = ros_graph.start("mpc_node", params={"mode": "realtime"})
+            print("PID", proc.pid)
+            assert False, "on purpose"
+        """))
+    run = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                          "test_user.py"], cwd=tmp_path, capture_output=True, text=True,
+                         timeout=120)
+    out = run.stdout + run.stderr
+    assert run.returncode == 1, out
+    assert "quad_mpc: mpc_node stderr (exit code 0)" in out, out
+    assert "mpc_node ready" in out.split("quad_mpc: mpc_node stderr")[1], out
+    pid = int(out.split("PID ")[1].split()[0])
+    with pytest.raises(ProcessLookupError):
+        import os
+
+        os.kill(pid, 0)
