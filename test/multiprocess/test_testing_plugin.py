@@ -1,11 +1,9 @@
 """The pytest plugin quad_mpc.testing against real node processes: readiness on the graph,
-topic probes, timeouts that say what was missing, process logs in a failed test's report."""
+topic probes, timeouts that say what was missing. (A failed test's report with the process
+logs: test/e2e/test_testing_docs.py, in a pytest run of its own.)"""
 
 from __future__ import annotations
 
-import subprocess
-import sys
-import textwrap
 import time
 
 import pytest
@@ -65,26 +63,3 @@ def test_a_node_that_exits_is_reported_at_once(ros_graph):
     with pytest.raises(GraphTimeout, match="mpc_node exited with code"):
         ros_graph.start("mpc_node", params={"mode": "sideways"})
     assert time.monotonic() - started < 30.0
-
-
-def test_a_failed_test_shows_each_process_log(tmp_path):
-    """Run in a pytest of its own (the plugin loaded from its entry point): the report of the
-    failing test has the node's stderr; the node is stopped afterwards."""
-    (tmp_path / "test_user.py").write_text(textwrap.dedent("""
-        def test_fails(ros_graph):
-            proc = ros_graph.start("mpc_node", params={"mode": "realtime"})
-            print("PID", proc.pid)
-            assert False, "on purpose"
-        """))
-    run = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
-                          "test_user.py"], cwd=tmp_path, capture_output=True, text=True,
-                         timeout=120)
-    out = run.stdout + run.stderr
-    assert run.returncode == 1, out
-    assert "quad_mpc: mpc_node stderr (exit code 0)" in out, out
-    assert "mpc_node ready" in out.split("quad_mpc: mpc_node stderr")[1], out
-    pid = int(out.split("PID ")[1].split()[0])
-    with pytest.raises(ProcessLookupError):
-        import os
-
-        os.kill(pid, 0)
