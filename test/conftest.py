@@ -1,14 +1,15 @@
-"""Test session setup: loopback-only DDS, a random ROS_DOMAIN_ID per session, repo on sys.path.
+"""Test session setup: loopback-only DDS, a reserved ROS_DOMAIN_ID per session, repo on sys.path.
 
 Every rclpy process a test starts (in-process or as a subprocess, which inherits this
-environment) uses quad_mpc's loopback profile, so no test traffic leaves 127.0.0.1, and a random
-domain keeps parallel sessions on one machine from seeing each other.
+environment) uses quad_mpc's loopback profile, so no test traffic leaves 127.0.0.1. The session's
+domain is reserved machine-wide (quad_mpc.testing.reserve_domain, held until the session ends),
+so parallel sessions and pytest-xdist workers never see each other; the tests that ask for the
+plugin's ``ros_domain``, ``ros_graph`` or ``fly`` fixtures get a domain of their own besides.
 """
 
 from __future__ import annotations
 
 import os
-import random
 import sys
 from pathlib import Path
 
@@ -18,9 +19,11 @@ if str(ROOT) not in sys.path:
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from quad_mpc.ros.dds import configure_dds  # noqa: E402
+from quad_mpc.testing import reserve_domain  # noqa: E402
 
 configure_dds()
-os.environ["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(1, 232))
+_SESSION_DOMAIN = reserve_domain()      # released when the session's process exits
+os.environ["ROS_DOMAIN_ID"] = str(_SESSION_DOMAIN.domain_id)
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 try:  # hypothesis: derandomized, bounded profile in CI (HYPOTHESIS_PROFILE=ci)

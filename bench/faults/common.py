@@ -20,7 +20,7 @@ from quad_mpc.ros.qos import DATA, LATCHED
 from quad_mpc.topics import TOPICS
 from quad_msgs.msg import ControlInput, Measurement, MpcStatus, ReferenceTrajectory
 from quad_sim.params import VehicleParams
-from quad_mpc.ros.harness import Proc, spin_until
+from quad_mpc.testing import Proc, spin_until
 
 
 REPO = Path(__file__).resolve().parents[2]
@@ -163,16 +163,3 @@ def reference(start_ns: int, n: int = 50, dt: float = 0.1, z: float = -1.0,
     for key, value in fields.items():
         setattr(msg, key, value)
     return msg
-
-
-def wait_for_text(proc: Proc, text: str, timeout: float) -> bool:
-    """True once ``text`` appears in the output of ``proc`` (False if it exits or times out)."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if proc.popen.poll() is not None:
-            return False
-        out, err = proc.output()
-        if text in out + err:
-            return True
-        time.sleep(0.02)
-    return False

@@ -21,7 +21,7 @@ import numpy as np
 
 from quad_mpc.ros import conversions as cv
 from quad_msgs.msg import MpcStatus
-from quad_mpc.ros.harness import Proc, ros_context
+from quad_mpc.testing import Proc, ros_context
 
 from bench.faults.common import Client, HOVER, NORMAL, TS, check_command, reference, stop_and_report
 

@@ -11,7 +11,7 @@ from rclpy.duration import Duration
 
 from quad_mpc.ros import conversions as cv
 from quad_msgs.msg import MpcStatus, ReferenceTrajectory
-from quad_mpc.ros.harness import Proc, ros_context
+from quad_mpc.testing import Proc, ros_context
 
 from bench.faults.common import Client, HOVER, HOVER_Y, MEASURED, MS, check_command, reference, stop_and_report
 

@@ -22,12 +22,12 @@ from rclpy.node import Node
 from quad_mpc.ros import conversions as cv
 from quad_mpc.bag import BagReader, reindex
 from quad_mpc.topics import TOPICS
-from quad_mpc.ros.harness import Proc, ros_context
+from quad_mpc.testing import Proc, ros_context, wait_for_output
 from quad_mpc.ros.nodes.recorder_node import parse_first_on_disk
 from quad_mpc.ros.qos import RECORD
 from quad_msgs.msg import QuadState
 
-from bench.faults.common import MS, cpu_hogs, wait_for_text
+from bench.faults.common import MS, cpu_hogs
 
 #: What a SIGKILL may lose [s, wall clock]: messages received in the last LOSS_LIMIT seconds.
 LOSS_LIMIT = 0.25
@@ -128,7 +128,7 @@ def _recording_run(directory: Path, rng: random.Random, ending: str,
     # from the recorder's start: its first message (e.g. a latched one) may come before the run
     poll = first_on_disk_poller(bag)
     try:
-        result["started"] = wait_for_text(sim, "starting the run", 60.0)
+        result["started"] = wait_for_output(sim, "starting the run", 60.0)
         wait = rng.uniform(0.1, 2.5) if ending != "kill" else rng.uniform(*kill_window)
         time.sleep(wait)
         if ending == "orchestrated":

@@ -8,7 +8,7 @@ import shutil
 import signal
 import time
 
-from quad_mpc.ros.harness import Proc, ros_context
+from quad_mpc.testing import Proc, ros_context
 
 from bench.faults.common import Client, MEASURED, MS, check_command, reference
 

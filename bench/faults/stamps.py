@@ -37,7 +37,7 @@ from builtin_interfaces.msg import Time
 from rclpy.duration import Duration
 
 from quad_mpc.ros import conversions as cv
-from quad_mpc.ros.harness import Proc, ros_context
+from quad_mpc.testing import Proc, ros_context, wait_for_output
 from quad_mpc.ros.qos import DATA, LATCHED, PAIRED_INPUT
 from quad_mpc.topics import TOPICS
 from quad_msgs.msg import ControlInput, Measurement, QuadState
@@ -45,8 +45,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
-from bench.faults.common import (Client, MEASURED, MS, reference, stop_and_report,
-                                 wait_for_text)
+from bench.faults.common import Client, MEASURED, MS, reference, stop_and_report
 
 S = 1_000_000_000
 TS_NS = 20 * MS
@@ -516,13 +515,13 @@ def reference_flood_campaign(n: int = 5000) -> dict:
             stamp_ns = 1_000_000_000
             msg = reference(stamp_ns)
             client.pub_ref.publish(msg)
-            assert wait_for_text(proc, "revision 0 received", 30.0), proc.output()
+            assert wait_for_output(proc, "revision 0 received", 30.0), proc.output()
             started = time.monotonic()
             for k in range(1, n + 1):
                 msg.revision = k
                 client.pub_ref.publish(msg)
             fig["publish seconds"] = time.monotonic() - started
-            fig["last revision taken"] = wait_for_text(proc, f"revision {n} received", 120.0)
+            fig["last revision taken"] = wait_for_output(proc, f"revision {n} received", 120.0)
             client.handshake(0)        # an answer carries the totals (MpcStatus)
             status = client.statuses[-1][1] if client.statuses else None
             fig["lost (MpcStatus)"] = None if status is None else int(

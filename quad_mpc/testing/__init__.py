@@ -19,8 +19,10 @@ The same objects work without pytest (benches, campaigns): :class:`RosGraph`, :f
 from quad_mpc.testing.domain import DomainReservation, DomainsExhausted, reserve_domain
 from quad_mpc.testing.flight import Flight, as_scenario, fly
 from quad_mpc.testing.graph import (READY_TIMEOUT, GraphTimeout, Proc, RosGraph, TopicProbe,
-                                    ros_context, spin_until)
+                                    missing_subscribers, ros_context, spin_until,
+                                    wait_for_output, wait_for_subscribers)
 
 __all__ = ["DomainReservation", "DomainsExhausted", "Flight", "GraphTimeout", "Proc",
-           "READY_TIMEOUT", "RosGraph", "TopicProbe", "as_scenario", "fly", "reserve_domain",
-           "ros_context", "spin_until"]
+           "READY_TIMEOUT", "RosGraph", "TopicProbe", "as_scenario", "fly", "missing_subscribers",
+           "reserve_domain", "ros_context", "spin_until", "wait_for_output",
+           "wait_for_subscribers"]

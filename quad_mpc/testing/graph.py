@@ -116,6 +116,49 @@ def spin_until(executor: Any, predicate: Callable[[], bool], timeout: float,
     return bool(predicate())
 
 
+def missing_subscribers(node: Any, subscribers: Mapping[str, set[str]]) -> dict[str, set[str]]:
+    """Topic -> the nodes of ``subscribers[topic]`` without a subscription on it (``node``'s
+    view of the graph)."""
+    out = {}
+    for topic, names in subscribers.items():
+        have = {i.node_name for i in node.get_subscriptions_info_by_topic(topic)}
+        if not set(names) <= have:
+            out[topic] = set(names) - have
+    return out
+
+
+def wait_for_subscribers(node: Any, subscribers: Mapping[str, set[str]],
+                         timeout: float = READY_TIMEOUT) -> None:
+    """Wait until every topic has subscriptions from (at least) the named nodes: a run
+    starts only once the recorder and the controller listen, not just anybody. ``node``
+    need not spin (the graph is updated by discovery).
+
+    Raises
+    ------
+    GraphTimeout
+        Some node's subscription is missing after ``timeout`` [s].
+    """
+    deadline = time.monotonic() + timeout
+    while missing_subscribers(node, subscribers):
+        if time.monotonic() > deadline:
+            raise GraphTimeout(f"subscriptions missing after {timeout:g} s: "
+                               f"{missing_subscribers(node, subscribers)}")
+        time.sleep(0.02)
+
+
+def wait_for_output(process: NodeProcess, text: str, timeout: float) -> bool:
+    """True once ``text`` is in the output of ``process`` (a node's ready signal, a log line
+    a test waits for); False if the process exits first or ``timeout`` [s] passes."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if not process.alive():
+            return text in "".join(process.output())
+        if text in "".join(process.output()):
+            return True
+        time.sleep(0.02)
+    return False
+
+
 class TopicProbe:
     """A subscription that keeps every message of one topic, and waits for them.
 
@@ -409,12 +452,7 @@ class RosGraph:
             Some node's subscription is missing after ``timeout`` [s].
         """
         def missing() -> dict[str, set[str]]:
-            out = {}
-            for topic, names in subscribers.items():
-                have = {i.node_name for i in self.node.get_subscriptions_info_by_topic(topic)}
-                if not set(names) <= have:
-                    out[topic] = set(names) - have
-            return out
+            return missing_subscribers(self.node, subscribers)
 
         if not self.spin_until(lambda: not missing(), timeout, step=0.02):
             raise GraphTimeout(f"subscriptions missing after {timeout:g} s: {missing()}"

@@ -1,4 +1,5 @@
-"""The ROS line: only ``quad_mpc.ros`` imports rclpy or message packages.
+"""The ROS line: only ``quad_mpc.ros`` (and ``quad_mpc.testing``, the pytest plugin on top of
+it) imports rclpy or message packages.
 
 Checked twice: statically (no module outside ``quad_mpc/ros`` names rclpy, a message package or,
 outside the ``tools`` applications, ``quad_mpc.ros``) and dynamically (importing every core module
@@ -23,7 +24,7 @@ def _core_modules() -> list[tuple[str, Path]]:
     for pkg in ("quad_mpc", "quad_sim"):
         for path in sorted((ROOT / pkg).rglob("*.py")):
             rel = path.relative_to(ROOT)
-            if rel.parts[:2] == ("quad_mpc", "ros"):
+            if rel.parts[:2] in (("quad_mpc", "ros"), ("quad_mpc", "testing")):
                 continue
             name = ".".join(rel.with_suffix("").parts)
             out.append((name.removesuffix(".__init__"), path))

@@ -10,7 +10,7 @@ import subprocess
 
 import pytest
 
-from ros_utils import executable
+from quad_mpc.ros.process import executable
 
 pytestmark = pytest.mark.multiprocess
 

@@ -14,7 +14,7 @@ from quad_mpc.analysis import bag_vehicles, evaluate, extract
 from quad_mpc.fleet import Fleet
 from quad_mpc.ros import launch
 from quad_mpc.topics import role_of
-from ros_utils import Proc, ros_context
+from quad_mpc.testing import Proc, ros_context
 
 pytestmark = pytest.mark.multiprocess
 

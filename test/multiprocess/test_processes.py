@@ -16,7 +16,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from quad_mpc.ros import conversions as cv
 from quad_msgs.msg import QuadState
-from ros_utils import Proc, executable, ros_context, spin_until
+from quad_mpc.ros.process import executable
+from quad_mpc.testing import Proc, ros_context, spin_until
 
 pytestmark = pytest.mark.multiprocess
 
@@ -26,7 +27,7 @@ TOOLS = ["replay", "analyze", "reproduce"]
 
 @pytest.mark.parametrize("name", NODES + TOOLS)
 def test_executable_resolves_like_ros2_run(name):
-    path = executable(name)
+    path = str(executable(name))
     assert path.endswith(f"lib/quad_mpc/{name}")
 
 

@@ -30,8 +30,8 @@ from quad_mpc.ros import conversions as cv
 from quad_mpc.ros.qos import DATA, with_deadline
 from quad_mpc.topics import TOPICS
 from quad_msgs.msg import ControlInput, Measurement, MpcStatus
-from ros_utils import Proc, ros_context
-from bench.faults.common import HOVER, NORMAL, TS, Client, check_command, wait_for_text
+from quad_mpc.testing import Proc, ros_context, wait_for_output
+from bench.faults.common import HOVER, NORMAL, TS, Client, check_command
 
 pytestmark = pytest.mark.multiprocess
 
@@ -45,7 +45,7 @@ def _start_pair() -> tuple[Proc, Proc]:
     sim = Proc("sim_node", SIM)
     mpc = Proc("mpc_node", ["--ros-args", "-p", "mode:=lockstep",
                             "-p", "start_without_reference:=true"])
-    assert wait_for_text(sim, "starting the run", 30.0), sim.output()
+    assert wait_for_output(sim, "starting the run", 30.0), sim.output()
     time.sleep(0.5)
     assert sim.popen.poll() is None and mpc.popen.poll() is None, sim.output()
     return sim, mpc
@@ -123,7 +123,7 @@ def test_a_stopped_controller_is_not_a_lost_one():
     sim, mpc = _start_pair()
     try:
         assert mpc.stop(signal.SIGINT) == 0, mpc.output()
-        assert wait_for_text(sim, "controller stopped", LEASE + 10.0), sim.output()
+        assert wait_for_output(sim, "controller stopped", LEASE + 10.0), sim.output()
         time.sleep(0.5)
         assert sim.popen.poll() is None, sim.output()     # the run was not ended as a failure
         assert sim.stop(signal.SIGINT) == 0

@@ -22,7 +22,7 @@ from quad_mpc.bag import BagReader, recover
 from quad_mpc.ros.nodes.recorder_node import parse_first_on_disk
 from quad_mpc.ros.qos import DATA
 from quad_msgs.msg import QuadState
-from ros_utils import Proc, ros_context, wait_for_graph
+from quad_mpc.testing import Proc, ros_context, wait_for_subscribers
 
 pytestmark = pytest.mark.multiprocess
 
@@ -67,7 +67,7 @@ def run(tmp_path_factory):
         with ros_context() as ctx:
             probe = Node("test_graph_probe", context=ctx)
             try:
-                wait_for_graph(probe, {"/quad/measurement": {"mpc_node", "recorder_node"},
+                wait_for_subscribers(probe, {"/quad/measurement": {"mpc_node", "recorder_node"},
                                        "/quad/state": {"recorder_node"},
                                        "/quad/control": {"recorder_node"}})
             finally:

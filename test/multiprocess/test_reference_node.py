@@ -25,7 +25,7 @@ from quad_mpc import frames
 from quad_mpc.ros.qos import DATA, LATCHED
 from quad_mpc.topics import NAMESPACE, TOPICS
 from quad_mpc.trajectories import make_trajectory
-from ros_utils import Proc, ros_context, spin_until
+from quad_mpc.testing import Proc, ros_context, spin_until
 
 pytestmark = pytest.mark.multiprocess
 

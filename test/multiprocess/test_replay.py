@@ -24,7 +24,7 @@ from quad_mpc.ros.qos import DATA, LATCHED
 from quad_mpc.ros.replay import playback_qos
 from quad_mpc.trajectories import SampledTrajectory
 from quad_msgs.msg import ControlInput, Measurement, QuadState, ReferenceTrajectory
-from ros_utils import Proc, ros_context, wait_for_graph
+from quad_mpc.testing import Proc, ros_context, wait_for_subscribers
 
 pytestmark = pytest.mark.multiprocess
 
@@ -214,7 +214,7 @@ def run_bag(tmp_path_factory) -> Path:
                                                 params_file(d, "rec", rec_params)]))
             procs.append(Proc("mpc_node", ["--ros-args", "--params-file",
                                            params_file(d, "mpc", MPC_PARAMS)]))
-            wait_for_graph(node, {"/quad/measurement": {"mpc_node", "recorder_node"},
+            wait_for_subscribers(node, {"/quad/measurement": {"mpc_node", "recorder_node"},
                                   "/quad/reference": {"mpc_node", "recorder_node"},
                                   "/quad/control": {"recorder_node"}})
             sim = Proc("sim_node", ["--ros-args", "-p", "duration:=2.0", "-p",

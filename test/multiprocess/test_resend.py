@@ -17,7 +17,7 @@ from std_msgs.msg import String
 from bench.faults.common import Client
 from quad_mpc.bag import BagReader
 from quad_mpc.ros import conversions as cv
-from quad_mpc.ros.harness import Proc, ros_context, spin_until
+from quad_mpc.testing import Proc, ros_context, spin_until
 from quad_mpc.ros.qos import DATA, LATCHED, PAIRED_INPUT
 from quad_mpc.topics import NAMESPACE, TOPICS
 from quad_msgs.msg import ControlInput, Measurement

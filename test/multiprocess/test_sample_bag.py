@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ros_utils import Proc
+from quad_mpc.testing import Proc
 
 SAMPLE = Path(__file__).resolve().parents[2] / "bags" / "sample"
 

@@ -18,7 +18,7 @@ import time
 import pytest
 
 from quad_mpc.bag import BagReader
-from ros_utils import Proc
+from quad_mpc.testing import Proc
 
 pytestmark = pytest.mark.multiprocess
 

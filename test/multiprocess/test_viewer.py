@@ -20,7 +20,7 @@ from quad_mpc.ros import launch
 from quad_mpc.scenario import Scenario
 from quad_mpc.tools import reproduce
 from quad_mpc.viewer.scene import CHANNELS
-from ros_utils import Proc
+from quad_mpc.testing import Proc
 
 pytestmark = pytest.mark.multiprocess
 

@@ -9,7 +9,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 
 from quad_mpc.ros import conversions as cv
 from quad_msgs.msg import ControlInput, Measurement, MpcStatus, QuadState, ReferenceTrajectory
-from ros_utils import ros_context, spin_until
+from quad_mpc.testing import ros_context, spin_until
 
 pytestmark = pytest.mark.ros
 

@@ -14,7 +14,7 @@ from rclpy.parameter import Parameter
 from quad_mpc.ros.nodes import reference_node as rn
 from quad_mpc.trajectories import make_trajectory, splice
 from quad_sim.errors import ConfigError
-from ros_utils import ros_context
+from quad_mpc.testing import ros_context
 
 pytestmark = pytest.mark.ros
 
