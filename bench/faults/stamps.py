@@ -271,7 +271,10 @@ def lockstep_run(duration: float, inject: int, seed: int = 11,
                     if flood_measurements and instant >= 10 * TS_NS and not fig.get("flooded"):
                         fig["flooded"] = injector.flood_measurements(instant,
                                                                      flood_measurements)
-                        fig["flood during the run"] = not done()
+                    if flood_measurements and fig.get("flooded") and not done() \
+                            and _accounted(client) >= flood_measurements:
+                        # the last of the flood reached mpc_node while the run went on
+                        fig["flood during the run"] = True
                 # take what is still queued (a client starved of CPU lags behind the run)
                 seen, deadline = -1, time.monotonic() + 30.0
                 while seen != len(states) and time.monotonic() < deadline:
@@ -368,6 +371,15 @@ def injection_campaign(n_messages: int, duration: float = 4.0, seed: int = 11) -
     }
 
 
+def _accounted(client: Client) -> int:
+    """Foreign measurements mpc_node has rejected or counted lost (its last status): the
+    whole flood has arrived once this reaches its size (gaps count up to the last arrival)."""
+    if not client.statuses:
+        return 0
+    s = client.statuses[-1][1]
+    return s.rejected_foreign + s.messages_lost_total
+
+
 def flood_duration(n: int) -> float:
     """Simulated length [s] of a flooded run: long enough that the simulator (or controller)
     is still running when the last of ``n`` flooded messages arrives (a sample that arrives
@@ -420,16 +432,26 @@ def measurement_flood_campaign(n: int = 5000, duration: float | None = None,
     measurement out of mpc_node's keep-last queue; the simulator then sends it again after
     ``resend_period`` and the run must go on bit-identical. Every foreign sample is rejected
     (``foreign``) or counted lost from the flooder's sequence gaps, up to the last one that
-    arrived; ``not accounted`` is the rest of those (0). ``duration``: :func:`flood_duration`."""
+    arrived; ``not accounted`` is the rest of those (0). ``duration``: :func:`flood_duration`.
+
+    The flood starts once the run is seen running (its clock at 10 Ts) and counts as during the
+    run only if mpc_node has taken all of it (its status accounts for every foreign sample)
+    while the simulator still runs. A run that ended first is flown again, twice as long, up
+    to ``attempts`` times (``flooded runs``, ``durations`` say so); the clean run is flown
+    once, at the duration that held."""
     duration = flood_duration(n) if duration is None else duration
-    clean = lockstep_run(duration, 0)
+    durations = []
     for attempt in range(1, attempts + 1):
+        durations.append(duration)
         dirty = lockstep_run(duration, 0, flood_measurements=n)
         if dirty.get("flood during the run"):
             break
+        duration *= 2.0
+    clean = lockstep_run(durations[-1], 0)
     a, b = clean["states"], dirty["states"]
     status = dirty.get("mpc_status", {})
     return {"sent": n, "publish seconds": dirty.get("flooded"), "flooded runs": attempt,
+            "durations": durations,
             "flood during the run": bool(dirty.get("flood during the run")),
             "mpc rejected foreign": dirty["mpc_measurements"].get("foreign", 0),
             "mpc rejected foreign (last MpcStatus)": status.get("rejected_foreign"),

@@ -64,10 +64,15 @@ def test_a_foreign_measurement_flood_is_counted_and_does_not_stall_the_run():
     """5,000 numbered measurements of a foreign sensor at once into a lockstep run: every one
     rejected as foreign or counted lost from its sequence gaps, none estimated, and the run
     unharmed: a measurement of the simulator's that the flood pushed out of mpc_node's queue
-    is sent again after ``resend_period`` (it was a lockstep stall before)."""
+    is sent again after ``resend_period`` (it was a lockstep stall before).
+
+    The precondition is established, not hoped for: the flood starts once the run is seen
+    running, and counts only once mpc_node's status accounts for all of it while the
+    simulator still runs; a run that ended first is flown again, longer (``durations``)."""
     fig = measurement_flood_campaign(CI["flood"])
     print(fig)
     assert fig["flood during the run"], fig
+    assert fig["mpc rejected foreign (last MpcStatus)"] + fig["mpc messages lost"] >= fig["sent"]
     assert fig["sim exit codes"] == (0, 0) and fig["mpc alive"], fig
     assert fig["reached the estimator"] == 0 and fig["states bit-identical"], fig
     assert 0 < fig["numbered up to the last arrival"] <= fig["sent"], fig
