@@ -17,7 +17,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from quad_mpc.ros import conversions as cv
 from quad_msgs.msg import QuadState
 from quad_mpc.ros.process import executable
-from quad_mpc.testing import Proc, ros_context, spin_until
+from quad_mpc.testing import ros_context, spin_until
 
 pytestmark = pytest.mark.multiprocess
 
@@ -39,31 +39,18 @@ def test_tools_answer_help(name):
     assert "Traceback" not in out.stderr
 
 
-def _wait_for_nodes(names, timeout=15.0):
-    with ros_context() as ctx:
-        probe = Node("test_graph_probe", context=ctx)
-        ex = SingleThreadedExecutor(context=ctx)
-        ex.add_node(probe)
-        ok = spin_until(ex, lambda: set(names) <= set(probe.get_node_names()), timeout)
-        seen = probe.get_node_names()
-        ex.shutdown()
-        probe.destroy_node()
-    assert ok, f"nodes {names} not discovered; graph has {seen}"
-
-
 @pytest.mark.parametrize("name,sig", [(n, signal.SIGINT) for n in NODES]
                          + [("mpc_node", signal.SIGTERM), ("recorder_node", signal.SIGTERM)])
-def test_node_starts_with_ros_args_and_stops_cleanly(name, sig, tmp_path):
+def test_node_starts_with_ros_args_and_stops_cleanly(name, sig, tmp_path, ros_graph):
     renamed = f"t_{name}_{os.getpid()}"
     args = ["--ros-args", "-r", f"__node:={renamed}", "--log-level", "info"]
     if name == "recorder_node":
         args += ["-p", f"output_dir:={tmp_path / 'bag'}"]
-    with Proc(name, args) as proc:
-        _wait_for_nodes([renamed])
-        t0 = time.monotonic()
-        code = proc.stop(sig, timeout=10)
-        elapsed = time.monotonic() - t0
-        out, err = proc.output()
+    proc = ros_graph.start(name, args=args, node=renamed)     # on the graph under that name
+    t0 = time.monotonic()
+    code = proc.stop(sig, timeout=10)
+    elapsed = time.monotonic() - t0
+    out, err = proc.output()
     assert code == 0, err
     assert elapsed < 2.5, f"{name} took {elapsed:.2f} s to stop"
     assert "Traceback" not in err + out
@@ -127,18 +114,19 @@ def _allowed(addr: str) -> bool:
     return addr.startswith("127.") or 224 <= first <= 239   # loopback or a multicast group
 
 
-def test_dds_sockets_stay_on_loopback():
+def test_dds_sockets_stay_on_loopback(ros_graph):
     names = [f"t_sock_sim_{os.getpid()}", f"t_sock_mpc_{os.getpid()}"]
-    with Proc("sim_node", ["--ros-args", "-r", f"__node:={names[0]}"]) as sim, \
-            Proc("mpc_node", ["--ros-args", "-r", f"__node:={names[1]}"]) as mpc:
-        _wait_for_nodes(names)
-        tables = {k: _proc_net(k) for k in ("udp", "udp6", "tcp", "tcp6")}
-        owned = []
-        for proc in (sim, mpc):
-            for inode in _socket_inodes(proc.pid):
-                for kind, table in tables.items():
-                    if inode in table:
-                        owned.append((proc.name, kind, table[inode]))
+    sim = ros_graph.start("sim_node", args=["--ros-args", "-r", f"__node:={names[0]}"],
+                          node=names[0])
+    mpc = ros_graph.start("mpc_node", args=["--ros-args", "-r", f"__node:={names[1]}"],
+                          node=names[1])
+    tables = {k: _proc_net(k) for k in ("udp", "udp6", "tcp", "tcp6")}
+    owned = []
+    for proc in (sim, mpc):
+        for inode in _socket_inodes(proc.pid):
+            for kind, table in tables.items():
+                if inode in table:
+                    owned.append((proc.name, kind, table[inode]))
     udp = [o for o in owned if o[1].startswith("udp")]
     assert len(udp) >= 4, f"expected DDS UDP sockets, found {owned}"
     bad = [o for o in owned if not _allowed(o[2])]

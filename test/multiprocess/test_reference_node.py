@@ -25,7 +25,7 @@ from quad_mpc import frames
 from quad_mpc.ros.qos import DATA, LATCHED
 from quad_mpc.topics import NAMESPACE, TOPICS
 from quad_mpc.trajectories import make_trajectory
-from quad_mpc.testing import Proc, ros_context, spin_until
+from quad_mpc.testing import Proc, ros_context, spin_until, wait_for_output
 
 pytestmark = pytest.mark.multiprocess
 
@@ -83,17 +83,6 @@ def _subscribe(client: Client, msg_type, topic: str, qos=LATCHED) -> list:
     return received
 
 
-def _wait_for_log(proc: Proc, text: str, timeout: float = 20.0) -> None:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        out, err = proc.output()
-        if text in out + err:
-            return
-        assert proc.popen.poll() is None, f"{proc.name} exited early:\n{err}"
-        time.sleep(0.05)
-    raise AssertionError(f"{proc.name} never logged {text!r}:\n{proc.output()[1]}")
-
-
 def _arrays(msg: ReferenceTrajectory):
     """(SampledTrajectory, start_time_ns) of a received reference."""
     return cv.msg_to_reference(msg)
@@ -116,7 +105,7 @@ def wall_node():
             "-p", f"sample_dt:={DT}", "-p", f"duration:={DURATION}",
             "-p", "setpoint_rate:=20.0"]
     with Proc("reference_node", args) as proc:
-        _wait_for_log(proc, "reference revision 0")
+        assert wait_for_output(proc, "reference revision 0", 20.0), proc.output()[1]
         yield proc
 
 
@@ -131,7 +120,7 @@ def sim_node():
     for key, topic in SIM_TOPICS.items():
         args += ["-r", f"{TOPICS[key]}:={topic}"]
     with Proc("reference_node", args) as proc:
-        _wait_for_log(proc, "reference revision 0")
+        assert wait_for_output(proc, "reference revision 0", 20.0), proc.output()[1]
         yield proc
 
 
