@@ -79,6 +79,8 @@ def as_scenario(scenario: Any, controller: str | Mapping[str, Any] | None = None
     from quad_mpc.scenario import Scenario
 
     if isinstance(scenario, Scenario):
+        if controller is None and not changes:
+            return scenario
         data = scenario.to_mapping()
     elif isinstance(scenario, Mapping):
         data = dict(scenario)

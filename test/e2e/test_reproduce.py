@@ -7,8 +7,7 @@ import numpy as np
 import pytest
 
 from quad_mpc import closed_loop, metrics
-from quad_mpc.analysis import compute, evaluate
-from quad_mpc.ros import launch
+from quad_mpc.analysis import evaluate
 from quad_mpc.bag import BagReader
 from quad_mpc.scenario import Scenario
 from quad_mpc.tools import reproduce
@@ -22,11 +21,11 @@ def _short(name, preset, disturbance, duration):
 
 
 @pytest.mark.parametrize("preset,duration", [("fast", 4.0), ("paper", 10.0)])
-def test_ros_run_equals_in_process(tmp_path, preset, duration):
+def test_ros_run_equals_in_process(fly, preset, duration):
     scenario = _short("circle", preset, 0.1, duration)
-    run = launch.run_ros(scenario, tmp_path / "bag", timeout=180)
-    assert run.ok, run.exit_codes
-    reader = BagReader(run.bag_dir)
+    flight = fly(scenario, timeout=180)
+    assert not flight.error and flight.exit_codes, flight.error
+    reader = BagReader(flight.bag)
     assert not reader.truncated
     steps = scenario.n_steps
     chunks = round(scenario.control_period / scenario.output_dt)
@@ -35,7 +34,7 @@ def test_ros_run_equals_in_process(tmp_path, preset, duration):
     config = json.loads(reader.metadata["run_config"]["run_config"]) \
         if "run_config" in reader.metadata.get("run_config", {}) else None
     assert config is None or config["scenario"]["name"] == scenario.name
-    ros = compute(run.bag_dir).to_json()["tracking"]
+    ros = flight.metrics["tracking"]                        # the bag's offline analysis
     local = evaluate(closed_loop.run(scenario)).to_json()["tracking"]    # the same evaluation
     for ax in "xyz":
         assert abs(ros[ax]["rmse"] - local[ax]["rmse"]) <= 1e-9, (ax, ros[ax], local[ax])

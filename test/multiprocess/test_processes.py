@@ -10,14 +10,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from quad_mpc.ros import conversions as cv
 from quad_msgs.msg import QuadState
 from quad_mpc.ros.process import executable
-from quad_mpc.testing import ros_context, spin_until
 
 pytestmark = pytest.mark.multiprocess
 
@@ -56,26 +53,18 @@ def test_node_starts_with_ros_args_and_stops_cleanly(name, sig, tmp_path, ros_gr
     assert "Traceback" not in err + out
 
 
-def test_state_across_processes():
+def test_state_across_processes(ros_graph):
     script = Path(__file__).with_name("pub_state.py")
+    states = ros_graph.probe("/quad/state", QuadState,
+                             QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
     child = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, start_new_session=True)
-    received = []
     try:
-        with ros_context() as ctx:
-            node = Node("test_state_sub_mp", context=ctx)
-            node.create_subscription(QuadState, "/quad/state",
-                                     lambda m: received.append(cv.msg_to_state(m)),
-                                     QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
-            ex = SingleThreadedExecutor(context=ctx)
-            ex.add_node(node)
-            assert spin_until(ex, lambda: received, 20.0), "no state from the child process"
-            ex.shutdown()
-            node.destroy_node()
+        (first,) = states.wait(1, timeout=20.0)        # the child is on the test's domain
     finally:
         child.send_signal(signal.SIGINT)
         child.wait(10)
-    np.testing.assert_array_equal(received[0], np.arange(12) / 10)
+    np.testing.assert_array_equal(cv.msg_to_state(first), np.arange(12) / 10)
 
 
 # ------------------------------------------------------------------------ network confinement
