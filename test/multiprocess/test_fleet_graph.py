@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import threading
 import time
+from pathlib import Path
 
 import pytest
 
@@ -95,33 +96,31 @@ def test_two_vehicles_fly_their_solo_runs_and_never_hear_each_other(tmp_path):
     assert code == 0 and "recorded /uav2/control" in out and "bit-identical" in out, out + err
 
 
-def test_a_repeated_vehicle_name_is_one_error_before_anything_starts(tmp_path):
-    with Proc("fleet_node", ["--ros-args", "-p", "vehicles:=[uav1, uav2, /uav1]"]) as proc:
-        code = proc.wait(60)
-        out, err = proc.output()
+def test_a_repeated_vehicle_name_is_one_error_before_anything_starts(ros_graph):
+    proc = ros_graph.start("fleet_node", args=["--ros-args", "-p",
+                                               "vehicles:=[uav1, uav2, /uav1]"], ready=False)
+    code = ros_graph.wait_for_exit(proc, 60)
+    out, err = proc.output()
     assert code == 2, out + err
     assert "vehicles 'uav1' and '/uav1' have the same namespace /uav1" in err
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in out + err
 
 
-def test_two_controllers_in_one_namespace_stop_the_simulator_before_the_start():
+def test_two_controllers_in_one_namespace_stop_the_simulator_before_the_start(ros_graph,
+                                                                             monkeypatch):
     common = ["--ros-args", "-r", "__ns:=/twin", "--params-file", "config/ros/paper.yaml"]
-    import os
-
-    cwd = os.getcwd()
-    os.chdir(os.path.join(os.path.dirname(__file__), "..", ".."))   # config/ros/ paths
-    try:
-        with Proc("reference_node", ["--ros-args", "-r", "__ns:=/twin", "-p",
-                                     "trajectory.type:=circle"]), \
-                Proc("mpc_node", common), Proc("mpc_node", common), \
-                Proc("sim_node", common + ["-p", "duration:=1.0",
-                                           # the twin must be discovered before the start
-                                           # check, also when the first is fast to confirm
-                                           "-p", "start_delay:=3.0"]) as sim:
-            code = sim.wait(120)
-            out, err = sim.output()
-    finally:
-        os.chdir(cwd)
+    monkeypatch.chdir(Path(__file__).resolve().parents[2])        # config/ros/ paths
+    ros_graph.start("reference_node", args=["--ros-args", "-r", "__ns:=/twin", "-p",
+                                            "trajectory.type:=circle"])
+    ros_graph.start("mpc_node", args=common)                  # on the graph, in /twin
+    ros_graph.start("mpc_node", args=common, ready=False)     # its twin, same name
+    sim = ros_graph.start("sim_node", args=common + [
+        "-p", "duration:=1.0",
+        # the twin must be discovered before the start check, also when the first is fast
+        # to confirm
+        "-p", "start_delay:=3.0"], ready=False)
+    code = ros_graph.wait_for_exit(sim, 120)
+    out, err = sim.output()
     assert code == 2, out + err
     assert "more than one node named /twin/mpc_node in the graph" in out + err
     assert "starting the run" not in out + err
