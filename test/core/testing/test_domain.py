@@ -59,3 +59,12 @@ def test_the_ros_domain_fixture_holds_its_domain_and_sets_the_environment(ros_do
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     finally:
         os.close(fd)
+
+
+def test_the_docstring_examples_run(locks):
+    import doctest
+
+    import quad_mpc.testing.domain as module
+
+    result = doctest.testmod(module)
+    assert result.attempted >= 1 and result.failed == 0, result
