@@ -11,6 +11,7 @@ import atexit
 import contextlib
 import os
 import shutil
+import signal
 import subprocess
 import tempfile
 import time
@@ -497,7 +498,7 @@ class RosGraph:
         """Stop every process still running (SIGINT, then SIGKILL after 10 s; all at once) and
         shut the test's node down (idempotent)."""
         for proc in self.processes.values():
-            proc.send_signal(2)
+            proc.send_signal(signal.SIGINT)
         deadline = time.monotonic() + 10.0
         for proc in self.processes.values():
             with contextlib.suppress(subprocess.TimeoutExpired):
