@@ -6,22 +6,21 @@ import pytest
 
 from quad_mpc import closed_loop
 from quad_mpc.analysis import extract
-from quad_mpc.ros import launch
 from quad_mpc.tools.reproduce.envelope import Cell, cell_scenario
 
 pytestmark = pytest.mark.e2e
 
 
 @pytest.mark.parametrize("model,duration", [("ltv", 3.0), ("nmpc", 1.5)])
-def test_ros_run_is_bit_identical_to_in_process(tmp_path, model, duration):
+def test_ros_run_is_bit_identical_to_in_process(fly, model, duration):
     # 2 rad/s, mismatched plant: the controller works along a tilted plan (40 deg) and the
     # disturbance estimate moves, so every part of the step matters; 150 / 75 steps (the NMPC
     # takes 30-60 ms a step).
     scenario = cell_scenario(Cell(model, 2.0, "mismatched")).with_changes(duration=duration)
     assert scenario.mpc_config().model == model and scenario.mpc_config().solver == "daqp"
-    ros = launch.run_ros(scenario, tmp_path / "bag", timeout=240)
-    assert ros.ok, ros.exit_codes
-    bag = extract(ros.bag_dir)
+    flight = fly(scenario, timeout=240)
+    assert not flight.error and flight.exit_codes, flight.error
+    bag = extract(flight.bag)
     local = closed_loop.run(scenario)
     assert bag.states.shape == local.states.shape and bag.controls.shape == local.controls.shape
     assert np.array_equal(bag.t_ns, local.t_ns)
