@@ -374,13 +374,16 @@ class RosGraph:
         self.processes[label] = proc
         if ready:
             self.wait_for_node(node or executable, namespace=namespace,
-                               endpoints=package == "quad_mpc", timeout=timeout, process=proc)
+                               description=executable if package == "quad_mpc" else "",
+                               timeout=timeout, process=proc)
         return proc
 
-    def wait_for_node(self, name: str, namespace: str | None = None, endpoints: bool = True,
-                      timeout: float = READY_TIMEOUT, process: NodeProcess | None = None) -> None:
-        """Wait until node ``name`` is on the graph (in ``namespace`` if given) and, with
-        ``endpoints``, has every publisher of its description (a package node).
+    def wait_for_node(self, name: str, namespace: str | None = None,
+                      description: str | None = None, timeout: float = READY_TIMEOUT,
+                      process: NodeProcess | None = None) -> None:
+        """Wait until node ``name`` is on the graph (in ``namespace`` if given) with every
+        publisher of the package node ``description`` (default: ``name``, if it is one of
+        the package's nodes; ``""``: none), e.g. an ``mpc_node`` renamed ``-r __node:=...``.
 
         Raises
         ------
@@ -390,7 +393,7 @@ class RosGraph:
         from quad_mpc.config.nodes import NODES
         from quad_mpc.topics import topics_in
 
-        spec = NODES.get(name) if endpoints else None
+        spec = NODES.get(name if description is None else description)
         missing: list[str] = ["the node itself"]
 
         def ready() -> bool:

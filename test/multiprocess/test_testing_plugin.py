@@ -4,6 +4,7 @@ logs: test/e2e/test_testing_docs.py, in a pytest run of its own.)"""
 
 from __future__ import annotations
 
+import os
 import time
 
 import pytest
@@ -59,7 +60,9 @@ def test_a_probe_times_out_saying_what_it_got(ros_graph):
 
 
 def test_a_node_that_exits_is_reported_at_once(ros_graph):
+    name = f"t_exits_{os.getpid()}"       # no other node of that name anywhere
     started = time.monotonic()
-    with pytest.raises(GraphTimeout, match="mpc_node exited with code"):
-        ros_graph.start("mpc_node", params={"mode": "sideways"})
+    with pytest.raises(GraphTimeout, match=f"{name} exited with code"):
+        ros_graph.start("mpc_node", params={"mode": "sideways"},
+                        args=["-r", f"__node:={name}"], node=name)
     assert time.monotonic() - started < 30.0
