@@ -27,8 +27,8 @@ from quad_mpc.ros import launch
 from quad_mpc.ros.dds import PEERS, PEERS_ENV, PROFILE_ENV
 from quad_mpc.ros.process import NodeProcess
 from quad_mpc.scenario import Scenario
+from quad_mpc.testing import Proc
 from quad_mpc.tools import reproduce
-from ros_utils import Proc
 
 pytestmark = pytest.mark.multiprocess
 
