@@ -64,5 +64,5 @@ def test_inputs_pairing_resend_and_commands():
     assert ctl.next_command(0) == (9, 1)
     ctl.sent(0, b"x")
     assert ctl.answer_again(0) == b"x" and ctl.answer_again(20) is None
-    assert ctl.screen_input(9, 20_000_000, 3).lost == 1
+    assert ctl.screen_input(9, 20_000_000, 7).lost == 1   # partner numbers up to 5 seen
     assert ctl.screen_input(9, 20_000_000, 0).kind == "take"    # unnumbered (states)
