@@ -26,7 +26,6 @@ them to a lockstep ``mpc_node``; every one must be answered or reported lost
 
 from __future__ import annotations
 
-import json
 import random
 import re
 import shutil
@@ -36,6 +35,7 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from rclpy.duration import Duration
 
+from quad_mpc.lockstep import announced_token
 from quad_mpc.ros import conversions as cv
 from quad_mpc.ros.harness import Proc, ros_context
 from quad_mpc.ros.qos import DATA, LATCHED, PAIRED_INPUT
@@ -229,7 +229,7 @@ def lockstep_run(duration: float, inject: int, seed: int = 11,
         run = {"token": None, "measurements": {}, "controls": {}}
         client.node.create_subscription(
             String, TOPICS["run_config"],
-            lambda m: run.__setitem__("token", json.loads(m.data)["run_token"]), LATCHED)
+            lambda m: run.__setitem__("token", announced_token(m.data)), LATCHED)
         client.node.create_subscription(
             Measurement, TOPICS["measurement"],
             lambda m: run["measurements"].__setitem__(cv.time_to_ns(m.header.stamp), m),

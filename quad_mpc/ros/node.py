@@ -226,11 +226,7 @@ class QuadNode(Node):
         cause = guard.check(stamp_ns, now_ns, **kwargs)
         if cause is None:
             return True
-        if not self.quiet(f"{what} {cause.value}"):
-            self.get_logger().warning(clip(
-                f"{what} stamped {stamp_ns} ns rejected: {cause.value} (last accepted "
-                f"{guard.last_ns} ns, clock {now_ns} ns; {guard.counts[cause.value]} "
-                f"{cause.value} so far, {guard.rejected} in all)"))
+        self.report_rejection(guard, what, cause, stamp_ns, now_ns)
         return False
 
     def paired_ok(self, guard: StampGuard, pairing: Pairing, what: str, token: int,
@@ -241,13 +237,27 @@ class QuadNode(Node):
         if not pairing.foreign(token):
             return True
         guard.reject(Cause.FOREIGN)
-        if not self.quiet(f"{what} foreign"):
-            self.get_logger().warning(clip(
-                f"{what} from another run rejected: foreign (token {token}, paired with "
-                f"{pairing.token if pairing.paired else 'none'}; stamp {stamp.sec} s "
-                f"{stamp.nanosec} ns; {guard.counts[Cause.FOREIGN.value]} foreign so far, "
-                f"{guard.rejected} in all)"))
+        self.report_rejection(guard, what, Cause.FOREIGN, stamp.sec * 1_000_000_000
+                              + stamp.nanosec, token=token, pairing=pairing)
         return False
+
+    def report_rejection(self, guard: StampGuard, what: str, cause: Cause, stamp_ns: int,
+                         now_ns: int | None = None, *, token: int | None = None,
+                         pairing: Pairing | None = None) -> None:
+        """Log a rejection ``guard`` counted already (throttled per kind, at most 1 KB)."""
+        if self.quiet(f"{what} {cause.value}"):
+            return
+        if cause is Cause.FOREIGN:
+            sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+            paired = pairing.token if pairing is not None and pairing.paired else "none"
+            text = (f"{what} from another run rejected: foreign (token {token}, paired with "
+                    f"{paired}; stamp {sec} s {nsec} ns; {guard.counts[Cause.FOREIGN.value]} "
+                    f"foreign so far, {guard.rejected} in all)")
+        else:
+            text = (f"{what} stamped {stamp_ns} ns rejected: {cause.value} (last accepted "
+                    f"{guard.last_ns} ns, clock {now_ns} ns; {guard.counts[cause.value]} "
+                    f"{cause.value} so far, {guard.rejected} in all)")
+        self.get_logger().warning(clip(text))
 
     # ------------------------------------------------------------------ parameters
     def declare(self, name: str, default: Any, description: str, *, read_only: bool = False,

@@ -17,6 +17,7 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from std_msgs.msg import String
 
+from quad_mpc.lockstep import Announcement
 from quad_mpc.ros import conversions as cv
 from quad_mpc.bag import BagReader, recover
 from quad_mpc.ros.nodes.recorder_node import parse_first_on_disk
@@ -310,8 +311,8 @@ def test_gap_statistics_count_per_run_token(tmp_path):
         assert recorder_listens(node, ["/quad/state", "/quad/run_config"]), rec.output()
         assert _wait_for(lambda: pub.get_subscription_count() and
                          announce.get_subscription_count(), 20.0)
-        announce.publish(String(data=json.dumps({"control_period": 0.02,
-                                                 "run_token": run})))
+        announce.publish(String(data=Announcement(0.02, 0.01, "lockstep",
+                                                  run_token=run).to_json()))
         x = np.zeros(12)
         for k in range(100):
             if k != 40:                                   # the run's one lost state

@@ -5,7 +5,6 @@ estimating it twice."""
 
 from __future__ import annotations
 
-import json
 import re
 import signal
 
@@ -16,6 +15,7 @@ from std_msgs.msg import String
 
 from bench.faults.common import Client
 from quad_mpc.bag import BagReader
+from quad_mpc.lockstep import Announcement, Confirmation
 from quad_mpc.ros import conversions as cv
 from quad_mpc.ros.harness import Proc, ros_context, spin_until
 from quad_mpc.ros.qos import DATA, LATCHED, PAIRED_INPUT
@@ -50,11 +50,9 @@ class StandInController:
                                       LATCHED)
 
     def _on_run_config(self, msg: String) -> None:
-        self.token = int(json.loads(msg.data)["run_token"])
-        ready = String()
-        ready.data = json.dumps({"node": self.node.get_fully_qualified_name(),
-                                 "control_period": TS_NS * 1e-9, "run_token": self.token})
-        self.pub_ready.publish(ready)
+        self.token = Announcement.from_json(msg.data).run_token
+        ready = Confirmation(self.node.get_fully_qualified_name(), TS_NS * 1e-9, self.token)
+        self.pub_ready.publish(String(data=ready.to_json()))
 
     def _on_measurement(self, msg: Measurement) -> None:
         stamp = cv.time_to_ns(msg.header.stamp)

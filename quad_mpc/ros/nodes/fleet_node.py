@@ -143,7 +143,7 @@ class FleetNode(QuadNode):
             try:
                 inputs, self.inputs = self.inputs, {}
                 for v in running:
-                    v._advance(inputs[v])
+                    v.advance(inputs[v])
                 end = max(v.sim.t_ns for v in running)
                 self._publish_clock(range(self.t_ns + self.out_ns, end + 1, self.out_ns))
             finally:

@@ -63,7 +63,6 @@ next measurement) or are refused with the reason, leaving the running configurat
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 import time
@@ -79,14 +78,15 @@ from quad_mpc.config.base import build
 from quad_mpc.ros import conversions as cv
 from quad_mpc.frames import SAFE_STOP_FRAME
 from quad_mpc.estimator import EstimatorConfig
+from quad_mpc.lockstep import ControllerSide
 from quad_mpc.mpc import MpcConfig
 from quad_mpc.modes import ControlMode, mode_of
 from quad_mpc.mpc import MpcStatus as CoreStatus
 from quad_mpc.ros.node import QuadNode, main_for
 from quad_mpc.pipeline import ControlPipeline
 from quad_mpc.ros.qos import DATA, LATCHED, with_deadline
-from quad_mpc.stamps import (MAX_REVISION_KEY, Cause, Pairing, SenderGaps, StampGuard, clip,
-                             representable, revision_key)
+from quad_mpc.stamps import (MAX_REVISION_KEY, Cause, StampGuard, clip, representable,
+                             revision_key)
 from quad_mpc.topics import NAMES as TOPICS   # relative: resolved in the node's namespace
 from quad_sim.errors import ConfigError, QuadError
 from quad_sim.params import VehicleParams
@@ -148,14 +148,9 @@ class MpcNode(QuadNode):
         self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
         self.clock_relates = realtime or self.use_sim_time
 
-        self.run_config = None
-        self.confirmed = False
-        self.pairing = Pairing()      # any token until a run is confirmed
-        self.sequence = 0             # commands published with the current token
-        self.meas_gaps = SenderGaps()  # measurements lost, per sender (sequence gaps)
-        self.meas_seen = (None, 0)    # (stamp, sequence) of the partner's last measurement
-        self.last_command = (None, b"")   # (stamp answered, CDR bytes) of the last command
-        self.repeats = 0              # re-sent measurements (lockstep) answered again
+        # The lockstep protocol's controller side: pairing, numbering, the re-send answer.
+        self.protocol = ControllerSide(self.pipeline.mpc_config.Ts, self.vehicle.to_dict())
+        self.pairing, self.meas_gaps = self.protocol.pairing, self.protocol.input_gaps
         self.pub_ready = self.create_publisher(String, TOPICS["controller"], LATCHED)
         self.pub_u = self.create_publisher(ControlInput, TOPICS["control"], DATA)
         self.pub_status = self.create_publisher(MpcStatus, TOPICS["status"], DATA)
@@ -214,64 +209,31 @@ class MpcNode(QuadNode):
     def _on_run_config(self, msg: String) -> None:
         """The simulator's announced configuration: agree (and confirm it once a reference
         is held), or refuse the run with one clear error naming both values."""
-        try:
-            run = json.loads(msg.data)
-            ts, vehicle = float(run["control_period"]), dict(run["vehicle"])
-            token = int(run.get("run_token", 0))
-        except (ValueError, KeyError, TypeError) as exc:
-            self._reject("run configuration", exc)
-            return
-        if self.confirmed:
-            if token != self.pairing.token:
-                self.get_logger().warning(clip(
-                    f"ignored the run configuration of another run (token {token}; paired "
-                    f"with {self.pairing.token})"), throttle_duration_sec=1.0)
-            return
-        mine = self.pipeline.mpc_config.Ts
-        problems = []
-        if cv.seconds_to_ns(ts) != self.ts_ns:
-            problems.append(f"control period: simulator {ts} s, controller mpc.Ts {mine} s")
-        own = self.vehicle.to_dict()
-        for key in own:
-            if key in vehicle and vehicle[key] != own[key]:
-                problems.append(f"vehicle.{key}: simulator {vehicle[key]}, controller "
-                                f"{own[key]}")
-        if problems:
-            self.get_logger().error(
-                "configuration mismatch with the simulator, refusing the run: "
-                + "; ".join(problems) + " (set the same values on both nodes, e.g. with one "
-                "--params-file; a deliberate model mismatch is plant.mismatch on sim_node)")
+        decision = self.protocol.on_announcement(msg.data)
+        if decision.kind == "malformed":
+            self._reject("run configuration", ValueError(decision.message))
+        elif decision.kind == "other_run":
+            self.get_logger().warning(clip(decision.message), throttle_duration_sec=1.0)
+        elif decision.kind == "refused":
+            self.get_logger().error(decision.message)
             self.exit_code = 2
             self.finished = True
-            return
-        if run.get("mismatch"):
-            self.get_logger().warning(f"the simulator runs a deliberate model mismatch "
-                                      f"(plant.mismatch {run['mismatch']}): the true vehicle "
-                                      "differs from this controller's model")
-        self.run_config = run
-        self._confirm()
+        elif decision.kind == "agreed":
+            if decision.mismatch:
+                self.get_logger().warning(f"the simulator runs a deliberate model mismatch "
+                                          f"(plant.mismatch {decision.mismatch}): the true "
+                                          "vehicle differs from this controller's model")
+            self._confirm()
 
     def _confirm(self) -> None:
-        if self.confirmed or self.run_config is None:
-            return
-        if self.reference is None and not self.start_without_reference:
-            return   # confirmed once the reference arrives: the run starts on it
-        if self.pub_u.get_subscription_count() < int(self.run_config.get("control_readers", 0)):
-            return   # a reader of the commands (a recorder) not matched yet: retried (timer)
-        token = int(self.run_config.get("run_token", 0))
-        self.pairing.pair(token)
-        self.sequence = 0
-        self._publish_confirmation()
-        self.confirmed = True
-        self.get_logger().info("configuration agreed with the simulator; ready")
-
-    def _publish_confirmation(self) -> None:
-        """The confirmation of the announced configuration, for this run's token."""
-        msg = String()
-        msg.data = json.dumps({"node": self.get_fully_qualified_name(),
-                               "control_period": self.pipeline.mpc_config.Ts,
-                               "run_token": self.pairing.token})
-        self.pub_ready.publish(msg)
+        """Publish the confirmation once the protocol's conditions hold (retried by a timer:
+        a reader of the commands, e.g. a recorder, may not be matched yet)."""
+        confirmation = self.protocol.confirmation(
+            self.get_fully_qualified_name(), self.reference is not None,
+            self.pub_u.get_subscription_count(), self.start_without_reference)
+        if confirmation is not None:
+            self.pub_ready.publish(String(data=confirmation.to_json()))
+            self.get_logger().info("configuration agreed with the simulator; ready")
 
     # ------------------------------------------------------------------ inputs
     def _reject(self, what: str, exc: Exception) -> None:
@@ -333,20 +295,21 @@ class MpcNode(QuadNode):
         except ConfigError as exc:
             self._reject("measurement", exc)   # no stamp to answer
             return
-        stamp, partner = msg.stamp_ns, not self.pairing.foreign(msg.run_token)
-        if partner and msg.sequence and (stamp, msg.sequence) == self.meas_seen:
+        stamp = msg.stamp_ns
+        screen = self.protocol.screen_input(msg.run_token, stamp, msg.sequence)
+        if screen.kind == "resent":
             self._answer_again(stamp)
             return
-        lost = self.meas_gaps.observe(msg.run_token, msg.sequence, partner)
-        if lost and not partner and not self.quiet("foreign measurements lost"):
-            self.get_logger().warning(
-                f"{lost} measurement(s) of a foreign sender (token {msg.run_token}) before "
-                f"number {msg.sequence} never arrived ({self.meas_gaps.foreign_missing} of "
-                "foreign senders so far)")
-        if not self.paired_ok(self.meas_guard, self.pairing, "measurement", msg.run_token,
-                              msg.stamp):
+        if screen.kind == "foreign":
+            if screen.lost and not self.quiet("foreign measurements lost"):
+                self.get_logger().warning(
+                    f"{screen.lost} measurement(s) of a foreign sender (token {msg.run_token})"
+                    f" before number {msg.sequence} never arrived "
+                    f"({self.meas_gaps.foreign_missing} of foreign senders so far)")
+            self.meas_guard.reject(Cause.FOREIGN)
+            self.report_rejection(self.meas_guard, "measurement", Cause.FOREIGN, stamp,
+                                  token=msg.run_token, pairing=self.pairing)
             return
-        self.meas_seen = (stamp, msg.sequence)
         try:
             _, y = cv.measurement_values(msg, expected=self.measured)
         except (QuadError, ValueError) as exc:
@@ -367,13 +330,12 @@ class MpcNode(QuadNode):
         ``resend_period`` for the answer): the same command again, bytes and sequence number
         unchanged, so the estimator and the plan see it once. Not answered yet (waiting for
         the reference): the pending answer will be."""
-        self.repeats += 1
-        answered, data = self.last_command
-        if answered == stamp:
+        data = self.protocol.answer_again(stamp)
+        if data is not None:
             self.pub_u.publish(data)
         self.get_logger().info(f"measurement t={stamp * 1e-9:.3f} s received again "
-                               f"({'answered again' if answered == stamp else 'not answered yet'}"
-                               f"; {self.repeats} so far)", throttle_duration_sec=1.0)
+                               f"({'answered again' if data is not None else 'not answered yet'}"
+                               f"; {self.protocol.repeats} so far)", throttle_duration_sec=1.0)
 
     def _on_state(self, msg: QuadState) -> None:
         if not self.paired_ok(self.meas_guard, self.pairing, "state", msg.run_token,
@@ -525,10 +487,9 @@ class MpcNode(QuadNode):
     def _command(self, u: np.ndarray, stamp: int, frame_id: str = "base_frd") -> bytes:
         """The command answering ``stamp`` (CDR bytes): the run's token, the next sequence
         number."""
-        self.sequence += 1
-        data = cv.control_to_cdr(u, stamp, stamp + self.ts_ns, self.pairing.token,
-                                 self.sequence, frame_id)
-        self.last_command = (stamp, data)
+        token, sequence = self.protocol.next_command(stamp)
+        data = cv.control_to_cdr(u, stamp, stamp + self.ts_ns, token, sequence, frame_id)
+        self.protocol.sent(stamp, data)
         return data
 
     def _publish_safe(self, stamp: int, mode: int, frame_id: str = "base_frd") -> None:
@@ -552,7 +513,7 @@ class MpcNode(QuadNode):
                                f"{self.ref_guard.summary()}; messages lost: "
                                f"{self._lost()} ({self.meas_gaps.foreign_missing} of foreign "
                                f"measurement senders); re-sent measurements answered again: "
-                               f"{self.repeats}; foreign measurement numbers up to "
+                               f"{self.protocol.repeats}; foreign measurement numbers up to "
                                f"{self.meas_gaps.foreign_numbered}")
 
 

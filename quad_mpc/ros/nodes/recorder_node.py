@@ -92,6 +92,7 @@ from quad_mpc.bag import BagWriter, message_class, qos_profile_yaml
 from quad_mpc.bag.definitions import message_definition, type_description_hash
 from quad_mpc.bag.qos import parse_qos_yaml
 from quad_mpc.bag.provenance import collect as collect_provenance, git_revision, package_version
+from quad_mpc.lockstep import announced_token
 from quad_mpc.bag.stats import TopicStats, carries_run_token, cdr_stamp_ns, starts_with_stamp
 from quad_mpc.ros.node import QuadNode, main_for
 from quad_mpc.ros.qos import DATA, GRID, LATCHED, RECORD
@@ -321,8 +322,10 @@ class RecorderNode(QuadNode):
         messages, the other tokens' apart (bag.stats)."""
         try:
             (length,) = struct.unpack_from("<I" if data[1] == 1 else ">I", data, 4)
-            token = int(json.loads(bytes(data[8:8 + length]).rstrip(b"\0"))["run_token"])
-        except (ValueError, KeyError, TypeError, IndexError, struct.error):
+        except (IndexError, struct.error):
+            return
+        token = announced_token(bytes(data[8:8 + length]).rstrip(b"\0"))
+        if token is None:
             return   # not an announcement of a run: nothing to pair the statistics with
         self.run_tokens.setdefault(namespace, set()).add(token)
 

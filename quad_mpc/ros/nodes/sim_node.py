@@ -65,7 +65,6 @@ reason is logged.
 
 from __future__ import annotations
 
-import json
 import os
 import sys
 import threading
@@ -80,10 +79,10 @@ from std_msgs.msg import String
 
 from quad_mpc.config.base import build
 from quad_mpc.ros import conversions as cv
-from quad_mpc.frames import SAFE_STOP_FRAME
+from quad_mpc.lockstep import SimulatorSide, Step
 from quad_mpc.ros.node import SERVE_ENV, QuadNode, main_for
 from quad_mpc.ros.qos import DATA, GRID, LATCHED, PAIRED_INPUT, with_deadline
-from quad_mpc.stamps import Cause, Pairing, SenderGaps, StampGuard, clip, draw_token
+from quad_mpc.stamps import Cause, clip, draw_token
 from quad_mpc.topics import NAMES as TOPICS   # relative: resolved in the node's namespace
 from quad_sim.dynamics import hover_input
 from quad_sim.errors import ConfigError
@@ -107,14 +106,11 @@ def _load_kernel(params: VehicleParams, dt_internal: float) -> None:
     except Exception:   # the run's plant goes on with whatever loaded (or its Python loop)
         pass
 
-#: While a lockstep control is awaited, the paired controller is looked for among the
-#: control topic's publishers this often [s wall] (a graph query: not on every step).
-PRESENCE_PERIOD = 0.5
-
 
 class SimNode(QuadNode):
     """Holds a :class:`quad_sim.simulator.Simulator` (plant and sensor on the control and
-    output grids, the object the in-process loop holds too)."""
+    output grids, the object the in-process loop holds too) and the protocol's
+    :class:`quad_mpc.lockstep.SimulatorSide`."""
 
     sim_time_default = False   # the simulator is the clock
 
@@ -126,8 +122,6 @@ class SimNode(QuadNode):
         cfg = self.declare_schema()
         self.config = cfg
         self.mode, self.duration = cfg.mode, cfg.duration
-        self.timeout, self.on_timeout = cfg.lockstep_timeout, cfg.on_timeout
-        self.resend_period = cfg.resend_period
         self.min_subs, self.start_delay = cfg.min_state_subscribers, cfg.start_delay
         self.min_meas_subs = cfg.min_measurement_subscribers
         self.publish_odom = cfg.publish_odom
@@ -159,27 +153,18 @@ class SimNode(QuadNode):
         deadline = cfg.measurement_deadline
 
         self.u = None                 # input being applied
-        self.awaiting_ns = None       # stamp of the measurement waiting for its control
-        self.awaiting_cdr = b""       # that measurement as sent (re-sent unchanged)
-        self.resends = 0              # re-sends of the awaited measurement so far (this step)
-        self.resent_at = 0.0          # wait [s] at the last of them
-        self.resent_total = 0
-        self.meas_sequence = 0        # measurements published with this run's token
-        self.applied = (None, None)   # (stamp, sequence) of the last control applied
-        self.repeats = 0              # repeated answers to a re-sent measurement (dropped)
-        self.presence_checked = 0.0   # wait [s] at which the controller was last looked for
-        self.controller_gone = False  # its loss (or stop) was reported
-        self.sent_wall = {}           # stamp -> wall time the measurement was sent (latency)
-        self.latencies = []
+        self.awaiting_cdr = b""       # the awaited measurement as sent (re-sent unchanged)
         self.started = False
         self.ready_since = None
-        self.timeouts = 0
         self.rejected = 0
-        self.controller_stopped = False   # its final safe command arrived
-        self.controller_node = None       # fully qualified name of the confirmed controller
-        self.guard = StampGuard(cv.seconds_to_ns(cfg.stamp_tolerance))
-        self.pairing = Pairing(draw_token())   # OS entropy: the run's numbers stay the seed's
-        self.control_gaps = SenderGaps()       # commands lost, the controller's and foreign
+        mismatch = {k: v for k, v in dict(cfg.plant.mismatch).items() if v != 1.0}
+        self.protocol = SimulatorSide(
+            ts, out, draw_token(),   # OS entropy: the run's numbers stay the seed's
+            lockstep=self.mode == "lockstep", timeout=cfg.lockstep_timeout,
+            on_timeout=cfg.on_timeout, resend_period=cfg.resend_period,
+            stamp_tolerance_ns=cv.seconds_to_ns(cfg.stamp_tolerance),
+            vehicle=cfg.vehicle.model_dump(mode="json"), mismatch=mismatch,
+            duration=cfg.duration, control_readers=self.min_meas_subs)
 
         self.pub_state = self.create_publisher(QuadState, TOPICS["state"], GRID)
         self.pub_meas = self.create_publisher(Measurement, TOPICS["measurement"],
@@ -212,40 +197,31 @@ class SimNode(QuadNode):
             if mirror and self.pub_clock is not None:
                 self.pub_clock.publish(cv.clock_to_cdr(p.t_ns))
             self.pub_state.publish(cv.state_to_cdr(p.x, p.t_ns, p.rotor_speeds,
-                                                   self.pairing.token))
+                                                   self.protocol.run_token))
             if self.publish_odom and mirror:
                 self.pub_odom.publish(cv.odometry_to_cdr(p.x, p.t_ns))
 
     def _publish_measurement(self, m: SimMeasurement) -> None:
         """The sensor output at a control instant."""
-        if len(self.sent_wall) > 1000:   # unanswered instants (realtime, silent control)
-            self.sent_wall.clear()
-        self.sent_wall[m.t_ns] = time.monotonic()
-        self.meas_sequence += 1
-        data = cv.measurement_to_cdr(self.indices, m.y, m.t_ns, self.pairing.token,
-                                     self.meas_sequence)
+        sequence = self.protocol.measurement_sent(m.t_ns, time.monotonic())
+        data = cv.measurement_to_cdr(self.indices, m.y, m.t_ns, self.protocol.run_token,
+                                     sequence)
         self.pub_meas.publish(data)
-        self.awaiting_ns = m.t_ns if self.mode == "lockstep" else None
-        self.awaiting_cdr, self.resends, self.resent_at = data, 0, 0.0
-        self.presence_checked = 0.0
+        self.awaiting_cdr = data
 
     def _resend(self, waited: float) -> None:
-        """Publish the awaited measurement again once per ``resend_period`` without its
-        control: a flood from another writer can push it out of the controller's keep-last
-        queue (or a full keep-all queue drops it), and DDS raises no event for that."""
-        if not self.resend_period or waited - self.resent_at < self.resend_period:
-            return
-        self.resends += 1
-        self.resent_total += 1
-        self.resent_at = waited
+        """Publish the awaited measurement again (:class:`SimulatorSide` says when: a flood
+        from another writer can push it out of the controller's keep-last queue, or a full
+        keep-all queue drops it, and DDS raises no event for that)."""
+        p = self.protocol
         self.pub_meas.publish(self.awaiting_cdr)
         self.get_logger().warning(
-            f"no control for t={self.awaiting_ns * 1e-9:.3f} s after {waited:.1f} s: "
-            f"measurement sent again (#{self.resends}; {self.resent_total} re-sent in all)",
+            f"no control for t={p.awaiting_ns * 1e-9:.3f} s after {waited:.1f} s: "
+            f"measurement sent again (#{p.resends}; {p.resent_total} re-sent in all)",
             throttle_duration_sec=1.0)
 
     def _end_run(self, code: int, why: str) -> None:
-        self.awaiting_ns = None
+        self.protocol.end()
         self.timer.cancel()
         # Lossless hand-over to the recorder before exiting: a reader that has not acknowledged
         # a sample gets it repaired only while this writer exists. ACK_WAIT in all (it was 2 s
@@ -266,8 +242,9 @@ class SimNode(QuadNode):
             self.fleet.vehicle_ended(self)
 
     # ------------------------------------------------------------------ simulation
-    def _advance(self, u: np.ndarray, max_periods: int | None = None) -> None:
-        """Advance the simulator holding u and publish what it produced."""
+    def advance(self, u: np.ndarray, max_periods: int | None = None) -> None:
+        """Advance the simulator holding u and publish what it produced (a fleet calls it
+        for each vehicle once all their inputs are in)."""
         step = self.sim.advance(u, max_periods)
         if step.measurement is not None:
             # The measurement goes first: in lockstep the controller works on it while
@@ -284,41 +261,30 @@ class SimNode(QuadNode):
             self._maybe_start()
             return
         if self.mode == "realtime":
-            self._advance(self.hover if self.u is None else self.u, max_periods=1)
+            self.advance(self.hover if self.u is None else self.u, max_periods=1)
             return
-        if self.awaiting_ns is not None:
-            waited = time.monotonic() - self.sent_wall.get(self.awaiting_ns, time.monotonic())
-            if waited >= self.presence_checked + PRESENCE_PERIOD:
-                self.presence_checked = waited
-                if not self._controller_publishes():
-                    self._on_controller_lost()
-                    if self.finished:
-                        return
-            if waited > self.timeout and self._resend_had_its_chance(waited):
-                self.timeouts += 1
-                self.get_logger().warning(
-                    f"no control for t={self.awaiting_ns * 1e-9:.3f} s within "
-                    f"{self.timeout} s (timeout #{self.timeouts}): {self.on_timeout}")
-                if self.on_timeout == "stop":
-                    self._end_run(3, "controller silent (lockstep timeout)")
-                    return
-                self.awaiting_ns = None
-                self._apply(self.hover if self.u is None else self.u)
+        p, now = self.protocol, time.monotonic()
+        if p.presence_due(now) and not self._controller_publishes():
+            self._on_controller_lost()
+            if self.finished:
                 return
+        awaited, waited = p.awaiting_ns, p.waited(now)
+        step = p.tick(now)
+        if step in (Step.STOP_SILENT, Step.HOLD):
+            self.get_logger().warning(
+                f"no control for t={awaited * 1e-9:.3f} s within {p.timeout} s (timeout "
+                f"#{p.timeouts}): {p.on_timeout}")
+            if step is Step.STOP_SILENT:
+                self._end_run(3, "controller silent (lockstep timeout)")
+            else:
+                self._apply(self.hover if self.u is None else self.u)
+        elif step is Step.RESEND:
             self._resend(waited)
-
-    def _resend_had_its_chance(self, waited: float) -> bool:
-        """The timeout may apply: re-sends are off (or not sooner than the timeout), or the
-        last one is ``resend_period`` old. A tick delayed past the timeout (this node was
-        starved, e.g. while it worked through a flood) re-sends first instead of giving up."""
-        if not 0 < self.resend_period < self.timeout:
-            return True
-        return self.resends > 0 and waited - self.resent_at >= self.resend_period
 
     def _apply(self, u: np.ndarray) -> None:
         """Advance holding u now, or in a fleet once every vehicle has its input."""
         if self.fleet is None:
-            self._advance(u)
+            self.advance(u)
         else:
             self.fleet.submit(self, u)
 
@@ -341,7 +307,7 @@ class SimNode(QuadNode):
             # publisher is matched with as many (``control_readers`` in the run config), since
             # a reader discovered here may not be matched there yet (test_start_order: the
             # recorder missed the first control in 2 of ~15 runs under load).
-            ready = (ready and self.controller_node is not None
+            ready = (ready and self.protocol.confirmed
                      and self._controller_subscribed()
                      and self.pub_meas.get_subscription_count() >= self.min_meas_subs
                      and self.count_publishers(TOPICS["control"]) > 0
@@ -354,7 +320,7 @@ class SimNode(QuadNode):
             self.ready_since = now
         if now - self.ready_since < self.start_delay:
             return False
-        twins = self.twins(self.get_fully_qualified_name(), self.controller_node)
+        twins = self.twins(self.get_fully_qualified_name(), self.protocol.controller_node)
         if twins:
             self._end_run(2, f"more than one node named {' and '.join(twins)} in the graph "
                           "(two vehicles with the same namespace?): refusing to start")
@@ -363,6 +329,7 @@ class SimNode(QuadNode):
     def start(self) -> None:
         """Start the run: the t = 0 measurement and state."""
         self.started = True
+        self.protocol.start()
         if self.pub_clock is not None and self.count_publishers(TOPICS["clock"]) > 1:
             self.get_logger().warning("another node publishes /clock: two simulators in one "
                                       "graph give it two time lines; fly several vehicles as "
@@ -375,64 +342,46 @@ class SimNode(QuadNode):
         """The paired controller is still among the control topic's publishers (the
         matched event alone fires only once the last publisher is gone, so a foreign
         publisher on the topic would hide the controller's death until lockstep_timeout)."""
-        if self.controller_node is None:
+        if self.protocol.controller_node is None:
             return True
-        return any(f"{i.node_namespace.rstrip('/')}/{i.node_name}" == self.controller_node
+        return any(f"{i.node_namespace.rstrip('/')}/{i.node_name}" == self.protocol.controller_node
                    for i in self.get_publishers_info_by_topic(TOPICS["control"]))
 
     def _controller_subscribed(self) -> bool:
         for info in self.get_subscriptions_info_by_topic(self.pub_meas.topic_name):
             name = f"{info.node_namespace.rstrip('/')}/{info.node_name}"
-            if name == self.controller_node:
+            if name == self.protocol.controller_node:
                 return True
         return False
 
     def _announce(self) -> None:
         """The run configuration, latched: what a controller must agree with."""
-        cfg = self.config
-        mismatch = {k: v for k, v in dict(cfg.plant.mismatch).items() if v != 1.0}
-        msg = String()
-        msg.data = json.dumps({
-            "control_period": cfg.control_period, "output_period": cfg.output_period,
-            "mode": cfg.mode, "vehicle": cfg.vehicle.model_dump(mode="json"),
-            "mismatch": mismatch, "duration": cfg.duration, "run_token": self.pairing.token,
-            "control_readers": self.min_meas_subs if cfg.mode == "lockstep" else 0})
-        self.pub_run_config.publish(msg)
+        self.pub_run_config.publish(String(data=self.protocol.announcement().to_json()))
 
     def _on_controller_ready(self, msg: String) -> None:
-        try:
-            data = json.loads(msg.data)
-            node, ts = str(data["node"]), float(data["control_period"])
-            token = int(data.get("run_token", 0))
-        except (ValueError, KeyError, TypeError) as exc:
-            self.get_logger().warning(clip(f"ignored a malformed controller confirmation: "
-                                           f"{exc}"), throttle_duration_sec=1.0)
-            return
-        if cv.seconds_to_ns(ts) != self.ts_ns:
-            return   # a controller that refused (it says why itself)
-        if token != self.pairing.token:
-            # another run's confirmation (an earlier run replayed, another vehicle's controller)
-            self.get_logger().warning(clip(
-                f"ignored a confirmation by {node} for another run (token {token}, this run "
-                f"{self.pairing.token})"), throttle_duration_sec=1.0)
-            return
-        if self.controller_node is None:
-            self.get_logger().info(f"controller {node} confirmed the configuration")
-        self.controller_node = node
-        self.pairing.pair(token)
+        verdict = self.protocol.on_confirmation(msg.data)
+        if verdict.kind == "paired" and verdict.first:
+            self.get_logger().info(verdict.message)
+        elif verdict.kind == "version":
+            self._end_run(2, verdict.message)
+        elif verdict.kind in ("foreign", "malformed"):
+            # another run's confirmation (an earlier run replayed, another vehicle's
+            # controller), or not a confirmation at all
+            self.get_logger().warning(clip(verdict.message), throttle_duration_sec=1.0)
+        # "refused": a controller that refused the run says why itself
 
     def _on_controller_lost(self) -> None:
-        if not self.started or self.finished or self.controller_gone:
+        if not self.started or self.finished:
             return
-        self.controller_gone = True
-        if self.controller_stopped:
+        step = self.protocol.controller_absent()
+        if step is Step.STOPPED:
             self.get_logger().info("controller stopped (its final safe command arrived)")
-            return
-        self.get_logger().error(f"controller lost: {self.controller_node} no longer publishes "
-                                "on /quad/control and no final safe command came (crashed or "
-                                "killed?)")
-        if self.mode == "lockstep" and self.on_timeout == "stop":
-            self._end_run(3, "controller lost")
+        elif step in (Step.LOST, Step.STOP_LOST):
+            self.get_logger().error(
+                f"controller lost: {self.protocol.controller_node} no longer publishes on "
+                "/quad/control and no final safe command came (crashed or killed?)")
+            if step is Step.STOP_LOST:
+                self._end_run(3, "controller lost")
 
     def _on_control(self, data: bytes) -> None:
         try:
@@ -440,68 +389,56 @@ class SimNode(QuadNode):
         except ConfigError as exc:
             self._reject_control(exc)
             return
-        if (msg.stamp_ns, msg.sequence) == self.applied and not self.pairing.foreign(
-                msg.run_token):
-            self.repeats += 1     # the answer to a re-sent measurement, applied already
+        p = self.protocol
+        screen = p.screen_control(msg.run_token, msg.stamp_ns, msg.sequence, msg.frame_id)
+        if screen.kind == "repeat":
+            return   # the answer to a re-sent measurement, applied already
+        if screen.lost and not self.quiet("controls lost"):
+            who = ("the controller" if screen.kind == "take"
+                   else f"a foreign sender (token {msg.run_token})")
+            self.get_logger().warning(
+                f"{screen.lost} control(s) of {who} before number {msg.sequence} never "
+                f"arrived ({p.control_gaps.partner.missing} of the controller's, "
+                f"{p.control_gaps.foreign_missing} of foreign senders so far)")
+        if screen.kind == "foreign":
+            self.report_rejection(p.guard, "control", screen.cause, msg.stamp_ns,
+                                  token=msg.run_token, pairing=p.pairing)
             return
-        self._count_control_gaps(msg)
-        if not self.paired_ok(self.guard, self.pairing, "control", msg.run_token, msg.stamp):
-            return
-        self.controller_stopped = msg.frame_id == SAFE_STOP_FRAME
         try:
             u = cv.control_values(msg)
         except ConfigError as exc:
             self._reject_control(exc)
             return
-        stamp = msg.stamp_ns
-        if self.mode == "lockstep" and self.awaiting_ns is None:
-            if not self.controller_stopped and self.started and not self.finished:
-                # nothing is awaited (e.g. a late answer after a timeout, a flood)
-                self.guard.reject(Cause.NOT_AWAITED)
-            return
-        if not self.stamp_ok(self.guard, "control", stamp, self.sim.t_ns,
-                             awaited_ns=self.awaiting_ns):
-            return
-        sent = self.sent_wall.pop(stamp, None)
-        if sent is not None:
-            self.latencies.append(time.monotonic() - sent)
-        if self.mode == "realtime":
+        verdict = p.accept_control(msg.stamp_ns, time.monotonic(), self.sim.t_ns, msg.sequence)
+        if verdict.kind == "rejected":
+            if verdict.cause is not Cause.NOT_AWAITED or p.awaiting_ns is not None:
+                self.report_rejection(p.guard, "control", verdict.cause, msg.stamp_ns,
+                                      self.sim.t_ns)
+        elif verdict.kind == "latest":
             self.u = u
-            return
-        self.awaiting_ns = None
-        self.applied = (stamp, msg.sequence)
-        self.u = u
-        self._apply(u)
+        elif verdict.kind == "apply":
+            self.u = u
+            self._apply(u)
 
     def _reject_control(self, exc: Exception) -> None:
         self.rejected += 1
         if not self.quiet("control rejected"):
             self.get_logger().warning(clip(f"control rejected ({self.rejected} so far): {exc}"))
 
-    def _count_control_gaps(self, msg: cv.cdr.Control) -> None:
-        """Commands lost before this one, from its sender's sequence numbers."""
-        partner = not self.pairing.foreign(msg.run_token)
-        lost = self.control_gaps.observe(msg.run_token, msg.sequence, partner)
-        if lost and not self.quiet("controls lost"):
-            who = "the controller" if partner else f"a foreign sender (token {msg.run_token})"
-            self.get_logger().warning(
-                f"{lost} control(s) of {who} before number {msg.sequence} never arrived "
-                f"({self.control_gaps.partner.missing} of the controller's, "
-                f"{self.control_gaps.foreign_missing} of foreign senders so far)")
-
     def on_stop(self) -> None:
-        gaps = self.control_gaps
-        self.get_logger().info(f"control stamps: {self.guard.summary()}; control messages "
+        p = self.protocol
+        gaps = p.control_gaps
+        self.get_logger().info(f"control stamps: {p.guard.summary()}; control messages "
                                f"lost: {gaps.partner.missing} of the controller's, "
                                f"{gaps.foreign_missing} of foreign senders (sequence gaps; "
                                f"foreign numbers up to {gaps.foreign_numbered}); "
-                               f"measurements re-sent: {self.resent_total}, repeated answers "
-                               f"dropped: {self.repeats}")
-        if self.latencies:
-            lat = np.array(self.latencies) * 1e3
+                               f"measurements re-sent: {p.resent_total}, repeated answers "
+                               f"dropped: {p.repeats}")
+        if p.latencies:
+            lat = np.array(p.latencies) * 1e3
             self.get_logger().info(
                 f"control latency over {lat.size} steps: p50 {np.median(lat):.3f} ms, "
-                f"max {lat.max():.3f} ms; lockstep timeouts: {self.timeouts}; "
+                f"max {lat.max():.3f} ms; lockstep timeouts: {p.timeouts}; "
                 f"rejected controls: {self.rejected}")
 
 
