@@ -66,6 +66,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+
 import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
@@ -81,39 +82,28 @@ from quad_mpc.estimator import EstimatorConfig
 from quad_mpc.lockstep import ControllerSide
 from quad_mpc.mpc import MpcConfig
 from quad_mpc.modes import ControlMode, mode_of
-from quad_mpc.mpc import MpcStatus as CoreStatus
 from quad_mpc.ros.node import QuadNode, main_for
 from quad_mpc.pipeline import ControlPipeline
 from quad_mpc.ros.qos import DATA, LATCHED, with_deadline
-from quad_mpc.stamps import (MAX_REVISION_KEY, Cause, StampGuard, clip, representable,
-                             revision_key)
+from quad_mpc.stamps import Cause, clip, revision_key
+from quad_mpc.supervision import Answer, Supervisor
 from quad_mpc.topics import NAMES as TOPICS   # relative: resolved in the node's namespace
 from quad_sim.errors import ConfigError, QuadError
 from quad_sim.params import VehicleParams
 
 
-class ShiftedReference:
-    """A reference whose trajectory time zero is at ROS time ``offset`` [s]."""
-
-    def __init__(self, traj, offset: float) -> None:
-        self.traj, self.offset = traj, offset
-
-    def sample_many(self, times):
-        return self.traj.sample_many(np.asarray(times, dtype=float) - self.offset)
-
-
 class MpcNode(QuadNode):
-    """Thin ROS wrapper around :class:`ControlPipeline`."""
+    """Maps topics and timers onto :class:`ControlPipeline` (estimator + MPC), its
+    :class:`~quad_mpc.supervision.Supervisor` and the protocol's
+    :class:`~quad_mpc.lockstep.ControllerSide`."""
 
     def __init__(self) -> None:
         super().__init__("mpc_node")
         cfg = self.declare_schema()
         self.mode, self.est_mode = cfg.mode, cfg.estimator_mode
         self.measured = cfg.measured_indices
-        self.wait_for_reference = cfg.wait_for_reference
         self.start_without_reference = cfg.start_without_reference
         self.ref_wait = cfg.reference_wait_timeout
-        self.state_timeout, self.ref_timeout = cfg.state_timeout, cfg.reference_timeout
         deadline = cfg.measurement_deadline
         self.publish_path = cfg.publish_predicted_path
         self.path_period_ns = cv.seconds_to_ns(cfg.predicted_path_period)
@@ -121,41 +111,25 @@ class MpcNode(QuadNode):
         self.vehicle = build(VehicleParams, cfg.vehicle)
         self.pipeline = self._build(cfg)
         self.ts_ns = cv.seconds_to_ns(self.pipeline.mpc_config.Ts)
-        self.lower, self.upper = self.vehicle.input_bounds()
-        self.lower_list, self.upper_list = self.lower.tolist(), self.upper.tolist()
-        self.safe_u = np.array([self.vehicle.hover_thrust, 0.0, 0.0, 0.0])
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        tolerance = cv.seconds_to_ns(cfg.stamp_tolerance)
 
-        self.reference = None
-        self.reference_end = math.inf      # ROS time [s] of the reference's last sample
-        self.pending = None                # deferred (stamp_ns, y, wall) while waiting
-        self.latest = None                 # realtime: (stamp_ns, y, wall_received)
-        self.last_stamp = None
-        self.stale_since = -math.inf       # realtime: deadline miss / source lost (monotonic)
-        self.counters = {"solver_failures": 0, "fallbacks": 0, "rejected": 0}
-        horizon_ns = (self.pipeline.mpc_config.N + 1) * self.ts_ns
         realtime = self.mode == "realtime"
-        self.meas_guard = StampGuard(
-            tolerance, max_age_ns=cv.seconds_to_ns(self.state_timeout) if realtime else None,
-            step_limit_ns=None if realtime else tolerance, margin_ns=horizon_ns,
-            grid_ns=self.ts_ns)
-        # ordered by (stamp, revision); the range and clock rules apply to the stamps
-        self.ref_guard = StampGuard(tolerance, max_ns=MAX_REVISION_KEY)
-        self.revisions_skipped = 0   # superseded in the depth-1 latched queue before arrival
-        self._totals_key: tuple | None = None
-        self._totals_value: dict = {}
+        self.supervisor = Supervisor(
+            self.vehicle, self.ts_ns, self.pipeline.mpc_config.N, realtime=realtime,
+            wait_for_reference=cfg.wait_for_reference, state_timeout=cfg.state_timeout,
+            reference_timeout=cfg.reference_timeout,
+            stamp_tolerance_ns=cv.seconds_to_ns(cfg.stamp_tolerance))
+        self.meas_guard = self.supervisor.measurements
         self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
         self.clock_relates = realtime or self.use_sim_time
 
         # The lockstep protocol's controller side: pairing, numbering, the re-send answer.
         self.protocol = ControllerSide(self.pipeline.mpc_config.Ts, self.vehicle.to_dict())
-        self.pairing, self.meas_gaps = self.protocol.pairing, self.protocol.input_gaps
         self.pub_ready = self.create_publisher(String, TOPICS["controller"], LATCHED)
         self.pub_u = self.create_publisher(ControlInput, TOPICS["control"], DATA)
         self.pub_status = self.create_publisher(MpcStatus, TOPICS["status"], DATA)
         self.pub_path = self.create_publisher(Path, TOPICS["predicted_path"], DATA)
-        sensor_qos = with_deadline(DATA, deadline if self.mode == "realtime" else 0.0)
+        sensor_qos = with_deadline(DATA, deadline if realtime else 0.0)
         topic = TOPICS["state" if self.est_mode == "passthrough" else "measurement"]
         events = self.watch(topic, self._on_measurement_source_lost, self._on_deadline_missed)
         if self.est_mode == "passthrough":
@@ -171,7 +145,7 @@ class MpcNode(QuadNode):
         # Last: the announced configuration may arrive at once (latched) and is checked
         # against everything above.
         self.create_subscription(String, TOPICS["run_config"], self._on_run_config, LATCHED)
-        if self.mode == "realtime":
+        if realtime:
             self.create_timer(self.pipeline.mpc_config.Ts, self._on_timer)
         # Wall time: the reference wait must expire even while /clock stands still.
         self.create_timer(0.02, self._check_pending,
@@ -229,7 +203,7 @@ class MpcNode(QuadNode):
         """Publish the confirmation once the protocol's conditions hold (retried by a timer:
         a reader of the commands, e.g. a recorder, may not be matched yet)."""
         confirmation = self.protocol.confirmation(
-            self.get_fully_qualified_name(), self.reference is not None,
+            self.get_fully_qualified_name(), self.supervisor.reference is not None,
             self.pub_u.get_subscription_count(), self.start_without_reference)
         if confirmation is not None:
             self.pub_ready.publish(String(data=confirmation.to_json()))
@@ -237,10 +211,9 @@ class MpcNode(QuadNode):
 
     # ------------------------------------------------------------------ inputs
     def _reject(self, what: str, exc: Exception) -> None:
-        self.counters["rejected"] += 1
+        count = self.supervisor.rejected()
         if not self.quiet(f"{what} rejected"):
-            self.get_logger().warning(clip(f"{what} rejected ({self.counters['rejected']} so "
-                                           f"far): {exc}"))
+            self.get_logger().warning(clip(f"{what} rejected ({count} so far): {exc}"))
 
     def _now(self) -> int | None:
         """The node clock [ns] if it relates to the stamps (realtime, use_sim_time), else None.
@@ -253,37 +226,20 @@ class MpcNode(QuadNode):
         now = self.get_clock().now().nanoseconds
         return None if now == 0 and self.use_sim_time else now
 
-    def _reference_stamp_ok(self, msg: ReferenceTrajectory) -> bool:
-        stamp, start = cv.time_to_ns(msg.header.stamp), cv.time_to_ns(msg.start_time)
-        now = self._now()
-        if not (representable(stamp) and representable(start)):
-            cause = self.ref_guard.reject(Cause.OUT_OF_RANGE)
-        elif now is not None and stamp > now + self.ref_guard.tolerance_ns:
-            cause = self.ref_guard.reject(Cause.FUTURE)
-        else:
-            last = self.ref_guard.last_ns
-            key = revision_key(stamp, msg.revision)
-            if not self.stamp_ok(self.ref_guard, f"reference (stamp, revision) "
-                                 f"({stamp} ns, {msg.revision}) as key", key):
-                return False
-            if last is not None and last >> 32 == stamp and key - last > 1:
-                self.revisions_skipped += key - last - 1
-            return True
-        self.get_logger().warning(f"reference stamped {stamp} ns (start {start} ns) rejected: "
-                                  f"{cause.value}", throttle_duration_sec=1.0)
-        return False
-
     def _on_reference(self, msg: ReferenceTrajectory) -> None:
         try:
             traj, start_ns = cv.msg_to_reference(msg)
         except (QuadError, ValueError) as exc:
             self._reject("reference", exc)
             return
-        if not self._reference_stamp_ok(msg):
+        stamp = cv.time_to_ns(msg.header.stamp)
+        cause = self.supervisor.check_reference(stamp, start_ns, msg.revision, self._now())
+        if cause is not None:
+            self.report_rejection(self.supervisor.references, f"reference (stamp, revision) "
+                                  f"({stamp} ns, {msg.revision}) as key", cause,
+                                  revision_key(stamp, msg.revision) if stamp >= 0 else stamp)
             return
-        offset = start_ns * 1e-9
-        self.reference = traj if start_ns == 0 else ShiftedReference(traj, offset)
-        self.reference_end = offset + traj.t0 + traj.dt * (len(traj.positions) - 1)
+        self.supervisor.set_reference(traj, start_ns)
         self.get_logger().info(f"reference '{msg.name}' revision {msg.revision} received "
                                f"({len(traj.positions)} samples)")
         self._confirm()
@@ -305,17 +261,13 @@ class MpcNode(QuadNode):
                 self.get_logger().warning(
                     f"{screen.lost} measurement(s) of a foreign sender (token {msg.run_token})"
                     f" before number {msg.sequence} never arrived "
-                    f"({self.meas_gaps.foreign_missing} of foreign senders so far)")
-            self.meas_guard.reject(Cause.FOREIGN)
-            self.report_rejection(self.meas_guard, "measurement", Cause.FOREIGN, stamp,
-                                  token=msg.run_token, pairing=self.pairing)
+                    f"({self.protocol.input_gaps.foreign_missing} of foreign senders so far)")
+            self._foreign("measurement", msg.run_token, stamp)
             return
         try:
             _, y = cv.measurement_values(msg, expected=self.measured)
         except (QuadError, ValueError) as exc:
-            self._reject("measurement", exc)
-            if self.mode == "lockstep" and representable(stamp + self.meas_guard.margin_ns):
-                self._publish_safe(stamp, ControlMode.INVALID_INPUT)
+            self._invalid("measurement", exc, stamp)
             return
         missing = self.meas_guard.missing
         if self.stamp_ok(self.meas_guard, "measurement", stamp, self._now()):
@@ -323,7 +275,18 @@ class MpcNode(QuadNode):
                 self.get_logger().warning(
                     f"{self.meas_guard.missing - missing} measurement(s) before t="
                     f"{stamp * 1e-9:.3f} s never arrived ({self.meas_guard.missing} so far)")
-            self._accept(stamp, y)
+            self._answer(self.supervisor.take(stamp, y, time.monotonic()))
+
+    def _foreign(self, what: str, token: int, stamp: int) -> None:
+        self.meas_guard.reject(Cause.FOREIGN)
+        self.report_rejection(self.meas_guard, what, Cause.FOREIGN, stamp, token=token,
+                              pairing=self.protocol.pairing)
+
+    def _invalid(self, what: str, exc: Exception, stamp: int) -> None:
+        """A bad input of a known stamp: rejected; lockstep answers it with the safe command."""
+        self._reject(what, exc)
+        if self.mode == "lockstep" and self.supervisor.answerable(stamp):
+            self._publish_safe(stamp, ControlMode.INVALID_INPUT)
 
     def _answer_again(self, stamp: int) -> None:
         """A lockstep simulator re-sent the measurement stamped ``stamp`` (it has waited
@@ -338,42 +301,23 @@ class MpcNode(QuadNode):
                                f"; {self.protocol.repeats} so far)", throttle_duration_sec=1.0)
 
     def _on_state(self, msg: QuadState) -> None:
-        if not self.paired_ok(self.meas_guard, self.pairing, "state", msg.run_token,
-                              msg.header.stamp):
-            return
         stamp = cv.time_to_ns(msg.header.stamp)
+        if self.protocol.screen_input(msg.run_token, stamp, 0).kind == "foreign":
+            self._foreign("state", msg.run_token, stamp)
+            return
         if stamp % self.ts_ns:
             return   # passthrough: only the control instants of the fine state grid
         try:
             y = cv.msg_to_state(msg)
         except (QuadError, ValueError) as exc:
-            self._reject("state", exc)
-            if self.mode == "lockstep" and representable(stamp + self.meas_guard.margin_ns):
-                self._publish_safe(stamp, ControlMode.INVALID_INPUT)
+            self._invalid("state", exc, stamp)
             return
         if self.stamp_ok(self.meas_guard, "state", stamp, self._now()):
-            self._accept(stamp, y)
-
-    def _accept(self, stamp: int, y: np.ndarray) -> None:
-        if self.mode == "realtime":
-            self.latest = (stamp, y, time.monotonic())
-            return
-        if self.reference is None and self.wait_for_reference:
-            self.pending = (stamp, y, time.monotonic())
-            return
-        self._control(stamp, y, self.reference)
+            self._answer(self.supervisor.take(stamp, y, time.monotonic()))
 
     def _check_pending(self) -> None:
         self._confirm()
-        if self.pending is None:
-            return
-        stamp, y, since = self.pending
-        if self.reference is not None or time.monotonic() - since > self.ref_wait:
-            if self.reference is None:
-                self.get_logger().warning("no reference within reference_wait_timeout: "
-                                          "hovering")
-            self.pending = None
-            self._control(stamp, y, self.reference)
+        self._answer(self.supervisor.due(time.monotonic(), self.ref_wait))
 
     def _on_measurement_source_lost(self) -> None:
         if self.mode == "lockstep":   # the normal end of a run: the simulator finished
@@ -390,12 +334,8 @@ class MpcNode(QuadNode):
         self._mark_stale()
 
     def _mark_stale(self) -> None:
-        """Realtime: treat the latest measurement as stale now (until a fresh one arrives)."""
-        if self.mode != "realtime" or self.latest is None:
-            return
-        already = self.latest[2] <= self.stale_since
-        self.stale_since = time.monotonic()
-        if not already:   # the safe command now; the timer repeats it until fresh data
+        """Realtime: the safe command now; the timer repeats it until fresh data."""
+        if self.supervisor.mark_stale(time.monotonic()):
             self._on_timer()
 
     def _on_reference_source_lost(self) -> None:
@@ -403,20 +343,19 @@ class MpcNode(QuadNode):
                                "(reference_timeout applies past its end)")
 
     def _on_timer(self) -> None:
-        if self.latest is None:
-            return
-        stamp, y, received = self.latest
-        now_ns = self.get_clock().now().nanoseconds
-        if (received <= self.stale_since
-                or time.monotonic() - received > self.state_timeout):
-            self._publish_safe(max(stamp, now_ns), ControlMode.STALE_STATE)
-            return
-        ref = self.reference
-        stale_ref = ref is not None and now_ns * 1e-9 > self.reference_end + self.ref_timeout
-        self._control(stamp, y, None if stale_ref else ref,
-                      ControlMode.STALE_REFERENCE if stale_ref else None)
+        self._answer(self.supervisor.tick(self.get_clock().now().nanoseconds, time.monotonic()))
 
     # ------------------------------------------------------------------ outputs
+    def _answer(self, answer: Answer | None) -> None:
+        if answer is None or answer.kind in ("defer", "latest"):
+            return
+        if answer.note:
+            self.get_logger().warning(answer.note)
+        if answer.kind == "safe":
+            self._publish_safe(answer.stamp, answer.mode)
+        else:
+            self._control(answer.stamp, answer.y, answer.reference, answer.mode)
+
     def _control(self, stamp: int, y: np.ndarray, reference, mode_override=None) -> None:
         started = time.perf_counter()
         try:
@@ -427,22 +366,16 @@ class MpcNode(QuadNode):
             return
         res = out.result
         u = res.u
-        # Last line of defence (the core already clips): a NaN fails the comparisons too.
-        if not all(lo <= v <= hi for v, lo, hi in zip(u.tolist(), self.lower_list,
-                                                       self.upper_list)):
-            u = np.clip(np.nan_to_num(res.u, nan=0.0), self.lower, self.upper)
+        clipped = self.supervisor.bounded(u)
+        if clipped is not None:
+            u = clipped
             self.pipeline.applied(u)
-        self.last_stamp = stamp
         self.pub_u.publish(self._command(u, stamp))
-        mode = mode_of(res.status)
-        if mode_override is not None:
-            mode = mode_override
-        failed = res.status in (CoreStatus.SHIFTED_PLAN, CoreStatus.FALLBACK_LQR)
-        self.counters["solver_failures"] += int(failed)
-        self.counters["fallbacks"] += int(bool(res.fallback))
-        if failed and not self.quiet("solver"):
-            self.get_logger().warning(f"solver: {res.solver_status} -> {mode.text} "
-                                      f"({self.counters['solver_failures']} failures so far)")
+        mode = mode_of(res.status) if mode_override is None else mode_override
+        if self.supervisor.solved(stamp, res.status, res.fallback) and not self.quiet("solver"):
+            self.get_logger().warning(f"solver: {res.solver_status} -> {mode.text} ("
+                                      f"{self.supervisor.counters['solver_failures']} failures "
+                                      "so far)")
         self._publish_status(stamp, mode, res, out, time.perf_counter() - started)
         if self.publish_path and (self.last_path_ns is None or stamp < self.last_path_ns
                                   or stamp - self.last_path_ns >= self.path_period_ns):
@@ -461,28 +394,7 @@ class MpcNode(QuadNode):
             predicted_length=len(res.predicted_states), **self._totals()))
 
     def _totals(self) -> dict:
-        """The running totals of MpcStatus (recomputed only when a count changed)."""
-        key = (self.meas_guard.rejected, self.ref_guard.rejected, self.meas_guard.missing,
-               self.revisions_skipped, self.meas_gaps.foreign_missing, *self.counters.values())
-        if key != self._totals_key:
-            self._totals_key, self._totals_value = key, self._count_totals()
-        return self._totals_value
-
-    def _count_totals(self) -> dict:
-        by_cause = {c.value: self.meas_guard.counts[c.value] + self.ref_guard.counts[c.value]
-                    for c in Cause if c is not Cause.NOT_AWAITED}
-        return {"solver_failures_total": self.counters["solver_failures"],
-                "fallbacks_total": self.counters["fallbacks"],
-                "rejected_inputs_total": self.counters["rejected"],
-                "stamp_rejections_total": sum(by_cause.values()),
-                **{f"rejected_{k}": v for k, v in by_cause.items()},
-                "messages_lost_total": self._lost()}
-
-    def _lost(self) -> int:
-        """Samples lost on the way: measurements missing from the Ts grid of accepted stamps,
-        foreign senders' measurements missing from their sequence numbers, and skipped
-        reference revisions (QoS message-lost events are not armed: ``QuadNode.watch``)."""
-        return self.meas_guard.missing + self.meas_gaps.foreign_missing + self.revisions_skipped
+        return self.supervisor.totals(self.protocol.input_gaps.foreign_missing)
 
     def _command(self, u: np.ndarray, stamp: int, frame_id: str = "base_frd") -> bytes:
         """The command answering ``stamp`` (CDR bytes): the run's token, the next sequence
@@ -494,27 +406,28 @@ class MpcNode(QuadNode):
 
     def _publish_safe(self, stamp: int, mode: int, frame_id: str = "base_frd") -> None:
         """Level attitude, hover thrust: the documented safe command (and its status)."""
-        self.pub_u.publish(self._command(self.safe_u, stamp, frame_id))
-        self.pipeline.applied(self.safe_u)
+        safe_u = self.supervisor.safe_u
+        self.pub_u.publish(self._command(safe_u, stamp, frame_id))
+        self.pipeline.applied(safe_u)
         if frame_id == SAFE_STOP_FRAME:
             return   # shutting down: the command is marked, no step status
-        self.counters["fallbacks"] += 1
+        self.supervisor.safe()
         self.pub_status.publish(cv.status_to_cdr(
             stamp, mode=int(mode), mode_text=mode.text, fallback=True,
             disturbance_model=self.pipeline.disturbance_model, **self._totals()))
 
     def on_stop(self) -> None:
-        stamp = self.last_stamp + self.ts_ns if self.last_stamp is not None else 0
-        self._publish_safe(stamp, ControlMode.STALE_STATE, frame_id=SAFE_STOP_FRAME)
+        sup, gaps = self.supervisor, self.protocol.input_gaps
+        self._publish_safe(sup.stop_stamp(), ControlMode.STALE_STATE, frame_id=SAFE_STOP_FRAME)
         self.pub_u.wait_for_all_acked(Duration(seconds=1.0))
         self.get_logger().info(f"stopped after publishing a final safe command; "
-                               f"totals: {self.counters}; measurement stamps: "
-                               f"{self.meas_guard.summary()}; reference revisions: "
-                               f"{self.ref_guard.summary()}; messages lost: "
-                               f"{self._lost()} ({self.meas_gaps.foreign_missing} of foreign "
-                               f"measurement senders); re-sent measurements answered again: "
-                               f"{self.protocol.repeats}; foreign measurement numbers up to "
-                               f"{self.meas_gaps.foreign_numbered}")
+                               f"totals: {sup.counters}; measurement stamps: "
+                               f"{sup.measurements.summary()}; reference revisions: "
+                               f"{sup.references.summary()}; messages lost: "
+                               f"{sup.lost(gaps.foreign_missing)} ({gaps.foreign_missing} of "
+                               f"foreign measurement senders); re-sent measurements answered "
+                               f"again: {self.protocol.repeats}; foreign measurement numbers "
+                               f"up to {gaps.foreign_numbered}")
 
 
 def main(args=None) -> int:
