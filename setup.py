@@ -51,6 +51,7 @@ EXECUTABLES = {
     "analyze": "quad_mpc.tools.entry:analyze",
     "reproduce": "quad_mpc.tools.entry:reproduce",
     "campaign": "quad_mpc.tools.entry:campaign",
+    "lockstep-check": "quad_mpc.tools.entry:lockstep_check",
 }
 
 setup(

@@ -27,7 +27,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 from quad_mpc.deps import load_main  # noqa: E402
 
-__all__ = ["analyze", "campaign", "replay", "reproduce"]
+__all__ = ["analyze", "campaign", "lockstep_check", "replay", "reproduce"]
 
 
 #: What SIGINT / SIGTERM do again once the program is done.
@@ -101,3 +101,9 @@ def campaign() -> int:
 def replay() -> int:
     """``replay``: bags back onto the topics, or regression (:mod:`quad_mpc.ros.replay`)."""
     return _start("replay", "quad_mpc.ros.replay")
+
+
+def lockstep_check() -> int:
+    """``lockstep-check``: a controller against the protocol
+    (:mod:`quad_mpc.ros.lockstep_check`)."""
+    return _start("lockstep-check", "quad_mpc.ros.lockstep_check")
