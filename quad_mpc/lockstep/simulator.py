@@ -292,3 +292,21 @@ class SimulatorSide:
         self.awaiting_ns, self.state = None, SimState.RUNNING
         self.applied = (stamp_ns, sequence)
         return Verdict("apply")
+
+    # ------------------------------------------------------------------ totals
+    def summary(self, rejected_controls: int = 0) -> list[str]:
+        """The stop summary: stamps, losses, re-sends (and latency, if any control came)."""
+        gaps = self.control_gaps
+        lines = [f"control stamps: {self.guard.summary()}; control messages lost: "
+                 f"{gaps.partner.missing} of the controller's, {gaps.foreign_missing} of "
+                 f"foreign senders (sequence gaps; foreign numbers up to "
+                 f"{gaps.foreign_numbered}); measurements re-sent: {self.resent_total}, "
+                 f"repeated answers dropped: {self.repeats}"]
+        if self.latencies:
+            lat = sorted(self.latencies)
+            n = len(lat)
+            median = lat[n // 2] if n % 2 else 0.5 * (lat[n // 2 - 1] + lat[n // 2])
+            lines.append(f"control latency over {n} steps: p50 {median * 1e3:.3f} ms, max "
+                         f"{lat[-1] * 1e3:.3f} ms; lockstep timeouts: {self.timeouts}; "
+                         f"rejected controls: {rejected_controls}")
+        return lines

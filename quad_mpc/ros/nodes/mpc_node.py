@@ -1,8 +1,11 @@
 """``mpc_node``: Kalman estimator + linear MPC (OSQP) on the ROS graph.
 
 Holds one :class:`quad_mpc.pipeline.ControlPipeline` (the same object the in-process loop
-uses). Subscribes to ``/quad/measurement`` (or ``/quad/state`` with
-``estimator_mode: passthrough``) and ``/quad/reference``; publishes ``/quad/control`` (stamped
+uses), its supervision (:class:`quad_mpc.supervision.Supervisor`: the stamp rules, stale
+data, the safe command, the reference wait) and the controller side of the lockstep protocol
+(:class:`quad_mpc.lockstep.ControllerSide`, specified in docs/protocol.md). Subscribes to
+``/quad/measurement`` (or ``/quad/state`` with ``estimator_mode: passthrough``) and
+``/quad/reference``; publishes ``/quad/control`` (stamped
 with the measurement it answers, valid until the next control instant), ``/quad/mpc/status``
 every step and ``/quad/mpc/predicted_path`` (ENU).
 

@@ -6,8 +6,10 @@ are derived from the state: ``reproduce`` runs publish them at the control insta
 ``/quad/measurement`` (noisy sensor output, at every control instant); subscribes to
 ``/quad/control``.
 
-Start handshake (lockstep): the node announces its configuration on ``/quad/run_config``
-(latched JSON: control period, output period, mode, nominal vehicle, deliberate mismatch) and
+Start handshake (lockstep; specified in docs/protocol.md, the rules are
+:class:`quad_mpc.lockstep.SimulatorSide`): the node announces its configuration on
+``/quad/run_config`` (latched JSON: control period, output period, mode, nominal vehicle,
+deliberate mismatch, run token, protocol version) and
 starts the run only once a controller has confirmed it on ``/quad/controller_ready`` (mpc_node
 does so once it agrees, holds a reference and its command publisher is matched with the
 announced ``control_readers``, ``min_measurement_subscribers``), that controller's measurement
@@ -426,20 +428,8 @@ class SimNode(QuadNode):
             self.get_logger().warning(clip(f"control rejected ({self.rejected} so far): {exc}"))
 
     def on_stop(self) -> None:
-        p = self.protocol
-        gaps = p.control_gaps
-        self.get_logger().info(f"control stamps: {p.guard.summary()}; control messages "
-                               f"lost: {gaps.partner.missing} of the controller's, "
-                               f"{gaps.foreign_missing} of foreign senders (sequence gaps; "
-                               f"foreign numbers up to {gaps.foreign_numbered}); "
-                               f"measurements re-sent: {p.resent_total}, repeated answers "
-                               f"dropped: {p.repeats}")
-        if p.latencies:
-            lat = np.array(p.latencies) * 1e3
-            self.get_logger().info(
-                f"control latency over {lat.size} steps: p50 {np.median(lat):.3f} ms, "
-                f"max {lat.max():.3f} ms; lockstep timeouts: {p.timeouts}; "
-                f"rejected controls: {self.rejected}")
+        for line in self.protocol.summary(self.rejected):
+            self.get_logger().info(line)
 
 
 def main(args=None) -> int:

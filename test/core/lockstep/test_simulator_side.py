@@ -126,3 +126,16 @@ def test_realtime_takes_latest():
     assert sim.awaiting_ns is None and sim.tick(100.0) is Step.NONE
     sim.screen_control(77, 0, 1, "base_frd")
     assert sim.accept_control(0, now=0.01).kind == "latest"
+
+
+def test_summary():
+    sim = _paired()
+    assert len(sim.summary()) == 1 and "none rejected" in sim.summary()[0]
+    for k, lat in enumerate((0.001, 0.003, 0.002)):
+        sim.measurement_sent(k * TS, now=10.0)
+        sim.screen_control(77, k * TS, k + 1, "base_frd")
+        sim.accept_control(k * TS, now=10.0 + lat, sim_t_ns=k * TS, sequence=k + 1)
+    stamps, latency = sim.summary(rejected_controls=4)
+    assert "3 accepted" in stamps and "measurements re-sent: 0" in stamps
+    assert latency == ("control latency over 3 steps: p50 2.000 ms, max 3.000 ms; lockstep "
+                       "timeouts: 0; rejected controls: 4")
