@@ -7,6 +7,7 @@ import pytest
 
 from quad_mpc.lockstep import (PROTOCOL_VERSION, Announcement, Confirmation, ProtocolError,
                                VersionMismatch, announced_token)
+from quad_mpc import closed_loop
 from quad_mpc.lockstep import controller, messages, simulator
 
 
@@ -18,7 +19,7 @@ def _announcement(**kw):
     return Announcement(**base)
 
 
-@pytest.mark.parametrize("module", [messages, simulator, controller])
+@pytest.mark.parametrize("module", [messages, simulator, controller, closed_loop])
 def test_examples_run(module):
     assert doctest.testmod(module).failed == 0
 
