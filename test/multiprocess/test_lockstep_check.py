@@ -1,6 +1,7 @@
 """``lockstep-check`` against a real controller: the shipped ``mpc_node`` meets every
 requirement of docs/protocol.md; a controller that never answers a re-sent measurement (test
-data) fails that line, and only that line."""
+data) fails that line, and only that line. And the simulator's half of the version rule:
+``sim_node`` refuses a confirmation of another protocol version with one error."""
 
 from __future__ import annotations
 
@@ -10,8 +11,14 @@ import sys
 from pathlib import Path
 
 import pytest
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from std_msgs.msg import String
 
-from ros_utils import executable
+from quad_mpc.lockstep import PROTOCOL_VERSION, Announcement, Confirmation
+from quad_mpc.ros.qos import LATCHED
+from quad_mpc.topics import TOPICS
+from ros_utils import Proc, executable, ros_context, spin_until
 
 pytestmark = pytest.mark.multiprocess
 
@@ -52,3 +59,31 @@ def test_usage_errors_exit_2(tmp_path):
     help_ = subprocess.run([executable("lockstep-check"), "--help"], capture_output=True,
                            text=True, timeout=60)
     assert help_.returncode == 0 and "usage" in help_.stdout
+
+
+def test_sim_node_refuses_a_confirmation_of_another_version():
+    with Proc("sim_node", ["--ros-args", "-p", "duration:=0.2"]) as sim, \
+            ros_context() as ctx:
+        node = Node("old_controller", namespace="/quad", context=ctx)
+        executor = SingleThreadedExecutor(context=ctx)
+        executor.add_node(node)
+        announced = []
+        node.create_subscription(String, TOPICS["run_config"],
+                                 lambda m: announced.append(m.data), LATCHED)
+        pub = node.create_publisher(String, TOPICS["controller"], LATCHED)
+        try:
+            assert spin_until(executor, lambda: announced, 60.0), sim.output()
+            token = Announcement.from_json(announced[0]).run_token
+            pub.publish(String(data=Confirmation(
+                "/quad/old_controller", 0.02, token,
+                protocol_version=PROTOCOL_VERSION + 1).to_json()))
+            assert spin_until(executor, lambda: sim.popen.poll() is not None, 60.0)
+        finally:
+            executor.shutdown()
+            node.destroy_node()
+        out, err = sim.output()
+    assert sim.popen.returncode == 2, out + err
+    lines = [ln for ln in (out + err).splitlines() if "protocol version" in ln]
+    assert len(lines) == 1 and f"version {PROTOCOL_VERSION + 1}" in lines[0] \
+        and f"speaks version {PROTOCOL_VERSION}" in lines[0], out + err
+    assert "Traceback" not in out + err
