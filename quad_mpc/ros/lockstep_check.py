@@ -20,7 +20,9 @@ command, foreign traffic (another token's measurement and announcement) ignored,
 command (frame_id ``safe_stop``) and exit code 0 on SIGINT, and a second start of the controller
 against an announcement of another protocol version refused (no confirmation).
 
-Exit code 0 if every requirement passed, 1 if any failed, 2 for a usage error. The announcement
+Exit code 0 if every requirement passed, 1 if any failed, 2 for a usage error or a controller
+that cannot be started. The controller's output goes to a fresh directory whose path is
+printed first. The announcement
 names no vehicle parameters, so a controller of any vehicle model agrees with it. Every DDS
 participant uses the project's loopback-only profile (:mod:`quad_mpc.ros.dds`).
 """
@@ -139,20 +141,38 @@ class Check:
         return 1 if failed else 0
 
 
+class ControllerStartError(OSError):
+    """The controller executable cannot be started (the message says why)."""
+
+
 def _start(argv: list[str], log: Path) -> subprocess.Popen:
     out = open(log, "w")  # noqa: SIM115 - the child holds it; closed with the process
-    return subprocess.Popen(argv, stdout=out, stderr=subprocess.STDOUT,
-                            env={**os.environ, "PYTHONUNBUFFERED": "1"},
-                            start_new_session=True)
+    try:
+        return subprocess.Popen(argv, stdout=out, stderr=subprocess.STDOUT,
+                                env={**os.environ, "PYTHONUNBUFFERED": "1"},
+                                start_new_session=True)
+    except OSError as exc:
+        out.close()
+        raise ControllerStartError(f"cannot start {argv[0]}: {exc.strerror}") from None
+
+
+def _signal(proc: subprocess.Popen, sig: int) -> None:
+    """``sig`` to the controller's process group (its own session: a wrapper's children too)."""
+    if proc.poll() is None:
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            pass
 
 
 def _stop(proc: subprocess.Popen, timeout: float = 15.0) -> int:
+    """SIGINT, then after ``timeout`` s SIGKILL; returns the exit code."""
     if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
+        _signal(proc, signal.SIGINT)
         try:
             proc.wait(timeout)
         except subprocess.TimeoutExpired:
-            proc.kill()
+            _signal(proc, signal.SIGKILL)
             proc.wait(5)
     return proc.returncode
 
@@ -286,7 +306,7 @@ def _conform(check, rig, side, sim, indices, proc, steps, start_timeout, answer_
                  f"commands with other tokens {sorted(set(bad_token))[:3]}, numbers "
                  f"(got, expected) {bad_sequence[:3]}")
     # ------------------------------------------------------------------ safe stop
-    proc.send_signal(signal.SIGINT)
+    _signal(proc, signal.SIGINT)
     safe = lambda: [c for c, _ in commands  # noqa: E731
                     if c.frame_id == SAFE_STOP_FRAME and c.run_token == side.run_token]
     rig.spin(lambda: (take_controls(), safe())[1] and proc.poll() is not None, 15.0)
@@ -355,9 +375,9 @@ def _version_refused(check, rig, side, argv, start_timeout, version, log) -> Non
         exited = proc.poll()
     finally:
         _stop(proc)
+    said = f" (exit code {exited}: {_tail(log, 1, 'version')})" if exited is not None else ""
     check.record("version mismatch refused", not confirmed,
-                 (f"an announcement of protocol version {version + 1} was not confirmed"
-                  + (f" (exit code {exited}: {_tail(log, 1, 'version')})" if exited is not None else ""))
+                 f"an announcement of protocol version {version + 1} was not confirmed{said}"
                  if not confirmed else
                  f"the controller confirmed an announcement of protocol version {version + 1}")
 
@@ -377,13 +397,21 @@ def main(args: list[str] | None = None) -> int:
     from quad_mpc.ros.dds import configure_dds
 
     configure_dds()   # this process and the controller: the loopback-only profile
+    argv = _resolve(command)
+    if shutil.which(argv[0]) is None:
+        print(f"{PROG}: error: {argv[0]}: no such executable (a path, a name on PATH or one "
+              "of this package's executables, e.g. mpc_node)", file=sys.stderr)
+        return 2
     logs = Path(tempfile.mkdtemp(prefix="lockstep_check_"))
-    print(f"controller: {' '.join(_resolve(command))} (its output: {logs})", flush=True)
+    print(f"controller: {' '.join(argv)} (its output: {logs})", flush=True)
     try:
-        return run_check(_resolve(command), ns.steps, ns.timeout, ns.answer_timeout, logs)
+        return run_check(argv, ns.steps, ns.timeout, ns.answer_timeout, logs)
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)
         return 130
+    except ControllerStartError as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":
