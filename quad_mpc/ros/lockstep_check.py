@@ -190,7 +190,7 @@ def run_check(argv: list[str], steps: int, start_timeout: float, answer_timeout:
     import numpy as np
 
     from quad_mpc.lockstep import PROTOCOL_VERSION, SimulatorSide
-    from quad_mpc.ros.harness import ros_context
+    from quad_mpc.testing.graph import ros_context
     from quad_mpc.stamps import draw_token
     from quad_sim.params import VehicleParams
     from quad_sim.plant import Plant

@@ -16,9 +16,10 @@ from rclpy.node import Node
 from std_msgs.msg import String
 
 from quad_mpc.lockstep import PROTOCOL_VERSION, Announcement, Confirmation
+from quad_mpc.ros.process import executable
 from quad_mpc.ros.qos import LATCHED
+from quad_mpc.testing import Proc, ros_context, spin_until
 from quad_mpc.topics import TOPICS
-from ros_utils import Proc, executable, ros_context, spin_until
 
 pytestmark = pytest.mark.multiprocess
 
