@@ -53,6 +53,13 @@ EXECUTABLES = {
     "campaign": "quad_mpc.tools.entry:campaign",
 }
 
+#: Controller plugins of this package (other packages register theirs the same way).
+CONTROLLERS = {
+    "mpc": "quad_mpc.controllers.mpc:MpcController",
+    "pid": "quad_mpc.controllers.pid:CascadedPid",
+    "lqr": "quad_mpc.controllers.lqr:HoverLqr",
+}
+
 setup(
     name=PACKAGE,
     version="0.1.0",
@@ -75,5 +82,7 @@ setup(
     maintainer_email="maintainers@quad-mpc.dev",
     description="Quadcopter linear MPC (OSQP) over ROS 2: plant, controller, reference, recorder.",
     license="Apache-2.0",
-    entry_points={"console_scripts": [f"{k} = {v}" for k, v in EXECUTABLES.items()]},
+    entry_points={"console_scripts": [f"{k} = {v}" for k, v in EXECUTABLES.items()],
+                  # quad_mpc.controllers.registry: the controllers mpc_node can fly
+                  "quad_mpc.controllers": [f"{k} = {v}" for k, v in CONTROLLERS.items()]},
 )

@@ -1,11 +1,12 @@
 """ROS-free closed loop: the same core objects as the nodes, in one process.
 
 The plant and sensor are stepped by :class:`quad_sim.simulator.Simulator`, the object
-``sim_node`` holds, and the controller is the :class:`~quad_mpc.pipeline.ControlPipeline` that
-``mpc_node`` holds. Per control step k: the simulator measures y_k at t_k = k Ts, the pipeline
-answers u_k = pipeline.step(t_k, y_k, reference), and the simulator integrates Ts holding u_k on the
-output grid, up to t_{k+1}; the run ends at n_steps * Ts. Times are integer nanoseconds, as on the
-ROS graph, so both paths give the same numbers bit for bit.
+``sim_node`` holds, and the controller is the guarded controller plugin
+(:class:`~quad_mpc.controllers.GuardedController`, ``controller`` of the scenario) that
+``mpc_node`` holds. Per control step k: the simulator measures y_k at t_k = k Ts, the
+controller answers u_k = controller.update(t_k, y_k, reference), and the simulator integrates
+Ts holding u_k on the output grid, up to t_{k+1}; the run ends at n_steps * Ts. Times are
+integer nanoseconds, as on the ROS graph, so both paths give the same numbers bit for bit.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from quad_mpc.mpc import MpcStatus
-from quad_mpc.pipeline import ControlPipeline
+from quad_mpc.controllers.guard import GuardedController
 from quad_mpc.rundata import ReferenceRevision, RunData, RunSource, StatusLog
 from quad_mpc.scenario import Scenario
 from quad_sim.simulator import Simulator
@@ -52,8 +53,7 @@ def run(scenario: Scenario) -> RunData:
     """Fly ``scenario`` in process; returns the recorded arrays (evaluate them with
     :func:`quad_mpc.analysis.evaluate`, as a bag of the same scenario)."""
     cfg = scenario.mpc_config()
-    pipeline = ControlPipeline(scenario.vehicle, cfg, scenario.estimator_config(),
-                               scenario.sensor_indices, deterministic=True)
+    controller = GuardedController(scenario.build_controller(deterministic=True))
     reference = scenario.build_reference()
     sim = Simulator(scenario.build_plant(), scenario.build_sensor(), scenario.initial_state,
                     int(round(cfg.Ts * NS)), int(round(scenario.output_dt * NS)),
@@ -66,7 +66,7 @@ def run(scenario: Scenario) -> RunData:
     measurement = sim.measure()
     while measurement is not None:
         t = measurement.t_ns * 1e-9
-        res = pipeline.step(t, measurement.y, reference).result
+        res = controller.update(t, measurement.y, reference).result
         control_t.append(t)
         controls.append(res.u)
         statuses.append(res.status)

@@ -32,7 +32,9 @@ class ControlMode(enum.IntEnum):
 _FROM_STATUS = {MpcStatus.OK: ControlMode.MPC, MpcStatus.INACCURATE: ControlMode.MPC,
                 MpcStatus.NO_REFERENCE: ControlMode.NO_REFERENCE,
                 MpcStatus.SHIFTED_PLAN: ControlMode.SHIFTED_PLAN,
-                MpcStatus.FALLBACK_LQR: ControlMode.FALLBACK_LQR}
+                MpcStatus.FALLBACK_LQR: ControlMode.FALLBACK_LQR,
+                # the safe command, as for a rejected measurement
+                MpcStatus.CONTROLLER_FAULT: ControlMode.INVALID_INPUT}
 
 
 def mode_of(status: MpcStatus) -> ControlMode:

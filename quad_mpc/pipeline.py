@@ -54,6 +54,11 @@ class ControlPipeline:
         ``passthrough`` uses the measured full state directly (comparison baseline).
     deterministic : bool
         Bound solves by ``max_iter`` only (no wall-clock ``time_limit``): lockstep runs.
+    law : object, optional
+        The controller stepped on the estimate instead of the MPC ``mpc.model`` names (the
+        Kalman filter then estimates; ``mpc`` supplies only Ts): ``update(t, x_hat,
+        reference, d_hat, disturbance_model) -> MpcResult``, ``reset()`` and
+        ``set_deterministic(on)`` (:class:`quad_mpc.controllers.StateFeedbackController`).
 
     Notes
     -----
@@ -63,7 +68,7 @@ class ControlPipeline:
 
     def __init__(self, vehicle: VehicleParams, mpc: MpcConfig, estimator: EstimatorConfig,
                  measured: Sequence[int] = (0, 1, 2, 6, 7, 8), mode: str = "kalman",
-                 deterministic: bool = False) -> None:
+                 deterministic: bool = False, law: Any = None) -> None:
         if mode not in ESTIMATOR_MODES:
             raise ConfigError(f"estimator mode must be one of {ESTIMATOR_MODES}, got {mode!r}")
         measured = tuple(int(i) for i in measured)
@@ -75,10 +80,10 @@ class ControlPipeline:
         self.mode = mode
         self.model = hover_model(vehicle, mpc.Ts, measured=measured if mode == "kalman"
                                  else (0, 1, 2, 6, 7, 8))
-        self.controller = make_controller(self.model, mpc, vehicle)
+        self.controller = make_controller(self.model, mpc, vehicle) if law is None else law
         if mode != "kalman":
             self.estimator = PassThroughEstimator(self.model)
-        elif uses_ekf(mpc):
+        elif law is None and uses_ekf(mpc):
             from quad_mpc.ekf import ExtendedKalmanEstimator
 
             self.estimator = ExtendedKalmanEstimator(self.model, estimator, vehicle)

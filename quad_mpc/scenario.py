@@ -99,6 +99,8 @@ class Scenario:
     duration: float = 10.0
     seed: int = 0
     preset: str = "fast"
+    controller: str = "mpc"
+    controller_settings: Mapping[str, Any] = field(default_factory=dict)
     mpc: Mapping[str, Any] = field(default_factory=dict)
     estimator: Mapping[str, Any] = field(default_factory=dict)
     vehicle: VehicleParams = field(default_factory=VehicleParams)
@@ -143,7 +145,8 @@ class Scenario:
         configs = (build(MpcConfig, valid.mpc), build(EstimatorConfig, valid.estimator))
         scenario = cls(
             name=valid.name, description=valid.description, duration=valid.duration,
-            seed=valid.seed, preset=ctrl.preset, mpc=configs[0].to_dict(),
+            seed=valid.seed, preset=ctrl.preset, controller=ctrl.name,
+            controller_settings=ctrl.settings, mpc=configs[0].to_dict(),
             estimator=configs[1].to_dict(),
             vehicle=build(VehicleParams, valid.vehicle),
             mismatch=plant.mismatch.model_dump(exclude_unset=True),
@@ -251,6 +254,18 @@ class Scenario:
         return ControlPipeline(self.vehicle, self.mpc_config(), self.estimator_config(),
                                self.sensor_indices, deterministic=True)
 
+    def build_controller(self, deterministic: bool = True):
+        """The controller plugin ``controller`` names, on the nominal vehicle
+        (:func:`quad_mpc.controllers.make`): what ``mpc_node`` builds for this scenario."""
+        from quad_mpc.config.mpc import MpcSchema
+        from quad_mpc.controllers.registry import DEFAULT, make
+
+        settings = (validate(MpcSchema, self.mpc_config().to_dict(), "mpc")
+                    if self.controller == DEFAULT else self.controller_settings)
+        return make(self.controller, self.vehicle, self.control_period, settings,
+                    measured=self.sensor_indices, estimator=self.estimator_config(),
+                    deterministic=deterministic)
+
     # ------------------------------------------------------------------ export
     def to_mapping(self) -> dict:
         """The scenario as a plain mapping that :meth:`from_mapping` accepts."""
@@ -260,7 +275,8 @@ class Scenario:
             "duration": self.duration,
             "seed": self.seed,
             "controller": {"preset": self.preset, "mpc": copy.deepcopy(dict(self.mpc)),
-                           "estimator": copy.deepcopy(dict(self.estimator))},
+                           "estimator": copy.deepcopy(dict(self.estimator)),
+                           **self._plugin_mapping()},
             "vehicle": self.vehicle.to_dict(),
             "plant": {"mismatch": dict(self.mismatch), "dt_internal": self.dt_internal,
                       "initial_state": list(self.initial_state),
@@ -273,6 +289,15 @@ class Scenario:
             "reference": {"dt": self.reference_dt},
             "timing": {"output_dt": self.output_dt},
         }
+
+    def _plugin_mapping(self) -> dict:
+        """``name`` and ``settings`` of the controller section, when not the default MPC."""
+        from quad_mpc.controllers.registry import DEFAULT
+
+        if self.controller == DEFAULT and not self.controller_settings:
+            return {}
+        return {"name": self.controller,
+                "settings": copy.deepcopy(dict(self.controller_settings))}
 
     def to_yaml(self) -> str:
         return yaml.safe_dump(plain(self.to_mapping()), sort_keys=False)

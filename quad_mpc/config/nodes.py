@@ -114,6 +114,10 @@ class MpcNodeParams(Schema):
     """mpc_node: the estimator and the MPC."""
 
     mode: Mode = quantity("lockstep", _MODE)
+    controller: str = quantity(
+        "mpc", "controller plugin by name (entry-point group quad_mpc.controllers; shipped: "
+        "mpc, pid, lqr); its settings are the parameters <controller>.* (mpc: mpc.*); the "
+        "control period is mpc.Ts for every controller", pattern=r"^[A-Za-z0-9_.-]*$")
     estimator_mode: Literal["kalman", "passthrough"] = quantity(
         "kalman", "kalman (from /quad/measurement) or passthrough (true state from "
         "/quad/state)")

@@ -31,8 +31,13 @@ def _external(specs: list) -> list:
 
 
 class ControllerSection(Schema):
-    """The controller: a preset (``config/<preset>.yaml``) and overrides of its settings."""
+    """The controller: a plugin by name, a preset (``config/<preset>.yaml``) and overrides."""
 
+    name: str = quantity("mpc", "controller plugin by name (entry-point group "
+                         "quad_mpc.controllers; shipped: mpc, pid, lqr; docs/controllers.md)",
+                         pattern=r"^[a-z][a-z0-9_]*$")
+    settings: dict[str, Any] = quantity({}, "the plugin's own settings (its ROS parameters "
+                                        "<name>.*); the mpc plugin takes mpc: instead")
     preset: str = quantity("fast", "controller preset: config/<preset>.yaml supplies mpc: and "
                            "estimator: (shipped: paper, fast)", pattern=NAME_PATTERN)
     mpc: dict[str, Any] = quantity({}, "overrides of the preset's mpc settings (keys: the "
@@ -40,7 +45,7 @@ class ControllerSection(Schema):
     estimator: dict[str, Any] = quantity({}, "overrides of the preset's estimator settings "
                                          "(keys: the estimator section below)")
 
-    def settings(self) -> tuple[MpcSchema, EstimatorSchema]:
+    def mpc_settings(self) -> tuple[MpcSchema, EstimatorSchema]:
         """The preset merged with the overrides, validated."""
         from quad_mpc.scenario import load_preset
 
@@ -48,6 +53,24 @@ class ControllerSection(Schema):
         return (validate(MpcSchema, {**base["mpc"], **self.mpc}, "controller.mpc"),
                 validate(EstimatorSchema, {**base["estimator"], **self.estimator},
                          "controller.estimator"))
+
+    def plugin_settings(self) -> Any:
+        """The plugin's validated settings (None for ``mpc``, whose settings are ``mpc``).
+
+        Raises
+        ------
+        ConfigError
+            Unknown plugin (naming the installed ones), or settings it refuses.
+        """
+        from quad_mpc.controllers.registry import DEFAULT, load
+
+        cls = load(self.name)
+        if self.name == DEFAULT:
+            if self.settings:
+                raise ValueError("controller.settings: the mpc controller takes its "
+                                 "settings from controller.mpc (and the preset)")
+            return None
+        return validate(cls.Settings, self.settings, f"controller.settings ({self.name})")
 
 
 class PlantSection(Schema):
@@ -114,6 +137,7 @@ class ScenarioSchema(Schema):
 
     _mpc: MpcSchema = PrivateAttr()
     _estimator: EstimatorSchema = PrivateAttr()
+    _plugin: Any = PrivateAttr()
 
     @property
     def mpc(self) -> MpcSchema:
@@ -127,8 +151,9 @@ class ScenarioSchema(Schema):
 
     @model_validator(mode="after")
     def _grids_nest(self) -> "ScenarioSchema":
-        mpc, self._estimator = self.controller.settings()
+        mpc, self._estimator = self.controller.mpc_settings()
         self._mpc = mpc
+        self._plugin = self.controller.plugin_settings()
         steps = mpc.Ts / self.timing.output_dt
         if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
             raise ValueError(f"timing.output_dt ({self.timing.output_dt}) must divide the "

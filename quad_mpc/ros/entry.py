@@ -34,7 +34,11 @@ def help_text(node: str) -> str:
     from quad_mpc.config.params import flatten
     from quad_mpc.topics import NAMESPACE, TOPICS
 
-    spec = NODES[node]
+    spec, problems = NODES[node], []
+    if node == "mpc_node":   # every installed controller's settings
+        from quad_mpc.controllers.params import help_spec
+
+        spec, problems = help_spec()
     lines = [f"usage: {node} [--ros-args [-p NAME:=VALUE]... [--params-file FILE] "
              "[-r FROM:=TO]...]", "",
              f"{node}: {spec.summary}.", "",
@@ -51,6 +55,7 @@ def help_text(node: str) -> str:
         name = f"{p.name}<key>" if p.dynamic else p.name
         lines.append(f"  {name}{flag}{default}{rng}")
         lines.append(f"      {p.description}")
+    lines += [f"  (controller not loadable: {p})" for p in problems]
     lines += ["", "Topics:", f"  (names in the node's namespace, default {NAMESPACE}: "
               "-r __ns:=/uav2 moves them all; /clock is global)"]
     for kind, roles in (("publishes", spec.publishes), ("subscribes", spec.subscribes)):

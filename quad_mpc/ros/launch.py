@@ -102,7 +102,7 @@ def node_models(scenario: Scenario, bag_dir: Path,
                 start_delay: float = START_DELAY) -> dict[str, Any]:
     """The validated parameters (quad_mpc.config.nodes schemas) of every node for
     ``scenario`` (``start_delay``: sim_node's, see :data:`START_DELAY`)."""
-    from quad_mpc.config.nodes import (MpcNodeParams, RecorderNodeParams, ReferenceNodeParams,
+    from quad_mpc.config.nodes import (RecorderNodeParams, ReferenceNodeParams,
                                        SimNodeParams)
     from quad_mpc.trajectories import reference_duration
 
@@ -118,14 +118,32 @@ def node_models(scenario: Scenario, bag_dir: Path,
                "input_disturbances": plain(list(scenario.input_disturbances)),
                "external": plain(list(scenario.external))},
         sensor={"indices": scenario.sensor_indices, "noise_std": scenario.sensor_noise_std})
-    mpc = MpcNodeParams(mode="lockstep", measured_indices=scenario.sensor_indices,
-                        wait_for_reference=True, vehicle=vehicle, mpc=cfg.to_dict(),
-                        estimator=scenario.estimator_config().to_dict())
+    mpc = _controller_params(scenario)(
+        mode="lockstep", measured_indices=scenario.sensor_indices, wait_for_reference=True,
+        vehicle=vehicle, mpc=cfg.to_dict(), estimator=scenario.estimator_config().to_dict(),
+        **_plugin_values(scenario))
     ref = ReferenceNodeParams(
         trajectory=plain(dict(scenario.trajectory)), sample_dt=scenario.reference_dt,
         duration=reference_duration(scenario.duration, cfg.N, cfg.Ts), start_time=0.0)
     return {"sim_node": sim, "mpc_node": mpc, "reference_node": ref,
             "recorder_node": RecorderNodeParams(output_dir=str(bag_dir), compression="zstd")}
+
+
+def _controller_params(scenario: Scenario) -> Any:
+    """mpc_node's schema flying the scenario's controller (quad_mpc.controllers.params)."""
+    from quad_mpc.controllers.params import node_spec
+
+    return node_spec(scenario.controller).schema
+
+
+def _plugin_values(scenario: Scenario) -> dict[str, Any]:
+    """The controller's name and, for a plugin other than mpc, its settings section."""
+    from quad_mpc.controllers.registry import DEFAULT
+
+    if scenario.controller == DEFAULT:
+        return {}
+    return {"controller": scenario.controller,
+            scenario.controller: dict(scenario.controller_settings)}
 
 
 def node_parameters(scenario: Scenario, bag_dir: Path,

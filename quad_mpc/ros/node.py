@@ -271,7 +271,8 @@ class QuadNode(Node):
                     from_value=float(low), to_value=float(high), step=float(step))]
         return self.declare_parameter(name, default, desc).value
 
-    def declare_schema(self, node: str | None = None, values: Any = None) -> Any:
+    def declare_schema(self, node: str | None = None, values: Any = None,
+                       spec: Any = None) -> Any:
         """Declare every parameter of the node's schema (quad_mpc.config.nodes.NODES) and
         return the validated parameters (a schema instance).
 
@@ -279,13 +280,14 @@ class QuadNode(Node):
         overrides under an open prefix (``trajectory.<key>``,
         ``plant.input_disturbances.<i>.<key>``) are declared as given. An override no node
         declares, or a ``-p`` of a parameter this node does not declare, is a ConfigError
-        naming the closest declared parameters.
+        naming the closest declared parameters. ``spec`` replaces the node's NodeSpec
+        (``mpc_node`` with a controller plugin's section, quad_mpc.controllers.params).
         """
         from quad_mpc.config.base import validate
         from quad_mpc.config.nodes import NODES
         from quad_mpc.config.params import flatten, unflatten
 
-        spec = NODES[node or self.kind]
+        spec = spec or NODES[node or self.kind]
         specs = flatten(spec.schema, values=values, writable=spec.writable)
         static = {p.name for p in specs if not p.dynamic}
         self.open_prefixes = tuple(p.name for p in specs if p.dynamic)

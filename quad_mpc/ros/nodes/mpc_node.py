@@ -1,7 +1,11 @@
-"""``mpc_node``: Kalman estimator + linear MPC (OSQP) on the ROS graph.
+"""``mpc_node``: the controller (default: Kalman estimator + linear MPC) on the ROS graph.
 
-Holds one :class:`quad_mpc.pipeline.ControlPipeline` (the same object the in-process loop
-uses). Subscribes to ``/quad/measurement`` (or ``/quad/state`` with
+Holds one guarded controller plugin (:mod:`quad_mpc.controllers`; ``-p controller:=<name>``,
+its settings the parameters ``<name>.*``), the same object the in-process loop uses. A
+controller fault (it raises, returns a malformed command, or in realtime mode takes longer
+than ``mpc.Ts``) is answered with the safe command (mode ``invalid_input``, solver status
+``controller fault: ...``), counted in ``solver_failures_total`` and logged at most once per
+second; an unknown controller, or one that fails to load, flies only such answers. Subscribes to ``/quad/measurement`` (or ``/quad/state`` with
 ``estimator_mode: passthrough``) and ``/quad/reference``; publishes ``/quad/control`` (stamped
 with the measurement it answers, valid until the next control instant), ``/quad/mpc/status``
 every step and ``/quad/mpc/predicted_path`` (ENU).
@@ -57,8 +61,8 @@ Safety in both modes: a malformed or non-finite measurement is rejected with a l
 and answered with the safe command (MODE_INVALID_INPUT); a bad reference is rejected and the
 previous one kept; every published command is finite and inside the input bounds; on
 SIGINT/SIGTERM a final safe command (hover thrust, frame_id ``safe_stop``) is published.
-Parameter changes to ``mpc.*``/``estimator.*`` rebuild the pipeline (it re-initializes from the
-next measurement) or are refused with the reason, leaving the running configuration unchanged.
+Parameter changes to ``mpc.*``/``estimator.*``/``<controller>.*`` rebuild the controller (it
+re-initializes from the next measurement) or are refused with the reason, leaving the running configuration unchanged.
 """
 
 from __future__ import annotations
@@ -76,14 +80,15 @@ from rcl_interfaces.msg import SetParametersResult
 from std_msgs.msg import String
 
 from quad_mpc.config.base import build
+from quad_mpc.controllers import GuardedController, SafeController
+from quad_mpc.controllers.params import build_controller, node_spec
+from quad_mpc.controllers.registry import DEFAULT as CONTROLLER_DEFAULT
 from quad_mpc.ros import conversions as cv
 from quad_mpc.frames import SAFE_STOP_FRAME
-from quad_mpc.estimator import EstimatorConfig
 from quad_mpc.mpc import MpcConfig
 from quad_mpc.modes import ControlMode, mode_of
 from quad_mpc.mpc import MpcStatus as CoreStatus
 from quad_mpc.ros.node import QuadNode, main_for
-from quad_mpc.pipeline import ControlPipeline
 from quad_mpc.ros.qos import DATA, LATCHED, with_deadline
 from quad_mpc.stamps import (MAX_REVISION_KEY, Cause, Pairing, SenderGaps, StampGuard, clip,
                              representable, revision_key)
@@ -107,7 +112,9 @@ class MpcNode(QuadNode):
 
     def __init__(self) -> None:
         super().__init__("mpc_node")
-        cfg = self.declare_schema()
+        chosen = self._parameter_overrides.get("controller")
+        cfg = self.declare_schema(spec=node_spec(chosen.value if chosen is not None
+                                                 else CONTROLLER_DEFAULT))
         self.mode, self.est_mode = cfg.mode, cfg.estimator_mode
         self.measured = cfg.measured_indices
         self.wait_for_reference = cfg.wait_for_reference
@@ -119,8 +126,8 @@ class MpcNode(QuadNode):
         self.path_period_ns = cv.seconds_to_ns(cfg.predicted_path_period)
         self.last_path_ns = None
         self.vehicle = build(VehicleParams, cfg.vehicle)
-        self.pipeline = self._build(cfg)
-        self.ts_ns = cv.seconds_to_ns(self.pipeline.mpc_config.Ts)
+        self.controller = self._build(cfg)
+        self.ts_ns = cv.seconds_to_ns(self.mpc_config.Ts)
         self.lower, self.upper = self.vehicle.input_bounds()
         self.lower_list, self.upper_list = self.lower.tolist(), self.upper.tolist()
         self.safe_u = np.array([self.vehicle.hover_thrust, 0.0, 0.0, 0.0])
@@ -134,7 +141,7 @@ class MpcNode(QuadNode):
         self.last_stamp = None
         self.stale_since = -math.inf       # realtime: deadline miss / source lost (monotonic)
         self.counters = {"solver_failures": 0, "fallbacks": 0, "rejected": 0}
-        horizon_ns = (self.pipeline.mpc_config.N + 1) * self.ts_ns
+        horizon_ns = (self.mpc_config.N + 1) * self.ts_ns
         realtime = self.mode == "realtime"
         self.meas_guard = StampGuard(
             tolerance, max_age_ns=cv.seconds_to_ns(self.state_timeout) if realtime else None,
@@ -177,36 +184,41 @@ class MpcNode(QuadNode):
         # against everything above.
         self.create_subscription(String, TOPICS["run_config"], self._on_run_config, LATCHED)
         if self.mode == "realtime":
-            self.create_timer(self.pipeline.mpc_config.Ts, self._on_timer)
+            self.create_timer(self.mpc_config.Ts, self._on_timer)
         # Wall time: the reference wait must expire even while /clock stands still.
         self.create_timer(0.02, self._check_pending,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
-        cfg = self.pipeline.mpc_config
-        self.get_logger().info(f"mpc_node ready: {self.mode}, Ts={cfg.Ts} s, N={cfg.N}, "
+        cfg_name, cfg = self.get_parameter("controller").value, self.mpc_config
+        self.get_logger().info(f"mpc_node ready: {self.mode}, controller {cfg_name}, "
+                               f"Ts={cfg.Ts} s, N={cfg.N}, "
                                f"M={cfg.M}, estimator={self.est_mode}/"
-                               f"{self.pipeline.disturbance_model}")
+                               f"{self.controller.disturbance_model}")
 
     # ------------------------------------------------------------------ configuration
-    def _build(self, cfg) -> ControlPipeline:
-        return ControlPipeline(self.vehicle, build(MpcConfig, cfg.mpc),
-                               build(EstimatorConfig, cfg.estimator),
-                               tuple(range(12)) if self.est_mode == "passthrough"
-                               else self.measured, self.est_mode,
-                               deterministic=self.mode == "lockstep")
+    def _build(self, cfg) -> GuardedController:
+        """The controller ``cfg.controller`` names (quad_mpc.controllers.params)."""
+        self.mpc_config = build(MpcConfig, cfg.mpc)
+        controller = build_controller(cfg, self.vehicle, self.measured,
+                                      realtime=self.mode == "realtime")
+        if isinstance(controller.controller, SafeController):
+            self.get_logger().error(f"{controller.controller.reason}: flying the safe "
+                                    "command (hover thrust) instead")
+        return controller
 
     def _on_set_parameters(self, params) -> SetParametersResult:
         changes = {p.name: p.value for p in params}
-        if not any(n.startswith(("mpc.", "estimator.")) for n in changes):
+        rebuild = ("mpc.", "estimator.", f"{self.get_parameter('controller').value}.")
+        if not any(n.startswith(rebuild) for n in changes):
             try:
                 self.schema_values(changes)
             except QuadError as exc:
                 return self.refuse(str(exc))
             return SetParametersResult(successful=True)
         try:
-            pipeline = self._build(self.schema_values(changes))
+            controller = self._build(self.schema_values(changes))
         except (QuadError, ValueError, TypeError) as exc:
             return self.refuse(str(exc))
-        self.pipeline = pipeline
+        self.controller = controller
         self.get_logger().info("controller rebuilt with the new parameters")
         return SetParametersResult(successful=True)
 
@@ -227,7 +239,7 @@ class MpcNode(QuadNode):
                     f"ignored the run configuration of another run (token {token}; paired "
                     f"with {self.pairing.token})"), throttle_duration_sec=1.0)
             return
-        mine = self.pipeline.mpc_config.Ts
+        mine = self.mpc_config.Ts
         problems = []
         if cv.seconds_to_ns(ts) != self.ts_ns:
             problems.append(f"control period: simulator {ts} s, controller mpc.Ts {mine} s")
@@ -269,7 +281,7 @@ class MpcNode(QuadNode):
         """The confirmation of the announced configuration, for this run's token."""
         msg = String()
         msg.data = json.dumps({"node": self.get_fully_qualified_name(),
-                               "control_period": self.pipeline.mpc_config.Ts,
+                               "control_period": self.mpc_config.Ts,
                                "run_token": self.pairing.token})
         self.pub_ready.publish(msg)
 
@@ -458,7 +470,7 @@ class MpcNode(QuadNode):
     def _control(self, stamp: int, y: np.ndarray, reference, mode_override=None) -> None:
         started = time.perf_counter()
         try:
-            out = self.pipeline.step(stamp * 1e-9, y, reference)
+            out = self.controller.update(stamp * 1e-9, y, reference)
         except (QuadError, ValueError, ArithmeticError) as exc:
             self._reject("controller step", exc)
             self._publish_safe(stamp, ControlMode.INVALID_INPUT)
@@ -469,13 +481,14 @@ class MpcNode(QuadNode):
         if not all(lo <= v <= hi for v, lo, hi in zip(u.tolist(), self.lower_list,
                                                        self.upper_list)):
             u = np.clip(np.nan_to_num(res.u, nan=0.0), self.lower, self.upper)
-            self.pipeline.applied(u)
+            self.controller.applied(u)
         self.last_stamp = stamp
         self.pub_u.publish(self._command(u, stamp))
         mode = mode_of(res.status)
         if mode_override is not None:
             mode = mode_override
-        failed = res.status in (CoreStatus.SHIFTED_PLAN, CoreStatus.FALLBACK_LQR)
+        failed = res.status in (CoreStatus.SHIFTED_PLAN, CoreStatus.FALLBACK_LQR,
+                                CoreStatus.CONTROLLER_FAULT)
         self.counters["solver_failures"] += int(failed)
         self.counters["fallbacks"] += int(bool(res.fallback))
         if failed and not self.quiet("solver"):
@@ -534,13 +547,13 @@ class MpcNode(QuadNode):
     def _publish_safe(self, stamp: int, mode: int, frame_id: str = "base_frd") -> None:
         """Level attitude, hover thrust: the documented safe command (and its status)."""
         self.pub_u.publish(self._command(self.safe_u, stamp, frame_id))
-        self.pipeline.applied(self.safe_u)
+        self.controller.applied(self.safe_u)
         if frame_id == SAFE_STOP_FRAME:
             return   # shutting down: the command is marked, no step status
         self.counters["fallbacks"] += 1
         self.pub_status.publish(cv.status_to_cdr(
             stamp, mode=int(mode), mode_text=mode.text, fallback=True,
-            disturbance_model=self.pipeline.disturbance_model, **self._totals()))
+            disturbance_model=self.controller.disturbance_model, **self._totals()))
 
     def on_stop(self) -> None:
         stamp = self.last_stamp + self.ts_ns if self.last_stamp is not None else 0
