@@ -73,13 +73,13 @@ class GuardedController:
         start = time.perf_counter()
         try:
             out = self.controller.update(t, y, reference)
-            checked_command(out.result.u)
-            if out.result.u.shape != (4,) or not isinstance(out, StepOutput):
+            if not isinstance(out, StepOutput):
                 raise CommandError(f"update must return a StepOutput, got "
                                    f"{type(out).__name__}")
-        except ConfigError as exc:
-            if isinstance(exc, CommandError):
-                return self._fault(str(exc), y)
+            checked_command(out.result.u)
+        except CommandError as exc:
+            return self._fault(str(exc), y)
+        except ConfigError:
             raise
         except Exception as exc:   # a plugin may fail in any way: a fault, not a crash
             return self._fault(f"{type(exc).__name__}: {exc}", y)
