@@ -51,6 +51,7 @@ EXECUTABLES = {
     "analyze": "quad_mpc.tools.entry:analyze",
     "reproduce": "quad_mpc.tools.entry:reproduce",
     "campaign": "quad_mpc.tools.entry:campaign",
+    "controller-bench": "quad_mpc.tools.entry:controller_bench",
 }
 
 #: Controller plugins of this package (other packages register theirs the same way).

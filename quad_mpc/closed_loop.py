@@ -32,12 +32,13 @@ RunResult = RunData
 def _run_data(scenario: Scenario, times: list[int], states: list[np.ndarray],
               control_t: list[float], controls: list[np.ndarray], statuses: list[MpcStatus],
               solve_times: list[float], fallbacks: list[bool], reference: Any,
-              wall_time: float, error: str) -> RunData:
+              wall_time: float, error: str, step_times: list[float]) -> RunData:
     """The recorded lists of :func:`run` as a RunData (reference effective from t = 0)."""
     lower, upper = scenario.vehicle.input_bounds()
     status = StatusLog(t=np.array(control_t), solver_status=[s.name.lower() for s in statuses],
                        solve_time=np.array(solve_times, dtype=float),
-                       fallback=np.array(fallbacks, dtype=bool))
+                       fallback=np.array(fallbacks, dtype=bool),
+                       step_time=np.array(step_times, dtype=float))
     return RunData(t_ns=np.array(times, dtype=np.int64), states=np.array(states),
                    control_t=np.array(control_t), controls=np.array(controls), status=status,
                    references=[ReferenceRevision(0, 0, 0, 0, str(getattr(reference, "name", "")),
@@ -61,12 +62,15 @@ def run(scenario: Scenario) -> RunData:
     first = sim.current()
     times, states = [first.t_ns], [first.x.copy()]
     control_t, controls, statuses, solve_times, fallbacks = [], [], [], [], []
+    step_times = []
     error = ""
     start = time.perf_counter()
     measurement = sim.measure()
     while measurement is not None:
         t = measurement.t_ns * 1e-9
+        started = time.perf_counter()
         res = controller.update(t, measurement.y, reference).result
+        step_times.append(time.perf_counter() - started)
         control_t.append(t)
         controls.append(res.u)
         statuses.append(res.status)
@@ -77,4 +81,4 @@ def run(scenario: Scenario) -> RunData:
         states.extend(p.x.copy() for p in step.points)
         error, measurement = step.error, step.measurement
     return _run_data(scenario, times, states, control_t, controls, statuses, solve_times,
-                     fallbacks, reference, time.perf_counter() - start, error)
+                     fallbacks, reference, time.perf_counter() - start, error, step_times)

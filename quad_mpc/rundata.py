@@ -75,7 +75,8 @@ class StatusLog:
     """The controller's report of every step (quad_msgs/MpcStatus on the ROS graph).
 
     Entries keep the order they were recorded in (not sorted by stamp). Fields the source did
-    not record are None (the in-process loop records status, solve time and fallback only).
+    not record are None (the in-process loop records status, solve time, fallback and step
+    time only).
 
     Attributes
     ----------

@@ -101,3 +101,9 @@ def campaign() -> int:
 def replay() -> int:
     """``replay``: bags back onto the topics, or regression (:mod:`quad_mpc.ros.replay`)."""
     return _start("replay", "quad_mpc.ros.replay")
+
+
+def controller_bench() -> int:
+    """``controller-bench``: controllers over a standard suite
+    (:mod:`quad_mpc.tools.controller_bench`)."""
+    return _guarded("controller-bench", "quad_mpc.tools.controller_bench.cli")
