@@ -246,10 +246,24 @@ def _schema_keys(resolved: Mapping[str, Any], prefix: tuple) -> set[str]:
         return {f.name for f in dataclasses.fields(EstimatorConfig)}
     if prefix == ("sensor",):
         return {"indices", "noise_std"}
+    if prefix == ("controller",):
+        return {"name", "settings"}
+    if prefix == ("controller", "settings"):
+        return _plugin_keys(resolved.get("controller", {}).get("name", "mpc"))
     if prefix == ("trajectory",):
         cls = TRAJECTORY_TYPES.get(resolved.get("trajectory", {}).get("type"))
         return {f.name for f in dataclasses.fields(cls)} if cls else set()
     return set()
+
+
+def _plugin_keys(name: Any) -> set[str]:
+    """The settings of the controller plugin ``name`` (none if it does not load)."""
+    from quad_mpc.controllers import load
+
+    try:
+        return set(load(name).Settings.model_fields)
+    except ConfigError:
+        return set()
 
 
 def _all_paths(node: Any, prefix: str = "") -> list[str]:
@@ -292,7 +306,8 @@ def check_path(resolved: Mapping[str, Any], path: str, where: str) -> None:
                               "not a mapping")
         known = _all_paths(resolved)
         for pre in (("plant", "mismatch"), ("controller", "mpc"), ("controller", "estimator"),
-                    ("sensor",), ("trajectory",)):
+                    ("controller",), ("controller", "settings"), ("sensor",),
+                    ("trajectory",)):
             known += [".".join(pre + (k,)) for k in _schema_keys(resolved, pre)]
         close = difflib.get_close_matches(path, sorted(set(known)), n=1, cutoff=0.5)
         hint = f"; did you mean {close[0]!r}?" if close else ""
