@@ -18,4 +18,5 @@ def test_result_type():
     with pytest.raises(dataclasses.FrozenInstanceError):
         res.status = MpcStatus.OK
     assert [s.name for s in MpcStatus] == ["OK", "INACCURATE", "NO_REFERENCE",
-                                           "SHIFTED_PLAN", "FALLBACK_LQR"]
+                                           "SHIFTED_PLAN", "FALLBACK_LQR",
+                                           "CONTROLLER_FAULT"]
