@@ -16,8 +16,9 @@ in a direction where the command saturated the input bounds (conditional integra
 command is clipped to the same input bounds as the MPC's (``vehicle.input_bounds()``).
 Feed-forward: the reference velocity, acceleration and yaw rate, and the model's drag and
 gyroscopic terms. The state comes from the project's Kalman filter (``estimator.*``); its
-input-disturbance estimate is not used (the integrators take the disturbance out). Attitude errors are Euler-angle
-differences, valid at the moderate tilts the tilt limit keeps (PX4 uses quaternions).
+input-disturbance estimate is not used (the integrators take the disturbance out). Attitude
+errors are Euler-angle differences, valid at the moderate tilts the tilt limit keeps (PX4
+uses quaternions).
 """
 
 from __future__ import annotations
@@ -119,13 +120,15 @@ class CascadedPid(StateFeedbackController):
             v_sp[0:2] *= s.max_speed_xy / speed
         v_sp[2] = min(max(v_sp[2], -s.max_speed_z), s.max_speed_z)
         err = v_sp - x[3:6]
-        deriv = np.zeros(3) if self._vel_err_prev is None else (err - self._vel_err_prev) / self.Ts
+        deriv = (np.zeros(3) if self._vel_err_prev is None
+                 else (err - self._vel_err_prev) / self.Ts)
         self._vel_err_prev = err
         # Conditional integration: not while the thrust is saturated in the direction of err.
         if not self._saturated[0]:
             self._vel_int = np.clip(self._vel_int + g["velocity_i"] * err * self.Ts,
                                     -s.velocity_integral_limit, s.velocity_integral_limit)
-        a_sp = ref["acceleration"] + g["velocity_p"] * err + self._vel_int + g["velocity_d"] * deriv
+        a_sp = (ref["acceleration"] + g["velocity_p"] * err + self._vel_int
+                + g["velocity_d"] * deriv)
         # Tilt limit: the horizontal acceleration the limited tilt can give.
         gz = self.vehicle.gravity - a_sp[2]
         limit = max(gz, 0.1 * self.vehicle.gravity) * math.tan(s.max_tilt)

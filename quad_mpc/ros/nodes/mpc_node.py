@@ -5,10 +5,11 @@ its settings the parameters ``<name>.*``), the same object the in-process loop u
 controller fault (it raises, returns a malformed command, or in realtime mode takes longer
 than ``mpc.Ts``) is answered with the safe command (mode ``invalid_input``, solver status
 ``controller fault: ...``), counted in ``solver_failures_total`` and logged at most once per
-second; an unknown controller, or one that fails to load, flies only such answers. Subscribes to ``/quad/measurement`` (or ``/quad/state`` with
-``estimator_mode: passthrough``) and ``/quad/reference``; publishes ``/quad/control`` (stamped
-with the measurement it answers, valid until the next control instant), ``/quad/mpc/status``
-every step and ``/quad/mpc/predicted_path`` (ENU).
+second; an unknown controller, or one that fails to load, flies only such answers.
+Subscribes to ``/quad/measurement`` (or ``/quad/state`` with ``estimator_mode: passthrough``)
+and ``/quad/reference``; publishes ``/quad/control`` (stamped with the measurement it answers,
+valid until the next control instant), ``/quad/mpc/status`` every step and
+``/quad/mpc/predicted_path`` (ENU).
 
 Modes (``mode``, read-only):
 
@@ -62,7 +63,8 @@ and answered with the safe command (MODE_INVALID_INPUT); a bad reference is reje
 previous one kept; every published command is finite and inside the input bounds; on
 SIGINT/SIGTERM a final safe command (hover thrust, frame_id ``safe_stop``) is published.
 Parameter changes to ``mpc.*``/``estimator.*``/``<controller>.*`` rebuild the controller (it
-re-initializes from the next measurement) or are refused with the reason, leaving the running configuration unchanged.
+re-initializes from the next measurement) or are refused with the reason, leaving the running
+configuration unchanged.
 """
 
 from __future__ import annotations
