@@ -324,7 +324,11 @@ class QuadNode(Node):
         from quad_mpc.config.base import validate
         from quad_mpc.config.params import unflatten
 
-        current = {name: p.value for name, p in self._parameters.items()}
+        # Only the schema's own parameters: rclpy declares use_sim_time and
+        # start_type_description_service on every node, which the schema does not know.
+        fields = self.schema.model_fields
+        current = {name: p.value for name, p in self._parameters.items()
+                   if name.split(".")[0] in fields}
         current.update(changes)
         return validate(self.schema, unflatten(current, self.schema), "")
 

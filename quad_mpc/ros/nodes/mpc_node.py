@@ -112,8 +112,8 @@ class ShiftedReference:
 class MpcNode(QuadNode):
     """Thin ROS wrapper around :class:`ControlPipeline`."""
 
-    def __init__(self) -> None:
-        super().__init__("mpc_node")
+    def __init__(self, **kwargs) -> None:
+        super().__init__("mpc_node", **kwargs)
         chosen = self._parameter_overrides.get("controller")
         cfg = self.declare_schema(spec=node_spec(chosen.value if chosen is not None
                                                  else CONTROLLER_DEFAULT))
