@@ -52,6 +52,14 @@ EXECUTABLES = {
     "reproduce": "quad_mpc.tools.entry:reproduce",
     "campaign": "quad_mpc.tools.entry:campaign",
     "lockstep-check": "quad_mpc.tools.entry:lockstep_check",
+    "controller-bench": "quad_mpc.tools.entry:controller_bench",
+}
+
+#: Controller plugins of this package (other packages register theirs the same way).
+CONTROLLERS = {
+    "mpc": "quad_mpc.controllers.mpc:MpcController",
+    "pid": "quad_mpc.controllers.pid:CascadedPid",
+    "lqr": "quad_mpc.controllers.lqr:HoverLqr",
 }
 
 setup(
@@ -78,5 +86,7 @@ setup(
     license="Apache-2.0",
     entry_points={"console_scripts": [f"{k} = {v}" for k, v in EXECUTABLES.items()],
                   # installing the package makes the fixtures of quad_mpc.testing available
-                  "pytest11": ["quad_mpc = quad_mpc.testing.plugin"]},
+                  "pytest11": ["quad_mpc = quad_mpc.testing.plugin"],
+                  # quad_mpc.controllers.registry: the controllers mpc_node can fly
+                  "quad_mpc.controllers": [f"{k} = {v}" for k, v in CONTROLLERS.items()]},
 )

@@ -1,13 +1,14 @@
 """ROS-free closed loop: the same core objects as the nodes, in one process.
 
 The plant and sensor are stepped by :class:`quad_sim.simulator.Simulator`, the object
-``sim_node`` holds, and the controller is the :class:`~quad_mpc.pipeline.ControlPipeline` that
-``mpc_node`` holds. Per control step k: the simulator measures y_k at t_k = k Ts, the pipeline
-answers u_k = pipeline.step(t_k, y_k, reference), and the simulator integrates Ts holding u_k on the
-output grid, up to t_{k+1}; the run ends at n_steps * Ts. Times are integer nanoseconds, as on the
-ROS graph, so both paths give the same numbers bit for bit. The two sides talk the lockstep
-protocol (:mod:`quad_mpc.lockstep`) as the nodes do, through function calls: the handshake,
-the run token and the numbering of every measurement and command.
+``sim_node`` holds, and the controller is the guarded controller plugin
+(:class:`~quad_mpc.controllers.GuardedController`, ``controller`` of the scenario) that
+``mpc_node`` holds. Per control step k: the simulator measures y_k at t_k = k Ts, the
+controller answers u_k = controller.update(t_k, y_k, reference), and the simulator integrates
+Ts holding u_k on the output grid, up to t_{k+1}; the run ends at n_steps * Ts. Times are
+integer nanoseconds, as on the ROS graph, so both paths give the same numbers bit for bit. The
+two sides talk the lockstep protocol (:mod:`quad_mpc.lockstep`) as the nodes do, through
+function calls: the handshake, the run token and the numbering of every measurement and command.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import numpy as np
 
 from quad_mpc.lockstep import ControllerSide, SimulatorSide
 from quad_mpc.mpc import MpcStatus
-from quad_mpc.pipeline import ControlPipeline
+from quad_mpc.controllers.guard import GuardedController
 from quad_mpc.rundata import ReferenceRevision, RunData, RunSource, StatusLog
 from quad_mpc.scenario import Scenario
 from quad_mpc.stamps import draw_token
@@ -35,12 +36,13 @@ RunResult = RunData
 def _run_data(scenario: Scenario, times: list[int], states: list[np.ndarray],
               control_t: list[float], controls: list[np.ndarray], statuses: list[MpcStatus],
               solve_times: list[float], fallbacks: list[bool], reference: Any,
-              wall_time: float, error: str) -> RunData:
+              wall_time: float, error: str, step_times: list[float]) -> RunData:
     """The recorded lists of :func:`run` as a RunData (reference effective from t = 0)."""
     lower, upper = scenario.vehicle.input_bounds()
     status = StatusLog(t=np.array(control_t), solver_status=[s.name.lower() for s in statuses],
                        solve_time=np.array(solve_times, dtype=float),
-                       fallback=np.array(fallbacks, dtype=bool))
+                       fallback=np.array(fallbacks, dtype=bool),
+                       step_time=np.array(step_times, dtype=float))
     return RunData(t_ns=np.array(times, dtype=np.int64), states=np.array(states),
                    control_t=np.array(control_t), controls=np.array(controls), status=status,
                    references=[ReferenceRevision(0, 0, 0, 0, str(getattr(reference, "name", "")),
@@ -89,8 +91,7 @@ def run(scenario: Scenario) -> RunData:
     """Fly ``scenario`` in process; returns the recorded arrays (evaluate them with
     :func:`quad_mpc.analysis.evaluate`, as a bag of the same scenario)."""
     cfg = scenario.mpc_config()
-    pipeline = ControlPipeline(scenario.vehicle, cfg, scenario.estimator_config(),
-                               scenario.sensor_indices, deterministic=True)
+    controller = GuardedController(scenario.build_controller(deterministic=True))
     reference = scenario.build_reference()
     sim = Simulator(scenario.build_plant(), scenario.build_sensor(), scenario.initial_state,
                     int(round(cfg.Ts * NS)), int(round(scenario.output_dt * NS)),
@@ -99,12 +100,15 @@ def run(scenario: Scenario) -> RunData:
     first = sim.current()
     times, states = [first.t_ns], [first.x.copy()]
     control_t, controls, statuses, solve_times, fallbacks = [], [], [], [], []
+    step_times = []
     error = ""
     start = time.perf_counter()
     measurement = sim.measure()
     while measurement is not None:
         t = measurement.t_ns * 1e-9
-        res = pipeline.step(t, measurement.y, reference).result
+        started = time.perf_counter()
+        res = controller.update(t, measurement.y, reference).result
+        step_times.append(time.perf_counter() - started)
         if not link.exchange(measurement.t_ns):
             raise RuntimeError(f"lockstep protocol broken at t={t} s")
         control_t.append(t)
@@ -117,4 +121,4 @@ def run(scenario: Scenario) -> RunData:
         states.extend(p.x.copy() for p in step.points)
         error, measurement = step.error, step.measurement
     return _run_data(scenario, times, states, control_t, controls, statuses, solve_times,
-                     fallbacks, reference, time.perf_counter() - start, error)
+                     fallbacks, reference, time.perf_counter() - start, error, step_times)

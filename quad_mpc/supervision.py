@@ -200,9 +200,11 @@ class Supervisor:
         return np.clip(np.nan_to_num(u, nan=0.0), self.lower, self.upper)
 
     def solved(self, stamp_ns: int, status: CoreStatus, fallback: bool) -> bool:
-        """Count one answered step; True if the solver failed (shifted plan or LQR)."""
+        """Count one answered step; True if the solver failed (shifted plan or LQR) or the
+        controller plugin faulted (its command replaced by the safe one)."""
         self.last_stamp = stamp_ns
-        failed = status in (CoreStatus.SHIFTED_PLAN, CoreStatus.FALLBACK_LQR)
+        failed = status in (CoreStatus.SHIFTED_PLAN, CoreStatus.FALLBACK_LQR,
+                            CoreStatus.CONTROLLER_FAULT)
         self.counters["solver_failures"] += int(failed)
         self.counters["fallbacks"] += int(bool(fallback))
         return failed

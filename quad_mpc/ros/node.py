@@ -281,7 +281,8 @@ class QuadNode(Node):
                     from_value=float(low), to_value=float(high), step=float(step))]
         return self.declare_parameter(name, default, desc).value
 
-    def declare_schema(self, node: str | None = None, values: Any = None) -> Any:
+    def declare_schema(self, node: str | None = None, values: Any = None,
+                       spec: Any = None) -> Any:
         """Declare every parameter of the node's schema (quad_mpc.config.nodes.NODES) and
         return the validated parameters (a schema instance).
 
@@ -289,13 +290,14 @@ class QuadNode(Node):
         overrides under an open prefix (``trajectory.<key>``,
         ``plant.input_disturbances.<i>.<key>``) are declared as given. An override no node
         declares, or a ``-p`` of a parameter this node does not declare, is a ConfigError
-        naming the closest declared parameters.
+        naming the closest declared parameters. ``spec`` replaces the node's NodeSpec
+        (``mpc_node`` with a controller plugin's section, quad_mpc.controllers.params).
         """
         from quad_mpc.config.base import validate
         from quad_mpc.config.nodes import NODES
         from quad_mpc.config.params import flatten, unflatten
 
-        spec = NODES[node or self.kind]
+        spec = spec or NODES[node or self.kind]
         specs = flatten(spec.schema, values=values, writable=spec.writable)
         static = {p.name for p in specs if not p.dynamic}
         self.open_prefixes = tuple(p.name for p in specs if p.dynamic)
@@ -332,7 +334,11 @@ class QuadNode(Node):
         from quad_mpc.config.base import validate
         from quad_mpc.config.params import unflatten
 
-        current = {name: p.value for name, p in self._parameters.items()}
+        # Only the schema's own parameters: rclpy declares use_sim_time and
+        # start_type_description_service on every node, which the schema does not know.
+        fields = self.schema.model_fields
+        current = {name: p.value for name, p in self._parameters.items()
+                   if name.split(".")[0] in fields}
         current.update(changes)
         return validate(self.schema, unflatten(current, self.schema), "")
 

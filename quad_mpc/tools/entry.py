@@ -107,3 +107,9 @@ def lockstep_check() -> int:
     """``lockstep-check``: a controller against the protocol
     (:mod:`quad_mpc.ros.lockstep_check`)."""
     return _start("lockstep-check", "quad_mpc.ros.lockstep_check")
+
+
+def controller_bench() -> int:
+    """``controller-bench``: controllers over a standard suite
+    (:mod:`quad_mpc.tools.controller_bench`)."""
+    return _guarded("controller-bench", "quad_mpc.tools.controller_bench.cli")
