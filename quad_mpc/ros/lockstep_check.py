@@ -200,7 +200,6 @@ def run_check(argv: list[str], steps: int, start_timeout: float, answer_timeout:
     check = Check()
     with ros_context() as ctx:
         rig = Rig(ctx)
-        cv = rig.cv
         try:
             side = SimulatorSide(rig.ts, 0.01, draw_token(), timeout=answer_timeout,
                                  control_readers=1)
