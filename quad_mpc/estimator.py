@@ -26,7 +26,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 import scipy.linalg
 
-from quad_mpc.config.base import adopt, build, defaults, validate
+from quad_sim.config.base import adopt, build, defaults, validate
 from quad_mpc.config.estimator import EstimatorSchema
 from quad_mpc.heading import HeadingFrame, check_measured, wrap_array, wrap_float
 from quad_mpc.linearization import (LinearModel, disturbance_matrices,

@@ -24,8 +24,8 @@ alone (:func:`quad_mpc.closed_loop.run`) it gives the numbers it gives in the fl
 
 Bad input is one :class:`~quad_sim.errors.ConfigError` before anything starts: a vehicle name
 that is not one ROS name token, two vehicles of the same name (also ``uav1`` and ``/uav1``; a
-YAML key given twice is refused by :func:`quad_mpc.scenario.load_yaml`), a vehicle whose section
-is missing (``uav2:`` with nothing: give ``{}`` for no overrides), a key a vehicle may not
+YAML key given twice is refused by :func:`quad_mpc.config.files.load_yaml`), a vehicle whose
+section is missing (``uav2:`` with nothing: give ``{}`` for no overrides), a key a vehicle may not
 override, a vehicle whose scenario is invalid (the message names ``fleet.<vehicle>``), and
 vehicles with different control periods.
 """
@@ -39,7 +39,8 @@ from pathlib import Path
 from typing import Any, Iterator, Mapping
 
 from quad_mpc.config.scenario import ScenarioSchema
-from quad_mpc.scenario import Scenario, config_dir, load_yaml, resolve_files
+from quad_mpc.config.files import config_dir, load_yaml
+from quad_mpc.scenario import Scenario, resolve_files
 from quad_mpc.topics import namespace as vehicle_namespace
 from quad_sim.errors import ConfigError
 

@@ -1,7 +1,7 @@
 """Vehicle parameters: a frozen dataclass (SI units), the plant's runtime object.
 
 Its fields, defaults, units, ranges and validation are those of the configuration schema
-(:class:`quad_mpc.config.vehicle.VehicleSchema`): the defaults are Table 1 of Islam, Okasha
+(:class:`quad_sim.config.vehicle.VehicleSchema`): the defaults are Table 1 of Islam, Okasha
 and Idres, with the paper's motor limit ``omega_max = 848 rad/s`` (section 4).
 """
 
@@ -13,8 +13,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from quad_mpc.config.base import adopt, build, defaults, validate
-from quad_mpc.config.vehicle import MismatchSchema, VehicleSchema
+from quad_sim.config.base import adopt, build, defaults, validate
+from quad_sim.config.vehicle import MismatchSchema, VehicleSchema
 
 
 _DEFAULTS = defaults(VehicleSchema)

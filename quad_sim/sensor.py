@@ -29,8 +29,8 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from quad_mpc.config.base import adopt, build, validate
-from quad_mpc.config.sensor import SensorSchema
+from quad_sim.config.base import adopt, build, validate
+from quad_sim.config.sensor import SensorSchema
 from quad_sim.disturbances import GaussianStream
 from quad_sim.errors import ConfigError, ModelValidityError
 from quad_sim.plant import as_float_list, wrap_angle

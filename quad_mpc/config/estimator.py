@@ -8,7 +8,7 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import BeforeValidator, Field, model_validator
 
-from quad_mpc.config.base import Real, Schema, quantity
+from quad_sim.config.base import Real, Schema, quantity
 
 Variance = Annotated[Real, Field(gt=0.0)]
 

@@ -14,7 +14,7 @@ from typing import Any
 import yaml
 from pydantic import BaseModel
 
-from quad_mpc.config.base import unit_of
+from quad_sim.config.base import unit_of
 from quad_mpc.config.params import _nested_model, _strip, flatten, parameters
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -28,7 +28,7 @@ def ros_params(preset: str) -> dict[str, Any]:
     """The ROS parameters of a controller preset, for every node (``/**:`` wildcard): the
     MPC and estimator settings (mpc_node) and the control period (sim_node)."""
     from quad_mpc.config.nodes import MpcNodeParams
-    from quad_mpc.scenario import load_preset
+    from quad_mpc.config.files import load_preset
 
     data = load_preset(preset)
     node = MpcNodeParams(mpc=data["mpc"], estimator=data["estimator"])
@@ -113,9 +113,9 @@ def reference_text() -> str:
     from quad_mpc.config.scenario import ScenarioSchema
 
     out = ["# Configuration reference", "",
-           "Generated from the configuration schema (`quad_mpc/config/`) by "
-           "`python -m quad_mpc.config --write`; `test/core/config/test_generated.py` checks it "
-           "is in sync. Every key is optional except `name`; an unknown key is an error that "
+           "Generated from the configuration schema (`quad_sim/config/`, `quad_mpc/config/`) "
+           "by `python -m quad_mpc.config --write`; `test/core/config/test_generated.py` checks "
+           "it is in sync. Every key is optional except `name`; an unknown key is an error that "
            "names the closest known keys.", "",
            "## Scenario files (`config/scenarios/*.yaml`)", "", TABLE,
            *_rows(ScenarioSchema, "", ScenarioSchema(name="example")), "",

@@ -12,7 +12,7 @@ from typing import Annotated, Any, Literal, Mapping
 import numpy as np
 from pydantic import BeforeValidator, Field, field_validator, model_validator
 
-from quad_mpc.config.base import Flag, Integer, Real, Schema, quantity
+from quad_sim.config.base import Flag, Integer, Real, Schema, quantity
 from quad_sim.state import NU, STATE_NAMES
 
 #: Largest prediction horizon N [steps] a config may ask for. The QP grows linearly in N

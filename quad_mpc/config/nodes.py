@@ -14,12 +14,12 @@ from typing import Annotated, Literal
 
 from pydantic import AfterValidator, model_validator
 
-from quad_mpc.config.base import Flag, Integer, Real, Schema, quantity
+from quad_sim.config.base import Flag, Integer, Real, Schema, quantity
 from quad_mpc.config.estimator import EstimatorSchema
 from quad_mpc.config.mpc import MpcSchema
 from quad_mpc.config.scenario import PlantSection, TrajectorySection
-from quad_mpc.config.sensor import SensorOutputs, StateIndex
-from quad_mpc.config.vehicle import VehicleSchema
+from quad_sim.config.sensor import SensorOutputs, StateIndex
+from quad_sim.config.vehicle import VehicleSchema
 from quad_mpc.topics import NAMES
 
 Mode = Literal["lockstep", "realtime"]

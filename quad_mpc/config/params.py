@@ -29,7 +29,7 @@ from typing import Any, Iterable, Literal, Mapping
 
 from pydantic import BaseModel
 
-from quad_mpc.config.base import unit_of
+from quad_sim.config.base import unit_of
 
 #: Largest finite double: the open end of a one-sided range (ROS ranges are closed intervals).
 FLOAT_MAX = sys.float_info.max

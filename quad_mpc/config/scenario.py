@@ -7,25 +7,23 @@ from typing import Annotated, Any
 
 from pydantic import AfterValidator, ConfigDict, Field, PrivateAttr, model_validator
 
-from quad_mpc.config.base import Integer, Real, Schema, quantity, validate
+from quad_sim.config.base import Integer, Real, Schema, quantity, validate
 from quad_mpc.config.estimator import EstimatorSchema
+from quad_mpc.config.files import load_preset
 from quad_mpc.config.mpc import MpcSchema
-from quad_mpc.config.sensor import SensorOutputs
-from quad_mpc.config.vehicle import MismatchSchema, VehicleSchema
+from quad_sim.config.sensor import SensorOutputs
+from quad_sim.config.vehicle import MismatchSchema, VehicleSchema
+from quad_sim.disturbances import parse_external, parse_input_disturbances
 
 NAME_PATTERN = r"^[A-Za-z0-9_.-]+$"
 
 
 def _input_disturbances(specs: list) -> list:
-    from quad_sim.disturbances import parse_input_disturbances
-
     parse_input_disturbances(specs)   # raises ConfigError (a ValueError) naming the problem
     return specs
 
 
 def _external(specs: list) -> list:
-    from quad_sim.disturbances import parse_external
-
     parse_external(specs)
     return specs
 
@@ -42,8 +40,6 @@ class ControllerSection(Schema):
 
     def settings(self) -> tuple[MpcSchema, EstimatorSchema]:
         """The preset merged with the overrides, validated."""
-        from quad_mpc.scenario import load_preset
-
         base = load_preset(self.preset)
         return (validate(MpcSchema, {**base["mpc"], **self.mpc}, "controller.mpc"),
                 validate(EstimatorSchema, {**base["estimator"], **self.estimator},

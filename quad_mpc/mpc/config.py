@@ -10,7 +10,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from quad_mpc.config.base import adopt, build, defaults, validate
+from quad_sim.config.base import adopt, build, defaults, validate
 from quad_mpc.config.mpc import MAX_HORIZON, MAX_SCALING, MpcSchema
 from quad_sim.errors import ConfigError
 

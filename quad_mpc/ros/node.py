@@ -27,6 +27,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from quad_mpc.ros.dds import configure_dds
+from quad_mpc.ros.serve import serve
 from quad_sim.errors import ConfigError
 from quad_mpc.stamps import Cause, Pairing, StampGuard, clip
 from quad_mpc.topics import NAMESPACE
@@ -281,7 +282,7 @@ class QuadNode(Node):
         declares, or a ``-p`` of a parameter this node does not declare, is a ConfigError
         naming the closest declared parameters.
         """
-        from quad_mpc.config.base import validate
+        from quad_sim.config.base import validate
         from quad_mpc.config.nodes import NODES
         from quad_mpc.config.params import flatten, unflatten
 
@@ -319,7 +320,7 @@ class QuadNode(Node):
 
     def schema_values(self, changes: dict[str, Any]) -> Any:
         """The node's parameters with ``changes`` applied, validated by its schema."""
-        from quad_mpc.config.base import validate
+        from quad_sim.config.base import validate
         from quad_mpc.config.params import unflatten
 
         current = {name: p.value for name, p in self._parameters.items()}
@@ -377,9 +378,12 @@ def main_for(factory: Callable[[], QuadNode], args: Sequence[str] | None = None)
               f"{str(exc).splitlines()[0]}", file=sys.stderr)
         return 2
     if os.environ.get(SERVE_ENV) == "1":
-        from quad_mpc.ros.serve import serve
+        def run_one(ros_args: list[str], stopped: Callable[[], bool]) -> int:
+            QuadNode.run_args = ros_args
+            QuadNode.cli_args = [argv[0], *ros_args]
+            return run_node(factory, stopped, QuadNode.cli_args, served=True)
 
-        return serve(factory, argv, stop)
+        return serve(run_one, stop)
     try:
         return run_node(factory, stop.is_set, argv)
     finally:

@@ -5,9 +5,10 @@ machines (Python, numpy, scipy, pydantic and rclpy imports, the DDS participant,
 which is longer than a whole fast lockstep run. A served process pays that once: it keeps its
 rclpy context (and so its DDS participant, already discovered by the others) and, for each
 run, makes a new node from that run's ROS arguments, spins it exactly as ``main_for`` does
-(:func:`quad_mpc.ros.node.run_node`), stops and destroys it. Everything a run computes lives
-in its node (the simulator, the controller pipeline, the recorder's bag), so a served run gives
-the same numbers as a run in a fresh process.
+(:func:`quad_mpc.ros.node.run_node`, which ``main_for`` hands to :func:`serve` as its ``run``),
+stops and destroys it. Everything a run computes lives in its node (the simulator, the
+controller pipeline, the recorder's bag), so a served run gives the same numbers as a run in a
+fresh process.
 
 Protocol, one JSON object per line (:class:`quad_mpc.ros.process.ServedNode` speaks it):
 
@@ -28,9 +29,10 @@ import os
 import queue
 import sys
 import threading
-from typing import Any, Callable, Sequence
+from typing import Any, Callable
 
-from quad_mpc.ros.node import QuadNode, run_node
+#: One run: (its ``--ros-args`` list, ``stopped()``) -> the run's exit code.
+Run = Callable[[list[str], Callable[[], bool]], int]
 
 
 class _Commands:
@@ -74,9 +76,9 @@ def _redirect_output(path: str) -> None:
     os.close(fd)
 
 
-def serve(factory: Callable[[], QuadNode], argv: Sequence[str], stop: threading.Event) -> int:
-    """Serve runs of ``factory``'s node until told to quit or ``stop`` is set (a signal);
-    rclpy is initialized. Returns 0."""
+def serve(run_one: Run, stop: threading.Event) -> int:
+    """Serve runs (``run_one`` makes, spins and destroys one node) until told to quit or
+    ``stop`` is set (a signal); rclpy is initialized. Returns 0."""
     import rclpy
 
     reply = os.fdopen(os.dup(1), "w", buffering=1)
@@ -101,12 +103,9 @@ def serve(factory: Callable[[], QuadNode], argv: Sequence[str], stop: threading.
                 break
             run += 1
             _redirect_output(str(cmd.get("log") or os.devnull))
-            QuadNode.run_args = ["--ros-args", *[str(a) for a in cmd.get("ros_args", [])]]
-            QuadNode.cli_args = [argv[0], *QuadNode.run_args]
+            ros_args = ["--ros-args", *[str(a) for a in cmd.get("ros_args", [])]]
             try:
-                code = run_node(factory,
-                                lambda k=run: stop.is_set() or commands.stopped(k),
-                                QuadNode.cli_args, served=True)
+                code = run_one(ros_args, lambda k=run: stop.is_set() or commands.stopped(k))
             finally:
                 _redirect_output(server_log)
             send({"event": "done", "code": int(code)})

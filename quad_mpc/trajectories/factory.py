@@ -11,7 +11,7 @@ from quad_mpc.trajectories.complex_helix import ComplexHelix
 from quad_mpc.trajectories.figure_eight import FigureEight
 from quad_mpc.trajectories.helix import Helix
 from quad_mpc.trajectories.lissajous import Lissajous
-from quad_mpc.trajectories.sampled import SampledTrajectory
+from quad_mpc.trajectories.base import SampledTrajectory
 from quad_mpc.trajectories.setpoint import Hover, Setpoint, SetpointSequence
 from quad_mpc.trajectories.waypoints import Waypoints
 from quad_sim.errors import ConfigError

@@ -13,7 +13,7 @@ import numpy as np
 
 from quad_mpc.trajectories.base import Trajectory
 from quad_mpc.trajectories.grid import grid_size
-from quad_mpc.trajectories.sampled import SampledTrajectory
+from quad_mpc.trajectories.base import SampledTrajectory
 from quad_sim.errors import ConfigError
 
 MAX_SAMPLES = 1_000_000

@@ -6,7 +6,8 @@ from __future__ import annotations
 import pytest
 
 from quad_mpc.fleet import Fleet, load_scenario, merge
-from quad_mpc.scenario import Scenario, load_yaml
+from quad_mpc.config.files import load_yaml
+from quad_mpc.scenario import Scenario
 from quad_mpc.topics import namespace, role_of, topics_in, vehicles
 from quad_sim.errors import ConfigError
 

@@ -75,7 +75,7 @@ from quad_msgs.msg import ControlInput, Measurement, MpcStatus, QuadState, Refer
 from rcl_interfaces.msg import SetParametersResult
 from std_msgs.msg import String
 
-from quad_mpc.config.base import build
+from quad_sim.config.base import build
 from quad_mpc.ros import conversions as cv
 from quad_mpc.frames import SAFE_STOP_FRAME
 from quad_mpc.estimator import EstimatorConfig

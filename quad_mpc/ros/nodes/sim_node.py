@@ -78,7 +78,7 @@ from quad_msgs.msg import ControlInput, Measurement, QuadState
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
-from quad_mpc.config.base import build
+from quad_sim.config.base import build
 from quad_mpc.ros import conversions as cv
 from quad_mpc.frames import SAFE_STOP_FRAME
 from quad_mpc.ros.node import SERVE_ENV, QuadNode, main_for

@@ -44,7 +44,8 @@ from typing import Any, Literal, Mapping
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, \
     model_validator
 
-from quad_mpc.scenario import Scenario, resolve_files, config_dir, load_yaml
+from quad_mpc.config.files import config_dir, load_yaml
+from quad_mpc.scenario import Scenario, resolve_files
 from quad_sim.errors import ConfigError, QuadError
 
 __all__ = ["CampaignFile", "Distribution", "Linspace", "load_campaign", "resolve_base",

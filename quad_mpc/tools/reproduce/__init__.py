@@ -1,24 +1,5 @@
-"""``reproduce``: the paper's experiments side by side with its Table 2 and Figures 2-5.
-
-    reproduce                    # Table 2 (3 trajectories x {no disturbance, disturbance}
-                                 # x {paper configuration, our fast configuration}) through
-                                 # the ROS graph + the Figure 2 (N) and Figure 3 (disturbance)
-                                 # sweeps in process
-    reproduce --full             # the sweeps through the ROS graph too
-    reproduce --scenario my.yaml # your own scenario file(s), same pipeline; a fleet file
-                                 # (quad_mpc.fleet) flies every vehicle in one graph
-    reproduce --in-process       # everything ROS-free (same core objects, all cores)
-
-Every ROS run starts sim_node, mpc_node, reference_node and recorder_node as separate
-processes in lockstep and leaves a bag under ``bags/<run>/<scenario>/``; the report goes to
-``bags/<run>/report.md`` + ``report.json`` + ``figures/``. Every run gets a verdict (ok,
-degraded, lost: quad_mpc.analysis.verdict). Exit codes: 0 every run completed and was analysed,
-1 one did not (or, with --strict, one was lost), 2 bad arguments or scenario.
-
-Modules: :mod:`.cases` (what runs, the paper's numbers), :mod:`.runner` (one case -> one
-record), :mod:`.figures` (Figures 2-5), :mod:`.report` (report.md/json, computed sentences),
-:mod:`.cli` (progress, final table, exit code), :mod:`.sample` (re-records bags/sample).
-"""
+"""``reproduce``: the paper's experiments side by side with its Table 2 and Figures 2-5 (the
+command line and its documentation: :mod:`.cli`)."""
 
 from quad_mpc.tools.reproduce.cases import (D_SWEEP, N_SWEEP, PAPER_FIG3, PAPER_TABLE2, PRESETS,
                                             TRAJECTORIES, Case, build_cases, variant)

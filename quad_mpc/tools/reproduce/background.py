@@ -58,9 +58,9 @@ def _analyse(case: Any, rec: dict, out: Path, check: bool, local: dict | None) -
 
 
 def _local(case: Any, out: Path) -> list[dict]:
-    from quad_mpc.tools.reproduce.cli import _run
+    from quad_mpc.tools.reproduce.runner import run_records
 
-    return _run(case, out, check=False)
+    return run_records(case, out, check=False)
 
 
 def _sweeps(records: list[dict], folder: Path) -> dict[str, str]:

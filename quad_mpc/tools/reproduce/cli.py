@@ -1,4 +1,24 @@
-"""The ``reproduce`` command line: cases -> runs (live progress) -> report, figures, table."""
+"""``reproduce``: the paper's experiments side by side with its Table 2 and Figures 2-5.
+
+    reproduce                    # Table 2 (3 trajectories x {no disturbance, disturbance}
+                                 # x {paper configuration, our fast configuration}) through
+                                 # the ROS graph + the Figure 2 (N) and Figure 3 (disturbance)
+                                 # sweeps in process
+    reproduce --full             # the sweeps through the ROS graph too
+    reproduce --scenario my.yaml # your own scenario file(s), same pipeline; a fleet file
+                                 # (quad_mpc.fleet) flies every vehicle in one graph
+    reproduce --in-process       # everything ROS-free (same core objects, all cores)
+
+Every ROS run starts sim_node, mpc_node, reference_node and recorder_node as separate
+processes in lockstep and leaves a bag under ``bags/<run>/<scenario>/``; the report goes to
+``bags/<run>/report.md`` + ``report.json`` + ``figures/``. Every run gets a verdict (ok,
+degraded, lost: quad_mpc.analysis.verdict). Exit codes: 0 every run completed and was analysed,
+1 one did not (or, with --strict, one was lost), 2 bad arguments or scenario.
+
+Modules: :mod:`.cases` (what runs, the paper's numbers), :mod:`.runner` (one case -> one
+record), :mod:`.figures` (Figures 2-5), :mod:`.report` (report.md/json, computed sentences),
+:mod:`.cli` (progress, final table, exit code), :mod:`.sample` (re-records bags/sample).
+"""
 
 from __future__ import annotations
 
@@ -27,17 +47,6 @@ __all__ = ["main"]
 SWEEP_GROUPS = ("fig2", "fig3")
 
 
-def _run(case, out: Path, **kwargs) -> list[dict]:
-    """The records of a case: one, or one per vehicle of a fleet."""
-    from quad_mpc.fleet import Fleet
-    from quad_mpc.tools.reproduce.runner import run_case, run_fleet_case
-
-    if isinstance(case.scenario, Fleet):
-        kwargs.pop("pool", None)       # a fleet flies in processes of its own
-        return run_fleet_case(case, out, **kwargs)
-    return [run_case(case, out, **kwargs)]
-
-
 def _summary(results: list[dict]) -> Table:
     from quad_mpc.tools.reproduce.runner import HEADLINE
 
@@ -58,11 +67,11 @@ def _summary(results: list[dict]) -> Table:
 
 def main(argv: list[str] | None = None) -> int:
     from quad_mpc.ros.process import signals_raising     # ROS-free, but not loaded by the core
-    from quad_mpc.tools import reproduce as pkg
     from quad_mpc.tools.reproduce.background import Background, Done
-    from quad_mpc.tools.reproduce.runner import fly_case
+    from quad_mpc.tools.reproduce.cases import build_cases
+    from quad_mpc.tools.reproduce.runner import fly_case, run_records
 
-    parser = argparse.ArgumentParser(prog="reproduce", description=pkg.__doc__,
+    parser = argparse.ArgumentParser(prog="reproduce", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--full", action="store_true",
                         help="run the Figure 2 and 3 sweeps through the ROS graph too")
@@ -100,8 +109,8 @@ def main(argv: list[str] | None = None) -> int:
 
         return envelope.main(args, console)
     try:
-        cases = pkg.build_cases(args.full, args.quick, args.scenario,
-                                sweeps=not args.no_sweeps)
+        cases = build_cases(args.full, args.quick, args.scenario,
+                            sweeps=not args.no_sweeps)
     except QuadError as exc:
         console.print(f"reproduce: {exc}", markup=False)
         return 2
@@ -181,7 +190,7 @@ def main(argv: list[str] | None = None) -> int:
                     pools[domain] = NodePool(out / "_node_servers" / str(domain), domain)
                 try:
                     if _is_fleet(case):
-                        recs = _run(case, out, check=not args.no_check, progress=tick,
+                        recs = run_records(case, out, check=not args.no_check, progress=tick,
                                     domain_id=domain, cancel=cancel)
                         shown(case, recs)
                         done = post.analyses[s.name] = Done(recs)

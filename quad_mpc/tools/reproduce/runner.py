@@ -158,6 +158,17 @@ def run_fleet_case(case: Case, out: Path, check: bool = True, figures: bool = Tr
     return records
 
 
+def run_records(case: Case, out: Path, **kwargs: Any) -> list[dict[str, Any]]:
+    """The records of a case: one (:func:`run_case`), or one per vehicle of a fleet
+    (:func:`run_fleet_case`); ``kwargs`` go to that function."""
+    from quad_mpc.fleet import Fleet
+
+    if isinstance(case.scenario, Fleet):
+        kwargs.pop("pool", None)       # a fleet flies in processes of its own
+        return run_fleet_case(case, out, **kwargs)
+    return [run_case(case, out, **kwargs)]
+
+
 def _record(case: Case, s: Any) -> dict[str, Any]:
     return {"name": s.name, "group": case.group, "labels": case.labels,
             "path": "ros" if case.ros else "in-process", "duration": s.duration,

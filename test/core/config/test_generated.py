@@ -6,11 +6,12 @@ from __future__ import annotations
 import pytest
 import yaml
 
-from quad_mpc.config.base import validate
+from quad_sim.config.base import validate
 from quad_mpc.config.generate import PRESETS, generated_files, ros_params
 from quad_mpc.config.nodes import NODES, MpcNodeParams, ReferenceNodeParams, SimNodeParams
 from quad_mpc.config.params import flatten, parameters, unflatten
-from quad_mpc.scenario import Scenario, load_preset
+from quad_mpc.config.files import load_preset
+from quad_mpc.scenario import Scenario
 from quad_mpc.ros.launch import node_models
 
 

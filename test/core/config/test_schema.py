@@ -6,9 +6,9 @@ import dataclasses
 
 import pytest
 
-from quad_mpc.config.base import validate
+from quad_sim.config.base import validate
 from quad_mpc.config.mpc import MpcSchema
-from quad_mpc.config.vehicle import VehicleSchema
+from quad_sim.config.vehicle import VehicleSchema
 from quad_mpc.estimator import EstimatorConfig
 from quad_mpc.mpc import MpcConfig
 from quad_mpc.scenario import Scenario

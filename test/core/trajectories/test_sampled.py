@@ -1,4 +1,4 @@
-"""Tests of quad_mpc.trajectories.sampled."""
+"""Tests of quad_mpc.trajectories.base.SampledTrajectory."""
 
 from __future__ import annotations
 

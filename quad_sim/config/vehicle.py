@@ -7,7 +7,7 @@ from typing import Annotated
 
 from pydantic import Field, model_validator
 
-from quad_mpc.config.base import Real, Schema, quantity
+from quad_sim.config.base import Real, Schema, quantity
 
 PositiveReal = Annotated[Real, Field(gt=0.0)]
 NonNegativeReal = Annotated[Real, Field(ge=0.0)]

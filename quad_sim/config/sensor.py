@@ -6,7 +6,7 @@ from typing import Annotated
 
 from pydantic import Field, model_validator
 
-from quad_mpc.config.base import Integer, Real, Schema, quantity
+from quad_sim.config.base import Integer, Real, Schema, quantity
 from quad_sim.state import NX
 
 StateIndex = Annotated[Integer, Field(ge=0, le=NX - 1)]
