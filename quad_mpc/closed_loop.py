@@ -24,10 +24,6 @@ from quad_sim.simulator import Simulator
 NS = 1_000_000_000
 
 
-#: Former name of the result type, still imported by callers.
-RunResult = RunData
-
-
 def _run_data(scenario: Scenario, times: list[int], states: list[np.ndarray],
               control_t: list[float], controls: list[np.ndarray], statuses: list[MpcStatus],
               solve_times: list[float], fallbacks: list[bool], reference: Any,

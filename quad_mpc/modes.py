@@ -38,11 +38,3 @@ _FROM_STATUS = {MpcStatus.OK: ControlMode.MPC, MpcStatus.INACCURATE: ControlMode
 def mode_of(status: MpcStatus) -> ControlMode:
     """The published mode of a controller step that ended with ``status``."""
     return _FROM_STATUS.get(status, ControlMode.FALLBACK_LQR)
-
-
-def mode_name(value: int) -> str:
-    """Name of a recorded mode value (``"mode_<n>"`` for a value this version does not know)."""
-    try:
-        return ControlMode(int(value)).text
-    except ValueError:
-        return f"mode_{int(value)}"

@@ -22,10 +22,9 @@ from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
-import yaml
 
 from quad_sim.config.base import build, validate
-from quad_mpc.config.files import config_dir, load_preset, load_yaml
+from quad_mpc.config.files import config_dir, load_yaml
 from quad_mpc.config.scenario import ScenarioSchema
 from quad_sim.errors import ConfigError
 from quad_sim.params import VehicleParams
@@ -214,9 +213,6 @@ class Scenario:
             "reference": {"dt": self.reference_dt},
             "timing": {"output_dt": self.output_dt},
         }
-
-    def to_yaml(self) -> str:
-        return yaml.safe_dump(plain(self.to_mapping()), sort_keys=False)
 
 
 def resolve_files(spec: Any, base: Path) -> Any:

@@ -7,8 +7,9 @@ so LLVM neither reassociates nor fuses a multiply and an add, and ``math.sin``, 
 and ``math.sqrt`` are the C library's, which CPython's ``math`` calls too. One call integrates
 all the sub-steps of a ``plant.step`` whose drive needs no Python callable (no time-varying
 input disturbance or wrench: constant ones are folded in beforehand), with or without the
-motor lag. ``test/core/test_plant_kernel.py`` checks it against the Python loop bit for bit
-(random states, saturating inputs, lag, constant disturbances and wrenches, wrapped angles).
+motor lag. ``test/core/quad_sim/test_plant_kernel.py`` checks it against the Python loop bit
+for bit (random states, saturating inputs, lag, constant disturbances and wrenches, wrapped
+angles).
 
 Why numba: a 1 ms sub-step costs about 3.7 us in Python (call and tuple overhead of some 150
 float operations) and about 0.2 us compiled (``bench/bench_plant.py``). Why only after a while

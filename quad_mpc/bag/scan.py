@@ -102,20 +102,11 @@ class _BoundedStream:
     def read1(self) -> int:
         return self._int(1)
 
-    def read2(self) -> int:
-        return self._int(2)
-
     def read4(self) -> int:
         return self._int(4)
 
     def read8(self) -> int:
         return self._int(8)
-
-    def read_prefixed_string(self) -> str:
-        try:
-            return self.read(self.read4()).decode("utf-8")
-        except UnicodeDecodeError as exc:
-            raise _Corrupt(f"string is not UTF-8: {exc}") from None
 
 
 class FileScan:

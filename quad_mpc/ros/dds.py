@@ -19,11 +19,6 @@ PROFILE_ENV = "QUAD_MPC_DDS_PROFILE"
 _PROFILE = Path(__file__).resolve().parent / "resources" / "fastdds_loopback.xml"
 
 
-def loopback_profile_path() -> Path:
-    """Path of the packaged loopback-only Fast DDS profile."""
-    return _PROFILE
-
-
 def configure_dds(environ: MutableMapping[str, str] | None = None) -> str:
     """Select the DDS profile for this process (call before ``rclpy.init``).
 

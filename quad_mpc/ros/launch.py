@@ -319,16 +319,3 @@ def _fly(scenario: "Scenario | Fleet", bag_dir: Path, timeout: float,
         if got and not interrupted:
             raise Interrupted(got[0])
     return RosRun(scenario, bag_dir, time.monotonic() - start, codes, logs)
-
-
-def progress_printer(scenario: Scenario, stream=sys.stderr) -> Callable[[float], None]:
-    """A progress callback printing scenario, wall time and (at the end) the real-time factor."""
-    last = [0.0]
-
-    def show(elapsed: float) -> None:
-        if elapsed - last[0] >= 1.0 and stream.isatty():
-            last[0] = elapsed
-            stream.write(f"\r  {scenario.name}: {elapsed:5.1f} s wall")
-            stream.flush()
-
-    return show

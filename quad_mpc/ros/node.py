@@ -251,27 +251,6 @@ class QuadNode(Node):
         return False
 
     # ------------------------------------------------------------------ parameters
-    def declare(self, name: str, default: Any, description: str, *, read_only: bool = False,
-                low: float | int | None = None, high: float | int | None = None,
-                step: float | int = 0, constraints: str = "") -> Any:
-        """Declare a parameter with a full descriptor and return its value.
-
-        Numeric ranges become ``FloatingPointRange``/``IntegerRange`` so ``ros2 param`` and the
-        parameter service refuse out-of-range values before the node sees them.
-        """
-        desc = ParameterDescriptor(description=description, read_only=read_only,
-                                   additional_constraints=constraints)
-        if low is not None and high is not None:
-            if isinstance(default, bool):
-                pass
-            elif isinstance(default, int):
-                desc.integer_range = [IntegerRange(from_value=int(low), to_value=int(high),
-                                                   step=int(step))]
-            elif isinstance(default, float):
-                desc.floating_point_range = [FloatingPointRange(
-                    from_value=float(low), to_value=float(high), step=float(step))]
-        return self.declare_parameter(name, default, desc).value
-
     def declare_schema(self, node: str | None = None, values: Any = None) -> Any:
         """Declare every parameter of the node's schema (quad_mpc.config.nodes.NODES) and
         return the validated parameters (a schema instance).

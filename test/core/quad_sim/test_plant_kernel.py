@@ -96,5 +96,5 @@ def test_disabled_by_environment_variable():
             "p.step(np.zeros(12), np.zeros(4), 0.01); print(p.compiled)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          env={"QUAD_SIM_NUMBA": "0", "PATH": ""}, check=True,
-                         cwd=str(__import__("pathlib").Path(__file__).resolve().parents[2]))
+                         cwd=str(__import__("pathlib").Path(__file__).resolve().parents[3]))
     assert out.stdout.strip() == "False"
