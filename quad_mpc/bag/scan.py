@@ -64,7 +64,11 @@ class _Corrupt(Exception):
 class _BoundedStream:
     """The reading interface of ``mcap.data_stream.ReadDataStream`` over an in-memory buffer,
     limited to the current record: a read past :attr:`end` raises instead of returning short
-    (mcap's stream returns whatever is there, so an overrun would go unnoticed)."""
+    (mcap's stream returns whatever is there, so an overrun would go unnoticed).
+
+    Every ``read*`` method is called, by the ``read`` classmethods of ``mcap.records`` (e.g.
+    ``read2`` for an opcode field, ``read_prefixed_string`` for a name), none by this project.
+    """
 
     __slots__ = ("buf", "count", "end")
 
@@ -102,11 +106,20 @@ class _BoundedStream:
     def read1(self) -> int:
         return self._int(1)
 
+    def read2(self) -> int:
+        return self._int(2)
+
     def read4(self) -> int:
         return self._int(4)
 
     def read8(self) -> int:
         return self._int(8)
+
+    def read_prefixed_string(self) -> str:
+        try:
+            return self.read(self.read4()).decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise _Corrupt(f"string is not UTF-8: {exc}") from None
 
 
 class FileScan:
