@@ -19,12 +19,10 @@ else
   . "$_qm_root/install/setup.bash"
   [ "$_qm_nounset" = 1 ] && set -u
   export PATH="$_qm_root/install/quad_mpc/lib/quad_mpc:$PATH"
-  if [ "${QUAD_MPC_DDS_PROFILE:-}" != "system" ]; then
-    export FASTDDS_DEFAULT_PROFILES_FILE="${QUAD_MPC_DDS_PROFILE:-$_qm_root/quad_mpc/ros/resources/fastdds_loopback.xml}"
-    export FASTRTPS_DEFAULT_PROFILES_FILE="$FASTDDS_DEFAULT_PROFILES_FILE"
-    export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
-    unset ROS_LOCALHOST_ONLY ROS_AUTOMATIC_DISCOVERY_RANGE
+  # The DDS profile, chosen where every node process chooses it (quad_mpc/ros/dds.py).
+  if _qm_dds="$(cd "$_qm_root" && "$VIRTUAL_ENV/bin/python" -m quad_mpc.ros.dds)"; then
+    eval "$_qm_dds"
   fi
-  unset _qm_nounset
+  unset _qm_nounset _qm_dds
 fi
 unset _qm_root

@@ -4,7 +4,7 @@
 #   scripts/test-under-load.sh [N]        # default N = 1; logs in log/test-under-load/
 #
 # Prints one line per run (passed/failed, duration, load average) and "P/N passed"; exits 0
-# only if every run passed. The busy loops are this script's own children, killed by pid when
+# only if every run passed. The busy loops are bench/cpu_hogs.py's children, killed by pid when
 # a run ends (also on Ctrl-C). What else runs on the machine is printed first: the suite must
 # pass whatever it is.
 set -u
@@ -13,29 +13,21 @@ N=${1:-1}
 case "$N" in ''|*[!0-9]*) echo "usage: $0 [N]  (N: number of runs)" >&2; exit 2 ;; esac
 LOGS=log/test-under-load
 mkdir -p "$LOGS"
-HOGS=""
-stop_hogs() {
-    for pid in $HOGS; do kill "$pid" 2>/dev/null; wait "$pid" 2>/dev/null; done
-    HOGS=""
-}
-trap 'stop_hogs; exit 130' INT
-trap 'stop_hogs; exit 143' TERM
+trap 'exit 130' INT
+trap 'exit 143' TERM
 echo "test-under-load: $N run(s) of 'make test' beside 2 CPU hogs, $(nproc) CPUs"
 echo "busiest other processes now:"
 ps -eo pcpu,etime,args --sort=-pcpu | head -6 | cut -c1-110
 passes=0
 i=1
 while [ "$i" -le "$N" ]; do
-    python3 -c 'while True: pass' & HOGS="$HOGS $!"
-    python3 -c 'while True: pass' & HOGS="$HOGS $!"
     start=$(date +%s)
-    if make test > "$LOGS/run$i.log" 2>&1; then
+    if python3 bench/cpu_hogs.py 2 make test > "$LOGS/run$i.log" 2>&1; then
         result=passed; passes=$((passes + 1))
     else
         result=FAILED
     fi
     load=$(cut -d' ' -f1-3 /proc/loadavg)
-    stop_hogs
     echo "run $i/$N: $result in $(( $(date +%s) - start )) s (load $load), log $LOGS/run$i.log:" \
          "$(grep -E '^(=+ )?[0-9]+ (passed|failed)' "$LOGS/run$i.log" | tail -1)"
     i=$((i + 1))

@@ -2,14 +2,10 @@
 
 from __future__ import annotations
 
-import contextlib
 import shutil
 import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
-from typing import Iterator
 
 import numpy as np
 from rclpy.executors import SingleThreadedExecutor
@@ -39,18 +35,6 @@ HOVER_Y = [0.0, 0.0, -1.0, 0.0, 0.0, 0.0]
 TS = 0.02                      # mpc_node's default control period [s]
 MS = 1_000_000                 # ns per ms
 NORMAL = {MpcStatus.MODE_MPC, MpcStatus.MODE_SHIFTED_PLAN, MpcStatus.MODE_FALLBACK_LQR}
-
-
-@contextlib.contextmanager
-def cpu_hogs(n: int) -> Iterator[list[subprocess.Popen]]:
-    """``n`` CPU-bound processes (busy loops) while the block runs; killed by pid after it."""
-    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
-    try:
-        yield procs
-    finally:
-        for p in procs:
-            p.kill()
-            p.wait()
 
 
 def stop_and_report(proc: Proc, fig: dict) -> None:

@@ -27,7 +27,8 @@ from quad_mpc.ros.nodes.recorder_node import parse_first_on_disk
 from quad_mpc.ros.qos import RECORD
 from quad_msgs.msg import QuadState
 
-from bench.faults.common import MS, cpu_hogs, wait_for_text
+from bench.cpu_hogs import cpu_hogs
+from bench.faults.common import MS, wait_for_text
 
 #: What a SIGKILL may lose [s, wall clock]: messages received in the last LOSS_LIMIT seconds.
 LOSS_LIMIT = 0.25

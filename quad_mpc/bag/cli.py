@@ -15,16 +15,17 @@ from quad_sim.errors import ConfigError
 __all__ = ["main"]
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def main(argv: Sequence[str] | None = None, prog: str = "python -m quad_mpc.bag") -> int:
     """``python -m quad_mpc.bag info BAG`` | ``recover SRC DST`` | ``reindex BAG``; returns the
-    exit code.
+    exit code. ``recorder_node --reindex BAG`` is this command's ``reindex BAG`` (``prog``
+    names the command in its messages).
 
     Exit codes: 0 done (``info`` of a damaged bag too: it says so), 2 unusable input.
     """
     import argparse
     import json
 
-    parser = argparse.ArgumentParser(prog="python -m quad_mpc.bag",
+    parser = argparse.ArgumentParser(prog=prog,
                                      description="Inspect or recover a rosbag2 MCAP bag.")
     sub = parser.add_subparsers(dest="command", required=True)
     info = sub.add_parser("info", help="topics, counts, metadata records, damage (JSON)")
@@ -45,7 +46,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         else:
             result = recover(args.src, args.dst, compression=args.compression)
     except (BagError, ConfigError) as exc:
-        print(f"quad_mpc.bag: {' '.join(str(exc).split())}", file=sys.stderr)
+        print(f"{prog.split()[-1]}: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130

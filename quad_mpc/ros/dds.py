@@ -7,13 +7,26 @@ whitelists 127.0.0.1 plus shared memory.
 
 Opt-out (documented in the README): ``QUAD_MPC_DDS_PROFILE=system`` leaves the DDS environment
 exactly as the user set it; ``QUAD_MPC_DDS_PROFILE=/path/profile.xml`` selects another profile.
+
+:func:`configure_dds` is the one place that choice is made. ``env.sh`` applies it to a shell
+through ``python -m quad_mpc.ros.dds``, which prints the same choice as shell commands::
+
+    $ python -m quad_mpc.ros.dds
+    export FASTDDS_DEFAULT_PROFILES_FILE=.../quad_mpc/ros/resources/fastdds_loopback.xml
+    ...
 """
 
 from __future__ import annotations
 
 import os
+import shlex
+import sys
 from pathlib import Path
 from typing import MutableMapping
+
+#: The variables :func:`configure_dds` may set or remove.
+DDS_VARIABLES = ("FASTDDS_DEFAULT_PROFILES_FILE", "FASTRTPS_DEFAULT_PROFILES_FILE",
+                 "RMW_IMPLEMENTATION", "ROS_LOCALHOST_ONLY", "ROS_AUTOMATIC_DISCOVERY_RANGE")
 
 PROFILE_ENV = "QUAD_MPC_DDS_PROFILE"
 _PROFILE = Path(__file__).resolve().parent / "resources" / "fastdds_loopback.xml"
@@ -48,3 +61,32 @@ def configure_dds(environ: MutableMapping[str, str] | None = None) -> str:
     env.pop("ROS_LOCALHOST_ONLY", None)
     env.pop("ROS_AUTOMATIC_DISCOVERY_RANGE", None)
     return str(profile)
+
+
+def shell_commands(environ: MutableMapping[str, str] | None = None) -> str:
+    """The choice of :func:`configure_dds` for ``environ`` (default a copy of ``os.environ``)
+    as POSIX shell commands (``export``/``unset`` lines; none for ``system``)."""
+    before = dict(os.environ if environ is None else environ)
+    after = dict(before)
+    configure_dds(after)
+    lines = []
+    for name in DDS_VARIABLES:
+        if name in after and after[name] != before.get(name):
+            lines.append(f"export {name}={shlex.quote(after[name])}")
+        elif name in before and name not in after:
+            lines.append(f"unset {name}")
+    return "".join(line + "\n" for line in lines)
+
+
+def main() -> int:
+    """``python -m quad_mpc.ros.dds``: print :func:`shell_commands` (env.sh evaluates them)."""
+    try:
+        sys.stdout.write(shell_commands())
+    except FileNotFoundError as exc:
+        print(f"quad_mpc: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -385,7 +385,7 @@ def test_sigkill_leaves_a_bag_readable_up_to_the_last_flushed_chunk(tmp_path):
     # (they need metadata.yaml and the summary) read it
     rei = Proc("recorder_node", ["--reindex", str(bag)])
     assert rei.wait(60) == 0, rei.output()
-    assert f"reindexed {bag}: {n} messages" in rei.output()[0]
+    assert json.loads(rei.output()[0])["messages"] == n      # python -m quad_mpc.bag's summary
     assert BagReader(bag).counts == {"/quad/state": n} and not BagReader(bag).truncated
     with Reader(bag) as rb:
         assert sum(1 for _ in rb.messages()) == n

@@ -69,8 +69,8 @@ arrival (0.000380 s of CPU)``, the callback thread's CPU time beside it
 too); the stop summary repeats the recording's first and the slowest topic's, and
 the metadata record ``recording`` holds them all as ``first_on_disk_s`` (JSON: topic ->
 seconds; a clean stop only). A killed recorder's bag has no summary and no metadata.yaml;
-``recorder_node --reindex BAG`` (or ``python -m quad_mpc.bag reindex BAG``, or just
-``analyze``/``replay``, which do it by themselves) completes it in place.
+``python -m quad_mpc.bag reindex BAG`` (alias: ``recorder_node --reindex BAG``), or just
+``analyze``/``replay``, which do it by themselves, completes it in place.
 """
 
 from __future__ import annotations
@@ -487,30 +487,14 @@ class RecorderNode(QuadNode):
                             f"{RECORD.depth}) may have overflowed")
 
 
-def reindex_main(argv: list[str]) -> int:
-    """``recorder_node --reindex BAG``: complete a killed recorder's bag in place (no ROS)."""
-    from quad_mpc.bag import BagError, reindex
-
-    if len(argv) != 1 or argv[0].startswith("-"):
-        print("usage: recorder_node --reindex BAG_DIRECTORY", file=sys.stderr)
-        return 2
-    try:
-        result = reindex(argv[0])
-    except (BagError, ConfigError) as exc:
-        print(f"recorder_node: {' '.join(str(exc).split())}", file=sys.stderr)
-        return 2
-    print(f"recorder_node: reindexed {result['destination']}: {result['messages']} messages "
-          + ("(the damaged tail after the last complete chunk is dropped)"
-             if result["truncated"] else "(nothing was damaged)"))
-    return 0
-
-
 def main(args=None) -> int:
     argv = list(sys.argv if args is None else args)
-    if "--reindex" in argv[1:]:
+    if "--reindex" in argv[1:]:     # an alias of `python -m quad_mpc.bag reindex` (no ROS)
+        from quad_mpc.bag.cli import main as bag_main
+
         rest = argv[1:]
         rest.remove("--reindex")
-        return reindex_main(rest)
+        return bag_main(["reindex", *rest], prog="recorder_node --reindex")
     return main_for(RecorderNode, args)
 
 
