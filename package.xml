@@ -31,17 +31,24 @@
        project's own rosdep source rosdep/quad_mpc.yaml defines them, see the README. -->
   <exec_depend>python3-osqp-pip</exec_depend>
   <exec_depend>python3-daqp-pip</exec_depend>
-  <exec_depend>python3-numba-pip</exec_depend>
-  <exec_depend>python3-casadi-pip</exec_depend>
   <exec_depend>python3-pydantic2-pip</exec_depend>
   <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>python3-mcap-ros2-support-pip</exec_depend>
-  <exec_depend>python3-foxglove-sdk-pip</exec_depend>
   <exec_depend>python3-zstandard</exec_depend>
   <exec_depend>python3-lz4</exec_depend>
-  <exec_depend>python3-dask-pip</exec_depend>
-  <exec_depend>python3-distributed-pip</exec_depend>
-  <exec_depend>python3-pyarrow-pip</exec_depend>
+
+  <!-- The extras of setup.py (one a feature): installed unless QUAD_MPC_CORE_ONLY=1, e.g.
+       `QUAD_MPC_CORE_ONLY=1 rosdep install ...` installs the core alone. -->
+  <!-- ltv-nmpc: mpc.model ltv | nmpc -->
+  <exec_depend condition="$QUAD_MPC_CORE_ONLY != 1">python3-casadi-pip</exec_depend>
+  <!-- compiled: the plant's compiled RK4 sub-steps -->
+  <exec_depend condition="$QUAD_MPC_CORE_ONLY != 1">python3-numba-pip</exec_depend>
+  <!-- campaigns: Dask runs, Parquet tables -->
+  <exec_depend condition="$QUAD_MPC_CORE_ONLY != 1">python3-dask-pip</exec_depend>
+  <exec_depend condition="$QUAD_MPC_CORE_ONLY != 1">python3-distributed-pip</exec_depend>
+  <exec_depend condition="$QUAD_MPC_CORE_ONLY != 1">python3-pyarrow-pip</exec_depend>
+  <!-- viewer: the live view -->
+  <exec_depend condition="$QUAD_MPC_CORE_ONLY != 1">python3-foxglove-sdk-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>

@@ -40,6 +40,23 @@ if isinstance(_TEMPLATE, str) and "_Held" not in _TEMPLATE:
         "    _signal.signal(_signal.SIGTERM, _signal.getsignal(_signal.SIGINT))\n"
         + _TEMPLATE.split("\n", 1)[1])
 
+#: The Python packages of the core install: the four nodes, the hover MPC, bags, analysis and
+#: `reproduce` of Table 2 (beside ROS 2 Jazzy itself: rclpy and the message packages, from ROS
+#: or, in this repository, from requirements.txt's wheels). Versions: constraints.txt.
+CORE = ["numpy", "scipy", "osqp", "daqp", "mcap", "mcap-ros2-support", "zstandard", "lz4",
+        "pyyaml", "matplotlib", "pydantic", "rich"]
+#: One extra a feature, and the tests' packages. requirements.txt (what scripts/bootstrap.sh
+#: installs) holds the core and every extra; a feature whose extra is missing says which
+#: (quad_mpc.deps.EXTRA_OF, checked against this by test/packaging/test_packaging_extras.py).
+EXTRAS = {
+    "ltv-nmpc": ["casadi"],                          # mpc.model ltv | nmpc (and their EKF)
+    "compiled": ["numba"],                           # the plant's compiled RK4 sub-steps
+    "campaigns": ["dask", "distributed", "pyarrow"],  # campaign: Dask runs, Parquet tables
+    "viewer": ["foxglove-sdk"],                      # viewer_node, the live view
+    # colcon test picks its pytest step from the "test" extra (ament_python convention).
+    "test": ["pytest", "hypothesis", "rosbags", "tornado"],
+}
+
 EXECUTABLES = {
     "sim_node": "quad_mpc.ros.entry:sim_node",
     "fleet_node": "quad_mpc.ros.entry:fleet_node",
@@ -67,9 +84,8 @@ setup(
         (f"share/{PACKAGE}/config/ros", glob("config/ros/*.yaml")),
         (f"share/{PACKAGE}/config/campaigns", glob("config/campaigns/*.yaml")),
     ],
-    install_requires=["setuptools"],
-    # colcon test picks its pytest step from the "test" extra (ament_python convention).
-    extras_require={"test": ["pytest"]},
+    install_requires=["setuptools", *CORE],
+    extras_require=EXTRAS,
     zip_safe=False,
     maintainer="quad_mpc maintainers",
     maintainer_email="maintainers@quad-mpc.dev",

@@ -19,6 +19,11 @@ DISTRIBUTIONS = {
     "workspace: build it with colcon and source install/setup.bash)",
 }
 
+#: Import name -> the extra of setup.py (``EXTRAS``) that installs it: an optional feature's
+#: package. The core install (the nodes, the hover MPC, bags, analysis, Table 2) needs none.
+EXTRA_OF = {"casadi": "ltv-nmpc", "numba": "compiled", "dask": "campaigns",
+            "distributed": "campaigns", "pyarrow": "campaigns", "foxglove": "viewer"}
+
 #: The install step a user of each path takes.
 INSTALL = ("install it: `rosdep install --from-paths src --ignore-src -y` in a ROS workspace "
            "(with the project's rosdep source, see the README), or `pip install -r "
@@ -26,10 +31,19 @@ INSTALL = ("install it: `rosdep install --from-paths src --ignore-src -y` in a R
 
 
 def missing_message(prog: str, exc: ModuleNotFoundError) -> str:
-    """The one line for ``exc`` raised while ``prog`` loaded."""
+    """The one line for ``exc`` raised while ``prog`` loaded or ran."""
     top = (exc.name or "").split(".")[0] or str(exc)
     name = DISTRIBUTIONS.get(top, top)
+    if top in EXTRA_OF:
+        return (f"{prog}: missing Python package {name!r} (import {exc.name!r}) of the "
+                f"{EXTRA_OF[top]!r} extra: install it, e.g. `pip install -c constraints.txt "
+                f"{name}`, or every extra with `scripts/bootstrap.sh`")
     return f"{prog}: missing Python package {name!r} (import {exc.name!r}); {INSTALL}"
+
+
+def missing_extra(exc: ModuleNotFoundError) -> str | None:
+    """The extra whose package ``exc`` did not find (None: not an optional feature's)."""
+    return EXTRA_OF.get((exc.name or "").split(".")[0])
 
 
 def load_main(prog: str, module: str, attribute: str = "main") -> Callable[[], int] | int:

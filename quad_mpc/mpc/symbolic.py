@@ -38,9 +38,10 @@ def casadi_module() -> Any:
     """``import casadi`` with a ConfigError that says how to install it."""
     try:
         import casadi
-    except ImportError:  # pragma: no cover - casadi is in requirements.txt
-        raise ConfigError("mpc.model 'ltv' and 'nmpc' need CasADi (pip install casadi, "
-                          "pinned in constraints.txt); allowed without it: 'hover'") from None
+    except ImportError:
+        raise ConfigError("mpc.model 'ltv' and 'nmpc' need CasADi, the 'ltv-nmpc' extra "
+                          "(pip install -c constraints.txt casadi); allowed without it: "
+                          "'hover'") from None
     return casadi
 
 

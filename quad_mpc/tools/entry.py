@@ -25,7 +25,7 @@ import sys
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
-from quad_mpc.deps import load_main  # noqa: E402
+from quad_mpc.deps import load_main, missing_extra, missing_message  # noqa: E402
 
 __all__ = ["analyze", "campaign", "replay", "reproduce"]
 
@@ -85,7 +85,15 @@ def reproduce() -> int:
 
 def _guarded(prog: str, module: str) -> int:
     main = load_main(prog, module)
-    return main if isinstance(main, int) else main()
+    if isinstance(main, int):
+        return main
+    try:
+        return main()
+    except ModuleNotFoundError as exc:   # an optional feature's package, imported on use
+        if missing_extra(exc) is None:
+            raise
+        print(missing_message(prog, exc), file=sys.stderr)
+        return 1
 
 
 def analyze() -> int:
