@@ -14,8 +14,10 @@ HOLD_SIGNALS_FIRST = ("reproduce", "replay")
 # importing importlib.metadata and scanning the installed distributions before any project
 # code runs; a Ctrl-C meanwhile ended `reproduce` in a KeyboardInterrupt traceback and a
 # SIGTERM killed it outright. For the tools above, the block holds both signals from the
-# wrapper's first line; quad_mpc.tools.entry picks up what it held (`held_signals`). (pip's
-# own wrappers import the entry directly; there the entry holds them itself.)
+# wrapper's first line; quad_mpc.tools.entry picks up what it held
+# (quad_mpc.signals.held_signals). The block is written out, not imported, so that the signals
+# are held before the first import runs. (pip's own wrappers import the entry directly; there
+# the entry holds them itself.)
 # Where setuptools keeps that template differs between versions (newer ones dropped
 # easy_install): without it the wrappers stay setuptools' own and the entry holds the signals
 # itself, a little later; the build never fails for it.

@@ -20,8 +20,8 @@ import sys
 from typing import Sequence
 
 from quad_mpc.deps import load_main
+from quad_mpc.signals import STOP_SIGNALS
 
-STOP_SIGNALS = frozenset({signal.SIGINT, signal.SIGTERM})
 
 #: ROS arguments that only mean something after --ros-args.
 ROS_FLAGS = ("-p", "--param", "--params-file", "-r", "--remap", "--log-level", "-e",

@@ -26,9 +26,9 @@ from typing import TYPE_CHECKING, Any, Callable
 
 
 from quad_mpc.ros.dds import configure_dds
-from quad_mpc.ros.process import (Interrupted, NodePool, NodeProcess, ServedRun,
-                                  signals_deferred, signals_raising)
+from quad_mpc.ros.process import NodePool, NodeProcess, ServedRun
 from quad_mpc.scenario import Scenario, plain
+from quad_mpc.signals import Interrupted, signals_deferred, signals_raising
 from quad_sim.errors import QuadError
 
 if TYPE_CHECKING:

@@ -10,7 +10,6 @@ before ``destroy_node`` and ``rclpy.try_shutdown``. Exit code 0, no traceback.
 from __future__ import annotations
 
 import os
-import signal
 import sys
 import threading
 import time
@@ -28,6 +27,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from quad_mpc.ros.dds import configure_dds
 from quad_mpc.ros.serve import serve
+from quad_mpc.signals import signals_set
 from quad_sim.errors import ConfigError
 from quad_mpc.stamps import Cause, Pairing, StampGuard, clip
 from quad_mpc.topics import NAMESPACE
@@ -331,23 +331,7 @@ def main_for(factory: Callable[[], QuadNode], args: Sequence[str] | None = None)
     """
     configure_dds()
     stop = threading.Event()
-
-    # SIGINT/SIGTERM are blocked in every thread (the entry points block them before rclpy
-    # starts any thread; done again here for callers of main_for) and taken by one waiting
-    # thread: OSQP swaps in its own SIGINT handler during a solve, so a signal delivered to a
-    # thread while it is installed would be swallowed and the node would keep running.
-    # The Python handlers are a second line for threads started with the signals unblocked
-    # (anything imported before the mask): they set the same flag instead of killing us.
-    signals = {signal.SIGINT, signal.SIGTERM}
-    for sig in signals:
-        signal.signal(sig, lambda signum, frame: stop.set())
-    signal.pthread_sigmask(signal.SIG_BLOCK, signals)
-
-    def _wait_for_stop() -> None:
-        signal.sigwait(signals)
-        stop.set()
-
-    threading.Thread(target=_wait_for_stop, name="stop-signals", daemon=True).start()
+    signals_set(stop)
     argv = list(sys.argv if args is None else args)
     QuadNode.cli_args = argv
     try:

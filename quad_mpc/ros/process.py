@@ -9,17 +9,17 @@ with SIGINT, then SIGKILL after a grace period.
 
 from __future__ import annotations
 
-import contextlib
 import os
 import signal
 import subprocess
 import threading
 import time
 from pathlib import Path
-from typing import Any, Iterator, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import yaml
 
+from quad_mpc.signals import signals_deferred
 from quad_sim.errors import QuadError
 
 
@@ -58,62 +58,6 @@ def write_params_file(path: Path, params: Mapping[str, Any],
     data.update({name: {"ros__parameters": dict(p)} for name, p in (sections or {}).items()})
     path.write_text(yaml.safe_dump(data, sort_keys=False))
     return path
-
-
-#: The signals that stop an orchestrator (Ctrl-C, ``kill``).
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
-
-
-class Interrupted(KeyboardInterrupt):
-    """SIGINT or SIGTERM arrived (``signum`` says which); exit code ``128 + signum``."""
-
-    def __init__(self, signum: int) -> None:
-        super().__init__(f"interrupted by {signal.Signals(signum).name}")
-        self.signum = signum
-
-
-def _raise_interrupted(signum: int, frame: Any) -> None:  # noqa: ARG001 - handler signature
-    raise Interrupted(signum)
-
-
-@contextlib.contextmanager
-def signals_raising() -> Iterator[None]:
-    """SIGINT and SIGTERM raise :class:`Interrupted` in the main thread while the block runs
-    (SIGTERM's default would end the process without running any ``finally``)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = {sig: signal.getsignal(sig) for sig in STOP_SIGNALS}
-    for sig in STOP_SIGNALS:
-        signal.signal(sig, _raise_interrupted)
-    try:
-        yield
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-
-
-@contextlib.contextmanager
-def signals_deferred() -> Iterator[list[int]]:
-    """Hold SIGINT/SIGTERM while the block runs; yields the list of those that arrived.
-
-    For what must not be cut in half by a (second) Ctrl-C: starting a child (or it is never
-    stopped) and stopping them all (or some are left running). The caller decides what a
-    signal that arrived means afterwards. Only the main thread can handle signals; elsewhere
-    this does nothing.
-    """
-    got: list[int] = []
-    if threading.current_thread() is not threading.main_thread():
-        yield got
-        return
-    previous = {sig: signal.getsignal(sig) for sig in STOP_SIGNALS}
-    for sig in STOP_SIGNALS:
-        signal.signal(sig, lambda signum, frame: got.append(signum))
-    try:
-        yield got
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
 
 
 class NodeProcess:

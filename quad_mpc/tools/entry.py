@@ -6,7 +6,7 @@ traceback or by the signal itself: the console-script wrapper colcon installs ho
 own first line (setup.py; it imports importlib.metadata and scans the installed distributions
 before this module loads), and one it held ends the program here before anything starts; while
 the application loads, a signal ends it at once (``os._exit``: nothing has started); from then on both raise
-:class:`~quad_mpc.ros.process.Interrupted` for the whole run, which the CLI turns into the same
+:class:`~quad_mpc.signals.Interrupted` for the whole run, which the CLI turns into the same
 exit code after stopping every child. What remains is the interpreter's own start-up (site and
 the environment's ``.pth`` files, before any line of the wrapper): a signal there ends the
 process by the signal (a shell reports 130 / 143; a SIGINT while a ``.pth`` file runs prints
@@ -26,6 +26,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 from quad_mpc.deps import load_main, missing_extra, missing_message  # noqa: E402
+from quad_mpc.signals import held_signals  # noqa: E402
 
 __all__ = ["analyze", "campaign", "replay", "reproduce"]
 
@@ -49,13 +50,6 @@ def _stop(signum: int, frame) -> None:  # noqa: ARG001 - handler signature
     os._exit(128 + signum)
 
 
-def held_signals() -> list[int]:
-    """The signals the console-script wrapper held before this module loaded (setup.py's
-    ``_Held``: a list that is its own handler), or a new empty list."""
-    handler = signal.getsignal(signal.SIGINT)
-    return handler if isinstance(handler, list) else []
-
-
 def _start(prog: str, module: str) -> int:
     got = held_signals()
     if got:                        # already signalled in the wrapper: nothing started
@@ -66,7 +60,7 @@ def _start(prog: str, module: str) -> int:
         main = load_main(prog, module)
         if isinstance(main, int):        # a missing dependency, already said in one line
             return main
-        from quad_mpc.ros.process import signals_raising
+        from quad_mpc.signals import signals_raising
 
         with signals_raising():      # from here on a signal is an exception the CLI handles
             try:

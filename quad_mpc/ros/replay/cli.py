@@ -116,7 +116,7 @@ def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     from quad_mpc.bag import BagError
-    from quad_mpc.ros.process import signals_raising
+    from quad_mpc.signals import signals_raising
     from quad_sim.errors import QuadError
 
     argv = list(sys.argv[1:] if argv is None else argv)

@@ -194,7 +194,7 @@ def _run(args: argparse.Namespace, campaign, runs) -> int:
             line.advance(result["verdict"] in failure)
 
         domain = args.domain_base if args.domain_base is not None else default_domain_base()
-        from quad_mpc.ros.process import signals_raising
+        from quad_mpc.signals import signals_raising
 
         try:
             # SIGINT and SIGTERM interrupt explicitly: a campaign started from a script in the

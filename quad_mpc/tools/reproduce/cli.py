@@ -66,7 +66,7 @@ def _summary(results: list[dict]) -> Table:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from quad_mpc.ros.process import signals_raising     # ROS-free, but not loaded by the core
+    from quad_mpc.signals import signals_raising
     from quad_mpc.tools.reproduce.background import Background, Done
     from quad_mpc.tools.reproduce.cases import build_cases
     from quad_mpc.tools.reproduce.runner import fly_case, run_records
