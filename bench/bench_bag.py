@@ -24,7 +24,7 @@ sys.path.insert(0, str(ROOT))
 
 from quad_mpc import analysis  # noqa: E402
 from quad_mpc.bag import BagReader, BagWriter  # noqa: E402
-from quad_mpc.bag.encoding import message_encoder  # noqa: E402
+from quad_mpc.cdr import message_encoder  # noqa: E402
 
 NS = 1_000_000_000
 PATHS = [str(ROOT), sys.prefix]

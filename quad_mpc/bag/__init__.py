@@ -12,14 +12,15 @@ module             role
                    :func:`reindex`: the same in place for a killed recorder's bag
 ``stats``          recorder statistics: stamp gaps of a topic
 ``provenance``     package version and git revision of a recording
-``encoding``       :func:`message_encoder`: CDR without rclpy (tests, benches)
 ``cli``            ``python -m quad_mpc.bag {info,recover,reindex}``
 =================  ==========================================================================
+
+:func:`message_encoder` (CDR without rclpy, for tests and benches) comes from
+:mod:`quad_mpc.cdr`.
 """
 
 from quad_mpc.bag.definitions import (DEFINITION_SEPARATOR, message_class, message_definition,
                                       type_description_hash)
-from quad_mpc.bag.encoding import message_encoder
 from quad_mpc.bag.errors import BagError
 from quad_mpc.bag.qos import qos_profile_yaml
 from quad_mpc.bag.reader import BagAttachment, BagMessage, BagReader
@@ -27,6 +28,7 @@ from quad_mpc.bag.recovery import recover, reindex, reindex_if_unclosed, unclose
 from quad_mpc.bag.scan import MAX_CHUNK_UNCOMPRESSED, MCAP_MAGIC
 from quad_mpc.bag.writer import COMPRESSIONS, METADATA_VERSION, BagWriter
 from quad_mpc.bag.cli import main  # noqa: E402 - after the modules it uses
+from quad_mpc.cdr import message_encoder
 
 __all__ = [
     "BagAttachment", "BagError", "BagMessage", "BagReader", "BagWriter", "COMPRESSIONS",

@@ -2,7 +2,7 @@
 
 The recorder hands raw CDR bytes to the writer without deserializing them; the stamp (and the
 run token of the messages that carry one) is read straight from those bytes
-(:func:`cdr_stamp_ns`, :func:`cdr_run_token`).
+(:func:`quad_mpc.cdr.cdr_stamp_ns`, :func:`quad_mpc.cdr.cdr_run_token`).
 
 Gaps are counted per run token (``run_token`` after the header of QuadState, Measurement,
 ControlInput): a foreign publisher or a replayed earlier run on the topic is a stream of its
@@ -12,12 +12,10 @@ reported 500 measurements missing).
 
 from __future__ import annotations
 
-import struct
-
+from quad_mpc.cdr import cdr_run_token, cdr_stamp_ns
 from quad_mpc.stamps import representable
 
-__all__ = ["PERIOD_SAMPLES", "TopicStats", "carries_run_token", "cdr_run_token", "cdr_stamp_ns",
-           "starts_with_stamp"]
+__all__ = ["PERIOD_SAMPLES", "TopicStats", "carries_run_token", "starts_with_stamp"]
 
 #: Stamp differences used to find a topic's period before gaps are counted.
 PERIOD_SAMPLES = 64
@@ -38,21 +36,6 @@ def starts_with_stamp(cls: type) -> bool:
     return bool(fields) and fields[0] in ("std_msgs/Header", "builtin_interfaces/Time")
 
 
-def cdr_stamp_ns(data: bytes) -> int | None:
-    """The leading stamp of a CDR-serialized message [ns], None if too short.
-
-    Own code because ``rclpy.serialization.deserialize_message`` (and ``mcap_ros2``'s decoder)
-    decode the whole message, far more than the two integers needed per received message.
-    CDR: a 4-byte encapsulation header (byte 1 = 0x01: little endian), then the first field;
-    a leading Header/Time starts with ``int32 sec, uint32 nanosec``.
-    """
-    if len(data) < 12:
-        return None
-    fmt = "<iI" if data[1] == 1 else ">iI"
-    sec, nsec = struct.unpack_from(fmt, data, 4)
-    return sec * 1_000_000_000 + nsec
-
-
 def carries_run_token(cls: type) -> bool:
     """True if the message class is ``std_msgs/Header header`` then ``uint64 run_token`` (the
     project's QuadState, Measurement, ControlInput)."""
@@ -61,24 +44,6 @@ def carries_run_token(cls: type) -> bool:
     except AttributeError:
         return False
     return fields[:2] == [("header", "std_msgs/Header"), ("run_token", "uint64")]
-
-
-def cdr_run_token(data: bytes) -> int | None:
-    """The ``run_token`` after the leading Header of a CDR-serialized message, None if too
-    short (only for types where :func:`carries_run_token` holds).
-
-    Header: ``int32 sec, uint32 nanosec, string frame_id`` (uint32 length with the NUL, then
-    the bytes); the uint64 is aligned to 8 bytes from the start of the data (after the
-    4-byte encapsulation header), as CDR aligns primitives to their size.
-    """
-    if len(data) < 16:
-        return None
-    order = "<" if data[1] == 1 else ">"
-    (length,) = struct.unpack_from(order + "I", data, 12)
-    offset = ((12 + length + 7) & ~7) + 4       # body offset 8 + 4 + length, aligned
-    if len(data) < offset + 8:
-        return None
-    return struct.unpack_from(order + "Q", data, offset)[0]
 
 
 class _Stream:

@@ -5,7 +5,7 @@ functions; nothing else touches message fields of quad_msgs). Frame conversion (
 the standard mirror messages) is delegated to :mod:`quad_mpc.frames`.
 
 The lockstep loop's hot messages also go as CDR bytes (``*_to_cdr``, ``*_from_cdr``, packed
-and read by :mod:`quad_mpc.ros.cdr`): the same messages as the object conversions give, at a
+and read by :mod:`quad_mpc.cdr`): the same messages as the object conversions give, at a
 fraction of the cost (``bench/bench_lockstep.py``).
 
 Inbound conversions validate: wrong sizes, out-of-range indices and non-finite values raise
@@ -27,7 +27,7 @@ from quad_msgs.msg import ControlInput, Measurement, MpcStatus, QuadState, Refer
 from rclpy.serialization import deserialize_message
 
 from quad_mpc import frames
-from quad_mpc.ros import cdr
+from quad_mpc import cdr
 from quad_mpc.stamps import MAX_STAMP_NS, clip, representable
 from quad_sim.errors import ConfigError
 from quad_sim.state import EULER, NX, POSITION, RATES, VELOCITY

@@ -1,4 +1,4 @@
-"""quad_mpc.ros.cdr: the struct-packed CDR bytes are the messages the object conversions build,
+"""quad_mpc.cdr: the struct-packed CDR bytes are the messages the object conversions build,
 and the readers take what rclpy serialized."""
 
 import numpy as np
@@ -8,7 +8,7 @@ from quad_msgs.msg import ControlInput, Measurement, MpcStatus, QuadState
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 
-from quad_mpc.ros import cdr
+from quad_mpc import cdr
 from quad_mpc.ros import conversions as cv
 from quad_mpc.stamps import MAX_STAMP_NS
 from quad_sim.errors import ConfigError

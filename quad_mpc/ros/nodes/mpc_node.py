@@ -167,7 +167,7 @@ class MpcNode(QuadNode):
             self.create_subscription(QuadState, topic, self._on_state, sensor_qos,
                                      event_callbacks=events)
         else:
-            # Raw: the fields come straight from the bytes (quad_mpc.ros.cdr).
+            # Raw: the fields come straight from the bytes (quad_mpc.cdr).
             self.create_subscription(Measurement, topic, self._on_measurement, sensor_qos,
                                      raw=True, event_callbacks=events)
         self.create_subscription(ReferenceTrajectory, TOPICS["reference"], self._on_reference,

@@ -92,7 +92,8 @@ from quad_mpc.bag import BagWriter, message_class, qos_profile_yaml
 from quad_mpc.bag.definitions import message_definition, type_description_hash
 from quad_mpc.bag.qos import parse_qos_yaml
 from quad_mpc.bag.provenance import collect as collect_provenance, git_revision, package_version
-from quad_mpc.bag.stats import TopicStats, carries_run_token, cdr_stamp_ns, starts_with_stamp
+from quad_mpc.bag.stats import TopicStats, carries_run_token, starts_with_stamp
+from quad_mpc.cdr import cdr_stamp_ns, leading_string
 from quad_mpc.ros.node import QuadNode, main_for
 from quad_mpc.ros.qos import DATA, GRID, LATCHED, RECORD
 from quad_mpc.topics import NAMES as TOPICS, is_latched, role_of, type_of
@@ -320,8 +321,7 @@ class RecorderNode(QuadNode):
         length with the NUL, then the JSON text); the gap statistics count that run's
         messages, the other tokens' apart (bag.stats)."""
         try:
-            (length,) = struct.unpack_from("<I" if data[1] == 1 else ">I", data, 4)
-            token = int(json.loads(bytes(data[8:8 + length]).rstrip(b"\0"))["run_token"])
+            token = int(json.loads(leading_string(data))["run_token"])
         except (ValueError, KeyError, TypeError, IndexError, struct.error):
             return   # not an announcement of a run: nothing to pair the statistics with
         self.run_tokens.setdefault(namespace, set()).add(token)

@@ -187,7 +187,7 @@ class SimNode(QuadNode):
         self.pub_odom = self.create_publisher(Odometry, TOPICS["odom"], DATA)
         self.pub_clock = (self.create_publisher(Clock, TOPICS["clock"], DATA)
                           if fleet is None else None)
-        # Raw: the few fields this node reads come straight from the bytes (quad_mpc.ros.cdr).
+        # Raw: the few fields this node reads come straight from the bytes (quad_mpc.cdr).
         self.create_subscription(ControlInput, TOPICS["control"], self._on_control, PAIRED_INPUT,
                                  raw=True, event_callbacks=self.watch(TOPICS["control"],
                                                             self._on_controller_lost))
@@ -206,7 +206,7 @@ class SimNode(QuadNode):
     def _publish_grid(self, points: list[GridPoint]) -> None:
         """/quad/state for each output-grid point, /clock and /quad/odom (derived from it) on
         the points of the ``mirror_period`` grid."""
-        # CDR bytes, not message objects: a third of the cost (quad_mpc.ros.cdr).
+        # CDR bytes, not message objects: a third of the cost (quad_mpc.cdr).
         for p in points:
             mirror = not self.mirror_ns or p.t_ns % self.mirror_ns == 0
             if mirror and self.pub_clock is not None:

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import struct
 
-from quad_mpc.bag.stats import (PERIOD_SAMPLES, TopicStats, carries_run_token, cdr_run_token,
-                                 cdr_stamp_ns, starts_with_stamp)
+from quad_mpc.bag.stats import PERIOD_SAMPLES, TopicStats, carries_run_token, starts_with_stamp
+from quad_mpc.cdr import cdr_run_token, cdr_stamp_ns
 
 NS = 1_000_000_000
 PERIOD = 20_000_000  # [ns]

@@ -1,4 +1,14 @@
-"""CDR bytes of the lockstep loop's hot messages, packed and read with :mod:`struct`.
+"""CDR, the bytes of a ROS 2 message, written once for the project (no rclpy needed).
+
+* the lockstep loop's hot messages, packed and read with :mod:`struct` (below);
+* the leading fields of any message, read from its bytes without decoding the rest:
+  :func:`cdr_stamp_ns` (a leading Header or Time), :func:`cdr_run_token` (the ``run_token``
+  after a Header), :func:`leading_string` (a leading string, e.g. std_msgs/String) -- what the
+  recorder needs of every message it writes;
+* :func:`message_encoder`: any message type from its definition, through ``mcap_ros2``'s
+  serializer (tests, benches, tools that write bags).
+
+The hot messages, packed with :mod:`struct`:
 
 Why hand-written: in a lockstep run at 50 Hz every control step builds, publishes and takes
 several messages, and rclpy's message objects are the dominant cost of a step (each field
@@ -22,8 +32,10 @@ differ there only, the messages do not).
 from __future__ import annotations
 
 import struct
+from collections.abc import Mapping
 from functools import lru_cache
-from typing import Sequence
+from types import SimpleNamespace
+from typing import Any, Callable, Sequence
 
 from quad_sim.errors import ConfigError
 from quad_mpc.stamps import MAX_STAMP_NS
@@ -377,3 +389,103 @@ class MeasurementData:
         s = msg.header.stamp
         return cls(s.sec, s.nanosec, msg.run_token, msg.sequence, bytes(msg.indices),
                    tuple(msg.values))
+
+
+# ---------------------------------------------------------------------------- any message
+def cdr_stamp_ns(data: bytes) -> int | None:
+    """The leading stamp of a CDR-serialized message [ns], None if too short.
+
+    Own code because ``rclpy.serialization.deserialize_message`` (and ``mcap_ros2``'s decoder)
+    decode the whole message, far more than the two integers needed per received message.
+    CDR: a 4-byte encapsulation header (byte 1 = 0x01: little endian), then the first field;
+    a leading Header/Time starts with ``int32 sec, uint32 nanosec``.
+    """
+    if len(data) < 12:
+        return None
+    fmt = "<iI" if data[1] == 1 else ">iI"
+    sec, nsec = struct.unpack_from(fmt, data, 4)
+    return sec * 1_000_000_000 + nsec
+
+
+def cdr_run_token(data: bytes) -> int | None:
+    """The ``run_token`` after the leading Header of a CDR-serialized message, None if too
+    short (only for types where :func:`quad_mpc.bag.stats.carries_run_token` holds).
+
+    Header: ``int32 sec, uint32 nanosec, string frame_id`` (uint32 length with the NUL, then
+    the bytes); the uint64 is aligned to 8 bytes from the start of the data (after the
+    4-byte encapsulation header), as CDR aligns primitives to their size.
+    """
+    if len(data) < 16:
+        return None
+    order = "<" if data[1] == 1 else ">"
+    (length,) = struct.unpack_from(order + "I", data, 12)
+    offset = ((12 + length + 7) & ~7) + 4       # body offset 8 + 4 + length, aligned
+    if len(data) < offset + 8:
+        return None
+    return struct.unpack_from(order + "Q", data, offset)[0]
+
+
+def leading_string(data: bytes) -> str:
+    """The string that starts a CDR-serialized message (e.g. std_msgs/String's ``data``):
+    uint32 length with the NUL, then the bytes. ValueError or struct.error if malformed."""
+    (length,) = struct.unpack_from("<I" if data[1] == 1 else ">I", data, 4)
+    return bytes(data[8:8 + length]).rstrip(b"\0").decode()
+
+
+# ---------------------------------------------------------------------------- any type
+def message_encoder(type_name: str, search_paths: Sequence[str] | None = None,
+                    definition: str | None = None) -> Callable[[Any], bytes]:
+    """A ROS-free CDR serializer for a message type (``mcap_ros2``'s, from the definition).
+
+    Parameters
+    ----------
+    type_name : str
+        ``"pkg/msg/Type"``.
+    search_paths : sequence of str, optional
+        As for :func:`message_definition`.
+    definition : str, optional
+        Full definition text (default: :func:`message_definition`).
+
+    Returns
+    -------
+    callable
+        ``encode(message) -> bytes`` where ``message`` is a mapping (nested mappings for
+        nested types; missing fields take their defaults) or an object with the fields as
+        attributes. The bytes are what ``rclpy.serialization.serialize_message`` produces.
+    """
+    from mcap_ros2._dynamic import serialize_dynamic
+
+    # Here, not on top: quad_mpc.bag's __init__ loads this module (bag.stats), and
+    # bag.definitions would load that __init__ first.
+    from quad_mpc.bag.definitions import message_definition, split_type_name
+
+    text = message_definition(type_name, search_paths) if definition is None else definition
+    package, name = split_type_name(type_name)
+    try:
+        encoders = serialize_dynamic(type_name, text)
+    except Exception as exc:  # noqa: BLE001 - the vendored parser raises various types
+        raise ConfigError(f"cannot build a CDR encoder for {type_name}: {exc}") from exc
+    encoder = encoders.get(type_name) or encoders.get(f"{package}/{name}")
+    if encoder is None:
+        raise ConfigError(f"definition text does not define {type_name}")
+
+    def encode(message: Any) -> bytes:
+        try:
+            return encoder(_as_fields(message))
+        except Exception as exc:  # noqa: BLE001 - wrong field types surface as various errors
+            raise ConfigError(f"cannot serialize {type_name}: {type(exc).__name__}: {exc}"
+                              ) from exc
+
+    return encode
+
+
+def _as_fields(value: Any) -> Any:
+    """Mappings -> attribute objects (mcap_ros2 would read dict methods such as ``values``
+    as fields), numpy arrays -> lists, recursively."""
+    if isinstance(value, Mapping):
+        return SimpleNamespace(**{str(k): _as_fields(v) for k, v in value.items()})
+    if isinstance(value, (list, tuple)):
+        return [_as_fields(v) for v in value]
+    if hasattr(value, "tolist") and hasattr(value, "ndim"):  # numpy array or scalar
+        return value.tolist()
+    return value
