@@ -1,6 +1,10 @@
 """Nonlinear 6-DOF rigid-body dynamics of a '+' quadcopter, derived from Newton-Euler.
 
 See ``docs/model.md`` for the derivation and each deviation from the paper's printed equations.
+:func:`state_derivative` is the reference implementation of the equations of motion: the
+plant's plain-float, compiled (numba) and vectorised forms are tested against it to rounding
+(``test/core/quad_sim/test_equations_of_motion.py``), the controller's symbolic (CasADi) one in
+``test/core/mpc/test_symbolic.py``.
 Frames: world NED, body FRD, ZYX Euler angles (R = Rz(psi) Ry(theta) Rx(phi), body -> world).
 
 Rotor layout ('+', FRD body axes): rotor 1 front (+x), 2 right (+y), 3 back (-x), 4 left (-y).

@@ -11,8 +11,7 @@ import pytest
 
 from quad_sim import dynamics
 from quad_sim.params import VehicleParams
-from quad_sim.plant import (Plant, float_state_derivative, mix, saturated_omega_sq,
-                            wrap_angle)
+from quad_sim.plant import Plant, mix, saturated_omega_sq, wrap_angle
 from quad_sim.state import P, PHI, PSI, Q, R, THETA, VX, VY, VZ, X, Y, Z
 
 
@@ -42,19 +41,6 @@ def _angle_diff(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 # ------------------------------------------------------------------ plain floats == numpy
-def test_float_derivative_matches_dynamics_state_derivative():
-    rng = np.random.default_rng(0)
-    for _ in range(300):
-        x = rng.normal(size=12) * [5, 5, 5, 3, 3, 3, 1, 0.5, 3, 4, 4, 4]
-        u = rng.normal(size=4) * [10, 5, 5, 0.5] + [6, 0, 0, 0]
-        omega_r = rng.normal() * 200
-        force, torque = rng.normal(size=3), rng.normal(size=3) * 0.1
-        params = PARAMS.scaled(*rng.uniform(0.5, 1.5, 5))
-        fast = np.array(float_state_derivative(x, u, params, omega_r, force, torque))
-        ref = dynamics.state_derivative(x, u, params, omega_r, force, torque)
-        np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=1e-12)
-
-
 def test_float_saturation_matches_dynamics_saturate_motors():
     rng = np.random.default_rng(1)
     lo, hi = PARAMS.input_bounds()
