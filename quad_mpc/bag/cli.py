@@ -15,10 +15,11 @@ from quad_sim.errors import ConfigError
 __all__ = ["main"]
 
 
-def main(argv: Sequence[str] | None = None, prog: str = "python -m quad_mpc.bag") -> int:
+def main(argv: Sequence[str] | None = None, prog: str = "python -m quad_mpc.bag",
+         name: str = "quad_mpc.bag") -> int:
     """``python -m quad_mpc.bag info BAG`` | ``recover SRC DST`` | ``reindex BAG``; returns the
-    exit code. ``recorder_node --reindex BAG`` is this command's ``reindex BAG`` (``prog``
-    names the command in its messages).
+    exit code. ``recorder_node --reindex BAG`` is this command's ``reindex BAG`` (``prog``:
+    the command in its usage, ``name``: the one that starts its error lines).
 
     Exit codes: 0 done (``info`` of a damaged bag too: it says so), 2 unusable input.
     """
@@ -46,7 +47,7 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m quad_mpc.bag"
         else:
             result = recover(args.src, args.dst, compression=args.compression)
     except (BagError, ConfigError) as exc:
-        print(f"{prog.split()[-1]}: {' '.join(str(exc).split())}", file=sys.stderr)
+        print(f"{name}: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130

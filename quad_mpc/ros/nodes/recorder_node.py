@@ -494,7 +494,8 @@ def main(args=None) -> int:
 
         rest = argv[1:]
         rest.remove("--reindex")
-        return bag_main(["reindex", *rest], prog="recorder_node --reindex")
+        return bag_main(["reindex", *rest], prog="recorder_node --reindex",
+                        name="recorder_node")
     return main_for(RecorderNode, args)
 
 
