@@ -8,7 +8,10 @@ from quad_mpc.controllers.base import (CommandError, Controller, NoSettings,
 from quad_mpc.controllers.guard import GuardedController, SafeController
 from quad_mpc.controllers.registry import (DEFAULT, GROUP, ControllerLoadError,
                                            UnknownControllerError, installed, load, make)
+# A plugin's settings are built from these (the schema's own types: descriptions, units, ranges).
+from quad_sim.config.base import Flag, Real, Schema, quantity
 
-__all__ = ["CommandError", "Controller", "ControllerLoadError", "DEFAULT", "GROUP",
-           "GuardedController", "NoSettings", "PipelineController", "SafeController",
-           "StateFeedbackController", "UnknownControllerError", "installed", "load", "make"]
+__all__ = ["CommandError", "Controller", "ControllerLoadError", "DEFAULT", "Flag", "GROUP",
+           "GuardedController", "NoSettings", "PipelineController", "Real", "SafeController",
+           "Schema", "StateFeedbackController", "UnknownControllerError", "installed", "load",
+           "make", "quantity"]

@@ -1,7 +1,7 @@
 """The controller interface: what ``mpc_node`` and the in-process loop fly.
 
 A controller is built from the nominal vehicle, the control period and its own validated
-settings (a :class:`~quad_mpc.config.base.Schema` subclass, ``Settings``), and is stepped once
+settings (a :class:`~quad_sim.config.base.Schema` subclass, ``Settings``), and is stepped once
 per measurement with ``controller.update(t, y, reference)``. It estimates the state itself (the
 measurement holds only the measured indices), so a controller and its estimator come as one.
 
@@ -25,7 +25,7 @@ from typing import Any, ClassVar, Mapping, Sequence
 
 import numpy as np
 
-from quad_mpc.config.base import Schema, validate
+from quad_sim.config.base import Schema, validate
 from quad_mpc.estimator import EstimatorConfig
 from quad_mpc.mpc import MpcConfig, MpcResult, MpcStatus
 from quad_mpc.pipeline import ControlPipeline, StepOutput
@@ -70,7 +70,7 @@ class Controller(abc.ABC):
     ----------
     Settings : type of Schema
         Class attribute: the pydantic schema of the settings (fields made with
-        :func:`quad_mpc.config.base.quantity` carry descriptions, units and ranges, which
+        :func:`quad_sim.config.base.quantity` carry descriptions, units and ranges, which
         become the ROS parameters ``<name>.<field>`` of ``mpc_node`` and its ``--help``).
     settings : Settings
         The validated settings.

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from quad_mpc.config.base import Flag, Real, Schema, quantity
+from quad_sim.config.base import Flag, Real, Schema, quantity
 from quad_mpc.controllers.base import StateFeedbackController
 from quad_mpc.heading import wrap
 from quad_mpc.linearization import hover_model

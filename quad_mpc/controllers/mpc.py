@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from quad_mpc.config.base import build
+from quad_sim.config.base import build
 from quad_mpc.config.mpc import MpcSchema
 from quad_mpc.controllers.base import PipelineController
 from quad_mpc.mpc import MpcConfig

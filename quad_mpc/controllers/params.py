@@ -14,7 +14,7 @@ from typing import Any
 
 from pydantic import create_model
 
-from quad_mpc.config.base import build, quantity
+from quad_sim.config.base import build, quantity
 from quad_mpc.config.nodes import NODES, MpcNodeParams, NodeSpec
 from quad_mpc.controllers.guard import GuardedController, SafeController
 from quad_mpc.controllers.registry import DEFAULT, installed, load, make

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from quad_mpc.config.base import Real, Schema, quantity
+from quad_sim.config.base import Real, Schema, quantity
 from quad_mpc.controllers.base import StateFeedbackController
 from quad_mpc.heading import wrap
 from quad_sim.state import PHI, PSI, THETA

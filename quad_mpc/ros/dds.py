@@ -11,6 +11,13 @@ named-peers profile (``resources/fastdds_peers.xml``: UDPv4 only, unicast discov
 computers, for runs split over several computers); ``QUAD_MPC_DDS_PROFILE=system`` leaves the
 DDS environment exactly as the user set it; ``QUAD_MPC_DDS_PROFILE=/path/profile.xml`` selects
 another profile.
+
+:func:`configure_dds` is the one place that choice is made. ``env.sh`` applies it to a shell
+through ``python -m quad_mpc.ros.dds``, which prints the same choice as shell commands::
+
+    $ python -m quad_mpc.ros.dds
+    export FASTDDS_DEFAULT_PROFILES_FILE=.../quad_mpc/ros/resources/fastdds_loopback.xml
+    ...
 """
 
 from __future__ import annotations
@@ -19,11 +26,17 @@ import hashlib
 import ipaddress
 import os
 import re
+import shlex
+import sys
 import tempfile
 from pathlib import Path
 from typing import MutableMapping, Sequence
 
 from quad_sim.errors import QuadError
+
+#: The variables :func:`configure_dds` may set or remove.
+DDS_VARIABLES = ("FASTDDS_DEFAULT_PROFILES_FILE", "FASTRTPS_DEFAULT_PROFILES_FILE",
+                 "RMW_IMPLEMENTATION", "ROS_LOCALHOST_ONLY", "ROS_AUTOMATIC_DISCOVERY_RANGE")
 
 PROFILE_ENV = "QUAD_MPC_DDS_PROFILE"
 PEERS_ENV = "QUAD_MPC_DDS_PEERS"
@@ -37,11 +50,6 @@ _PEERS_MARK = "<!-- QUAD_MPC_DDS_PEERS -->"
 
 class DdsProfileError(QuadError, ValueError):
     """QUAD_MPC_DDS_PROFILE / QUAD_MPC_DDS_PEERS name no usable profile."""
-
-
-def loopback_profile_path() -> Path:
-    """Path of the packaged loopback-only Fast DDS profile."""
-    return _PROFILE
 
 
 def parse_peers(text: str) -> list[str]:
@@ -159,3 +167,32 @@ def configure_dds(environ: MutableMapping[str, str] | None = None) -> str:
     env.pop("ROS_LOCALHOST_ONLY", None)
     env.pop("ROS_AUTOMATIC_DISCOVERY_RANGE", None)
     return str(profile)
+
+
+def shell_commands(environ: MutableMapping[str, str] | None = None) -> str:
+    """The choice of :func:`configure_dds` for ``environ`` (default a copy of ``os.environ``)
+    as POSIX shell commands (``export``/``unset`` lines; none for ``system``)."""
+    before = dict(os.environ if environ is None else environ)
+    after = dict(before)
+    configure_dds(after)
+    lines = []
+    for name in DDS_VARIABLES:
+        if name in after and after[name] != before.get(name):
+            lines.append(f"export {name}={shlex.quote(after[name])}")
+        elif name in before and name not in after:
+            lines.append(f"unset {name}")
+    return "".join(line + "\n" for line in lines)
+
+
+def main() -> int:
+    """``python -m quad_mpc.ros.dds``: print :func:`shell_commands` (env.sh evaluates them)."""
+    try:
+        sys.stdout.write(shell_commands())
+    except (FileNotFoundError, DdsProfileError) as exc:
+        print(f"quad_mpc: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -10,7 +10,6 @@ before ``destroy_node`` and ``rclpy.try_shutdown``. Exit code 0, no traceback.
 from __future__ import annotations
 
 import os
-import signal
 import sys
 import threading
 import time
@@ -27,6 +26,8 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from quad_mpc.ros.dds import configure_dds
+from quad_mpc.ros.serve import serve
+from quad_mpc.signals import signals_set
 from quad_sim.errors import ConfigError
 from quad_mpc.stamps import Cause, Pairing, StampGuard, clip
 from quad_mpc.topics import NAMESPACE
@@ -260,27 +261,6 @@ class QuadNode(Node):
         self.get_logger().warning(clip(text))
 
     # ------------------------------------------------------------------ parameters
-    def declare(self, name: str, default: Any, description: str, *, read_only: bool = False,
-                low: float | int | None = None, high: float | int | None = None,
-                step: float | int = 0, constraints: str = "") -> Any:
-        """Declare a parameter with a full descriptor and return its value.
-
-        Numeric ranges become ``FloatingPointRange``/``IntegerRange`` so ``ros2 param`` and the
-        parameter service refuse out-of-range values before the node sees them.
-        """
-        desc = ParameterDescriptor(description=description, read_only=read_only,
-                                   additional_constraints=constraints)
-        if low is not None and high is not None:
-            if isinstance(default, bool):
-                pass
-            elif isinstance(default, int):
-                desc.integer_range = [IntegerRange(from_value=int(low), to_value=int(high),
-                                                   step=int(step))]
-            elif isinstance(default, float):
-                desc.floating_point_range = [FloatingPointRange(
-                    from_value=float(low), to_value=float(high), step=float(step))]
-        return self.declare_parameter(name, default, desc).value
-
     def declare_schema(self, node: str | None = None, values: Any = None,
                        spec: Any = None) -> Any:
         """Declare every parameter of the node's schema (quad_mpc.config.nodes.NODES) and
@@ -293,7 +273,7 @@ class QuadNode(Node):
         naming the closest declared parameters. ``spec`` replaces the node's NodeSpec
         (``mpc_node`` with a controller plugin's section, quad_mpc.controllers.params).
         """
-        from quad_mpc.config.base import validate
+        from quad_sim.config.base import validate
         from quad_mpc.config.nodes import NODES
         from quad_mpc.config.params import flatten, unflatten
 
@@ -331,7 +311,7 @@ class QuadNode(Node):
 
     def schema_values(self, changes: dict[str, Any]) -> Any:
         """The node's parameters with ``changes`` applied, validated by its schema."""
-        from quad_mpc.config.base import validate
+        from quad_sim.config.base import validate
         from quad_mpc.config.params import unflatten
 
         # Only the schema's own parameters: rclpy declares use_sim_time and
@@ -372,23 +352,7 @@ def main_for(factory: Callable[[], QuadNode], args: Sequence[str] | None = None)
         print(f"{Path(argv0[0]).name if argv0 else 'node'}: {exc}", file=sys.stderr)
         return 2
     stop = threading.Event()
-
-    # SIGINT/SIGTERM are blocked in every thread (the entry points block them before rclpy
-    # starts any thread; done again here for callers of main_for) and taken by one waiting
-    # thread: OSQP swaps in its own SIGINT handler during a solve, so a signal delivered to a
-    # thread while it is installed would be swallowed and the node would keep running.
-    # The Python handlers are a second line for threads started with the signals unblocked
-    # (anything imported before the mask): they set the same flag instead of killing us.
-    signals = {signal.SIGINT, signal.SIGTERM}
-    for sig in signals:
-        signal.signal(sig, lambda signum, frame: stop.set())
-    signal.pthread_sigmask(signal.SIG_BLOCK, signals)
-
-    def _wait_for_stop() -> None:
-        signal.sigwait(signals)
-        stop.set()
-
-    threading.Thread(target=_wait_for_stop, name="stop-signals", daemon=True).start()
+    signals_set(stop)
     argv = list(sys.argv if args is None else args)
     QuadNode.cli_args = argv
     try:
@@ -398,9 +362,12 @@ def main_for(factory: Callable[[], QuadNode], args: Sequence[str] | None = None)
               f"{str(exc).splitlines()[0]}", file=sys.stderr)
         return 2
     if os.environ.get(SERVE_ENV) == "1":
-        from quad_mpc.ros.serve import serve
+        def run_one(ros_args: list[str], stopped: Callable[[], bool]) -> int:
+            QuadNode.run_args = ros_args
+            QuadNode.cli_args = [argv[0], *ros_args]
+            return run_node(factory, stopped, QuadNode.cli_args, served=True)
 
-        return serve(factory, argv, stop)
+        return serve(run_one, stop)
     try:
         return run_node(factory, stop.is_set, argv)
     finally:

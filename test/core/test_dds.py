@@ -4,13 +4,18 @@ from QUAD_MPC_DDS_PEERS, one-line errors for bad choices (ROS-free: no participa
 from __future__ import annotations
 
 import doctest
+import os
+import subprocess
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import pytest
 
 from quad_mpc.ros import dds
 from quad_mpc.ros.dds import (PEERS_ENV, PROFILE_ENV, DdsProfileError, configure_dds,
-                              loopback_profile_path, parse_peers, peers_profile)
+                              parse_peers, peers_profile)
+
+ROOT = Path(__file__).resolve().parents[2]
 
 NS = {"d": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
 
@@ -21,8 +26,9 @@ def test_examples_in_the_docstrings_run():
 
 def test_the_default_is_the_loopback_profile():
     env = {"ROS_LOCALHOST_ONLY": "1"}
-    assert configure_dds(env) == str(loopback_profile_path())
-    assert env["FASTDDS_DEFAULT_PROFILES_FILE"] == str(loopback_profile_path())
+    profile = Path(configure_dds(env))
+    assert profile.name == "fastdds_loopback.xml" and profile.is_file()
+    assert env["FASTDDS_DEFAULT_PROFILES_FILE"] == str(profile)
     assert "ROS_LOCALHOST_ONLY" not in env
 
 
@@ -51,7 +57,7 @@ def test_peers_profile_times_discovery_as_the_loopback_profile():
         root = ET.parse(path).getroot()
         return [[(e.tag, (e.text or "").strip()) for e in root.find(f".//d:{tag}", NS).iter()]
                 for tag in ("discovery_config", "data_writer")]
-    assert timing(peers_profile(["10.0.0.1"])) == timing(loopback_profile_path())
+    assert timing(peers_profile(["10.0.0.1"])) == timing(configure_dds({}))
 
 
 @pytest.mark.parametrize("value,match", [
@@ -78,3 +84,33 @@ def test_the_profile_is_never_written_into_another_users_folder(tmp_path, monkey
     monkeypatch.setattr(dds.os, "getuid", lambda: tmp_path.stat().st_uid + 1)
     with pytest.raises(DdsProfileError, match="belongs to another user"):
         peers_profile(["10.0.0.1"], tmp_path)
+
+
+def test_shell_commands_say_what_configure_dds_does():
+    env = {"ROS_LOCALHOST_ONLY": "1", "RMW_IMPLEMENTATION": "rmw_cyclonedds_cpp"}
+    chosen = dict(env)
+    dds.configure_dds(chosen)
+    text = dds.shell_commands(env)
+    profile = chosen["FASTDDS_DEFAULT_PROFILES_FILE"]
+    assert text.splitlines() == [f"export FASTDDS_DEFAULT_PROFILES_FILE={profile}",
+                                 f"export FASTRTPS_DEFAULT_PROFILES_FILE={profile}",
+                                 "unset ROS_LOCALHOST_ONLY"]
+    assert env == {"ROS_LOCALHOST_ONLY": "1", "RMW_IMPLEMENTATION": "rmw_cyclonedds_cpp"}
+    assert dds.shell_commands({dds.PROFILE_ENV: "system", "ROS_LOCALHOST_ONLY": "1"}) == ""
+    with pytest.raises(FileNotFoundError, match="no such profile file"):
+        dds.shell_commands({dds.PROFILE_ENV: "/nonexistent/profile.xml"})
+
+
+@pytest.mark.parametrize("choice", ["", "system"])
+def test_env_sh_applies_the_same_choice(choice):
+    base = {k: v for k, v in os.environ.items() if k not in dds.DDS_VARIABLES}
+    base.update({dds.PROFILE_ENV: choice, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"})
+    names = " ".join(dds.DDS_VARIABLES)
+    out = subprocess.run(
+        ["bash", "-c", f'source env.sh >/dev/null && for n in {names}; do '
+         'echo "$n=${!n-<unset>}"; done'],
+        cwd=ROOT, env=base, capture_output=True, text=True, check=True, timeout=60)
+    expected = dict(base)
+    dds.configure_dds(expected)
+    assert out.stdout.splitlines() == [f"{n}={expected.get(n, '<unset>')}"
+                                       for n in dds.DDS_VARIABLES]

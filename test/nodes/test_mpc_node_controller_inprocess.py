@@ -9,7 +9,7 @@ from rclpy.parameter import Parameter
 
 from quad_mpc.controllers import SafeController
 from quad_mpc.ros.nodes.mpc_node import MpcNode
-from ros_utils import ros_context
+from quad_mpc.testing import ros_context
 
 pytestmark = pytest.mark.ros
 

@@ -13,8 +13,7 @@ import math
 
 import numpy as np
 
-from quad_mpc.config.base import Real, Schema, quantity
-from quad_mpc.controllers import StateFeedbackController
+from quad_mpc.controllers import Real, Schema, StateFeedbackController, quantity
 
 
 class ExamplePdSettings(Schema):

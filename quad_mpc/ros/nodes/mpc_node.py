@@ -84,7 +84,7 @@ from quad_msgs.msg import ControlInput, Measurement, MpcStatus, QuadState, Refer
 from rcl_interfaces.msg import SetParametersResult
 from std_msgs.msg import String
 
-from quad_mpc.config.base import build
+from quad_sim.config.base import build
 from quad_mpc.controllers import GuardedController, SafeController
 from quad_mpc.controllers.params import build_controller, node_spec
 from quad_mpc.controllers.registry import DEFAULT as CONTROLLER_DEFAULT
@@ -148,7 +148,7 @@ class MpcNode(QuadNode):
             self.create_subscription(QuadState, topic, self._on_state, sensor_qos,
                                      event_callbacks=events)
         else:
-            # Raw: the fields come straight from the bytes (quad_mpc.ros.cdr).
+            # Raw: the fields come straight from the bytes (quad_mpc.cdr).
             self.create_subscription(Measurement, topic, self._on_measurement, sensor_qos,
                                      raw=True, event_callbacks=events)
         self.create_subscription(ReferenceTrajectory, TOPICS["reference"], self._on_reference,
