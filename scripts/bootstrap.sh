@@ -25,6 +25,7 @@ if [ -f "$stamp" ] && [ -f "$ROOT/install/setup.bash" ] && [ -x "$VENV/bin/pytho
     && [ -f "$VENV/.quad_mpc_requirements" ] && [ -z "${QUAD_MPC_BOOTSTRAP_FULL:-}" ] \
     && [ -z "$(find requirements.txt constraints.txt package.xml setup.py setup.cfg resource \
                quad_msgs/package.xml quad_msgs/CMakeLists.txt quad_msgs/cmake quad_msgs/msg \
+               tf2_msgs/package.xml tf2_msgs/CMakeLists.txt tf2_msgs/msg \
                config config/scenarios config/campaigns config/ros config/foxglove \
                "$VENV/.quad_mpc_requirements" -maxdepth 1 -newer "$stamp" -print -quit \
                2>/dev/null)" ]; then
@@ -59,19 +60,30 @@ export AMENT_PREFIX_PATH="$VENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
 export PATH="$VENV/bin:$PATH"
 build_inputs=(package.xml setup.py setup.cfg resource/quad_mpc quad_msgs/package.xml
               quad_msgs/CMakeLists.txt quad_msgs/cmake/*.cmake quad_msgs/msg/*.msg
+              tf2_msgs/package.xml tf2_msgs/CMakeLists.txt tf2_msgs/msg/*.msg
               config/*.yaml config/scenarios/*.yaml config/campaigns/*.yaml config/ros/*.yaml
               config/foxglove/*.json)
-build_hash="$( (echo "$req_hash"; ls -1 "${build_inputs[@]}" 2>/dev/null || true; hash_of "${build_inputs[@]}") | sha256sum | cut -d' ' -f1)"
+# tf2_msgs: a full ROS install has it (on AMENT_PREFIX_PATH, importable); then that package is
+# used and the workspace's copy (tf2_msgs/, the same type) is neither built nor left installed.
+system_tf2="$(scripts/installed_elsewhere.sh tf2_msgs)"
+colcon_skip=()
+if [ -n "$system_tf2" ]; then
+  log "tf2_msgs is installed ($system_tf2): using it, not building tf2_msgs/"
+  colcon_skip=(--packages-skip tf2_msgs)
+  rm -rf install/tf2_msgs build/tf2_msgs
+fi
+build_hash="$( (echo "$req_hash" "$system_tf2"; ls -1 "${build_inputs[@]}" 2>/dev/null || true; hash_of "${build_inputs[@]}") | sha256sum | cut -d' ' -f1)"
 if [ -f install/setup.bash ] && [ "$(cat install/.quad_mpc_build 2>/dev/null)" = "$build_hash" ]; then
   log "build up to date (install/)"
   touch install/.quad_mpc_build   # the hashes match: the next run can take the fast path
 else
-  log "colcon build (quad_msgs, quad_mpc)"
+  log "colcon build (quad_msgs, ${system_tf2:+not }tf2_msgs, quad_mpc)"
   mkdir -p log
   start=$(date +%s)
-  # colcon does not descend into a directory that is itself a package: name quad_msgs explicitly.
-  "$VENV/bin/colcon" --log-base log build --base-paths . quad_msgs --symlink-install \
-      --event-handlers console_cohesion- status- \
+  # colcon does not descend into a directory that is itself a package: name the interface
+  # packages explicitly.
+  "$VENV/bin/colcon" --log-base log build --base-paths . quad_msgs tf2_msgs --symlink-install \
+      "${colcon_skip[@]}" --event-handlers console_cohesion- status- \
       --cmake-args -DBUILD_TESTING=OFF -DPython3_EXECUTABLE="$VENV/bin/python" \
       > log/colcon-build.txt 2>&1 || {
         tail -n 60 log/colcon-build.txt >&2; log "colcon build failed (log/colcon-build.txt)"; exit 1; }

@@ -12,8 +12,9 @@ import yaml
 from catkin_pkg.package import parse_package
 
 ROOT = Path(__file__).resolve().parents[2]
-#: Every package manifest in the repository (colcon builds both; rosdep reads both).
-MANIFESTS = (ROOT / "package.xml", ROOT / "quad_msgs" / "package.xml")
+#: Every package manifest in the repository (colcon builds them; rosdep reads them).
+MANIFESTS = (ROOT / "package.xml", ROOT / "quad_msgs" / "package.xml",
+             ROOT / "tf2_msgs" / "package.xml")
 #: The project's own rosdep source (keys rosdistro lacks).
 PROJECT_SOURCE = ROOT / "rosdep" / "quad_mpc.yaml"
 #: The excerpt of ros/rosdistro the keys are checked against, with its revision.

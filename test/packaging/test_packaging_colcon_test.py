@@ -27,7 +27,8 @@ pytestmark = pytest.mark.skipif(
 def test_colcon_test_runs_the_package_tests_with_pytest(tmp_path):
     results = tmp_path / "results"
     cmd = ["colcon", "--log-base", str(tmp_path / "log"), "test",
-           "--base-paths", str(ROOT), str(ROOT / "quad_msgs"), "--packages-select", "quad_mpc",
+           "--base-paths", str(ROOT), str(ROOT / "quad_msgs"), str(ROOT / "tf2_msgs"),
+           "--packages-select", "quad_mpc",
            "--build-base", str(ROOT / "build"), "--install-base", str(ROOT / "install"),
            "--test-result-base", str(results), "--event-handlers", "console_direct+",
            "--pytest-args", SUBSET]
