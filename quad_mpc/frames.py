@@ -28,6 +28,9 @@ WORLD_ENU = "map"
 """``frame_id`` of the ENU world in standard messages and the live view (REP 105)."""
 BODY_FLU = "base_link"
 """``frame_id`` of the FLU body (REP 105)."""
+ODOM_ENU = "odom"
+"""The vehicle's odometry frame (REP 105): ENU, at the ``map`` origin (the simulated odometry
+is the true state, so it neither drifts nor jumps)."""
 
 #: NED -> ENU axis swap (a symmetric involution: also ENU -> NED).
 T_NED_ENU = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
@@ -144,3 +147,36 @@ def state_to_enu(x: Sequence[float]) -> dict[str, np.ndarray]:
         "velocity_body": rot.T @ v_enu,
         "angular_velocity": frd_to_flu(s[RATES]),
     }
+
+
+def vehicle_frames(namespace: str) -> tuple[str, str]:
+    """The vehicle's TF frames ``(<vehicle>/odom, <vehicle>/base_link)`` (REP 105), prefixed
+    with the vehicle name of its namespace (``/uav2`` -> ``uav2/odom``; the root namespace ``/``
+    -> ``odom``), so that every vehicle of a fleet has its own tree under ``map``.
+
+    >>> vehicle_frames("/quad")
+    ('quad/odom', 'quad/base_link')
+    """
+    prefix = namespace.strip("/").replace("/", "_")
+    prefix = f"{prefix}/" if prefix else ""
+    return f"{prefix}{ODOM_ENU}", f"{prefix}{BODY_FLU}"
+
+
+def body_pose_enu(x: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+    """The pose of the FLU body in ENU: the TF transform ``<vehicle>/odom`` ->
+    ``<vehicle>/base_link`` of a NED/FRD state.
+
+    Parameters
+    ----------
+    x : array_like, shape (12,)
+        NED/FRD state (x, y, z, vx, vy, vz, phi, theta, psi, p, q, r).
+
+    Returns
+    -------
+    translation : ndarray, shape (3,)
+        ENU position [m].
+    rotation : ndarray, shape (4,)
+        Quaternion (x, y, z, w) of FLU in ENU, as :func:`state_to_enu`'s ``orientation``.
+    """
+    s = np.asarray(x, dtype=float)
+    return ned_to_enu(s[POSITION]), attitude_ned_to_enu(s[6], s[7], s[8])

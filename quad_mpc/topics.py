@@ -75,6 +75,9 @@ GRAPH: dict[str, Topic] = {
     "status": Topic("mpc/status", "quad_msgs/msg/MpcStatus"),
     "predicted_path": Topic("mpc/predicted_path", "nav_msgs/msg/Path"),
     "clock": Topic("/clock", "rosgraph_msgs/msg/Clock"),
+    # REP 105 transforms, one tree per vehicle under its own frame prefix (quad_mpc.frames).
+    "tf": Topic("/tf", "tf2_msgs/msg/TFMessage"),
+    "tf_static": Topic("/tf_static", "tf2_msgs/msg/TFMessage", latched=True),
     # The start handshake (JSON in std_msgs/String, latched): the simulator's run
     # configuration, and the controller's confirmation of it. Per vehicle, like the data.
     "run_config": Topic("run_config", "std_msgs/msg/String", latched=True),

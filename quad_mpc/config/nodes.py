@@ -61,8 +61,11 @@ class SimNodeParams(Schema):
                                      "time (further: refused as from the future)", "s",
                                      ge=1e-3, le=3600.0)
     publish_odom: Flag = quantity(True, "mirror the state as ENU nav_msgs/Odometry")
+    publish_tf: Flag = quantity(True, "publish the vehicle's TF tree (map -> <vehicle>/odom on "
+                                "/tf_static, <vehicle>/odom -> <vehicle>/base_link on /tf "
+                                "on the mirror_period grid)")
     mirror_period: Real = quantity(
-        0.0, "grid of /clock and /quad/odom, both derived from /quad/state (0 = every "
+        0.0, "grid of /clock, /quad/odom and /tf, derived from /quad/state (0 = every "
         "output_period point); a multiple of output_period that divides control_period or a "
         "multiple of control_period",
         "s", ge=0.0, le=10.0)
@@ -246,7 +249,8 @@ NODES: dict[str, NodeSpec] = {
     "sim_node": NodeSpec(
         SimNodeParams, "the nonlinear 6-DOF plant and its sensor; the run's clock",
         ("lockstep_timeout", "on_timeout", "publish_odom"),
-        ("state", "measurement", "odom", "clock", "run_config"), ("control", "controller")),
+        ("state", "measurement", "odom", "clock", "run_config", "tf", "tf_static"),
+        ("control", "controller")),
     "fleet_node": NodeSpec(
         FleetNodeParams, "several vehicles on one simulated clock, in lockstep: one sim_node "
         "per vehicle namespace (each with its own topics, handshake and checks), advanced "

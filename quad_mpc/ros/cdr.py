@@ -203,6 +203,22 @@ def _pose_stamped(frame_id: str) -> Compiled:
     return _Message().stamp().text(frame_id).field("d", 7).compile()
 
 
+@lru_cache(maxsize=64)
+def _tf_message(frame_id: str, child_frame_id: str) -> Compiled:
+    # uint32 count (1), geometry_msgs/TransformStamped: header, child frame, translation (3),
+    # rotation (4)
+    m = _Message().field("I").stamp().text(frame_id).text(child_frame_id)
+    return m.field("d", 7).compile()
+
+
+def tf_message(stamp_ns: int, frame_id: str, child_frame_id: str,
+               translation: Sequence[float], rotation: Sequence[float]) -> bytes:
+    """tf2_msgs/TFMessage holding one transform, ``frame_id`` -> ``child_frame_id``
+    (translation (3) [m], rotation quaternion xyzw (4))."""
+    return _tf_message(frame_id, child_frame_id).pack(
+        [1, *_split(stamp_ns), *translation, *rotation])
+
+
 #: MpcStatus fields after the header, in message order: (name, struct code); "s" a string
 #: (mode_text, solver_status, disturbance_model: ``mpc_status`` packs them in this order),
 #: "D" the float64[] disturbance estimate.

@@ -19,10 +19,11 @@ from typing import Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseStamped, TransformStamped
 from nav_msgs.msg import Odometry, Path
 from rosgraph_msgs.msg import Clock
 from quad_msgs.msg import ControlInput, Measurement, MpcStatus, QuadState, ReferenceTrajectory
+from tf2_msgs.msg import TFMessage
 
 from rclpy.serialization import deserialize_message
 
@@ -180,6 +181,25 @@ def odometry_to_cdr(x: Sequence[float], stamp_ns: int) -> bytes:
     return cdr.odometry(enu["position"].tolist(), enu["orientation"].tolist(),
                         enu["velocity_body"].tolist(), enu["angular_velocity"].tolist(),
                         int(stamp_ns), WORLD_ENU, BODY_FLU)
+
+
+def body_transform_to_cdr(x: Sequence[float], stamp_ns: int, odom: str,
+                          base_link: str) -> bytes:
+    """The TF transform ``odom`` -> ``base_link`` of a NED/FRD state (12,) as a
+    tf2_msgs/TFMessage in CDR bytes (ENU/FLU: :func:`quad_mpc.frames.body_pose_enu`)."""
+    translation, rotation = frames.body_pose_enu(x)
+    return cdr.tf_message(int(stamp_ns), odom, base_link, translation.tolist(),
+                          rotation.tolist())
+
+
+def static_transforms(odom: str) -> TFMessage:
+    """The static part of a vehicle's TF tree: ``map`` -> ``odom``, the identity (the simulated
+    odometry is the true state), stamped at t = 0."""
+    t = TransformStamped()
+    t.header.frame_id = WORLD_ENU
+    t.child_frame_id = odom
+    t.transform.rotation.w = 1.0
+    return TFMessage(transforms=[t])
 
 
 def clock_to_cdr(stamp_ns: int) -> bytes:

@@ -60,3 +60,23 @@ def test_vectorized_yaw_quaternions_match_general_conversion():
     fast = frames.yaw_ned_to_enu_quaternions(yaws)
     for y, q in zip(yaws, fast):
         np.testing.assert_allclose(q, frames.attitude_ned_to_enu(0.0, 0.0, y), atol=1e-12)
+
+
+@pytest.mark.parametrize("namespace,expected", [
+    ("/quad", ("quad/odom", "quad/base_link")), ("/uav2", ("uav2/odom", "uav2/base_link")),
+    ("/", ("odom", "base_link")), ("", ("odom", "base_link"))])
+def test_vehicle_frames_carry_the_vehicle_prefix(namespace, expected):
+    assert frames.vehicle_frames(namespace) == expected
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_body_pose_is_the_odometry_mirrors_pose(seed):
+    x = np.random.default_rng(seed).normal(size=12)
+    translation, rotation = frames.body_pose_enu(x)
+    enu = frames.state_to_enu(x)
+    np.testing.assert_array_equal(translation, enu["position"])
+    np.testing.assert_allclose(rotation, enu["orientation"], atol=1e-15)
+    # base_link's +x (FLU forward) is the NED body's forward direction, in ENU.
+    forward = frames.ned_to_enu(rotation_matrix(*x[6:9]) @ [1.0, 0.0, 0.0])
+    np.testing.assert_allclose(frames.matrix_from_quaternion(rotation) @ [1, 0, 0], forward,
+                               atol=1e-12)

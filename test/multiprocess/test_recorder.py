@@ -101,6 +101,7 @@ def test_nothing_lost_and_our_reader_decodes_everything(run):
     assert counts["/quad/state"] == N_STATES == 201
     assert counts["/quad/measurement"] == N_MEASUREMENTS == 100
     assert counts["/clock"] == N_STATES and counts["/quad/odom"] == N_STATES
+    assert counts["/tf"] == N_STATES and counts["/tf_static"] == 1   # recorded by default
     # one answer per measurement plus the controller's final safe command
     assert counts["/quad/control"] == N_MEASUREMENTS + 1
     assert counts["/quad/mpc/status"] == N_MEASUREMENTS
@@ -110,7 +111,11 @@ def test_nothing_lost_and_our_reader_decodes_everything(run):
         msg = message.decoded
         if message.topic in ("/quad/run_config", "/quad/controller_ready"):
             continue   # the start handshake (JSON text, no stamp)
-        stamp = msg.clock if message.topic == "/clock" else msg.header.stamp
+        if message.topic in ("/tf", "/tf_static"):
+            (transform,) = msg.transforms
+            stamp = transform.header.stamp
+        else:
+            stamp = msg.clock if message.topic == "/clock" else msg.header.stamp
         stamps[message.topic].append(stamp.sec * 10**9 + stamp.nanosec)
         # publish_time: the wall-clock reception time, in reception (= file) order
         assert message.publish_time_ns >= last_receive
@@ -118,8 +123,36 @@ def test_nothing_lost_and_our_reader_decodes_everything(run):
     np.testing.assert_array_equal(stamps["/quad/state"], np.arange(N_STATES) * 10**7)
     np.testing.assert_array_equal(stamps["/quad/measurement"],
                                   np.arange(N_MEASUREMENTS) * 2 * 10**7)
+    np.testing.assert_array_equal(stamps["/tf"], stamps["/quad/odom"])
+    assert stamps["/tf_static"] == [0]
     assert reader.topics["/quad/state"] == "quad_msgs/msg/QuadState"
     assert reader.topics["/clock"] == "rosgraph_msgs/msg/Clock"
+
+
+def test_the_tf_tree_is_rep105_and_places_the_body_as_the_odometry_does(run):
+    """map -> quad/odom (static, identity) -> quad/base_link, the pose of /quad/odom."""
+    reader = BagReader(run["bag"])
+    odom, tf, static = {}, {}, []
+    for m in reader.messages(topics=["/quad/odom", "/tf", "/tf_static"]):
+        msg = m.decoded
+        if m.topic == "/quad/odom":
+            p, q = msg.pose.pose.position, msg.pose.pose.orientation
+            odom[(msg.header.stamp.sec, msg.header.stamp.nanosec)] = (p.x, p.y, p.z, q.x, q.y,
+                                                                      q.z, q.w)
+        else:
+            (t,) = msg.transforms
+            edge = (t.header.frame_id, t.child_frame_id)
+            tr, ro = t.transform.translation, t.transform.rotation
+            pose = (tr.x, tr.y, tr.z, ro.x, ro.y, ro.z, ro.w)
+            if m.topic == "/tf_static":
+                static.append((edge, pose))
+            else:
+                assert edge == ("quad/odom", "quad/base_link")
+                tf[(t.header.stamp.sec, t.header.stamp.nanosec)] = pose
+    assert static == [(("map", "quad/odom"), (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0))]
+    assert tf.keys() == odom.keys() and len(tf) == N_STATES
+    np.testing.assert_allclose(np.array(list(tf.values())), np.array(list(odom.values())),
+                               atol=1e-15)
 
 
 def test_the_bag_is_in_simulated_time_and_keeps_its_order(run):

@@ -35,6 +35,25 @@ def test_state_odometry_clock(stamp):
     assert cv.clock_from_cdr(serialize_message(Clock(clock=cv.ns_to_time(stamp)))) == stamp
 
 
+@pytest.mark.parametrize("stamp", STAMPS)
+def test_tf_message(stamp):
+    from geometry_msgs.msg import TransformStamped
+    from tf2_msgs.msg import TFMessage
+
+    from quad_mpc import frames
+
+    x = RNG.normal(size=12) * 10
+    data = cv.body_transform_to_cdr(x, stamp, "uav2/odom", "uav2/base_link")
+    t = TransformStamped()
+    t.header.stamp = cv.ns_to_time(stamp)
+    t.header.frame_id, t.child_frame_id = "uav2/odom", "uav2/base_link"
+    translation, rotation = frames.body_pose_enu(x)
+    tr, ro = t.transform.translation, t.transform.rotation
+    tr.x, tr.y, tr.z = translation.tolist()
+    ro.x, ro.y, ro.z, ro.w = rotation.tolist()
+    _same(data, TFMessage(transforms=[t]))
+
+
 def test_clock_bytes_rejected():
     with pytest.raises(ConfigError, match="malformed Clock"):
         cv.clock_from_cdr(cv.clock_to_cdr(5)[:8])

@@ -83,6 +83,7 @@ from quad_mpc.ros import conversions as cv
 from quad_mpc.frames import SAFE_STOP_FRAME
 from quad_mpc.ros.node import SERVE_ENV, QuadNode, main_for
 from quad_mpc.ros.qos import DATA, GRID, LATCHED, PAIRED_INPUT, with_deadline
+from quad_mpc.ros.tf import TfBroadcaster
 from quad_mpc.stamps import Cause, Pairing, SenderGaps, StampGuard, clip, draw_token
 from quad_mpc.topics import NAMES as TOPICS   # relative: resolved in the node's namespace
 from quad_sim.dynamics import hover_input
@@ -187,6 +188,7 @@ class SimNode(QuadNode):
         self.pub_odom = self.create_publisher(Odometry, TOPICS["odom"], DATA)
         self.pub_clock = (self.create_publisher(Clock, TOPICS["clock"], DATA)
                           if fleet is None else None)
+        self.tf = TfBroadcaster(self) if cfg.publish_tf else None
         # Raw: the few fields this node reads come straight from the bytes (quad_mpc.ros.cdr).
         self.create_subscription(ControlInput, TOPICS["control"], self._on_control, PAIRED_INPUT,
                                  raw=True, event_callbacks=self.watch(TOPICS["control"],
@@ -215,6 +217,8 @@ class SimNode(QuadNode):
                                                    self.pairing.token))
             if self.publish_odom and mirror:
                 self.pub_odom.publish(cv.odometry_to_cdr(p.x, p.t_ns))
+            if self.tf is not None and mirror:
+                self.tf.publish(p.x, p.t_ns)
 
     def _publish_measurement(self, m: SimMeasurement) -> None:
         """The sensor output at a control instant."""
@@ -252,7 +256,8 @@ class SimNode(QuadNode):
         # per topic: a recorder catching up after a stall under CPU load can need longer);
         # bounded, since a killed reader stays matched until its lease ends.
         deadline = time.monotonic() + ACK_WAIT
-        for pub in (self.pub_state, self.pub_meas, self.pub_clock, self.pub_odom):
+        for pub in (self.pub_state, self.pub_meas, self.pub_clock, self.pub_odom,
+                    *(self.tf.publishers if self.tf else ())):
             if pub is not None and not pub.wait_for_all_acked(Duration(
                     seconds=max(0.1, deadline - time.monotonic()))):
                 self.get_logger().warning(
