@@ -77,6 +77,15 @@ def test_two_vehicles_fly_their_solo_runs_and_never_hear_each_other(tmp_path):
             for ns in ("uav1", "uav2"))
     assert a != b   # two different flights, not one recorded twice
 
+    # One TF tree per vehicle under its own frame prefix, below the common map (REP 105).
+    from quad_mpc.bag import BagReader
+
+    edges = {(t.header.frame_id, t.child_frame_id)
+             for m in BagReader(run.bag_dir).messages(["/tf", "/tf_static"])
+             for t in m.decoded.transforms}
+    assert edges == {("map", "uav1/odom"), ("uav1/odom", "uav1/base_link"),
+                     ("map", "uav2/odom"), ("uav2/odom", "uav2/base_link")}, edges
+
     # No topic of one vehicle has an endpoint of the other's nodes (the recorder records all).
     for ns in ("/uav1", "/uav2"):
         mine = {t for t in seen if t.startswith(ns + "/")}
