@@ -78,6 +78,8 @@ GRAPH: dict[str, Topic] = {
     # REP 105 transforms, one tree per vehicle under its own frame prefix (quad_mpc.frames).
     "tf": Topic("/tf", "tf2_msgs/msg/TFMessage"),
     "tf_static": Topic("/tf_static", "tf2_msgs/msg/TFMessage", latched=True),
+    # Every node's health, diagnostic_updater style (quad_mpc.diagnostics).
+    "diagnostics": Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray"),
     # The start handshake (JSON in std_msgs/String, latched): the simulator's run
     # configuration, and the controller's confirmation of it. Per vehicle, like the data.
     "run_config": Topic("run_config", "std_msgs/msg/String", latched=True),

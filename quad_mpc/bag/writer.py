@@ -186,6 +186,13 @@ class BagWriter:
                     if t.first_on_disk is not None}
 
     @property
+    def unflushed_age(self) -> float:
+        """How long [s, monotonic] the oldest message not yet handed to the OS has waited in
+        the open chunk (0.0: none waits): how far the file lags behind the reception."""
+        since = self._pending_since
+        return 0.0 if since is None else max(0.0, time.monotonic() - since)
+
+    @property
     def counts(self) -> dict[str, int]:
         """Messages written per topic so far."""
         with self._lock:

@@ -19,6 +19,7 @@ from typing import Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, TransformStamped
 from nav_msgs.msg import Odometry, Path
 from rosgraph_msgs.msg import Clock
@@ -200,6 +201,17 @@ def static_transforms(odom: str) -> TFMessage:
     t.child_frame_id = odom
     t.transform.rotation.w = 1.0
     return TFMessage(transforms=[t])
+
+
+def diagnostics_to_msg(statuses: Sequence, stamp_ns: int) -> DiagnosticArray:
+    """:class:`quad_mpc.diagnostics.Status` entries -> diagnostic_msgs/DiagnosticArray."""
+    msg = DiagnosticArray()
+    msg.header.stamp = ns_to_time(stamp_ns)
+    msg.status = [DiagnosticStatus(level=bytes([int(s.level)]), name=s.name,
+                                   message=s.message, hardware_id=s.hardware_id,
+                                   values=[KeyValue(key=k, value=v) for k, v in s.values])
+                  for s in statuses]
+    return msg
 
 
 def clock_to_cdr(stamp_ns: int) -> bytes:

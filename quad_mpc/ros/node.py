@@ -26,6 +26,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
+from quad_mpc import diagnostics
 from quad_mpc.ros.dds import configure_dds
 from quad_sim.errors import ConfigError
 from quad_mpc.stamps import Cause, Pairing, StampGuard, clip
@@ -40,6 +41,8 @@ TWIN_GRACE = 5.0
 EXECUTOR_ENV = "QUAD_MPC_EXECUTOR"
 #: "1" in a node process's environment: it serves one run after another (quad_mpc.ros.serve).
 SERVE_ENV = "QUAD_MPC_SERVE"
+#: [s wall] between two /diagnostics messages of a node (diagnostic_updater's default, 1 Hz).
+DIAGNOSTICS_PERIOD = 1.0
 
 
 def descriptor(p: Any) -> ParameterDescriptor:
@@ -145,6 +148,7 @@ class QuadNode(Node):
         self.exit_code = 0
         self.qos_events: dict[str, int] = {}   # "<topic> <event>" -> count (logged at stop)
         self._twins_since: float | None = None
+        self._start_diagnostics()
 
     # ------------------------------------------------------------------ QoS events
     def watch(self, topic: str, on_lost: Callable[[], None] | None = None,
@@ -183,6 +187,49 @@ class QuadNode(Node):
                 on_deadline()
 
         return SubscriptionEventCallbacks(matched=matched, deadline=deadline)
+
+    # ------------------------------------------------------------------ /diagnostics
+    def diagnose(self, task: str, callback: Callable[[diagnostics.TaskStatus], None]) -> None:
+        """Report task ``task`` on /diagnostics as ``"<node>: <task>"``: ``callback(status)``
+        fills in a :class:`quad_mpc.diagnostics.TaskStatus` once a second (wall time), from the
+        node's counters, off the lockstep path."""
+        self.diagnostics.add(task, callback)
+
+    def _start_diagnostics(self) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.clock import Clock, ClockType
+        from rclpy.qos import QoSProfile
+
+        from quad_mpc.topics import NAMES
+
+        vehicle = self.get_namespace().strip("/")
+        self.diagnostics = diagnostics.Updater(self.get_name(), hardware_id=vehicle)
+        self._qos_increase = diagnostics.Increase()
+        self.diagnose("qos", self._qos_status)
+        # diagnostic_updater's QoS (depth 10, reliable, volatile); wall time, so the rate
+        # stays 1 Hz however fast simulated time runs, and stamps on the node's clock.
+        self._pub_diagnostics = self.create_publisher(DiagnosticArray, NAMES["diagnostics"],
+                                                      QoSProfile(depth=10))
+        self.create_timer(DIAGNOSTICS_PERIOD, self.publish_diagnostics,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def publish_diagnostics(self) -> None:
+        """Run the diagnostic tasks and publish their statuses (the 1 Hz timer calls it)."""
+        from quad_mpc.ros.conversions import diagnostics_to_msg
+
+        self._pub_diagnostics.publish(diagnostics_to_msg(
+            self.diagnostics.update(), self.get_clock().now().nanoseconds))
+
+    def _qos_status(self, status: diagnostics.TaskStatus) -> None:
+        """The QoS events of the node's subscriptions (:meth:`watch`): a deadline missed in
+        the last period is a WARN."""
+        missed = sum(n for key, n in self.qos_events.items() if key.endswith("deadline missed"))
+        for key, n in sorted(self.qos_events.items()):
+            status.add(key, n)
+        if self._qos_increase(missed):
+            status.summary(diagnostics.WARN, "QoS deadline missed")
+        else:
+            status.summary(diagnostics.OK, "no QoS deadline missed recently")
 
     # ------------------------------------------------------------------ graph
     def twins(self, *names: str | None) -> list[str] | None:

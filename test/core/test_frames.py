@@ -80,3 +80,10 @@ def test_body_pose_is_the_odometry_mirrors_pose(seed):
     forward = frames.ned_to_enu(rotation_matrix(*x[6:9]) @ [1.0, 0.0, 0.0])
     np.testing.assert_allclose(frames.matrix_from_quaternion(rotation) @ [1, 0, 0], forward,
                                atol=1e-12)
+
+
+def test_the_module_examples_run():
+    import doctest
+
+    result = doctest.testmod(frames)
+    assert result.failed == 0 and result.attempted >= 1

@@ -160,3 +160,20 @@ def test_layouts_follow_the_message_definitions():
         "header", "run_token", "sequence", "u1", "u2", "u3", "u4", "valid_until"]
     assert list(Odometry.get_fields_and_field_types()) == [
         "header", "child_frame_id", "pose", "twist"]
+
+
+def test_diagnostics_message():
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    from quad_mpc import diagnostics as dg
+
+    up = dg.Updater("mpc_node", hardware_id="quad")
+    up.add("controller", lambda s: (s.add("fallbacks", 2), s.summary(dg.WARN, "fallbacks")))
+    msg = cv.diagnostics_to_msg(up.update(), 1_500_000_000)
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (1, 500_000_000)
+    (status,) = msg.status
+    assert status.level == DiagnosticStatus.WARN and status.name == "mpc_node: controller"
+    assert status.hardware_id == "quad" and status.message == "fallbacks"
+    assert [(kv.key, kv.value) for kv in status.values] == [("fallbacks", "2")]
+    assert [bytes([lv]) for lv in dg.Level] == [DiagnosticStatus.OK, DiagnosticStatus.WARN,
+                                                DiagnosticStatus.ERROR, DiagnosticStatus.STALE]

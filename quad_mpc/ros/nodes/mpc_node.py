@@ -160,6 +160,9 @@ class MpcNode(QuadNode):
         self.pub_u = self.create_publisher(ControlInput, TOPICS["control"], DATA)
         self.pub_status = self.create_publisher(MpcStatus, TOPICS["status"], DATA)
         self.pub_path = self.create_publisher(Path, TOPICS["predicted_path"], DATA)
+        from quad_mpc.ros.health import ControllerHealth, Window   # /diagnostics
+        self.solve_times = Window()
+        self.diagnose("controller", ControllerHealth(self, self.solve_times))
         sensor_qos = with_deadline(DATA, deadline if self.mode == "realtime" else 0.0)
         topic = TOPICS["state" if self.est_mode == "passthrough" else "measurement"]
         events = self.watch(topic, self._on_measurement_source_lost, self._on_deadline_missed)
@@ -464,6 +467,7 @@ class MpcNode(QuadNode):
             self._publish_safe(stamp, ControlMode.INVALID_INPUT)
             return
         res = out.result
+        self.solve_times.add(res.solve_time)
         u = res.u
         # Last line of defence (the core already clips): a NaN fails the comparisons too.
         if not all(lo <= v <= hi for v, lo, hi in zip(u.tolist(), self.lower_list,

@@ -216,6 +216,8 @@ class RecorderNode(QuadNode):
             self.writer.add_attachment(attachment[0], attachment[1], media)
 
         self.stats: dict[str, TopicStats] = {}
+        from quad_mpc.ros.health import RecorderHealth   # /diagnostics
+        self.diagnose("recording", RecorderHealth(self))
         self.pending: list[str] = []          # topics whose type is not known yet
         self.subscriptions_raw: list[Any] = []
         self.first_rx: float | None = None

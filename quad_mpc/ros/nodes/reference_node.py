@@ -156,6 +156,8 @@ class ReferenceNode(QuadNode):
         self.pub_ref = self.create_publisher(ReferenceTrajectory, TOPICS["reference"], LATCHED)
         self.pub_path = self.create_publisher(Path, TOPICS["reference_path"], LATCHED)
         self.pub_setpoint = self.create_publisher(PoseStamped, TOPICS["setpoint"], DATA)
+        from quad_mpc.ros.health import ReferenceHealth   # /diagnostics
+        self.diagnose("reference", ReferenceHealth(self))
         self._publish(effective_time=0.0)
         # Registered after the declarations: declare_parameter also runs these callbacks.
         self.add_on_set_parameters_callback(self._on_set_parameters)

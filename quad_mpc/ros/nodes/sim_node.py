@@ -189,6 +189,8 @@ class SimNode(QuadNode):
         self.pub_clock = (self.create_publisher(Clock, TOPICS["clock"], DATA)
                           if fleet is None else None)
         self.tf = TfBroadcaster(self) if cfg.publish_tf else None
+        from quad_mpc.ros.health import SimulatorHealth   # /diagnostics
+        self.diagnose("simulation", SimulatorHealth(self))
         # Raw: the few fields this node reads come straight from the bytes (quad_mpc.ros.cdr).
         self.create_subscription(ControlInput, TOPICS["control"], self._on_control, PAIRED_INPUT,
                                  raw=True, event_callbacks=self.watch(TOPICS["control"],
