@@ -74,6 +74,9 @@ GRAPH: dict[str, Topic] = {
     "setpoint": Topic("setpoint", "geometry_msgs/msg/PoseStamped"),
     "status": Topic("mpc/status", "quad_msgs/msg/MpcStatus"),
     "predicted_path": Topic("mpc/predicted_path", "nav_msgs/msg/Path"),
+    # visualization_msgs markers of the vehicle (quad_mpc.markers): body, flown, reference and
+    # predicted paths, each publisher's last message kept for late viewers.
+    "markers": Topic("markers", "visualization_msgs/msg/MarkerArray", latched=True),
     "clock": Topic("/clock", "rosgraph_msgs/msg/Clock"),
     # REP 105 transforms, one tree per vehicle under its own frame prefix (quad_mpc.frames).
     "tf": Topic("/tf", "tf2_msgs/msg/TFMessage"),

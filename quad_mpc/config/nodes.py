@@ -64,6 +64,8 @@ class SimNodeParams(Schema):
     publish_tf: Flag = quantity(True, "publish the vehicle's TF tree (map -> <vehicle>/odom on "
                                 "/tf_static, <vehicle>/odom -> <vehicle>/base_link on /tf "
                                 "on the mirror_period grid)")
+    publish_markers: Flag = quantity(True, "publish the body and flown-path markers "
+                                     "(visualization_msgs/MarkerArray on markers, latched)")
     mirror_period: Real = quantity(
         0.0, "grid of /clock, /quad/odom and /tf, derived from /quad/state (0 = every "
         "output_period point); a multiple of output_period that divides control_period or a "
@@ -249,7 +251,7 @@ NODES: dict[str, NodeSpec] = {
     "sim_node": NodeSpec(
         SimNodeParams, "the nonlinear 6-DOF plant and its sensor; the run's clock",
         ("lockstep_timeout", "on_timeout", "publish_odom"),
-        ("state", "measurement", "odom", "clock", "run_config", "tf", "tf_static"),
+        ("state", "measurement", "odom", "clock", "run_config", "tf", "tf_static", "markers"),
         ("control", "controller")),
     "fleet_node": NodeSpec(
         FleetNodeParams, "several vehicles on one simulated clock, in lockstep: one sim_node "
@@ -259,11 +261,11 @@ NODES: dict[str, NodeSpec] = {
         MpcNodeParams, "Kalman estimator + linear MPC (OSQP)",
         ("wait_for_reference", "reference_wait_timeout", "state_timeout", "reference_timeout",
          "publish_predicted_path", "predicted_path_period", "mpc.", "!mpc.Ts", "estimator."),
-        ("control", "status", "predicted_path", "controller"),
+        ("control", "status", "predicted_path", "controller", "markers"),
         ("measurement", "state", "reference", "run_config", "clock")),
     "reference_node": NodeSpec(
         ReferenceNodeParams, "publishes the reference trajectory (latched) and setpoints",
-        ("trajectory.", "switch_time"), ("reference", "reference_path", "setpoint"),
+        ("trajectory.", "switch_time"), ("reference", "reference_path", "setpoint", "markers"),
         ("clock",)),
     "recorder_node": NodeSpec(
         RecorderNodeParams, "records the graph into a rosbag2-compatible MCAP bag", (),

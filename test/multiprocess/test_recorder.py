@@ -102,6 +102,7 @@ def test_nothing_lost_and_our_reader_decodes_everything(run):
     assert counts["/quad/measurement"] == N_MEASUREMENTS == 100
     assert counts["/clock"] == N_STATES and counts["/quad/odom"] == N_STATES
     assert counts["/tf"] == N_STATES and counts["/tf_static"] == 1   # recorded by default
+    assert counts["/quad/markers"] >= 3 and counts["/diagnostics"] >= 1
     # one answer per measurement plus the controller's final safe command
     assert counts["/quad/control"] == N_MEASUREMENTS + 1
     assert counts["/quad/mpc/status"] == N_MEASUREMENTS
@@ -111,6 +112,9 @@ def test_nothing_lost_and_our_reader_decodes_everything(run):
         msg = message.decoded
         if message.topic in ("/quad/run_config", "/quad/controller_ready"):
             continue   # the start handshake (JSON text, no stamp)
+        if message.topic == "/quad/markers":
+            stamps.setdefault("marker namespaces", []).extend(m.ns for m in msg.markers)
+            continue
         if message.topic in ("/tf", "/tf_static"):
             (transform,) = msg.transforms
             stamp = transform.header.stamp
@@ -124,6 +128,8 @@ def test_nothing_lost_and_our_reader_decodes_everything(run):
     np.testing.assert_array_equal(stamps["/quad/measurement"],
                                   np.arange(N_MEASUREMENTS) * 2 * 10**7)
     np.testing.assert_array_equal(stamps["/tf"], stamps["/quad/odom"])
+    # (no reference_node in this graph: no reference_path)
+    assert set(stamps["marker namespaces"]) == {"body", "flown_path", "predicted_path"}
     assert stamps["/tf_static"] == [0]
     assert reader.topics["/quad/state"] == "quad_msgs/msg/QuadState"
     assert reader.topics["/clock"] == "rosgraph_msgs/msg/Clock"

@@ -177,3 +177,21 @@ def test_diagnostics_message():
     assert [(kv.key, kv.value) for kv in status.values] == [("fallbacks", "2")]
     assert [bytes([lv]) for lv in dg.Level] == [DiagnosticStatus.OK, DiagnosticStatus.WARN,
                                                 DiagnosticStatus.ERROR, DiagnosticStatus.STALE]
+
+
+def test_markers_message():
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    from quad_mpc import markers
+
+    specs = [*markers.body_markers("quad/base_link", 0.23),
+             markers.path_marker_ned(markers.NS_PREDICTED, RNG.normal(size=(11, 3)))]
+    msg = cv.markers_to_msg(specs, 2_000_000_000)
+    data = serialize_message(msg)   # (colors are float32: compared after one round trip)
+    assert serialize_message(deserialize_message(data, MarkerArray)) == data
+    assert [(m.ns, m.id, m.type, m.header.frame_id) for m in msg.markers] == [
+        ("body", 0, Marker.LINE_LIST, "quad/base_link"),
+        ("body", 1, Marker.SPHERE_LIST, "quad/base_link"),
+        ("predicted_path", 0, Marker.LINE_STRIP, "map")]
+    assert all(m.action == Marker.ADD and m.pose.orientation.w == 1.0 for m in msg.markers)
+    assert len(msg.markers[2].points) == 11 and msg.markers[2].header.stamp.sec == 2

@@ -163,6 +163,8 @@ class MpcNode(QuadNode):
         from quad_mpc.ros.health import ControllerHealth, Window   # /diagnostics
         self.solve_times = Window()
         self.diagnose("controller", ControllerHealth(self, self.solve_times))
+        from quad_mpc.ros.markers import NS_PREDICTED, PathMarkers   # prediction marker
+        self.pub_markers = PathMarkers(self, NS_PREDICTED)
         sensor_qos = with_deadline(DATA, deadline if self.mode == "realtime" else 0.0)
         topic = TOPICS["state" if self.est_mode == "passthrough" else "measurement"]
         events = self.watch(topic, self._on_measurement_source_lost, self._on_deadline_missed)
@@ -492,6 +494,7 @@ class MpcNode(QuadNode):
             pred = np.asarray(res.predicted_states)
             stamps = [stamp + i * self.ts_ns for i in range(len(pred))]
             self.pub_path.publish(cv.path_enu_cdr(pred[:, 0:3], pred[:, 8], stamps, stamp))
+            self.pub_markers.publish_path(pred[:, 0:3], stamp)
 
     def _publish_status(self, stamp, mode, res, out, step_time) -> None:
         self.pub_status.publish(cv.status_to_cdr(

@@ -158,6 +158,8 @@ class ReferenceNode(QuadNode):
         self.pub_setpoint = self.create_publisher(PoseStamped, TOPICS["setpoint"], DATA)
         from quad_mpc.ros.health import ReferenceHealth   # /diagnostics
         self.diagnose("reference", ReferenceHealth(self))
+        from quad_mpc.ros.markers import NS_REFERENCE, PathMarkers   # reference marker
+        self.pub_markers = PathMarkers(self, NS_REFERENCE)
         self._publish(effective_time=0.0)
         # Registered after the declarations: declare_parameter also runs these callbacks.
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -295,6 +297,7 @@ class ReferenceNode(QuadNode):
         stamps = [self.start_ns + cv.seconds_to_ns(t) for t in s.times[idx]]
         self.pub_path.publish(cv.path_enu(s.positions[idx], s.yaws[idx], stamps,
                                           self.get_clock().now().nanoseconds))
+        self.pub_markers.publish_path(s.positions[idx])
         self.get_logger().info(
             f"reference revision {self.revision}: {self.active_traj.name!r}, {len(s)} samples "
             f"(t {s.t0:g}..{s.t0 + s.duration:g} s, dt {s.dt:g} s), effective from "

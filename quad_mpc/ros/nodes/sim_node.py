@@ -189,6 +189,8 @@ class SimNode(QuadNode):
         self.pub_clock = (self.create_publisher(Clock, TOPICS["clock"], DATA)
                           if fleet is None else None)
         self.tf = TfBroadcaster(self) if cfg.publish_tf else None
+        from quad_mpc.ros.markers import FlownMarkers   # body and flown path markers
+        self.markers = FlownMarkers(self, nominal.arm_length) if cfg.publish_markers else None
         from quad_mpc.ros.health import SimulatorHealth   # /diagnostics
         self.diagnose("simulation", SimulatorHealth(self))
         # Raw: the few fields this node reads come straight from the bytes (quad_mpc.ros.cdr).
@@ -221,6 +223,8 @@ class SimNode(QuadNode):
                 self.pub_odom.publish(cv.odometry_to_cdr(p.x, p.t_ns))
             if self.tf is not None and mirror:
                 self.tf.publish(p.x, p.t_ns)
+            if self.markers is not None and mirror:
+                self.markers.add(p.x, p.t_ns)
 
     def _publish_measurement(self, m: SimMeasurement) -> None:
         """The sensor output at a control instant."""
