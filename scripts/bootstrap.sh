@@ -26,7 +26,7 @@ if [ -f "$stamp" ] && [ -f "$ROOT/install/setup.bash" ] && [ -x "$VENV/bin/pytho
     && [ -z "$(find requirements.txt constraints.txt package.xml setup.py setup.cfg resource \
                quad_msgs/package.xml quad_msgs/CMakeLists.txt quad_msgs/cmake quad_msgs/msg \
                tf2_msgs/package.xml tf2_msgs/CMakeLists.txt tf2_msgs/msg \
-               config config/scenarios config/campaigns config/ros config/foxglove \
+               config config/scenarios config/campaigns config/ros config/foxglove config/rviz \
                "$VENV/.quad_mpc_requirements" -maxdepth 1 -newer "$stamp" -print -quit \
                2>/dev/null)" ]; then
   log "environment and build up to date (no input newer than install/.quad_mpc_build)"
@@ -62,7 +62,7 @@ build_inputs=(package.xml setup.py setup.cfg resource/quad_mpc quad_msgs/package
               quad_msgs/CMakeLists.txt quad_msgs/cmake/*.cmake quad_msgs/msg/*.msg
               tf2_msgs/package.xml tf2_msgs/CMakeLists.txt tf2_msgs/msg/*.msg
               config/*.yaml config/scenarios/*.yaml config/campaigns/*.yaml config/ros/*.yaml
-              config/foxglove/*.json)
+              config/foxglove/*.json config/rviz/*.rviz)
 # tf2_msgs: a full ROS install has it (on AMENT_PREFIX_PATH, importable); then that package is
 # used and the workspace's copy (tf2_msgs/, the same type) is neither built nor left installed.
 system_tf2="$(scripts/installed_elsewhere.sh tf2_msgs)"

@@ -4,8 +4,9 @@ one for a recorded bag, and one for the live view of the example fleet
 built with the SDK's layout types (``foxglove.layouts``) so that their JSON follows the app's
 format; the shipped files are checked against this module.
 
-Both show a 3D view (vehicle, reference, predicted path; live also the body drawing and the
-flown path), position against reference per ENU axis, the controls and the solver time. They
+Both show a 3D view (the body drawing, the flown, reference and predicted paths; from a bag the
+body is placed by the recorded ``/tf`` and drawn from the ``markers`` topic), position against
+reference per ENU axis, the controls and the solver time. They
 differ in topic names and time axis: live messages are logged at simulated time (plots use the
 receive time), a bag's ROS messages carry it in ``header.stamp``.
 
@@ -23,7 +24,8 @@ import foxglove.layouts as fl
 
 from quad_mpc.frames import BODY_FLU as BODY_FRAME
 from quad_mpc.frames import WORLD_ENU as WORLD_FRAME
-from quad_mpc.topics import TOPICS
+from quad_mpc.frames import vehicle_frames
+from quad_mpc.topics import NAMESPACE, TOPICS
 from quad_mpc.viewer.scene import CHANNELS, channels
 
 LAYOUT_FILES = {"live": "live.json", "bag": "bag.json", "fleet": "fleet.json"}
@@ -74,9 +76,14 @@ def _three_d(kind: str) -> fl.ThreeDeePanel:
         topics[CHANNELS["flown_path"]] = line(ACTUAL, 0.03)
         follow = BODY_FRAME
     else:
-        topics[TOPICS["odom"]] = fl.BaseRendererPoseTopicSettings(
-            visible=True, type="arrow", color=ACTUAL)
-        follow = WORLD_FRAME
+        # The bag's TF tree places the body markers (quad/base_link) and the view follows it;
+        # the markers draw the flown path too.
+        topics[TOPICS["markers"]] = fl.BaseRendererRosMarkerTopicSettings(visible=True)
+        follow = vehicle_frames(NAMESPACE)[1]
+        return fl.ThreeDeePanel(title="vehicle (ENU)", config=fl.ThreeDeeConfig(
+            fixed_frame=WORLD_FRAME, follow_tf=follow, follow_mode="follow-position",
+            topics=topics, scene=fl.BaseRendererSceneSettings(
+                transforms=fl.BaseRendererTransforms(visible=True, show_label=False))))
     return fl.ThreeDeePanel(title="vehicle (ENU)", config=fl.ThreeDeeConfig(
         fixed_frame=WORLD_FRAME, follow_tf=follow, follow_mode="follow-position",
         topics=topics))
@@ -130,7 +137,7 @@ def layout(kind: str) -> fl.Layout:
              (f"{src['setpoint']}.{axis}", "reference", REFERENCE)], t, "m"))
         for axis, name in (("x", "east"), ("y", "north"), ("z", "up"))]
     if kind == "bag":
-        # A bag has no flown-path topic: the top view draws it from every odometry message.
+        # The top view of the flown path, from every odometry message.
         tracking.append(fl.SplitItem(content=_plot(
             "top view: north vs east [m]",
             [(f"{src['position']}.y", "vehicle", ACTUAL),
