@@ -53,7 +53,9 @@ PUBLISHER = {"/quad/state": "sim", "/quad/odom": "sim", "/clock": "sim",
              "/quad/measurement": "sim", "/quad/run_config": "sim", "/quad/control": "mpc",
              "/quad/mpc/status": "mpc", "/quad/mpc/predicted_path": "mpc",
              "/quad/controller_ready": "mpc", "/quad/reference": "reference",
-             "/quad/reference_path": "reference", "/quad/setpoint": "reference"}
+             "/quad/reference_path": "reference", "/quad/setpoint": "reference",
+             "/tf": "sim", "/tf_static": "sim", "/quad/markers": "sim+mpc+reference",
+             "/diagnostics": "every node"}
 NODE_NAMES = {"sim_node": "sim", "mpc_node": "mpc", "reference_node": "reference",
               "recorder_node": "recorder"}
 

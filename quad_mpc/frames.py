@@ -157,7 +157,7 @@ def vehicle_frames(namespace: str) -> tuple[str, str]:
     >>> vehicle_frames("/quad")
     ('quad/odom', 'quad/base_link')
     """
-    prefix = namespace.strip("/").replace("/", "_")
+    prefix = namespace.strip("/")   # one name token (quad_mpc.topics.VEHICLE_NAME)
     prefix = f"{prefix}/" if prefix else ""
     return f"{prefix}{ODOM_ENU}", f"{prefix}{BODY_FLU}"
 

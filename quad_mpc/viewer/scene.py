@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quad_mpc.frames import BODY_FLU
+from quad_mpc.frames import vehicle_frames
 from quad_mpc.topics import NAMESPACE, topics_in
 from quad_sim.errors import ConfigError
 
@@ -37,8 +37,8 @@ def channels(namespace: str = NAMESPACE) -> dict[str, str]:
 
 def body_frame(namespace: str) -> str:
     """The body frame of a fleet's vehicle: ``<vehicle>/base_link`` (one TF tree, one body
-    frame per vehicle; a single vehicle's is ``base_link``)."""
-    return f"{namespace.strip('/')}/{BODY_FLU}"
+    frame per vehicle: :func:`quad_mpc.frames.vehicle_frames`, the simulator's /tf too)."""
+    return vehicle_frames(namespace)[1]
 
 
 CHANNELS: dict[str, str] = channels()
