@@ -43,6 +43,8 @@ ARM_WIDTH = 0.02
 DISC_THICKNESS = 0.01
 #: The simulator republishes the flown path this often [simulated s].
 FLOWN_PERIOD = 1.0
+#: Bound on the flown path's points (halved at coarser spacing when reached).
+FLOWN_MAX_POINTS = 1000
 
 
 @dataclass(frozen=True)

@@ -31,7 +31,7 @@ from quad_mpc.stamps import MAX_STAMP_NS
 #: Encapsulation header of little-endian plain CDR (the one this module reads and writes).
 CDR_LE = b"\x00\x01\x00\x00"
 
-_SIZES = {"b": 1, "B": 1, "?": 1, "i": 4, "I": 4, "q": 8, "Q": 8, "d": 8}
+_SIZES = {"b": 1, "B": 1, "?": 1, "i": 4, "I": 4, "f": 4, "q": 8, "Q": 8, "d": 8}
 
 
 def _split(ns: int) -> tuple[int, int]:
@@ -58,7 +58,7 @@ class _Message:
             self.offset += pad
 
     def field(self, code: str, count: int = 1) -> "_Message":
-        """``count`` primitives of struct ``code`` (one of b B ? i I q Q d)."""
+        """``count`` primitives of struct ``code`` (one of b B ? i I f q Q d)."""
         size = _SIZES[code]
         self._align(size)
         self.parts.append(f"{count}{code}")
@@ -217,6 +217,42 @@ def tf_message(stamp_ns: int, frame_id: str, child_frame_id: str,
     (translation (3) [m], rotation quaternion xyzw (4))."""
     return _tf_message(frame_id, child_frame_id).pack(
         [1, *_split(stamp_ns), *translation, *rotation])
+
+
+@lru_cache(maxsize=64)
+def _marker_array(layout: tuple[tuple[str, str, int], ...]) -> Compiled:
+    """visualization_msgs/MarkerArray of markers ``(frame_id, ns, number of points)``: the
+    fields quad_mpc sets, the rest empty."""
+    m = _Message().field("I")
+    for frame_id, ns, n in layout:
+        m.stamp().text(frame_id).text(ns).field("i", 3)   # header, ns, id, type, action
+        m.field("d", 7).field("d", 3).field("f", 4)       # pose, scale, color (float32)
+        m.stamp().field("?").field("I")                   # lifetime, frame_locked, points:
+        if n:                                             # (no alignment for no element)
+            m.field("d", 3 * n)
+        m.field("I").text("")                             # colors, texture_resource
+        m.stamp().text("").text("").field("I")            # texture: header, format, data
+        m.field("I").text("").text("")                    # uv_coordinates, text, mesh_resource
+        m.text("").field("I").field("?")                  # mesh_file, use_embedded_materials
+    return m.compile()
+
+
+def marker_array(stamp_ns: int, markers: Sequence[tuple]) -> bytes:
+    """visualization_msgs/MarkerArray, every marker ADD with an identity pose and no
+    lifetime. ``markers``: ``(frame_id, ns, id, type, scale (3), color rgba (4), frame_locked,
+    points)`` each, ``points`` the n points' coordinates in one flat list (x0, y0, z0, x1, ...)
+    [m]."""
+    sec, nsec = _split(stamp_ns)
+    values: list = [len(markers)]
+    layout = []
+    for frame_id, ns, ident, kind, scale, color, locked, points in markers:
+        if len(points) % 3:
+            raise ConfigError(f"marker {ns}/{ident}: {len(points)} coordinates, not 3 per point")
+        values += [sec, nsec, ident, kind, 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, *scale,
+                   *color, 0, 0, bool(locked), len(points) // 3, *points,
+                   0, 0, 0, 0, 0, 0, False]
+        layout.append((frame_id, ns, len(points) // 3))
+    return _marker_array(tuple(layout)).pack(values)
 
 
 #: MpcStatus fields after the header, in message order: (name, struct code); "s" a string

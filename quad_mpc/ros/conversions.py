@@ -20,12 +20,12 @@ from typing import Sequence
 import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Point, PoseStamped, TransformStamped
+from geometry_msgs.msg import PoseStamped, TransformStamped
 from nav_msgs.msg import Odometry, Path
 from rosgraph_msgs.msg import Clock
 from quad_msgs.msg import ControlInput, Measurement, MpcStatus, QuadState, ReferenceTrajectory
 from tf2_msgs.msg import TFMessage
-from visualization_msgs.msg import Marker, MarkerArray
+from visualization_msgs.msg import Marker
 
 from rclpy.serialization import deserialize_message
 
@@ -215,26 +215,18 @@ def diagnostics_to_msg(statuses: Sequence, stamp_ns: int) -> DiagnosticArray:
     return msg
 
 
-_MARKER_TYPES = {"line_strip": Marker.LINE_STRIP, "line_list": Marker.LINE_LIST,
-                 "sphere_list": Marker.SPHERE_LIST}
+#: visualization_msgs/Marker type of each :class:`quad_mpc.markers.MarkerSpec` kind.
+MARKER_TYPES = {"line_strip": Marker.LINE_STRIP, "line_list": Marker.LINE_LIST,
+                "sphere_list": Marker.SPHERE_LIST}
 
 
-def markers_to_msg(specs: Sequence, stamp_ns: int) -> MarkerArray:
-    """:class:`quad_mpc.markers.MarkerSpec` entries -> visualization_msgs/MarkerArray (ADD,
-    identity pose, no lifetime: each stays until its namespace's next message)."""
-    out = MarkerArray()
-    stamp = ns_to_time(stamp_ns)
-    for spec in specs:
-        m = Marker(ns=spec.ns, id=spec.id, type=_MARKER_TYPES[spec.kind], action=Marker.ADD,
-                   frame_locked=spec.frame_locked)
-        m.header.stamp = stamp
-        m.header.frame_id = spec.frame_id
-        m.pose.orientation.w = 1.0
-        m.scale.x, m.scale.y, m.scale.z = map(float, spec.scale)
-        m.color.r, m.color.g, m.color.b, m.color.a = map(float, spec.color)
-        m.points = [Point(x=x, y=y, z=z) for x, y, z in np.asarray(spec.points).tolist()]
-        out.markers.append(m)
-    return out
+def markers_to_cdr(specs: Sequence, stamp_ns: int) -> bytes:
+    """:class:`quad_mpc.markers.MarkerSpec` entries -> visualization_msgs/MarkerArray as CDR
+    bytes (ADD, identity pose, no lifetime: each stays until its namespace's next message)."""
+    return cdr.marker_array(int(stamp_ns), [
+        (s.frame_id, s.ns, int(s.id), MARKER_TYPES[s.kind], tuple(map(float, s.scale)),
+         tuple(map(float, s.color)), s.frame_locked,
+         np.asarray(s.points, dtype=float).ravel().tolist()) for s in specs])
 
 
 def clock_to_cdr(stamp_ns: int) -> bytes:

@@ -27,7 +27,7 @@ class MarkerPublisher:
         """Publish ``specs`` stamped ``stamp_ns`` (default: the node's clock now)."""
         if stamp_ns is None:
             stamp_ns = self.node.get_clock().now().nanoseconds
-        self.pub.publish(cv.markers_to_msg(specs, stamp_ns))
+        self.pub.publish(cv.markers_to_cdr(specs, stamp_ns))
 
 
 class PathMarkers(MarkerPublisher):
@@ -53,7 +53,7 @@ class FlownMarkers(MarkerPublisher):
         super().__init__(node)
         base_link = frames.vehicle_frames(node.get_namespace())[1]
         self.body = markers.body_markers(base_link, arm_length)
-        self.trail = Trail()
+        self.trail = Trail(max_points=markers.FLOWN_MAX_POINTS)
         self.period_ns = round(markers.FLOWN_PERIOD * 1e9)
         self.published_ns: int | None = None
         self.publish(self.body, 0)

@@ -180,18 +180,32 @@ def test_diagnostics_message():
 
 
 def test_markers_message():
+    from geometry_msgs.msg import Point
     from visualization_msgs.msg import Marker, MarkerArray
 
     from quad_mpc import markers
 
-    specs = [*markers.body_markers("quad/base_link", 0.23),
-             markers.path_marker_ned(markers.NS_PREDICTED, RNG.normal(size=(11, 3)))]
-    msg = cv.markers_to_msg(specs, 2_000_000_000)
-    data = serialize_message(msg)   # (colors are float32: compared after one round trip)
-    assert serialize_message(deserialize_message(data, MarkerArray)) == data
-    assert [(m.ns, m.id, m.type, m.header.frame_id) for m in msg.markers] == [
-        ("body", 0, Marker.LINE_LIST, "quad/base_link"),
-        ("body", 1, Marker.SPHERE_LIST, "quad/base_link"),
-        ("predicted_path", 0, Marker.LINE_STRIP, "map")]
-    assert all(m.action == Marker.ADD and m.pose.orientation.w == 1.0 for m in msg.markers)
-    assert len(msg.markers[2].points) == 11 and msg.markers[2].header.stamp.sec == 2
+    for n in (0, 1, 11):
+        specs = [*markers.body_markers("quad/base_link", 0.23),
+                 markers.path_marker_ned(markers.NS_PREDICTED, RNG.normal(size=(n, 3)))]
+        expected = MarkerArray()
+        for s in specs:
+            m = Marker(ns=s.ns, id=s.id, type=cv.MARKER_TYPES[s.kind], action=Marker.ADD,
+                       frame_locked=s.frame_locked)
+            m.header.stamp = cv.ns_to_time(2_000_000_000)
+            m.header.frame_id = s.frame_id
+            m.pose.orientation.w = 1.0
+            m.scale.x, m.scale.y, m.scale.z = s.scale
+            m.color.r, m.color.g, m.color.b, m.color.a = s.color
+            m.points = [Point(x=x, y=y, z=z) for x, y, z in s.points.tolist()]
+            expected.markers.append(m)
+        # (compared decoded: rclpy leaves its padding bytes unset; colors are float32)
+        theirs = serialize_message(expected)
+        ours = cv.markers_to_cdr(specs, 2_000_000_000)
+        assert len(ours) == len(theirs)
+        assert deserialize_message(ours, MarkerArray) == deserialize_message(theirs,
+                                                                             MarkerArray)
+    assert [m.type for m in expected.markers] == [Marker.LINE_LIST, Marker.SPHERE_LIST,
+                                                  Marker.LINE_STRIP]
+    with pytest.raises(ConfigError, match="3 per point"):
+        cdr.marker_array(0, [("map", "x", 0, 4, (1, 0, 0), (1, 1, 1, 1), False, [0.0, 1.0])])
