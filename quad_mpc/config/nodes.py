@@ -204,7 +204,8 @@ class RecorderNodeParams(Schema):
                                "metadata 'run_config'")
     scenario_file: str = quantity("", "file attached to the bag (optional)")
     stop_after_idle: Real = quantity(0.0, "stop after this long without a message, once one "
-                                     "arrived (latched ones do not count); 0 = off", "s",
+                                     "arrived (latched ones and /diagnostics do not "
+                                     "count); 0 = off", "s",
                                      ge=0.0, le=1e6)
     discovery_period: Real = quantity(0.5, "how often topics of unknown type are looked up",
                                       "s", ge=0.01, le=60.0)

@@ -268,6 +268,8 @@ class RecorderNode(QuadNode):
         type_hash = type_description_hash(type_name)
         parse_qos_yaml(topic, self._offered_qos(topic))
         latched = qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
+        # Health reports come every wall second whether a run goes on or not: no sign of one.
+        run_sign = not latched and role != "diagnostics"
 
         def on_message(data: bytes) -> None:
             arrived = time.monotonic()
@@ -296,7 +298,7 @@ class RecorderNode(QuadNode):
                 stats.note_stamp(data)
             if announces:
                 self._note_run_token(namespace, data)
-            if not latched:   # a latched message comes on joining: no sign of a run
+            if run_sign:   # a latched message comes on joining: no sign of a run
                 self.last_rx = arrived
                 if self.first_rx is None:
                     self.first_rx = self.last_rx
