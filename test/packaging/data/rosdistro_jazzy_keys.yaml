@@ -69,6 +69,9 @@ ros_packages:
   builtin_interfaces:
     repository: rcl_interfaces
     release: 2.0.4-1
+  diagnostic_msgs:
+    repository: common_interfaces
+    release: 5.3.8-1
   geometry_msgs:
     repository: common_interfaces
     release: 5.3.8-1
@@ -94,6 +97,9 @@ ros_packages:
     repository: rosidl_defaults
     release: 1.6.1-1
   std_msgs:
+    repository: common_interfaces
+    release: 5.3.8-1
+  visualization_msgs:
     repository: common_interfaces
     release: 5.3.8-1
 undefined:
