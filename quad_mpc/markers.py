@@ -43,6 +43,9 @@ ARM_WIDTH = 0.02
 DISC_THICKNESS = 0.01
 #: The simulator republishes the flown path this often [simulated s].
 FLOWN_PERIOD = 1.0
+#: The controller publishes its predicted path as a marker at most this often [simulated s]
+#: (``/quad/mpc/predicted_path`` keeps its own ``predicted_path_period``).
+PREDICTED_PERIOD = 0.5
 #: Bound on the flown path's points (halved at coarser spacing when reached).
 FLOWN_MAX_POINTS = 1000
 

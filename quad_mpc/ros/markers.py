@@ -9,7 +9,7 @@ from rclpy.node import Node
 from visualization_msgs.msg import MarkerArray
 
 from quad_mpc import frames, markers
-from quad_mpc.markers import NS_PREDICTED, NS_REFERENCE
+from quad_mpc.markers import NS_PREDICTED, NS_REFERENCE, PREDICTED_PERIOD
 from quad_mpc.ros import conversions as cv
 from quad_mpc.ros.qos import LATCHED
 from quad_mpc.topics import NAMES
@@ -32,14 +32,22 @@ class MarkerPublisher:
 
 class PathMarkers(MarkerPublisher):
     """One path of the vehicle (namespace ``ns``: :data:`NS_REFERENCE`, :data:`NS_PREDICTED`)
-    as a line strip in ``map``."""
+    as a line strip in ``map``, at most once per ``period`` [s] of the stamps (0: every
+    call)."""
 
-    def __init__(self, node: Node, ns: str) -> None:
+    def __init__(self, node: Node, ns: str, period: float = 0.0) -> None:
         super().__init__(node)
         self.ns = ns
+        self.period_ns = round(period * 1e9)
+        self.published_ns: int | None = None
 
     def publish_path(self, positions_ned: np.ndarray, stamp_ns: int | None = None) -> None:
-        """Publish the path through NED positions (n, 3) [m]."""
+        """Publish the path through NED positions (n, 3) [m] (unless one went out less than
+        ``period`` before ``stamp_ns``)."""
+        if stamp_ns is not None and self.published_ns is not None and \
+                0 <= stamp_ns - self.published_ns < self.period_ns:
+            return
+        self.published_ns = stamp_ns
         self.publish([markers.path_marker_ned(self.ns, positions_ned)], stamp_ns)
 
 
@@ -67,4 +75,5 @@ class FlownMarkers(MarkerPublisher):
                                                           self.trail.points())], stamp_ns)
 
 
-__all__ = ["FlownMarkers", "MarkerPublisher", "NS_PREDICTED", "NS_REFERENCE", "PathMarkers"]
+__all__ = ["FlownMarkers", "MarkerPublisher", "NS_PREDICTED", "NS_REFERENCE", "PREDICTED_PERIOD",
+           "PathMarkers"]

@@ -163,8 +163,8 @@ class MpcNode(QuadNode):
         from quad_mpc.ros.health import ControllerHealth, Window   # /diagnostics
         self.solve_times = Window()
         self.diagnose("controller", ControllerHealth(self, self.solve_times))
-        from quad_mpc.ros.markers import NS_PREDICTED, PathMarkers   # prediction marker
-        self.pub_markers = PathMarkers(self, NS_PREDICTED)
+        from quad_mpc.ros.markers import NS_PREDICTED, PREDICTED_PERIOD, PathMarkers
+        self.pub_markers = PathMarkers(self, NS_PREDICTED, PREDICTED_PERIOD)   # prediction
         sensor_qos = with_deadline(DATA, deadline if self.mode == "realtime" else 0.0)
         topic = TOPICS["state" if self.est_mode == "passthrough" else "measurement"]
         events = self.watch(topic, self._on_measurement_source_lost, self._on_deadline_missed)
