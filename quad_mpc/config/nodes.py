@@ -61,8 +61,13 @@ class SimNodeParams(Schema):
                                      "time (further: refused as from the future)", "s",
                                      ge=1e-3, le=3600.0)
     publish_odom: Flag = quantity(True, "mirror the state as ENU nav_msgs/Odometry")
+    publish_tf: Flag = quantity(True, "publish the vehicle's TF tree (map -> <vehicle>/odom on "
+                                "/tf_static, <vehicle>/odom -> <vehicle>/base_link on /tf "
+                                "on the mirror_period grid)")
+    publish_markers: Flag = quantity(True, "publish the body and flown-path markers "
+                                     "(visualization_msgs/MarkerArray on markers, latched)")
     mirror_period: Real = quantity(
-        0.0, "grid of /clock and /quad/odom, both derived from /quad/state (0 = every "
+        0.0, "grid of /clock, /quad/odom and /tf, derived from /quad/state (0 = every "
         "output_period point); a multiple of output_period that divides control_period or a "
         "multiple of control_period",
         "s", ge=0.0, le=10.0)
@@ -203,7 +208,8 @@ class RecorderNodeParams(Schema):
                                "metadata 'run_config'")
     scenario_file: str = quantity("", "file attached to the bag (optional)")
     stop_after_idle: Real = quantity(0.0, "stop after this long without a message, once one "
-                                     "arrived (latched ones do not count); 0 = off", "s",
+                                     "arrived (latched ones and /diagnostics do not "
+                                     "count); 0 = off", "s",
                                      ge=0.0, le=1e6)
     discovery_period: Real = quantity(0.5, "how often topics of unknown type are looked up",
                                       "s", ge=0.01, le=60.0)
@@ -250,7 +256,8 @@ NODES: dict[str, NodeSpec] = {
     "sim_node": NodeSpec(
         SimNodeParams, "the nonlinear 6-DOF plant and its sensor; the run's clock",
         ("lockstep_timeout", "on_timeout", "publish_odom"),
-        ("state", "measurement", "odom", "clock", "run_config"), ("control", "controller")),
+        ("state", "measurement", "odom", "clock", "run_config", "tf", "tf_static", "markers"),
+        ("control", "controller")),
     "fleet_node": NodeSpec(
         FleetNodeParams, "several vehicles on one simulated clock, in lockstep: one sim_node "
         "per vehicle namespace (each with its own topics, handshake and checks), advanced "
@@ -259,11 +266,11 @@ NODES: dict[str, NodeSpec] = {
         MpcNodeParams, "Kalman estimator + linear MPC (OSQP)",
         ("wait_for_reference", "reference_wait_timeout", "state_timeout", "reference_timeout",
          "publish_predicted_path", "predicted_path_period", "mpc.", "!mpc.Ts", "estimator."),
-        ("control", "status", "predicted_path", "controller"),
+        ("control", "status", "predicted_path", "controller", "markers"),
         ("measurement", "state", "reference", "run_config", "clock")),
     "reference_node": NodeSpec(
         ReferenceNodeParams, "publishes the reference trajectory (latched) and setpoints",
-        ("trajectory.", "switch_time"), ("reference", "reference_path", "setpoint"),
+        ("trajectory.", "switch_time"), ("reference", "reference_path", "setpoint", "markers"),
         ("clock",)),
     "recorder_node": NodeSpec(
         RecorderNodeParams, "records the graph into a rosbag2-compatible MCAP bag", (),

@@ -19,10 +19,13 @@ from typing import Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import PoseStamped
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped, TransformStamped
 from nav_msgs.msg import Odometry, Path
 from rosgraph_msgs.msg import Clock
 from quad_msgs.msg import ControlInput, Measurement, MpcStatus, QuadState, ReferenceTrajectory
+from tf2_msgs.msg import TFMessage
+from visualization_msgs.msg import Marker
 
 from rclpy.serialization import deserialize_message
 
@@ -180,6 +183,50 @@ def odometry_to_cdr(x: Sequence[float], stamp_ns: int) -> bytes:
     return cdr.odometry(enu["position"].tolist(), enu["orientation"].tolist(),
                         enu["velocity_body"].tolist(), enu["angular_velocity"].tolist(),
                         int(stamp_ns), WORLD_ENU, BODY_FLU)
+
+
+def body_transform_to_cdr(x: Sequence[float], stamp_ns: int, odom: str,
+                          base_link: str) -> bytes:
+    """The TF transform ``odom`` -> ``base_link`` of a NED/FRD state (12,) as a
+    tf2_msgs/TFMessage in CDR bytes (ENU/FLU: :func:`quad_mpc.frames.body_pose_enu`)."""
+    translation, rotation = frames.body_pose_enu(x)
+    return cdr.tf_message(int(stamp_ns), odom, base_link, translation.tolist(),
+                          rotation.tolist())
+
+
+def static_transforms(odom: str) -> TFMessage:
+    """The static part of a vehicle's TF tree: ``map`` -> ``odom``, the identity (the simulated
+    odometry is the true state), stamped at t = 0."""
+    t = TransformStamped()
+    t.header.frame_id = WORLD_ENU
+    t.child_frame_id = odom
+    t.transform.rotation.w = 1.0
+    return TFMessage(transforms=[t])
+
+
+def diagnostics_to_msg(statuses: Sequence, stamp_ns: int) -> DiagnosticArray:
+    """:class:`quad_mpc.diagnostics.Status` entries -> diagnostic_msgs/DiagnosticArray."""
+    msg = DiagnosticArray()
+    msg.header.stamp = ns_to_time(stamp_ns)
+    msg.status = [DiagnosticStatus(level=bytes([int(s.level)]), name=s.name,
+                                   message=s.message, hardware_id=s.hardware_id,
+                                   values=[KeyValue(key=k, value=v) for k, v in s.values])
+                  for s in statuses]
+    return msg
+
+
+#: visualization_msgs/Marker type of each :class:`quad_mpc.markers.MarkerSpec` kind.
+MARKER_TYPES = {"line_strip": Marker.LINE_STRIP, "line_list": Marker.LINE_LIST,
+                "sphere_list": Marker.SPHERE_LIST}
+
+
+def markers_to_cdr(specs: Sequence, stamp_ns: int) -> bytes:
+    """:class:`quad_mpc.markers.MarkerSpec` entries -> visualization_msgs/MarkerArray as CDR
+    bytes (ADD, identity pose, no lifetime: each stays until its namespace's next message)."""
+    return cdr.marker_array(int(stamp_ns), [
+        (s.frame_id, s.ns, int(s.id), MARKER_TYPES[s.kind], tuple(map(float, s.scale)),
+         tuple(map(float, s.color)), s.frame_locked,
+         np.asarray(s.points, dtype=float).ravel().tolist()) for s in specs])
 
 
 def clock_to_cdr(stamp_ns: int) -> bytes:

@@ -35,6 +35,25 @@ def test_state_odometry_clock(stamp):
     assert cv.clock_from_cdr(serialize_message(Clock(clock=cv.ns_to_time(stamp)))) == stamp
 
 
+@pytest.mark.parametrize("stamp", STAMPS)
+def test_tf_message(stamp):
+    from geometry_msgs.msg import TransformStamped
+    from tf2_msgs.msg import TFMessage
+
+    from quad_mpc import frames
+
+    x = RNG.normal(size=12) * 10
+    data = cv.body_transform_to_cdr(x, stamp, "uav2/odom", "uav2/base_link")
+    t = TransformStamped()
+    t.header.stamp = cv.ns_to_time(stamp)
+    t.header.frame_id, t.child_frame_id = "uav2/odom", "uav2/base_link"
+    translation, rotation = frames.body_pose_enu(x)
+    tr, ro = t.transform.translation, t.transform.rotation
+    tr.x, tr.y, tr.z = translation.tolist()
+    ro.x, ro.y, ro.z, ro.w = rotation.tolist()
+    _same(data, TFMessage(transforms=[t]))
+
+
 def test_clock_bytes_rejected():
     with pytest.raises(ConfigError, match="malformed Clock"):
         cv.clock_from_cdr(cv.clock_to_cdr(5)[:8])
@@ -141,3 +160,52 @@ def test_layouts_follow_the_message_definitions():
         "header", "run_token", "sequence", "u1", "u2", "u3", "u4", "valid_until"]
     assert list(Odometry.get_fields_and_field_types()) == [
         "header", "child_frame_id", "pose", "twist"]
+
+
+def test_diagnostics_message():
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    from quad_mpc import diagnostics as dg
+
+    up = dg.Updater("mpc_node", hardware_id="quad")
+    up.add("controller", lambda s: (s.add("fallbacks", 2), s.summary(dg.WARN, "fallbacks")))
+    msg = cv.diagnostics_to_msg(up.update(), 1_500_000_000)
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (1, 500_000_000)
+    (status,) = msg.status
+    assert status.level == DiagnosticStatus.WARN and status.name == "mpc_node: controller"
+    assert status.hardware_id == "quad" and status.message == "fallbacks"
+    assert [(kv.key, kv.value) for kv in status.values] == [("fallbacks", "2")]
+    assert [bytes([lv]) for lv in dg.Level] == [DiagnosticStatus.OK, DiagnosticStatus.WARN,
+                                                DiagnosticStatus.ERROR, DiagnosticStatus.STALE]
+
+
+def test_markers_message():
+    from geometry_msgs.msg import Point
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    from quad_mpc import markers
+
+    for n in (0, 1, 11):
+        specs = [*markers.body_markers("quad/base_link", 0.23),
+                 markers.path_marker_ned(markers.NS_PREDICTED, RNG.normal(size=(n, 3)))]
+        expected = MarkerArray()
+        for s in specs:
+            m = Marker(ns=s.ns, id=s.id, type=cv.MARKER_TYPES[s.kind], action=Marker.ADD,
+                       frame_locked=s.frame_locked)
+            m.header.stamp = cv.ns_to_time(2_000_000_000)
+            m.header.frame_id = s.frame_id
+            m.pose.orientation.w = 1.0
+            m.scale.x, m.scale.y, m.scale.z = s.scale
+            m.color.r, m.color.g, m.color.b, m.color.a = s.color
+            m.points = [Point(x=x, y=y, z=z) for x, y, z in s.points.tolist()]
+            expected.markers.append(m)
+        # (compared decoded: rclpy leaves its padding bytes unset; colors are float32)
+        theirs = serialize_message(expected)
+        ours = cv.markers_to_cdr(specs, 2_000_000_000)
+        assert len(ours) == len(theirs)
+        assert deserialize_message(ours, MarkerArray) == deserialize_message(theirs,
+                                                                             MarkerArray)
+    assert [m.type for m in expected.markers] == [Marker.LINE_LIST, Marker.SPHERE_LIST,
+                                                  Marker.LINE_STRIP]
+    with pytest.raises(ConfigError, match="3 per point"):
+        cdr.marker_array(0, [("map", "x", 0, 4, (1, 0, 0), (1, 1, 1, 1), False, [0.0, 1.0])])

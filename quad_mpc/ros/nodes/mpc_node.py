@@ -93,6 +93,8 @@ from quad_mpc.frames import SAFE_STOP_FRAME
 from quad_mpc.lockstep import ControllerSide
 from quad_mpc.mpc import MpcConfig
 from quad_mpc.modes import ControlMode, mode_of
+from quad_mpc.ros.health import ControllerHealth, Window   # /diagnostics
+from quad_mpc.ros.markers import NS_PREDICTED, PREDICTED_PERIOD, PathMarkers
 from quad_mpc.ros.node import QuadNode, main_for
 from quad_mpc.ros.qos import DATA, LATCHED, with_deadline
 from quad_mpc.stamps import Cause, clip, revision_key
@@ -141,6 +143,9 @@ class MpcNode(QuadNode):
         self.pub_u = self.create_publisher(ControlInput, TOPICS["control"], DATA)
         self.pub_status = self.create_publisher(MpcStatus, TOPICS["status"], DATA)
         self.pub_path = self.create_publisher(Path, TOPICS["predicted_path"], DATA)
+        self.solve_times = Window()
+        self.diagnose("controller", ControllerHealth(self, self.solve_times))   # /diagnostics
+        self.pub_markers = PathMarkers(self, NS_PREDICTED, PREDICTED_PERIOD)   # prediction
         sensor_qos = with_deadline(DATA, deadline if realtime else 0.0)
         topic = TOPICS["state" if self.est_mode == "passthrough" else "measurement"]
         events = self.watch(topic, self._on_measurement_source_lost, self._on_deadline_missed)
@@ -382,6 +387,7 @@ class MpcNode(QuadNode):
             self._publish_safe(stamp, ControlMode.INVALID_INPUT)
             return
         res = out.result
+        self.solve_times.add(res.solve_time)
         u = res.u
         clipped = self.supervisor.bounded(u)
         if clipped is not None:
@@ -400,6 +406,7 @@ class MpcNode(QuadNode):
             pred = np.asarray(res.predicted_states)
             stamps = [stamp + i * self.ts_ns for i in range(len(pred))]
             self.pub_path.publish(cv.path_enu_cdr(pred[:, 0:3], pred[:, 8], stamps, stamp))
+            self.pub_markers.publish_path(pred[:, 0:3], stamp)
 
     def _publish_status(self, stamp, mode, res, out, step_time) -> None:
         self.pub_status.publish(cv.status_to_cdr(

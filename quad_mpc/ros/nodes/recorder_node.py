@@ -95,6 +95,7 @@ from quad_mpc.bag.provenance import collect as collect_provenance, git_revision,
 from quad_mpc.lockstep import announced_token
 from quad_mpc.bag.stats import TopicStats, carries_run_token, starts_with_stamp
 from quad_mpc.cdr import cdr_stamp_ns, leading_string
+from quad_mpc.ros.health import RecorderHealth   # /diagnostics
 from quad_mpc.ros.node import QuadNode, main_for
 from quad_mpc.ros.qos import DATA, GRID, LATCHED, RECORD
 from quad_mpc.topics import NAMES as TOPICS, is_latched, role_of, type_of
@@ -218,6 +219,7 @@ class RecorderNode(QuadNode):
             self.writer.add_attachment(attachment[0], attachment[1], media)
 
         self.stats: dict[str, TopicStats] = {}
+        self.diagnose("recording", RecorderHealth(self))
         self.pending: list[str] = []          # topics whose type is not known yet
         self.subscriptions_raw: list[Any] = []
         self.first_rx: float | None = None
@@ -268,6 +270,8 @@ class RecorderNode(QuadNode):
         type_hash = type_description_hash(type_name)
         parse_qos_yaml(topic, self._offered_qos(topic))
         latched = qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
+        # Health reports come every wall second whether a run goes on or not: no sign of one.
+        run_sign = not latched and role != "diagnostics"
 
         def on_message(data: bytes) -> None:
             arrived = time.monotonic()
@@ -296,7 +300,7 @@ class RecorderNode(QuadNode):
                 stats.note_stamp(data)
             if announces:
                 self._note_run_token(namespace, data)
-            if not latched:   # a latched message comes on joining: no sign of a run
+            if run_sign:   # a latched message comes on joining: no sign of a run
                 self.last_rx = arrived
                 if self.first_rx is None:
                     self.first_rx = self.last_rx

@@ -49,6 +49,8 @@ from rosgraph_msgs.msg import Clock
 from quad_mpc.config.nodes import ReferenceNodeParams
 from quad_mpc.config.params import unflatten
 from quad_mpc.ros import conversions as cv
+from quad_mpc.ros.health import ReferenceHealth   # /diagnostics
+from quad_mpc.ros.markers import NS_REFERENCE, PathMarkers
 from quad_mpc.ros.node import QuadNode, main_for
 from quad_mpc.ros.qos import DATA, LATCHED
 from quad_mpc.topics import NAMES as TOPICS   # relative: resolved in the node's namespace
@@ -156,6 +158,8 @@ class ReferenceNode(QuadNode):
         self.pub_ref = self.create_publisher(ReferenceTrajectory, TOPICS["reference"], LATCHED)
         self.pub_path = self.create_publisher(Path, TOPICS["reference_path"], LATCHED)
         self.pub_setpoint = self.create_publisher(PoseStamped, TOPICS["setpoint"], DATA)
+        self.diagnose("reference", ReferenceHealth(self))
+        self.pub_markers = PathMarkers(self, NS_REFERENCE)
         self._publish(effective_time=0.0)
         # Registered after the declarations: declare_parameter also runs these callbacks.
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -293,6 +297,7 @@ class ReferenceNode(QuadNode):
         stamps = [self.start_ns + cv.seconds_to_ns(t) for t in s.times[idx]]
         self.pub_path.publish(cv.path_enu(s.positions[idx], s.yaws[idx], stamps,
                                           self.get_clock().now().nanoseconds))
+        self.pub_markers.publish_path(s.positions[idx])
         self.get_logger().info(
             f"reference revision {self.revision}: {self.active_traj.name!r}, {len(s)} samples "
             f"(t {s.t0:g}..{s.t0 + s.duration:g} s, dt {s.dt:g} s), effective from "

@@ -82,8 +82,11 @@ from std_msgs.msg import String
 from quad_sim.config.base import build
 from quad_mpc.ros import conversions as cv
 from quad_mpc.lockstep import SimulatorSide, Step
+from quad_mpc.ros.health import SimulatorHealth   # /diagnostics
+from quad_mpc.ros.markers import FlownMarkers
 from quad_mpc.ros.node import SERVE_ENV, QuadNode, main_for
 from quad_mpc.ros.qos import DATA, GRID, LATCHED, PAIRED_INPUT, with_deadline
+from quad_mpc.ros.tf import TfBroadcaster
 from quad_mpc.stamps import Cause, clip, draw_token
 from quad_mpc.topics import NAMES as TOPICS   # relative: resolved in the node's namespace
 from quad_sim.dynamics import hover_input
@@ -174,6 +177,10 @@ class SimNode(QuadNode):
         self.pub_odom = self.create_publisher(Odometry, TOPICS["odom"], DATA)
         self.pub_clock = (self.create_publisher(Clock, TOPICS["clock"], DATA)
                           if fleet is None else None)
+        self.tf = TfBroadcaster(self) if cfg.publish_tf else None
+        # body and flown path markers
+        self.markers = FlownMarkers(self, nominal.arm_length) if cfg.publish_markers else None
+        self.diagnose("simulation", SimulatorHealth(self))   # /diagnostics
         # Raw: the few fields this node reads come straight from the bytes (quad_mpc.cdr).
         self.create_subscription(ControlInput, TOPICS["control"], self._on_control, PAIRED_INPUT,
                                  raw=True, event_callbacks=self.watch(TOPICS["control"],
@@ -202,6 +209,10 @@ class SimNode(QuadNode):
                                                    self.protocol.run_token))
             if self.publish_odom and mirror:
                 self.pub_odom.publish(cv.odometry_to_cdr(p.x, p.t_ns))
+            if self.tf is not None and mirror:
+                self.tf.publish(p.x, p.t_ns)
+            if self.markers is not None and mirror:
+                self.markers.add(p.x, p.t_ns)
 
     def _publish_measurement(self, m: SimMeasurement) -> None:
         """The sensor output at a control instant."""
@@ -230,7 +241,8 @@ class SimNode(QuadNode):
         # per topic: a recorder catching up after a stall under CPU load can need longer);
         # bounded, since a killed reader stays matched until its lease ends.
         deadline = time.monotonic() + ACK_WAIT
-        for pub in (self.pub_state, self.pub_meas, self.pub_clock, self.pub_odom):
+        for pub in (self.pub_state, self.pub_meas, self.pub_clock, self.pub_odom,
+                    *(self.tf.publishers if self.tf else ())):
             if pub is not None and not pub.wait_for_all_acked(Duration(
                     seconds=max(0.1, deadline - time.monotonic()))):
                 self.get_logger().warning(
