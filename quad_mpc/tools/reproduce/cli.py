@@ -84,10 +84,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
                         help="processes for in-process runs")
     parser.add_argument("--ros-jobs", type=int, default=1,
-                        help="ROS runs flown side by side, each on a ROS_DOMAIN_ID of its own, "
-                             "never the caller's (default 1: the flights' node processes and "
-                             "the two workers that analyse them keep 2 cores busy; a second "
-                             "concurrent flight made make demo slower: README, Results)")
+                        help="ROS runs flown side by side, each on a ROS_DOMAIN_ID of its own "
+                             "(default 1: the flights' node processes and the two workers "
+                             "that analyse them keep 2 cores busy)")
+    parser.add_argument("--ros-domain", default="private", metavar="caller|private|ID",
+                        help="ROS_DOMAIN_ID the runs fly on: private (default) a random one "
+                             "that is not the caller's, printed at the start; caller this "
+                             "shell's $ROS_DOMAIN_ID (nodes started by hand, e.g. viewer_node, "
+                             "see the run; one run at a time); ID that domain (with "
+                             "--ros-jobs N: ID .. ID+N-1)")
     parser.add_argument("--envelope", action="store_true",
                         help="the flight envelope instead: circles up to 3 rad/s for each "
                              "controller model, in process (docs/controller.md, section 8)")
@@ -105,6 +110,12 @@ def main(argv: list[str] | None = None) -> int:
     except QuadError as exc:
         console.print(f"reproduce: {exc}", markup=False)
         return 2
+    try:
+        flight_domains = ros_domains(args.ros_domain, args.ros_jobs,
+                                     os.environ.get("ROS_DOMAIN_ID", ""))
+    except ValueError as exc:
+        console.print(f"reproduce: {exc}", markup=False)
+        return 2
     if args.in_process:
         for c in cases:
             c.ros = False
@@ -116,6 +127,9 @@ def main(argv: list[str] | None = None) -> int:
     local_cases = [c for c in cases if not c.ros]
     console.print(f"reproduce: {len(ros_cases)} run(s) through ROS, {len(local_cases)} in "
                   f"process -> {out}", markup=False)
+    if ros_cases:
+        console.print(f"reproduce: flying on ROS_DOMAIN_ID {_listed(flight_domains)} "
+                      f"(--ros-domain {args.ros_domain})", markup=False)
     columns = (TextColumn("{task.description}"), BarColumn(bar_width=20),
                TextColumn("{task.fields[info]}"), TimeElapsedColumn(), TextColumn("ETA"),
                TimeRemainingColumn())
@@ -133,7 +147,7 @@ def main(argv: list[str] | None = None) -> int:
         with Progress(*columns, console=console, transient=False) as progress, \
                 signals_raising(), contextlib.ExitStack() as servers:
             domains: queue.Queue = queue.Queue()
-            for d in _ros_domains(args.ros_jobs):
+            for d in flight_domains:
                 domains.put(d)
             cancel = threading.Event()
             # One set of served node processes per domain: the runs after its first start
@@ -271,14 +285,74 @@ def _is_fleet(case) -> bool:
     return isinstance(case.scenario, Fleet)
 
 
-def _ros_domains(jobs: int) -> list[int]:
-    """One ROS_DOMAIN_ID per concurrent ROS run (at least one): ``jobs`` distinct domains,
-    never the caller's, so a run meets neither nodes started by hand nor its neighbour."""
+#: The ROS domain ids a run may use (0-232: the ports of higher ones overflow on Linux).
+DOMAIN_RANGE = range(0, 233)
+
+
+def ros_domains(choice: str, jobs: int, caller: str = "") -> list[int]:
+    """The ROS_DOMAIN_IDs of the concurrent flights: one per ROS run flown side by side.
+
+    Parameters
+    ----------
+    choice : str
+        ``"private"``: ``jobs`` distinct random domains, never the caller's, so a run meets
+        neither nodes started by hand nor its neighbour (anything else that happens to use the
+        domain is not paired with the run's token: its messages are rejected and counted);
+        ``"caller"``: the caller's domain (``caller``; 0 when unset), one flight at a time, so
+        nodes the caller started (a viewer) see the run; a number: that domain and the next
+        ``jobs - 1``.
+    jobs : int
+        Flights side by side (``--ros-jobs``; at least one).
+    caller : str
+        The caller's ``ROS_DOMAIN_ID`` ("" when unset).
+
+    Returns
+    -------
+    list of int
+        ``max(1, jobs)`` distinct domain ids in 0-232.
+
+    Raises
+    ------
+    ValueError
+        ``choice`` is none of the above, a domain out of range, or ``caller`` with ``jobs > 1``.
+
+    Examples
+    --------
+    >>> ros_domains("caller", 1, "17")
+    [17]
+    >>> ros_domains("40", 2)
+    [40, 41]
+    """
     jobs = max(1, jobs)
-    own = int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
-    free = [d for d in range(1, 233) if d != own]
-    base = random.SystemRandom().randrange(len(free) - jobs)
-    return free[base:base + jobs]
+    try:
+        own = int(caller or 0)
+    except ValueError:
+        raise ValueError(f"ROS_DOMAIN_ID={caller!r} is not a number (allowed: "
+                         f"{DOMAIN_RANGE.start}-{DOMAIN_RANGE.stop - 1})") from None
+    if choice == "private":
+        free = [d for d in DOMAIN_RANGE if d not in (own, 0)]
+        base = random.SystemRandom().randrange(len(free) - jobs)
+        return free[base:base + jobs]
+    if choice == "caller":
+        if jobs > 1:
+            raise ValueError(f"--ros-domain caller flies one run at a time on the caller's "
+                             f"domain; --ros-jobs {jobs} needs private or a first domain id")
+        first = own
+    else:
+        try:
+            first = int(choice)
+        except ValueError:
+            raise ValueError(f"--ros-domain {choice!r}: expected caller, private or a "
+                             "domain id") from None
+    if first not in DOMAIN_RANGE or first + jobs - 1 not in DOMAIN_RANGE:
+        raise ValueError(f"ROS domain {first}" + (f"..{first + jobs - 1}" if jobs > 1 else "")
+                         + f" out of range (allowed: {DOMAIN_RANGE.start}-"
+                         f"{DOMAIN_RANGE.stop - 1})")
+    return list(range(first, first + jobs))
+
+
+def _listed(domains: list[int]) -> str:
+    return ", ".join(map(str, domains))
 
 
 def _write_outputs(out: Path, cases: list, results: list[dict], start: float,

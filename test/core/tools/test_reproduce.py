@@ -118,11 +118,36 @@ def test_a_fleet_file_is_one_case_with_a_record_per_vehicle(tmp_path):
 
 
 @pytest.mark.parametrize("jobs", [0, 1, 2, 5])
-def test_flights_use_private_domains_never_the_callers(jobs, monkeypatch):
-    from quad_mpc.tools.reproduce.cli import _ros_domains
+def test_flights_use_private_domains_never_the_callers(jobs):
+    from quad_mpc.tools.reproduce.cli import ros_domains
 
-    monkeypatch.setenv("ROS_DOMAIN_ID", "7")
     for _ in range(20):
-        domains = _ros_domains(jobs)
+        domains = ros_domains("private", jobs, "7")
         assert len(domains) == max(1, jobs) == len(set(domains))
         assert all(isinstance(d, int) and 1 <= d <= 232 and d != 7 for d in domains)
+
+
+def test_flights_on_the_callers_domain_or_a_chosen_one():
+    from quad_mpc.tools.reproduce.cli import ros_domains
+
+    assert ros_domains("caller", 1, "17") == [17]
+    assert ros_domains("caller", 1, "") == [0]
+    assert ros_domains("40", 3, "17") == [40, 41, 42]
+
+
+@pytest.mark.parametrize("choice, jobs, caller, says", [
+    ("caller", 2, "3", "one run at a time"), ("mine", 1, "", "expected caller, private"),
+    ("232", 2, "", "out of range"), ("-1", 1, "", "out of range"),
+    ("caller", 1, "x", "not a number")])
+def test_a_wrong_domain_choice_is_one_line(choice, jobs, caller, says):
+    from quad_mpc.tools.reproduce.cli import ros_domains
+
+    with pytest.raises(ValueError, match=says):
+        ros_domains(choice, jobs, caller)
+
+
+def test_reproduce_refuses_a_wrong_domain_with_exit_2(capsys):
+    from quad_mpc.tools.reproduce.cli import main
+
+    assert main(["--ros-domain", "999", "--no-sweeps", "--quick"]) == 2
+    assert "out of range" in capsys.readouterr().err
