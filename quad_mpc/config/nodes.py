@@ -54,6 +54,10 @@ class SimNodeParams(Schema):
         "confirmed controller is one; 2 = controller and recorder), and /quad/control as many "
         "(this node and the same recorders)", "1", ge=1, le=100)
     start_delay: Real = quantity(0.0, "wall time to wait once ready", "s", ge=0.0, le=60.0)
+    start_timeout: Real = quantity(
+        0.0, "wall time to wait for the start conditions before giving up (exit code 2, "
+        "naming what is missing); 0 = forever. What is missing is logged every 5 s either way",
+        "s", ge=0.0, le=86400.0)
     measurement_deadline: Real = quantity(
         0.0, "QoS deadline offered on /quad/measurement (0 = none); must be at most the "
         "controller's measurement_deadline", "s", ge=0.0, le=60.0)

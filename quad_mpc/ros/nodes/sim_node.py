@@ -83,6 +83,7 @@ from quad_mpc.ros import conversions as cv
 from quad_mpc.frames import SAFE_STOP_FRAME
 from quad_mpc.ros.node import SERVE_ENV, QuadNode, main_for
 from quad_mpc.ros.qos import DATA, GRID, LATCHED, PAIRED_INPUT, with_deadline
+from quad_mpc.startwait import StartWait
 from quad_mpc.stamps import Cause, Pairing, SenderGaps, StampGuard, clip, draw_token
 from quad_mpc.topics import NAMES as TOPICS   # relative: resolved in the node's namespace
 from quad_sim.dynamics import hover_input
@@ -177,6 +178,7 @@ class SimNode(QuadNode):
         self.rejected = 0
         self.controller_stopped = False   # its final safe command arrived
         self.controller_node = None       # fully qualified name of the confirmed controller
+        self.start_wait = StartWait(cfg.start_timeout)
         self.guard = StampGuard(cv.seconds_to_ns(cfg.stamp_tolerance))
         self.pairing = Pairing(draw_token())   # OS entropy: the run's numbers stay the seed's
         self.control_gaps = SenderGaps()       # commands lost, the controller's and foreign
@@ -328,24 +330,14 @@ class SimNode(QuadNode):
 
     def ready(self) -> bool:
         """The start conditions hold (for ``start_delay`` already); see the module doc."""
-        ready = self.pub_state.get_subscription_count() >= self.min_subs
-        if self.mode == "lockstep":
-            # The start handshake: the controller confirmed the announced configuration
-            # (which it only does once it holds a reference), and its own measurement
-            # subscription is matched. A recorder alone also subscribes to the measurement,
-            # and starting without the controller would lose t = 0.
-            # The control topic must have as many readers as the measurement (this node in
-            # the controller's place, and the same recorders): a recorder whose control
-            # subscription is not yet discovered would miss the first commands. That is this
-            # node's view of the graph; the controller confirms only once its own control
-            # publisher is matched with as many (``control_readers`` in the run config), since
-            # a reader discovered here may not be matched there yet (test_start_order: the
-            # recorder missed the first control in 2 of ~15 runs under load).
-            ready = (ready and self.controller_node is not None
-                     and self._controller_subscribed()
-                     and self.pub_meas.get_subscription_count() >= self.min_meas_subs
-                     and self.count_publishers(TOPICS["control"]) > 0
-                     and self.count_subscribers(TOPICS["control"]) >= self.min_meas_subs)
+        missing = self.missing_for_start()
+        ready = not missing
+        message, timed_out = self.start_wait.update(missing, time.monotonic())
+        if message:
+            (self.get_logger().error if timed_out else self.get_logger().info)(message)
+        if timed_out:
+            self._end_run(2, "start conditions not met within start_timeout")
+            return False
         if not ready:
             self.ready_since = None
             return False
@@ -359,6 +351,43 @@ class SimNode(QuadNode):
             self._end_run(2, f"more than one node named {' and '.join(twins)} in the graph "
                           "(two vehicles with the same namespace?): refusing to start")
         return twins == []
+
+    def missing_for_start(self) -> list[str]:
+        """The start conditions that do not hold yet (empty: ready), named for the log."""
+        missing = []
+        have = self.pub_state.get_subscription_count()
+        if have < self.min_subs:
+            missing.append(f"{self.min_subs} subscriber(s) of {self.pub_state.topic_name} "
+                           f"(min_state_subscribers; have {have}: is the recorder running?)")
+        if self.mode != "lockstep":
+            return missing
+        # The start handshake: the controller confirmed the announced configuration
+        # (which it only does once it holds a reference), and its own measurement
+        # subscription is matched. A recorder alone also subscribes to the measurement,
+        # and starting without the controller would lose t = 0.
+        # The control topic must have as many readers as the measurement (this node in
+        # the controller's place, and the same recorders): a recorder whose control
+        # subscription is not yet discovered would miss the first commands. That is this
+        # node's view of the graph; the controller confirms only once its own control
+        # publisher is matched with as many (``control_readers`` in the run config), since
+        # a reader discovered here may not be matched there yet (test_start_order: the
+        # recorder missed the first control in 2 of ~15 runs under load).
+        if self.controller_node is None:
+            missing.append("a controller's confirmation of the configuration (mpc_node "
+                           "holding a reference)")
+        elif not self._controller_subscribed():
+            missing.append(f"the subscription of {self.controller_node} to the measurement")
+        have = self.pub_meas.get_subscription_count()
+        if have < self.min_meas_subs:
+            missing.append(f"{self.min_meas_subs} subscriber(s) of {self.pub_meas.topic_name} "
+                           f"(min_measurement_subscribers; have {have})")
+        if self.count_publishers(TOPICS["control"]) == 0:
+            missing.append(f"a publisher of {TOPICS['control']}")
+        have = self.count_subscribers(TOPICS["control"])
+        if have < self.min_meas_subs:
+            missing.append(f"{self.min_meas_subs} subscriber(s) of {TOPICS['control']} "
+                           f"(have {have})")
+        return missing
 
     def start(self) -> None:
         """Start the run: the t = 0 measurement and state."""
