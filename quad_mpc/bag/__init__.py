@@ -22,7 +22,7 @@ from quad_mpc.bag.definitions import (DEFINITION_SEPARATOR, message_class, messa
 from quad_mpc.bag.encoding import message_encoder
 from quad_mpc.bag.errors import BagError
 from quad_mpc.bag.qos import qos_profile_yaml
-from quad_mpc.bag.reader import BagAttachment, BagMessage, BagReader
+from quad_mpc.bag.reader import BagAttachment, BagMessage, BagReader, check_complete
 from quad_mpc.bag.recovery import recover, reindex, reindex_if_unclosed, unclosed
 from quad_mpc.bag.scan import MAX_CHUNK_UNCOMPRESSED, MCAP_MAGIC
 from quad_mpc.bag.writer import COMPRESSIONS, METADATA_VERSION, BagWriter
@@ -31,6 +31,7 @@ from quad_mpc.bag.cli import main  # noqa: E402 - after the modules it uses
 __all__ = [
     "BagAttachment", "BagError", "BagMessage", "BagReader", "BagWriter", "COMPRESSIONS",
     "DEFINITION_SEPARATOR", "MAX_CHUNK_UNCOMPRESSED", "MCAP_MAGIC", "METADATA_VERSION", "main",
+    "check_complete",
     "message_class", "message_definition", "message_encoder", "qos_profile_yaml", "recover",
     "reindex", "reindex_if_unclosed", "type_description_hash", "unclosed",
 ]

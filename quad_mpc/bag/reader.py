@@ -287,6 +287,42 @@ class BagReader:
         values = [s.end_ns for s in self._scans if s.end_ns is not None]
         return max(values) if values else None
 
+    def readable_extent(self) -> str:
+        """How much of the bag is readable, as a sentence: messages and log-time span, against
+        what ``metadata.yaml`` lists and the run's ``duration`` (``run_config``) where known.
+
+        Examples
+        --------
+        A damaged bag's sentence reads like ``"readable: 1,507 of 2,884 messages, 10.4 s of
+        log time of 20.0 s (metadata.yaml); the run was 20.0 s"``.
+        """
+        start, end = self.start_time_ns, self.end_time_ns
+        span = 0.0 if start is None or end is None else (end - start) * 1e-9
+        listed = self._listed_in_metadata()
+        count = f"{self.message_count:,}" + (f" of {listed[0]:,}" if listed else "")
+        text = f"readable: {count} messages, {span:.1f} s of log time"
+        if listed:
+            text += f" of {listed[1]:.1f} s (metadata.yaml)"
+        duration = self.metadata.get("run_config", {}).get("duration")
+        try:
+            if duration is not None and float(duration) > 0:
+                text += f"; the run was {float(duration):.1f} s"
+        except ValueError:
+            pass
+        return text
+
+    def _listed_in_metadata(self) -> tuple[int, float] | None:
+        """(messages, duration [s]) of metadata.yaml, None without a usable one."""
+        meta_path = self.path / "metadata.yaml"
+        if not meta_path.is_file():
+            return None
+        try:
+            info = yaml.safe_load(meta_path.read_text(encoding="utf-8"))
+            info = info["rosbag2_bagfile_information"]
+            return int(info["message_count"]), int(info["duration"]["nanoseconds"]) * 1e-9
+        except Exception:  # noqa: BLE001 - a damaged metadata.yaml is already warned about
+            return None
+
     @property
     def metadata(self) -> dict[str, dict[str, str]]:
         """MCAP metadata records: name -> key/value dict (a repeated name: the last record)."""
@@ -343,3 +379,36 @@ class BagReader:
             "metadata_records": sorted(self.metadata), "truncated": self.truncated,
             "warnings": list(self.warnings),
         }
+
+
+def check_complete(reader: BagReader, readable_part: bool = False) -> str | None:
+    """The one rule of the tools for a damaged or truncated bag: refused, unless the user
+    asked for its readable part (``--readable-part``).
+
+    Parameters
+    ----------
+    reader : BagReader
+        The bag, opened.
+    readable_part : bool
+        The user asked for the readable part of a damaged bag.
+
+    Returns
+    -------
+    str or None
+        None for an intact bag; for a damaged one read anyway, the warning to print (how much
+        of it is readable).
+
+    Raises
+    ------
+    BagError
+        The bag is damaged or truncated and ``readable_part`` is false; the message says how
+        much is readable and names ``--readable-part``.
+    """
+    if not reader.truncated:
+        return None
+    what = f"{reader.path} is damaged or truncated ({reader.readable_extent()})"
+    if not readable_part:
+        raise BagError(f"{what}: refusing to use it as the whole run; --readable-part uses "
+                       "the readable part")
+    return f"{what}: using the readable part (--readable-part)"
+

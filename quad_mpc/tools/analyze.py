@@ -18,10 +18,12 @@ and reports it as a single one.
 A bag its recorder never closed (killed: no metadata.yaml) is first reindexed in place, as
 ``python -m quad_mpc.bag reindex`` does, and a note on stderr says so.
 
-Exit codes: 0 success (also for a damaged bag analysed up to where it is readable: a warning
-on stderr says so), 1 an output could not be written or an unexpected error, 2 unusable input
-(missing file, not MCAP, no state or reference topic of a vehicle, no such vehicle, bad
-options), 130 interrupted. In a fleet bag, the vehicles that can be analysed are reported
+A damaged or truncated bag is refused (exit 2) with a line saying how much of it is readable;
+``--readable-part`` analyses that part instead (exit 0, the same line as a warning).
+
+Exit codes: 0 success, 1 an output could not be written or an unexpected error, 2 unusable
+input (missing file, not MCAP, damaged or truncated without ``--readable-part``, no state or
+reference topic of a vehicle, no such vehicle, bad options), 130 interrupted. In a fleet bag, the vehicles that can be analysed are reported
 even when another cannot (exit 2).
 Errors are one line on stderr, never a traceback.
 """
@@ -73,6 +75,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="window start [s] (header.stamp time base)")
     parser.add_argument("--end", type=_seconds, metavar="S",
                         help="window end [s] (header.stamp time base)")
+    parser.add_argument("--readable-part", action="store_true",
+                        help="analyse a damaged or truncated bag up to where it is readable "
+                        "(without it such a bag is refused, exit 2)")
     return parser
 
 
@@ -131,7 +136,7 @@ def _main(argv: Sequence[str] | None) -> int:
         return int(exc.code or 0)
 
     from quad_mpc.analysis import bag_vehicles, check_window, compute, format_report
-    from quad_mpc.bag import BagError, BagReader, reindex_if_unclosed
+    from quad_mpc.bag import BagError, BagReader, check_complete, reindex_if_unclosed
     from quad_sim.errors import QuadError
 
     results: dict[str, object] = {}
@@ -142,6 +147,9 @@ def _main(argv: Sequence[str] | None) -> int:
             _err(f"note: {note}")
         check_window(args.start, args.end)   # before reading a possibly large bag
         reader = BagReader(args.bag)          # read once (a damaged bag is scanned slowly)
+        damaged = check_complete(reader, args.readable_part)   # BagError: refused
+        if damaged:
+            _err(f"warning: {damaged}")
         found = [args.namespace] if args.namespace is not None else bag_vehicles(reader)
         for ns in found or [None]:
             try:

@@ -4,6 +4,7 @@ QoS from the recorded profiles, and regression mode against a real recorded lock
 from __future__ import annotations
 
 import json
+import shutil
 import signal
 import time
 from pathlib import Path
@@ -330,3 +331,20 @@ def test_bad_input_exits_2_with_one_line(bag, tmp_path):
                  if line.startswith("replay:") and not line.startswith("replay: warning")]
         assert code == 2 and len(lines) == 1 and needle in lines[0], (args, out, err)
         assert "Traceback" not in out + err
+
+
+def test_a_truncated_bag_is_refused_unless_the_readable_part_is_asked_for(bag, tmp_path):
+    cut = tmp_path / "cut"
+    shutil.copytree(bag, cut)
+    (mcap,) = cut.glob("*.mcap")
+    data = mcap.read_bytes()
+    mcap.write_bytes(data[:len(data) * 2 // 3])
+    with Proc("replay", [str(cut), "--fast"]) as proc:
+        code = proc.wait(30)
+        out, err = proc.output()
+    assert code == 2 and "damaged or truncated" in err and "readable: " in err, (out, err)
+    assert "--readable-part" in err and "Traceback" not in out + err
+    with Proc("replay", [str(cut), "--fast", "--readable-part"]) as proc:
+        code = proc.wait(30)
+        out, err = proc.output()
+    assert code == 0 and "using the readable part" in err, (out, err)

@@ -4,7 +4,7 @@ Usage::
 
     replay BAG [--rate R | --fast] [--clock [HZ]] [--topics T ...] [--remap OLD:=NEW ...]
                [--start S] [--loop] [--delay S] [--wait-for-subscribers S]
-               [--ack-timeout S] [--ros-args ...]
+               [--ack-timeout S] [--readable-part] [--ros-args ...]
     replay BAG --regression [--tolerance TOL] [--step-timeout S] [--ros-args ...]
 
 Playback publishes every recorded message's CDR bytes unchanged, in the order they are stored
@@ -30,7 +30,9 @@ stamp was recorded) are not fed. Both run in the current ROS environment: nothin
 publish on the controller's input topics meanwhile (use another ROS_DOMAIN_ID to be sure).
 
 A bag its recorder never closed (killed: no metadata.yaml) is first reindexed in place, as
-``python -m quad_mpc.bag reindex`` does, and a note on stderr says so.
+``python -m quad_mpc.bag reindex`` does, and a note on stderr says so. A damaged or truncated
+bag is refused (exit 2) with a line saying how much of it is readable; ``--readable-part``
+plays (or compares) that part.
 
 Exit codes: 0 success (regression: every compared step within ``--tolerance``), 1 regression
 differences (or the fresh controller stopped answering), 2 unusable input (bad options, bag

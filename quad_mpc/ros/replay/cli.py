@@ -80,6 +80,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--wait-for-subscribers", type=_number("timeout", nonneg=True),
                         default=None, metavar="S",
                         help="wait up to S seconds until every topic has a subscriber")
+    parser.add_argument("--readable-part", action="store_true",
+                        help="use a damaged or truncated bag up to where it is readable "
+                        "(without it such a bag is refused, exit 2)")
     reg = parser.add_argument_group("regression mode")
     reg.add_argument("--regression", action="store_true",
                      help="re-run a fresh mpc_node on the recorded inputs and compare")
@@ -132,7 +135,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     runtime = None
     try:
         with signals_raising():      # until the runtime's own handlers are up
-            reader = read_bag(args.bag)
+            reader = read_bag(args.bag, args.readable_part)
         runtime = Runtime([PROG, *ros])
         if args.regression:
             return regression(reader, args, runtime)

@@ -66,15 +66,17 @@ class Runtime:
         rclpy.try_shutdown()
 
 
-def read_bag(path: str):
-    from quad_mpc.bag import BagReader, reindex_if_unclosed
+def read_bag(path: str, readable_part: bool = False):
+    """The bag, opened; a damaged one only with ``readable_part`` (BagError otherwise)."""
+    from quad_mpc.bag import BagReader, check_complete, reindex_if_unclosed
 
     note = reindex_if_unclosed(path)
     if note:
         print(f"{PROG}: note: {note}", file=sys.stderr)
 
     reader = BagReader(path)     # raises BagError only
-    for warning in reader.warnings:
+    damaged = check_complete(reader, readable_part)   # BagError: refused
+    for warning in reader.warnings + ([damaged] if damaged else []):
         print(f"{PROG}: warning: {warning}", file=sys.stderr)
     if reader.message_count == 0:
         raise BadInput(f"{path}: the bag contains no readable message")

@@ -1,7 +1,8 @@
 """Damaged bags: truncation, bit flips, absurd lengths, a killed writer, recovery.
 
 Contract: BagReader raises nothing but BagError; a damaged bag is read up to its last intact
-record with ``truncated=True``; ``analyze`` exits 0 (partial result, warning on stderr) or 2
+record with ``truncated=True``; ``analyze`` refuses it with exit 2 and one line saying how much
+is readable, and with ``--readable-part`` exits 0 (partial result, warning on stderr) or 2
 (one-line error), never with a traceback, never hanging.
 """
 
@@ -104,17 +105,29 @@ def check_reader(path: Path) -> BagReader | None:
             return None
 
 
-def check_analyze(path: Path) -> int:
+def run_analyze(*args: str) -> tuple[int, str]:
     err, out = io.StringIO(), io.StringIO()
     with watchdog(), contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
-        code = analyze.main([str(path), "--json"])
+        code = analyze.main([*args, "--json"])
     text = err.getvalue()
     assert "Traceback" not in text
+    return code, text
+
+
+def check_analyze(path: Path) -> int:
+    """analyze of a damaged bag: refused in one line; with --readable-part 0 or 2."""
+    code, text = run_analyze(str(path))
+    assert code == 2 and len(text.strip().splitlines()) == 1, text
+    assert text.startswith("analyze: ")
+    if "damaged or truncated" in text:
+        assert "readable: " in text and "--readable-part" in text
+    code, text = run_analyze(str(path), "--readable-part")
     assert code in (0, 2), text
-    if code == 2:
-        assert len(text.strip().splitlines()) == 1 and text.startswith("analyze: ")
+    if code == 2:     # nothing to analyse in the readable part: the warning, then one line
+        lines = text.strip().splitlines()
+        assert len(lines) <= 2 and all(line.startswith("analyze: ") for line in lines)
     else:
-        assert "warning: bag is damaged" in text
+        assert "warning: bag is damaged" in text and "readable: " in text
     return code
 
 
@@ -154,6 +167,22 @@ def test_truncation_at_every_record_boundary_and_random_offsets(clean, tmp_path)
         path.write_bytes(clean[:cut])
         codes.add(check_analyze(path))
     assert codes == {0, 2}  # early cuts: nothing to analyse; later ones: partial results
+
+
+def test_a_bag_cut_in_half_is_refused_saying_how_much_is_readable(tmp_path):
+    """A 40-step run's bag directory with its .mcap cut to half: analyze exits 2 naming the
+    readable messages against metadata.yaml's; --readable-part reports the part."""
+    directory = tmp_path / "run"
+    write_run(directory, close=True)
+    (mcap,) = directory.glob("*.mcap")
+    data = mcap.read_bytes()
+    mcap.write_bytes(data[:len(data) // 2])
+    code, text = run_analyze(str(directory))
+    assert code == 2 and "damaged or truncated" in text, text
+    listed = BagReader(directory)._listed_in_metadata()
+    assert listed is not None and f"of {listed[0]:,} messages" in text, text
+    code, text = run_analyze(str(directory), "--readable-part")
+    assert code == 0 and "using the readable part" in text, text
 
 
 def test_random_byte_flips_are_detected(clean, tmp_path):
