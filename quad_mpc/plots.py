@@ -18,7 +18,7 @@ from matplotlib.figure import Figure
 from quad_mpc.metrics import AXES, CHANNELS, as_array, as_time
 from quad_sim.errors import ConfigError
 
-__all__ = ["plot_trajectory_3d", "plot_tracking", "plot_controls", "plot_solve_times",
+__all__ = ["equal_limits", "plot_trajectory_3d", "plot_tracking", "plot_controls", "plot_solve_times",
            "plot_sweep"]
 
 DPI = 120
@@ -55,34 +55,72 @@ def plot_trajectory_3d(position: Any, reference: Any | None, path: str | os.Path
         Output .png file.
     """
     pos = as_array("position", position, 2, 3)
+    ref = None if reference is None else as_array("reference", reference, 2, 3)
     fig = _new_figure(7.0, 6.0)
     ax = fig.add_subplot(projection="3d")
-    if reference is not None:
-        ref = as_array("reference", reference, 2, 3)
-        ax.plot(ref[:, 0], ref[:, 1], -ref[:, 2], "--", color="tab:red", lw=1.5,
+    # The flight first, the reference dashed over it: drawn the other way round, a flight
+    # that tracks well hides the reference entirely.
+    ax.plot(pos[:, 0], pos[:, 1], -pos[:, 2], color="tab:blue", lw=2.0, alpha=0.8,
+            label=labels[0])
+    if ref is not None:
+        ax.plot(ref[:, 0], ref[:, 1], -ref[:, 2], "--", color="tab:red", lw=1.2,
                 label=labels[1])
-    ax.plot(pos[:, 0], pos[:, 1], -pos[:, 2], color="tab:blue", lw=1.5, label=labels[0])
     ax.scatter([pos[0, 0]], [pos[0, 1]], [-pos[0, 2]], color="k", marker="o", s=20,
                label="start")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("altitude -z [m]")
     ax.legend(loc="upper left")
-    # Equal scales on all three axes: autoscaling each axis on its own turns a millimetre
-    # ripple in altitude into a loop the size of the circle.
-    pts = pos if reference is None else np.vstack([pos, ref])
-    pts = pts * np.array([1.0, 1.0, -1.0])
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    half = max(float(np.max(hi - lo)) / 2.0, 1e-3) * 1.05
-    centre = (lo + hi) / 2.0
-    ax.set_xlim(centre[0] - half, centre[0] + half)
-    ax.set_ylim(centre[1] - half, centre[1] + half)
-    ax.set_zlim(centre[2] - half, centre[2] + half)
+    pts = pos if ref is None else np.vstack([pos, ref])
+    limits, note = equal_limits(pts * np.array([1.0, 1.0, -1.0]))
+    ax.set_xlim(*limits[0])
+    ax.set_ylim(*limits[1])
+    ax.set_zlim(*limits[2])
     ax.set_box_aspect((1.0, 1.0, 1.0))
-    ax.set_title((title + "\n" if title else "") + "equal scales on x, y and altitude",
-                 fontsize=10)
+    ax.set_title((title + "\n" if title else "") + note, fontsize=10)
     fig.tight_layout()
     return _save(fig, path)
+
+
+def equal_limits(points: np.ndarray) -> tuple[list[tuple[float, float]], str]:
+    """Axis limits of a 3-D path plot and the sentence that says how it is scaled.
+
+    x and y always share one scale (a circle stays round). Altitude shares it too unless the
+    path climbs more than it spans horizontally: autoscaling altitude on its own would turn a
+    millimetre ripple into a loop the size of the circle, but one scale for a helix that
+    climbs 60 m on a 1 m circle draws a vertical line; then altitude gets its own scale,
+    and the title says by how much it is compressed.
+
+    Parameters
+    ----------
+    points : numpy.ndarray, shape (n, 3)
+        x, y, altitude [m].
+
+    Returns
+    -------
+    limits : list of (float, float)
+        (low, high) of x, y and altitude [m].
+    note : str
+        "equal scales on x, y and altitude" or "equal scales on x and y; altitude 1:k".
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.linspace(0, 6.3, 50)
+    >>> equal_limits(np.c_[np.cos(t), np.sin(t), 10 * t])[1]
+    'equal scales on x and y; altitude compressed 1:32'
+    """
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    centre = (lo + hi) / 2.0
+    horizontal = max(float(np.max(hi[:2] - lo[:2])) / 2.0, 1e-3) * 1.05
+    vertical = max(float(hi[2] - lo[2]) / 2.0, 1e-3) * 1.05
+    if vertical <= horizontal:
+        half = [horizontal] * 3
+        note = "equal scales on x, y and altitude"
+    else:
+        half = [horizontal, horizontal, vertical]
+        note = (f"equal scales on x and y; altitude compressed 1:{vertical / horizontal:.2g}")
+    return [(centre[i] - half[i], centre[i] + half[i]) for i in range(3)], note
 
 
 def plot_tracking(t: Any, position: Any, reference: Any, path: str | os.PathLike, *,
@@ -106,6 +144,7 @@ def plot_tracking(t: Any, position: Any, reference: Any, path: str | os.PathLike
         a.plot(tt, ref[:, i], "--", color="tab:red", label="reference")
         a.plot(tt, pos[:, i], color="tab:blue", label="actual")
         a.set_ylabel(f"{name} [m]" + (" (NED, down)" if name == "z" else ""))
+        _plain_axis(a, np.r_[ref[:, i], pos[:, i]])
         b.plot(tt, pos[:, i] - ref[:, i], color="tab:green")
         b.axhline(0.0, color="0.5", lw=0.8)
         b.set_ylabel(f"error {name} [m]")
@@ -118,6 +157,20 @@ def plot_tracking(t: Any, position: Any, reference: Any, path: str | os.PathLike
         fig.suptitle(title)
     fig.tight_layout()
     return _save(fig, path)
+
+
+#: The smallest y span [m] of a position panel: a hold at z = -4 m that ripples by 10 um
+#: otherwise fills the panel, labelled with an offset (``1e-5-3.9999``).
+MIN_POSITION_SPAN = 0.1
+
+
+def _plain_axis(ax: Any, values: np.ndarray, span: float = MIN_POSITION_SPAN) -> None:
+    """Plain tick labels (no offset) over at least ``span`` around the values."""
+    lo, hi = float(np.min(values)), float(np.max(values))
+    if hi - lo < span:
+        mid = (lo + hi) / 2.0
+        ax.set_ylim(mid - span / 2.0, mid + span / 2.0)
+    ax.ticklabel_format(axis="y", useOffset=False, style="plain")
 
 
 def plot_controls(t: Any, u: Any, lower: Any, upper: Any, path: str | os.PathLike, *,
@@ -133,7 +186,8 @@ def plot_controls(t: Any, u: Any, lower: Any, upper: Any, path: str | os.PathLik
     lower, upper : array_like, shape (4,)
         Bounds (dashed lines; infinite ones are not drawn).
     show_norm : bool
-        Add a fifth panel with u_norm = ||u||_2 (see quad_mpc.metrics.control_norm).
+        Add a fifth panel with u_norm = ||u||_2 (:func:`quad_mpc.metrics.control_norm`:
+        mixed units, N and N m, as in the paper's figure).
     """
     tt = as_time(t)
     uu = as_array("u", u, 2, 4, tt.size)
@@ -153,7 +207,9 @@ def plot_controls(t: Any, u: Any, lower: Any, upper: Any, path: str | os.PathLik
         ax.legend(loc="upper right", fontsize=8)
     if show_norm:
         axes[4].step(tt, np.linalg.norm(uu, axis=1), where="post", color="tab:purple")
-        axes[4].set_ylabel("u_norm")
+        axes[4].set_ylabel("u_norm [N, N m]")
+        axes[4].set_title("u_norm = sqrt(u1² + u2² + u3² + u4²) (mixed units, as in the paper)",
+                          fontsize=8, loc="left")
         axes[4].grid(True, alpha=0.3)
     axes[-1].set_xlabel("t [s]")
     if title:

@@ -16,7 +16,7 @@ import struct
 
 from quad_mpc.stamps import representable
 
-__all__ = ["PERIOD_SAMPLES", "TopicStats", "carries_run_token", "cdr_run_token", "cdr_stamp_ns",
+__all__ = ["INTERLEAVED_MIN", "PERIOD_SAMPLES", "TopicStats", "carries_run_token", "cdr_run_token", "cdr_stamp_ns",
            "starts_with_stamp"]
 
 #: Stamp differences used to find a topic's period before gaps are counted.
@@ -26,6 +26,11 @@ PERIOD_SAMPLES = 64
 #: not as missing messages): one message stamped at the int32-seconds maximum would otherwise
 #: report ~10^11 messages missing. 100,000 periods of a 20 ms topic are 33 min of silence.
 FUTURE_PERIODS = 100_000
+
+#: Stamps going back at least this often (and in over 1 % of the messages) mark a topic as
+#: several interleaved time lines, whose gaps are not judged (a single run's stamps go back
+#: only where it restarts).
+INTERLEAVED_MIN = 3
 
 
 def starts_with_stamp(cls: type) -> bool:
@@ -137,10 +142,16 @@ class _Stream:
         else:
             self.off_grid += 1
 
+    @property
+    def interleaved(self) -> bool:
+        """The stamps go back often: several time lines arrive interleaved on one topic (two
+        simulators' ``/clock``, which carries no run token), so stamp gaps mean nothing."""
+        return self.backwards >= INTERLEAVED_MIN and self.backwards > 0.01 * self.count
+
     def gaps(self) -> tuple[int, int] | None:
         if not self.period and not self.irregular and len(self.early) >= 10:
             self._find_period()
-        if self.irregular or not self.period:
+        if self.irregular or not self.period or self.interleaved:
             return None
         if self.off_grid > 0.05 * (self.on_grid + self.off_grid):
             return None
@@ -154,7 +165,8 @@ class TopicStats:
     the most frequent of the first :data:`PERIOD_SAMPLES` positive header.stamp differences
     (if at least half of them); afterwards every difference of k periods counts k - 1 missing
     messages. A stream whose differences are off that grid (more than 5 %) is irregular and
-    not judged. Stamps that are not representable (negative: an overflowing stamp wrapped to
+    not judged, nor one whose stamps go back often (:attr:`interleaved`: two simulators'
+    ``/clock``). Stamps that are not representable (negative: an overflowing stamp wrapped to
     -2^31 s on the wire) or more than :data:`FUTURE_PERIODS` past the previous one are counted
     in ``rejected`` and left out of the gap count.
 
@@ -247,6 +259,8 @@ class TopicStats:
     rejected = property(lambda self: self._run().rejected, doc="the run's unbelievable stamps")
     backwards = property(lambda self: self._run().backwards, doc="the run's stamps not rising")
     irregular = property(lambda self: self._run().irregular, doc="the run's stamps off a grid")
+    interleaved = property(lambda self: self._run().interleaved,
+                           doc="several time lines interleave (stamps going back often)")
     period = property(lambda self: self._run().period, doc="the run's period [ns], 0: unknown")
 
     def gaps(self) -> tuple[int, int] | None:

@@ -471,7 +471,11 @@ class RecorderNode(QuadNode):
                             f"({stats.run_token}): foreign publishers or a replayed run, "
                             "recorded, left out of the gap count")
             gaps = stats.gaps()
-            if gaps is not None and gaps[0]:
+            if stats.interleaved:
+                log.warning(f"{stats.name}: the header.stamp went back {stats.backwards} "
+                            "time(s): several time lines interleave (two simulators publish "
+                            "it?); gaps not counted")
+            elif gaps is not None and gaps[0]:
                 log.warning(f"{stats.name}: {gaps[0]} message(s) missing: gaps in the "
                             f"header.stamp sequence (period {gaps[1] * 1e-9:.6g} s)")
             if stats.rejected:

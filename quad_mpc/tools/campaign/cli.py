@@ -56,14 +56,14 @@ class _Line:
     """The live progress line: done/total, failures, runs/s, ETA (rich, on stderr)."""
 
     def __init__(self, total: int, cached: int, failures: int) -> None:
-        from rich.console import Console
+        from quad_mpc.tools import console as tool_console
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, \
             TimeRemainingColumn
 
         self.progress = Progress(TextColumn("campaign"), BarColumn(bar_width=24),
                                  MofNCompleteColumn(), TextColumn("{task.fields[info]}"),
                                  TextColumn("ETA"), TimeRemainingColumn(),
-                                 console=Console(stderr=True), transient=False)
+                                 console=tool_console(), transient=False)
         self.start, self.ran, self.failures = time.monotonic(), 0, failures
         self.task = self.progress.add_task("", total=total, completed=cached,
                                            info=self._info())

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 import os
+import signal
 import time
 import traceback
 import zlib
@@ -112,10 +113,18 @@ def cluster(scheduler: str | None = None, jobs: int | None = None,
     # The scheduler always serves HTTP (health and metrics routes; the dashboard only when
     # asked): on 127.0.0.1 and a free port, not the default 8787 another cluster may hold.
     http = {"dashboard": dashboard is not None, "dashboard_address": dashboard or "127.0.0.1:0"}
-    with LocalCluster(n_workers=max(1, jobs or os.cpu_count() or 1), threads_per_worker=1,
-                      processes=True, host="127.0.0.1", dashboard_address=dashboard,
-                      scheduler_kwargs=http, silence_logs=logging.ERROR) as local, \
-            Client(local) as client:
+    # The worker processes start with SIGINT ignored (inherited through exec): a Ctrl-C
+    # reaches every process of the terminal's group, and workers that die of it before this
+    # process closes the cluster print pages of heartbeat tracebacks; this process alone takes
+    # the signal and closes the workers, then the scheduler.
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        local = LocalCluster(n_workers=max(1, jobs or os.cpu_count() or 1), threads_per_worker=1,
+                             processes=True, host="127.0.0.1", dashboard_address=dashboard,
+                             scheduler_kwargs=http, silence_logs=logging.ERROR)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    with local, Client(local) as client:
         yield client
 
 

@@ -19,7 +19,8 @@ from typing import Any, Sequence
 import numpy as np
 import pyarrow as pa
 
-__all__ = ["SENSITIVITY_METRICS", "failure_interval", "sensitivity", "write_report"]
+__all__ = ["EXACT_UP_TO", "SENSITIVITY_METRICS", "failure_interval", "log_axis",
+           "rank_correlation", "sensitivity", "write_report"]
 
 #: Metrics whose sensitivity to the parameters is reported.
 SENSITIVITY_METRICS = ("nrmse_x", "nrmse_y", "nrmse_z", "max_tilt_deg")
@@ -91,11 +92,70 @@ def sensitivity(table: pa.Table, metrics: Sequence[str] = SENSITIVITY_METRICS
                 ok = np.isfinite(x) & np.isfinite(y)
                 if ok.sum() < 3 or np.unique(y[ok]).size < 2:
                     continue
-                res = spearmanr(x[ok], y[ok])
+                rho, p = rank_correlation(x[ok], y[ok])
                 rows.append({"grid_index": int(g), "param": pname, "metric": m,
-                             "rho": float(res.statistic), "p": float(res.pvalue),
-                             "n": int(ok.sum())})
+                             "rho": rho, "p": p, "n": int(ok.sum())})
     return rows
+
+
+#: Up to this many runs the p-value of a rank correlation is exact (every permutation, at most
+#: 8! = 40,320); above it the t approximation ``spearmanr`` gives is close enough.
+EXACT_UP_TO = 8
+
+
+def rank_correlation(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
+    """Spearman's rho of ``x`` and ``y`` and its two-sided p-value.
+
+    The p-value is exact for at most :data:`EXACT_UP_TO` pairs (``scipy.stats
+    .permutation_test`` over every pairing): the t approximation of ``spearmanr`` gives
+    p = 0 for a perfect ranking of 3 runs, where 2 of the 6 orderings are as extreme
+    (p = 1/3).
+
+    Parameters
+    ----------
+    x, y : numpy.ndarray, shape (n,)
+        Paired finite samples, n >= 3.
+
+    Returns
+    -------
+    rho : float
+        In [-1, 1].
+    p : float
+        Two-sided p-value of no rank correlation, in (0, 1].
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rho, p = rank_correlation(np.array([1.0, 2.0, 3.0]), np.array([0.1, 0.5, 0.9]))
+    >>> round(rho, 3), round(p, 3)
+    (1.0, 0.333)
+    """
+    from scipy.stats import permutation_test, spearmanr
+
+    rho = float(spearmanr(x, y).statistic)
+    if x.size > EXACT_UP_TO:
+        return rho, float(spearmanr(x, y).pvalue)
+    res = permutation_test((x, y), lambda a, b: spearmanr(a, b).statistic,
+                           permutation_type="pairings", n_resamples=np.inf,
+                           alternative="two-sided", vectorized=False)
+    return rho, float(min(1.0, res.pvalue))
+
+
+def _no_sensitivity(table: pa.Table, campaign: Any) -> str:
+    """Why the sensitivity table is empty, naming the campaign's random parameters."""
+    random_paths = sorted(getattr(campaign, "random", {}) or {})
+    if not random_paths:
+        return ("No random parameters: nothing varies within a grid point (the grid axes are "
+                "compared by the failure table).")
+    grid = np.array(table.column("grid_index").to_pylist())
+    errors = np.array([bool(e) for e in table.column("error").to_pylist()])
+    largest = max((int(((grid == g) & ~errors).sum()) for g in set(grid.tolist())), default=0)
+    if largest < 3:
+        return (f"Random parameters: {', '.join(random_paths)}; a rank correlation needs at "
+                f"least 3 finished runs of one grid point, and the most any grid point has is "
+                f"{largest} (raise `samples`).")
+    return (f"Random parameters: {', '.join(random_paths)}; within each grid point either "
+            "they or every metric took one value only, so there is no ranking to correlate.")
 
 
 def _grid_labels(table: pa.Table, grid_paths: Sequence[str]) -> dict[int, str]:
@@ -122,6 +182,16 @@ def _fmt(v: Any, digits: int = 3) -> str:
 
 
 def _cdf_figure(table: pa.Table, labels: dict[int, str], path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    fig = cdf_figure(table, labels)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def cdf_figure(table: pa.Table, labels: dict[int, str]) -> Any:
+    """The empirical CDF of nRMSE per axis, one line per grid point (a matplotlib Figure)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -138,10 +208,13 @@ def _cdf_figure(table: pa.Table, labels: dict[int, str], path: Path) -> None:
             sel = grid == g
             keep = np.sort(vals[sel & (verdict != "lost") & np.isfinite(vals)])
             if keep.size:
-                frac = np.arange(1, keep.size + 1) / max(sel.sum(), 1)
-                ax.step(keep, frac, where="post", label=label)
-        if np.all(vals[np.isfinite(vals)] > 0):
-            ax.set_xscale("log")  # configurations differ by factors, not by offsets
+                # From 0 at the first value: one run is a visible step, not a lone point.
+                frac = np.arange(0, keep.size + 1) / max(sel.sum(), 1)
+                ax.step(np.r_[keep[0], keep], frac, where="post", label=label,
+                        marker="." if keep.size < 20 else None)
+        finite = vals[np.isfinite(vals)]
+        if finite.size and np.all(finite > 0):
+            log_axis(ax, finite)  # configurations differ by factors, not by offsets
         ax.set_xlabel(f"nRMSE {a} [% of RMS(reference)]")
         ax.set_title(f"{a}")
         ax.grid(True, alpha=0.3)
@@ -149,9 +222,36 @@ def _cdf_figure(table: pa.Table, labels: dict[int, str], path: Path) -> None:
     handles, names = axes[0].get_legend_handles_labels()
     fig.legend(handles, names, fontsize=7, loc="lower center", ncol=2)
     fig.tight_layout(rect=(0, 0.06 * ((len(names) + 1) // 2), 1, 1))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return fig
+
+
+def log_axis(ax: Any, values: np.ndarray, max_labels: int = 6) -> None:
+    """A logarithmic x axis over ``values`` with at most ``max_labels`` tick labels, plain
+    numbers (``0.5``, ``2``), none overlapping at any spread of the values.
+
+    matplotlib's default log axis labels minor ticks when the data span less than a decade
+    (``2x10^0``, ``3x10^0``, ...), which overlap in a narrow panel; over many decades its
+    major labels crowd too. Here the candidates are 1-2-5 per decade, thinned to every k-th.
+    """
+    from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter, NullLocator
+
+    lo, hi = float(np.min(values)), float(np.max(values))
+    if hi <= lo * 1.05:     # one value (or nearly): a window of a factor 2 around it
+        lo, hi = lo / 1.4, hi * 1.4
+    ax.set_xscale("log")
+    ax.set_xlim(lo / 1.1, hi * 1.1)
+    decades = range(math.floor(math.log10(lo)) - 1, math.ceil(math.log10(hi)) + 1)
+    ticks = [m * 10.0 ** d for d in decades for m in (1, 2, 5)
+             if lo / 1.1 <= m * 10.0 ** d <= hi * 1.1]
+    if len(ticks) > max_labels:     # wide spread: decades only, then every k-th of them
+        ticks = [t for t in ticks if math.isclose(10 ** round(math.log10(t)), t)]
+        ticks = ticks[::math.ceil(len(ticks) / max_labels)]
+    if not ticks:                   # within one 1-2-5 gap: its two ends
+        ticks = [float(f"{lo:.2g}"), float(f"{hi:.2g}")]
+    ax.xaxis.set_major_locator(FixedLocator(ticks))
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:g}"))
+    ax.xaxis.set_minor_locator(NullLocator())
+    ax.xaxis.set_minor_formatter(NullFormatter())
 
 
 def _failure_figure(rates: list[tuple[str, float, float, float]], path: Path) -> None:
@@ -245,9 +345,11 @@ def write_report(out: Path, table: pa.Table, campaign: Any, command: str,
         for s in sorted(sens, key=lambda s: (s["grid_index"], -abs(s["rho"]))):
             lines.append(f"| {labels.get(s['grid_index'], s['grid_index'])} | {s['param']} | "
                          f"{s['metric']} | {s['rho']:+.2f} | {s['p']:.2g} | {s['n']} |")
+        lines += ["", f"p: two-sided, exact (every permutation) up to {EXACT_UP_TO} runs, "
+                  "else the t approximation; with few runs even a perfect ranking is weak "
+                  "evidence (3 runs: p >= 0.33)."]
     else:
-        lines.append("No parameter varies within a grid point (no random parameters), or "
-                     "too few runs.")
+        lines.append(_no_sensitivity(table, campaign))
     lines += ["", f"## Worst {len(worst)} runs", "",
               "Ranked failures first, then by the largest nRMSE of the three axes.", ""]
     for w in worst:

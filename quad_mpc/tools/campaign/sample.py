@@ -172,6 +172,7 @@ def expand(campaign: CampaignFile, path: Path, ros: bool = False) -> list[Run]:
                 m["seed"] = seed
             m["name"] = f"{campaign.name}.{run_id}"
             params = {**dict(zip(grid, values)), **drawn}
+            m["description"] = run_description(campaign, run_id, point, params)
             try:
                 resolved = Scenario.from_mapping(m).to_mapping()
             except QuadError as exc:
@@ -179,3 +180,24 @@ def expand(campaign: CampaignFile, path: Path, ros: bool = False) -> list[Run]:
             runs.append(Run(run_id, g, j, int(m["seed"]), params, m,
                             run_key(resolved, ros, code)))
     return runs
+
+
+def run_description(campaign: CampaignFile, run_id: str, point: dict[str, Any],
+                    params: dict[str, Any]) -> str:
+    """The description of a run's scenario: its campaign, run, controller preset and
+    parameters (the base file's own description may name another configuration).
+
+    Examples
+    --------
+    >>> from quad_mpc.tools.campaign.spec import CampaignFile
+    >>> c = CampaignFile(name="sweep", base="circle")
+    >>> run_description(c, "g1-s0", {"controller": {"preset": "fast"}}, {"mpc.N": 20})
+    'campaign sweep, run g1-s0: controller preset fast; mpc.N=20'
+    """
+    preset = (point.get("controller") or {}).get("preset") if isinstance(
+        point.get("controller"), dict) else None
+    parts = [f"controller preset {preset}"] if preset else []
+    parts.append(", ".join(f"{k}={json.dumps(plain(v))}" if not isinstance(v, (int, float))
+                           else f"{k}={v:g}" for k, v in params.items()) or "no parameters")
+    return f"campaign {campaign.name}, run {run_id}: " + "; ".join(parts)
+

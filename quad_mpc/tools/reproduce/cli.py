@@ -15,10 +15,10 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
-from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
+from quad_mpc.tools import console as tool_console
 from quad_sim.errors import QuadError
 
 __all__ = ["main"]
@@ -99,7 +99,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--envelope-models", default=None, metavar="LIST",
                         help="with --envelope: comma-separated models (default hover,ltv,nmpc)")
     args = parser.parse_args(argv)
-    console = Console(stderr=True)
+    console = tool_console()
     if args.envelope:
         from quad_mpc.tools.reproduce import envelope
 
@@ -369,7 +369,7 @@ def _write_outputs(out: Path, cases: list, results: list[dict], start: float,
         figs = sweep_figures(results, out / "figures", HEADLINE)
     prov = collect([c.scenario.to_mapping() for c in cases])   # a fleet: every vehicle
     report = write_report(out, results, time.monotonic() - start, prov, quick, figs)
-    Console(width=None if sys.stdout.isatty() else 140).print(_summary(results))
+    tool_console(stderr=False).print(_summary(results))
     return report
 
 
@@ -381,7 +381,7 @@ def _line(rec: dict) -> str:
             + (f" - {rec['error']}" if rec.get("error") else ""))
 
 
-def _verbose(console: Console, rec: dict, verbose: bool) -> None:
+def _verbose(console: Any, rec: dict, verbose: bool) -> None:
     if not verbose:
         return
     for reason in rec["verdict"]["reasons"]:

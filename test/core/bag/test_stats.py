@@ -62,6 +62,19 @@ def test_stamps_going_backwards_are_counted_not_judged_as_gaps():
     assert stats.backwards == 1
 
 
+def test_two_interleaved_clocks_are_not_reported_as_missing_messages():
+    """Two vehicles flown by hand in /uav1 and /uav2: both sim_nodes publish the global
+    /clock (10 ms grid), one started 3.6 s after the other; the recorder of each gets both."""
+    first = [k * 10_000_000 for k in range(2000)]
+    second = [k * 10_000_000 for k in range(1640)]
+    stamps = first[:360] + [s for pair in zip(first[360:], second) for s in pair]
+    stats = feed(TopicStats("/clock", "rosgraph_msgs/msg/Clock", True), stamps)
+    assert stats.interleaved and stats.backwards > 1000
+    assert stats.gaps() is None
+    one = feed(TopicStats("/clock", "rosgraph_msgs/msg/Clock", True), first)
+    assert not one.interleaved and one.gaps() == (0, 10_000_000)
+
+
 def test_wrapped_and_absurd_stamps_are_rejected_not_counted_as_gaps():
     """A stamp at the int32-seconds maximum, and one beyond it (wrapped to -2^31 s)."""
     top = (2 ** 31 - 1) * NS

@@ -183,7 +183,10 @@ def test_results_table_schema(small_run):
     assert worst  # each worst run written out for `reproduce --scenario`
     from quad_mpc.scenario import Scenario
 
-    Scenario.load(worst[0])
+    worst_scenario = Scenario.load(worst[0])
+    # the description names the campaign, the run and its preset, not the base file's
+    assert worst_scenario.description.startswith(f"campaign small, run {worst[0].stem}: "
+                                                 "controller preset fast; controller.mpc.N=")
 
 
 def test_rerun_hits_the_cache_and_runs_nothing(small_run, capsys):
@@ -232,18 +235,19 @@ def test_resume_after_interrupt(tmp_path, small_run):
         cache = out / "cache"
         proc = subprocess.Popen([sys.executable, "-m", "quad_mpc.tools.campaign", "run",
                                  str(path), "--out", str(out), "--jobs", "1"], env=env,
-                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                start_new_session=True)
         deadline = time.monotonic() + 300
         while not (cache.is_dir() and len(list(cache.glob("*.json"))) >= 2):
             assert proc.poll() is None, proc.stdout.read()
             assert time.monotonic() < deadline
             time.sleep(0.05)
-        proc.send_signal(signal.SIGINT)
+        os.killpg(proc.pid, signal.SIGINT)   # Ctrl-C: the terminal signals the whole group
         log = proc.communicate(timeout=120)[0]
         if not (proc.returncode == 0 and len(list(cache.glob("*.json"))) == 16):
             break     # the signal came while runs were left
     assert proc.returncode == 1, log
-    assert "interrupted" in log
+    assert "interrupted" in log and "Traceback" not in log, log   # no worker's traceback
     kept = {p.name: p.stat().st_mtime_ns for p in cache.glob("*.json")}
     assert 2 <= len(kept) < 16, log
     completed = subprocess.run([sys.executable, "-m", "quad_mpc.tools.campaign", "run",
