@@ -302,4 +302,38 @@ def _normalise(tree: dict, model: type[BaseModel]) -> dict:
     return tree
 
 
-__all__ = ["FLOAT_MAX", "ParamSpec", "flatten", "parameters", "unflatten"]
+__all__ = ["FLOAT_MAX", "ParamSpec", "flatten", "parameters", "unflatten", "wrong_value"]
+
+#: What each ROS parameter type accepts, for an error message (rcl_interfaces ParameterType
+#: names without the PARAMETER_ prefix).
+EXPECTED = {"BOOL": "true or false", "INTEGER": "an integer", "DOUBLE": "a number",
+            "STRING": "a string", "BYTE_ARRAY": "a list of bytes",
+            "BOOL_ARRAY": "a list of true/false", "INTEGER_ARRAY": "a list of integers",
+            "DOUBLE_ARRAY": "a list of numbers", "STRING_ARRAY": "a list of strings"}
+
+
+def wrong_value(name: str, given: Any, expected_type: str | None, allowed: str) -> str:
+    """The one line for a parameter given a value of the wrong type.
+
+    rclpy's own message (``Trying to set parameter 'mpc.N' to 'abc' of type 'STRING',
+    expecting type 'INTEGER'``) repeats the name and the value the line already states.
+
+    Parameters
+    ----------
+    name : str
+        Parameter name.
+    given : Any
+        The value as given.
+    expected_type : str or None
+        The declared ROS type (``"INTEGER"``, ``"DOUBLE_ARRAY"``, ...); None: not known.
+    allowed : str
+        The allowed range or choices ("see --help" when there are none).
+
+    Examples
+    --------
+    >>> wrong_value("mpc.N", "abc", "INTEGER", "[1, 1000]")
+    "mpc.N: expected an integer, got 'abc'; allowed: [1, 1000]"
+    """
+    expected = EXPECTED.get(str(expected_type or "").removeprefix("PARAMETER_"),
+                            "another type")
+    return f"{name}: expected {expected}, got {given!r}; allowed: {allowed}"

@@ -312,9 +312,17 @@ class QuadNode(Node):
         try:
             return self.declare_parameter(name, default, desc).value
         except (ParameterException, TypeError, ValueError) as exc:
+            from rclpy.exceptions import InvalidParameterTypeException
+            from rclpy.parameter import Parameter
+
+            from quad_mpc.config.params import wrong_value
+
             given = self._parameter_overrides.get(name)
             shown = given.value if given is not None else default
             allowed = desc.additional_constraints or "see --help"
+            if isinstance(exc, InvalidParameterTypeException):
+                expected = Parameter.Type(desc.type).name if desc.type else None
+                raise ConfigError(wrong_value(name, shown, expected, allowed)) from None
             raise ConfigError(f"{name}: {exc} (got {shown!r}; allowed: {allowed})") from None
 
     def schema_values(self, changes: dict[str, Any]) -> Any:

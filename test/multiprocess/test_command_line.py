@@ -107,3 +107,10 @@ def test_structured_value_in_p_exits_2_pointing_at_nested_parameters(tmp_path):
     out = _run("reference_node", ["--ros-args", "-p",
                                   "trajectory.params_yaml:={radius: 2.0}"], tmp_path)
     assert out.returncode == 2 and "nested parameters" in out.stderr
+
+
+def test_a_value_of_the_wrong_type_is_one_short_line(tmp_path):
+    out = _run("mpc_node", ["--ros-args", "-p", "mpc.N:=abc"], tmp_path)
+    assert out.returncode == 2, (out.stdout, out.stderr)
+    assert out.stderr.strip() == ("mpc_node: mpc.N: expected an integer, got 'abc'; "
+                                  "allowed: [1, 1000]")
