@@ -1,6 +1,6 @@
 # The README's two commands are `make demo` and `make test`; both set everything up by themselves
 # (scripts/bootstrap.sh: pinned .venv + colcon build, idempotent).
-.PHONY: demo full test test-core build bench clean sample
+.PHONY: demo full test test-core build bench clean sample docs
 
 demo:            ## the main job: paper Table 2 scenarios through the ROS graph, recorded + analysed
 	scripts/run.sh reproduce
@@ -19,6 +19,9 @@ build:
 
 bench:           ## speed figures beside their targets (printed, not asserted; bench/bench_all.py)
 	scripts/run.sh python bench/bench_all.py
+
+docs:            ## the documentation site: build/docs/html/index.html (warnings and broken links fail)
+	scripts/run.sh python scripts/build_docs.py
 
 clean:
 	rm -rf build install log

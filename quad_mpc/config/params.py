@@ -2,7 +2,7 @@
 
 :func:`flatten` turns a schema into :class:`ParamSpec` declarations (name, default,
 description with unit, range, read-only); ``quad_mpc.ros.node`` turns those into
-``ParameterDescriptor``s. :func:`unflatten` turns the declared values back into the nested
+``ParameterDescriptor`` objects. :func:`unflatten` turns the declared values back into the nested
 mapping the schema validates. The mapping:
 
 * a nested section is a name prefix: ``vehicle.mass``, ``mpc.N``;

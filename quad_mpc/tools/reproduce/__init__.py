@@ -1,5 +1,7 @@
 """``reproduce``: the paper's experiments side by side with its Table 2 and Figures 2-5.
 
+Usage::
+
     reproduce                    # Table 2 (3 trajectories x {no disturbance, disturbance}
                                  # x {paper configuration, our fast configuration}) through
                                  # the ROS graph + the Figure 2 (N) and Figure 3 (disturbance)
