@@ -221,3 +221,61 @@ def test_a_fleet_is_shown_vehicle_by_vehicle_and_bad_clients_change_nothing(tmp_
             assert tf["parent"] == frames.WORLD_ENU
             enu = frames.state_to_enu(states[tf["t_ns"]])
             np.testing.assert_allclose(tf["translation"], enu["position"], rtol=0, atol=1e-12)
+
+
+def test_the_readme_live_view_block_shows_the_run_to_a_client(tmp_path):
+    """The README's live-view block as written (on a free port instead of 8765, which another
+    session on the machine may hold): a WebSocket client receives the reproduce run's poses."""
+    import os
+    import signal
+    import socket
+    import subprocess
+
+    from doc_blocks import doc_block, runnable
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    script = runnable(doc_block("live-view"), tmp_path).replace(
+        "viewer_node &", f"viewer_node --ros-args -p port:={port} &")
+    assert f"port:={port}" in script
+    proc = subprocess.Popen(["bash", "-c", "set -e\n" + script], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    poses: list[int] = []
+    error: list[BaseException] = []
+    done = threading.Event()
+
+    async def client() -> None:
+        conn = await ws.connect(port, timeout=120)
+        subs = await ws.subscribe(conn, [CHANNELS["tf"]], timeout=120)
+        while not done.is_set():
+            try:
+                msg = await asyncio.wait_for(conn.read_message(), 0.2)
+            except asyncio.TimeoutError:
+                continue
+            if msg is None:
+                return
+            data = ws.parse_data(msg)
+            if data is not None and subs.get(data[0]) == CHANNELS["tf"]:
+                poses.append(data[1])
+
+    def run() -> None:
+        try:
+            asyncio.run(client())
+        except BaseException as exc:   # reported by the test
+            error.append(exc)
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    try:
+        log = proc.communicate(timeout=400)[0]
+    finally:
+        done.set()
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGTERM)
+        thread.join(30)
+    assert proc.returncode == 0, log[-3000:]
+    assert "--ros-domain caller" in log and "Traceback" not in log, log[-3000:]
+    assert not error or isinstance(error[0], ConnectionError), repr(error)
+    assert len(poses) >= 20, (len(poses), log[-2000:])
+    assert poses == sorted(poses) and poses[-1] > poses[0]
