@@ -5,7 +5,7 @@
 demo:            ## the main job: paper Table 2 scenarios through the ROS graph, recorded + analysed
 	scripts/run.sh reproduce
 
-full:            ## the full set: Table 2 + Figure 2 (N sweep) + Figure 3 (disturbance sweep)
+full:            ## make demo with the Figure 2 and 3 sweeps flown through the ROS graph too
 	scripts/run.sh reproduce --full
 
 test:            ## the whole test suite
