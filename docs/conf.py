@@ -11,6 +11,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from docutils import nodes
+from docutils.parsers.rst import Directive
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
@@ -51,6 +54,24 @@ def _plain_bars(app, what, name, obj, options, lines) -> None:
                              for k, p in enumerate(parts))
 
 
+class CommandHelp(Directive):
+    """``{command-help} analyze``: the ``--help`` text of an installed executable, run at build
+    time, so the CLI reference is what the tool prints. A tool that fails is a build error."""
+
+    required_arguments = 1
+
+    def run(self) -> list:
+        import subprocess
+
+        exe = self.arguments[0]
+        out = subprocess.run([exe, "--help"], capture_output=True, text=True, timeout=120)
+        if out.returncode != 0:
+            raise self.error(f"{exe} --help exited {out.returncode}: {out.stderr[-500:]}")
+        text = out.stdout or out.stderr
+        return [nodes.literal_block(text, text)]
+
+
 def setup(app) -> dict:
     app.connect("autodoc-process-docstring", _plain_bars)
+    app.add_directive("command-help", CommandHelp)
     return {"parallel_read_safe": True}
