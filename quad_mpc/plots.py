@@ -18,7 +18,8 @@ from matplotlib.figure import Figure
 from quad_mpc.metrics import AXES, CHANNELS, as_array, as_time
 from quad_sim.errors import ConfigError
 
-__all__ = ["equal_limits", "plot_trajectory_3d", "plot_tracking", "plot_controls", "plot_solve_times",
+__all__ = ["equal_limits", "plot_trajectory_3d", "plot_tracking", "plot_controls",
+           "plot_solve_times",
            "plot_sweep"]
 
 DPI = 120
@@ -208,8 +209,8 @@ def plot_controls(t: Any, u: Any, lower: Any, upper: Any, path: str | os.PathLik
     if show_norm:
         axes[4].step(tt, np.linalg.norm(uu, axis=1), where="post", color="tab:purple")
         axes[4].set_ylabel("u_norm [N, N m]")
-        axes[4].set_title("u_norm = sqrt(u1² + u2² + u3² + u4²) (mixed units, as in the paper)",
-                          fontsize=8, loc="left")
+        axes[4].set_title("u_norm = sqrt(u1² + u2² + u3² + u4²) (mixed units, as in the "
+                          "paper)", fontsize=8, loc="left")
         axes[4].grid(True, alpha=0.3)
     axes[-1].set_xlabel("t [s]")
     if title:

@@ -16,7 +16,8 @@ import struct
 
 from quad_mpc.stamps import representable
 
-__all__ = ["INTERLEAVED_MIN", "PERIOD_SAMPLES", "TopicStats", "carries_run_token", "cdr_run_token", "cdr_stamp_ns",
+__all__ = ["INTERLEAVED_MIN", "PERIOD_SAMPLES", "TopicStats", "carries_run_token",
+           "cdr_run_token", "cdr_stamp_ns",
            "starts_with_stamp"]
 
 #: Stamp differences used to find a topic's period before gaps are counted.

@@ -23,8 +23,8 @@ A damaged or truncated bag is refused (exit 2) with a line saying how much of it
 
 Exit codes: 0 success, 1 an output could not be written or an unexpected error, 2 unusable
 input (missing file, not MCAP, damaged or truncated without ``--readable-part``, no state or
-reference topic of a vehicle, no such vehicle, bad options), 130 interrupted. In a fleet bag, the vehicles that can be analysed are reported
-even when another cannot (exit 2).
+reference topic of a vehicle, no such vehicle, bad options), 130 interrupted. In a fleet bag,
+the vehicles that can be analysed are reported even when another cannot (exit 2).
 Errors are one line on stderr, never a traceback.
 """
 

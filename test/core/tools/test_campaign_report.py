@@ -55,7 +55,8 @@ def _overlaps(fig, ax) -> list[tuple[str, str]]:
 
 
 @pytest.mark.parametrize("values", [
-    [0.81, 0.93, 1.42], [1.01, 1.02, 1.03], [0.84, 0.85, 0.9], [2.5], [0.012, 3.0, 66.5], [1e-4, 1e3, 5e7],
+    [0.81, 0.93, 1.42], [1.01, 1.02, 1.03], [0.84, 0.85, 0.9], [2.5], [0.012, 3.0, 66.5],
+    [1e-4, 1e3, 5e7],
     [0.3, 0.9, 2.2, 7.0, 30.0]])
 def test_log_axis_labels_never_overlap_in_a_report_panel(values):
     fig = report.cdf_figure(table([values]), {0: "all runs"})
