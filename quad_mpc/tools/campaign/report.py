@@ -106,15 +106,17 @@ EXACT_UP_TO = 8
 def rank_correlation(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
     """Spearman's rho of ``x`` and ``y`` and its two-sided p-value.
 
-    The p-value is exact for at most :data:`EXACT_UP_TO` pairs (``scipy.stats
-    .permutation_test`` over every pairing): the t approximation of ``spearmanr`` gives
-    p = 0 for a perfect ranking of 3 runs, where 2 of the 6 orderings are as extreme
-    (p = 1/3).
+    The p-value is exact for at most :data:`EXACT_UP_TO` pairs: the share of the n!
+    orderings of ``y``'s ranks whose rho is at least as far from 0 (at most 40,320 orderings,
+    one matrix product); the t approximation of ``spearmanr`` gives p = 0 for a perfect
+    ranking of 3 runs, where 2 of the 6 orderings are as extreme (p = 1/3). Own code rather
+    than ``scipy.stats.permutation_test``, which took seconds at n = 5 and ran out of memory
+    at n = 7 enumerating the same orderings.
 
     Parameters
     ----------
     x, y : numpy.ndarray, shape (n,)
-        Paired finite samples, n >= 3.
+        Paired finite samples, n >= 3, neither constant.
 
     Returns
     -------
@@ -130,15 +132,18 @@ def rank_correlation(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
     >>> round(rho, 3), round(p, 3)
     (1.0, 0.333)
     """
-    from scipy.stats import permutation_test, spearmanr
+    import itertools
 
-    rho = float(spearmanr(x, y).statistic)
+    from scipy.stats import rankdata, spearmanr
+
+    result = spearmanr(x, y)
+    rho = float(result.statistic)
     if x.size > EXACT_UP_TO:
-        return rho, float(spearmanr(x, y).pvalue)
-    res = permutation_test((x, y), lambda a, b: spearmanr(a, b).statistic,
-                           permutation_type="pairings", n_resamples=np.inf,
-                           alternative="two-sided", vectorized=False)
-    return rho, float(min(1.0, res.pvalue))
+        return rho, float(result.pvalue)
+    rx, ry = rankdata(x) - (x.size + 1) / 2.0, rankdata(y) - (x.size + 1) / 2.0
+    orders = np.array(list(itertools.permutations(range(x.size))), dtype=np.intp)
+    rhos = ry[orders] @ rx / (np.linalg.norm(rx) * np.linalg.norm(ry))
+    return rho, float(np.mean(np.abs(rhos) >= abs(rho) - 1e-12))
 
 
 def _no_sensitivity(table: pa.Table, campaign: Any) -> str:

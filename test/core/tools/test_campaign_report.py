@@ -90,3 +90,18 @@ def test_an_empty_sensitivity_table_names_the_random_parameters():
     text = report._no_sensitivity(one_each, campaign)
     assert "plant.mismatch.inertia, plant.mismatch.mass" in text and "has is 1" in text
     assert "No random parameters" in report._no_sensitivity(one_each, SimpleNamespace(random={}))
+
+
+def test_the_exact_p_value_is_scipys_permutation_test_and_cheap_at_eight_runs():
+    import time
+
+    from scipy.stats import permutation_test, spearmanr
+
+    rng = np.random.default_rng(3)
+    x, y = rng.random(4), rng.random(4)
+    exact = permutation_test((x, y), lambda a, b: spearmanr(a, b).statistic,
+                             permutation_type="pairings", n_resamples=np.inf).pvalue
+    assert report.rank_correlation(x, y)[1] == pytest.approx(exact)
+    started = time.process_time()
+    rho, p = report.rank_correlation(rng.random(report.EXACT_UP_TO), rng.random(8))
+    assert 0 < p <= 1 and time.process_time() - started < 2.0
