@@ -42,6 +42,13 @@ autodoc_typehints = "description"
 autodoc_default_options = {"members": True, "show-inheritance": False}
 
 html_theme = "alabaster"
+
+# State diagrams are ```mermaid blocks (rendered by GitHub and Foxglove-style viewers); Sphinx
+# shows them as the text they are.
+from pygments.lexers.special import TextLexer  # noqa: E402
+from sphinx.highlighting import lexers  # noqa: E402
+
+lexers["mermaid"] = TextLexer()
 html_title = "quad_mpc"
 
 

@@ -16,8 +16,8 @@ class MpcStatus(enum.IntEnum):
     NO_REFERENCE  No reference: QP solved holding hover at the latched position and yaw.
     SHIFTED_PLAN  QP failed: the previous good plan, shifted, is applied (<= K steps).
     FALLBACK_LQR  QP failed and no usable plan: discrete LQR towards the reference/hold point.
-    CONTROLLER_FAULT  The controller raised or returned a malformed command: the safe command
-                  (hover thrust, no torques) is applied (quad_mpc.controllers.guard).
+    CONTROLLER_FAULT  The controller raised or returned a malformed command: the safe
+    command (hover thrust, no torques) is applied (quad_mpc.controllers.guard).
     """
 
     OK = 0
