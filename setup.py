@@ -56,7 +56,7 @@ EXTRAS = {
     "campaigns": ["dask", "distributed", "pyarrow"],  # campaign: Dask runs, Parquet tables
     "viewer": ["foxglove-sdk"],                      # viewer_node, the live view
     # colcon test picks its pytest step from the "test" extra (ament_python convention).
-    "test": ["pytest", "hypothesis", "rosbags", "tornado"],
+    "test": ["pytest", "hypothesis", "rosbags", "tornado", "wheel"],
 }
 
 EXECUTABLES = {

@@ -54,6 +54,11 @@ rosdep_keys:
     ubuntu_noble:
       apt:
       - python3-tornado
+  python3-wheel:
+    file: rosdep/python.yaml
+    ubuntu_noble:
+      apt:
+      - python3-wheel
   python3-yaml:
     file: rosdep/python.yaml
     ubuntu_noble:
