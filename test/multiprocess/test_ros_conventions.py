@@ -17,13 +17,11 @@ from pathlib import Path
 import pytest
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import MarkerArray
 
 from quad_mpc.ros.qos import LATCHED
-from ros_utils import Proc, ros_context
+from quad_mpc.testing import RosGraph
 
 pytestmark = pytest.mark.multiprocess
 
@@ -35,10 +33,10 @@ DISPLAY_TYPES = {"rviz_default_plugins/MarkerArray": "visualization_msgs/msg/Mar
 
 
 @pytest.fixture(scope="module")
-def graph():
+def graph(tmp_path_factory):
     seen = {"statuses": [], "edges": set(), "namespaces": set(), "topics": {}}
-    with ros_context() as ctx:
-        probe = Node("conventions_probe", context=ctx)
+    with RosGraph(tmp_path_factory.mktemp("conventions"), node_name="conventions_probe") as ros:
+        probe = ros.node
         probe.create_subscription(DiagnosticArray, "/diagnostics",
                                   lambda m: seen["statuses"].extend(m.status), 100)
         for topic, qos in (("/tf", 100), ("/tf_static", LATCHED)):
@@ -46,29 +44,27 @@ def graph():
                 (t.header.frame_id, t.child_frame_id) for t in m.transforms), qos)
         probe.create_subscription(MarkerArray, "/quad/markers", lambda m: seen[
             "namespaces"].update(k.ns for k in m.markers), LATCHED)
-        executor = SingleThreadedExecutor(context=ctx)
-        executor.add_node(probe)
 
         def spin(seconds: float) -> None:
             end = time.monotonic() + seconds
             while time.monotonic() < end:
-                executor.spin_once(timeout_sec=0.05)
+                ros.executor.spin_once(timeout_sec=0.05)
                 for name, types in probe.get_topic_names_and_types():
                     seen["topics"].setdefault(name, set()).update(types)
 
         # 1 us: every solve overruns the budget (lockstep bounds solves by iterations only).
-        with Proc("reference_node", ["--ros-args", "-p", "trajectory.type:=circle"]) as ref, \
-                Proc("sim_node", ["--ros-args", "-p", "duration:=20.0"]) as sim:
-            spin(3.0)   # the simulator waits for a controller: STALE
-            with Proc("mpc_node", ["--ros-args", "-p", "mpc.time_limit:=0.000001"]):
-                end = time.monotonic() + 120
-                while sim.alive() and time.monotonic() < end:
-                    spin(0.2)
-                seen["sim_code"] = sim.wait(5)
-                spin(2.5)   # the period holding the run's last steps, and one more
-                seen["sim_output"] = sim.output()
-            assert ref.alive()
-        probe.destroy_node()
+        ref = ros.start("reference_node", args=["--ros-args", "-p", "trajectory.type:=circle"])
+        sim = ros.start("sim_node", args=["--ros-args", "-p", "duration:=20.0"])
+        spin(3.0)   # the simulator waits for a controller: STALE
+        ros.start("mpc_node", args=["--ros-args", "-p", "mpc.time_limit:=0.000001"])
+        end = time.monotonic() + 120
+        while sim.alive() and time.monotonic() < end:
+            spin(0.2)
+        seen["sim_code"] = sim.wait(5)
+        spin(2.5)   # the period holding the run's last steps, and one more
+        seen["sim_output"] = sim.output()
+        ros.stop("mpc_node")
+        assert ref.alive()
     assert seen["sim_code"] == 0, seen["sim_output"]
     return seen
 
