@@ -134,7 +134,7 @@ def malformed(n: int) -> dict:
 
 
 def dropouts(n: int) -> dict:
-    from bench.faults.common import TS
+    from quad_mpc.testing.faults import TS
     from bench.faults.dropouts import dropout_campaign
 
     fig = dropout_campaign(n)

@@ -23,7 +23,8 @@ from quad_mpc.ros import conversions as cv
 from quad_msgs.msg import MpcStatus
 from quad_mpc.testing import Proc, ros_context
 
-from bench.faults.common import Client, HOVER, NORMAL, TS, check_command, reference, stop_and_report
+from quad_mpc.testing.faults import (FaultInjector, HOVER, NORMAL, TS, check_command,
+                                     hover_reference, stop_and_report)
 
 #: [s] the longest wait for a mode change (detection, resumption) before it counts as missed.
 WAIT = 30.0
@@ -45,7 +46,7 @@ def dropout_campaign(n_cycles: int, state_timeout: float = 0.2,
             "-p", f"state_timeout:={state_timeout}",
             "-p", f"reference_timeout:={reference_timeout}"]
     with Proc("mpc_node", args) as proc, ros_context() as ctx:
-        client = Client(ctx, "dropout_injector")
+        client = FaultInjector(ctx, "dropout_injector")
         feed = client.start_feed()
         try:
             client.start_normal_control(proc)
@@ -106,7 +107,7 @@ def dropout_campaign(n_cycles: int, state_timeout: float = 0.2,
                 # ---- reference ends
                 fig["reference cycles"] += 1
                 start = time.time_ns()
-                short = reference(start, n=4, dt=0.1)           # last sample at start + 0.3 s
+                short = hover_reference(start, n=4, dt=0.1)     # last sample at start + 0.3 s
                 deadline = start + int((0.3 + reference_timeout) * 1e9)
                 k0, c0 = len(client.statuses), len(client.controls)
                 client.pub_ref.publish(short)
@@ -130,7 +131,7 @@ def dropout_campaign(n_cycles: int, state_timeout: float = 0.2,
                         1 for m in modes[first:] if m in NORMAL)
                 renewed = time.time_ns()
                 k1 = len(client.statuses)
-                client.pub_ref.publish(reference(renewed, n=400, dt=10.0))
+                client.pub_ref.publish(hover_reference(renewed, n=400, dt=10.0))
                 if client.spin_until(lambda: any(
                         s.mode in NORMAL and cv.time_to_ns(s.header.stamp) >= renewed
                         for _, s in statuses_since(k1)), WAIT):

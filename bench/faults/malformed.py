@@ -13,7 +13,8 @@ from quad_mpc.ros import conversions as cv
 from quad_msgs.msg import MpcStatus, ReferenceTrajectory
 from quad_mpc.testing import Proc, ros_context
 
-from bench.faults.common import Client, HOVER, HOVER_Y, MEASURED, MS, check_command, reference, stop_and_report
+from quad_mpc.testing.faults import (FaultInjector, HOVER, HOVER_Y, MEASURED, MS, check_command,
+                                     hover_reference, stop_and_report)
 
 
 MEASUREMENT_FAULTS = ("index order", "index subset", "index superset", "index out of range",
@@ -56,7 +57,7 @@ def malformed_measurement(rng: random.Random, kind: str) -> tuple[list[int], lis
 
 def malformed_reference(rng: random.Random, kind: str) -> ReferenceTrajectory:
     n = rng.randint(2, 60)
-    msg = reference(0, n=n)
+    msg = hover_reference(0, n=n)
     if kind == "length y":
         msg.y = [0.0] * rng.choice([0, n - 1, n + 1])
     elif kind == "length yaw":
@@ -107,7 +108,7 @@ def malformed_campaign(n_per_topic: int, seed: int = 8) -> dict:
            "kinds": {}}
     with Proc("mpc_node", ["--ros-args", "-p", "mode:=lockstep"]) as proc, \
             ros_context() as ctx:
-        client = Client(ctx)
+        client = FaultInjector(ctx)
         try:
             assert client.wait_for_mpc_node(), proc.output()
             stamp = [0]
@@ -175,7 +176,7 @@ def malformed_campaign(n_per_topic: int, seed: int = 8) -> dict:
                 else:
                     fig["valid references"] += 1
                     # a new revision each: mpc_node takes a repeated one as a duplicate
-                    client.pub_ref.publish(reference(0, n=rng.randint(1, 200),
+                    client.pub_ref.publish(hover_reference(0, n=rng.randint(1, 200),
                                                      z=rng.uniform(-5.0, 0.0),
                                                      revision=fig["valid references"]))
                     client.pub_ref.wait_for_all_acked(Duration(seconds=2.0))

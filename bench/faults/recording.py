@@ -28,7 +28,7 @@ from quad_mpc.ros.qos import RECORD
 from quad_msgs.msg import QuadState
 
 from bench.cpu_hogs import cpu_hogs
-from bench.faults.common import MS
+from quad_mpc.testing.faults import MS
 
 #: What a SIGKILL may lose [s, wall clock]: messages received in the last LOSS_LIMIT seconds.
 LOSS_LIMIT = 0.25

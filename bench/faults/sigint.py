@@ -10,7 +10,7 @@ import time
 
 from quad_mpc.testing import Proc, ros_context
 
-from bench.faults.common import Client, MEASURED, MS, check_command, reference
+from quad_mpc.testing.faults import FaultInjector, MEASURED, MS, check_command, hover_reference
 
 
 def sigint_campaign(n: int, seed: int = 3, limit: float = 2.5) -> dict:
@@ -24,12 +24,12 @@ def sigint_campaign(n: int, seed: int = 3, limit: float = 2.5) -> dict:
         fig["attempts"] += 1
         with Proc("mpc_node", ["--ros-args", "-p", "mode:=lockstep"]) as proc, \
                 ros_context() as ctx:
-            client = Client(ctx, "sigint_injector")
+            client = FaultInjector(ctx, "sigint_injector")
             try:
                 assert client.wait_for_mpc_node(), proc.output()
                 stamp = client.handshake(0)
                 # a moving target and noisy measurements keep the solver iterating
-                client.pub_ref.publish(reference(0, n=200, dt=0.05, x=[
+                client.pub_ref.publish(hover_reference(0, n=200, dt=0.05, x=[
                     3.0 * math.sin(0.05 * k) for k in range(200)], z=-3.0))
                 signal_at = time.monotonic() + rng.uniform(0.1, 0.6)
                 sent = exited = None

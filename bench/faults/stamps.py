@@ -45,7 +45,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
-from bench.faults.common import Client, MEASURED, MS, reference, stop_and_report
+from quad_mpc.testing.faults import (FaultInjector, MEASURED, MS, hover_reference,
+                                     stop_and_report)
 
 S = 1_000_000_000
 TS_NS = 20 * MS
@@ -74,7 +75,7 @@ class Injector:
     recorded run to replay: {"token": int, "measurements": {stamp: Measurement},
     "controls": {stamp: ControlInput}}."""
 
-    def __init__(self, client: Client, clean_states: dict[int, np.ndarray], seed: int,
+    def __init__(self, client: FaultInjector, clean_states: dict[int, np.ndarray], seed: int,
                  token, earlier: dict | None = None) -> None:
         self.client, self.rng, self.clean = client, random.Random(seed), clean_states
         self.token, self.earlier = token, earlier
@@ -169,7 +170,7 @@ class Injector:
                 self.pub_u.publish(self.control(kind, stamp))
                 self.sent["controls"] += 1
             else:
-                ref = reference(0, n=20, z=-50.0, revision=self.rng.randint(
+                ref = hover_reference(0, n=20, z=-50.0, revision=self.rng.randint(
                     0, REFERENCE_REVISION))
                 if kind in ("int32 max", "wrapped overflow"):
                     ref.header.stamp = _stamp(stamp, "wrapped overflow")
@@ -212,7 +213,7 @@ def lockstep_run(duration: float, inject: int, seed: int = 11,
     mpc_args = ["--ros-args", "-p", "mode:=lockstep", "-p", "wait_for_reference:=true"]
     fig = {"states": {}, "injected": 0}
     with Proc("mpc_node", mpc_args) as mpc, ros_context() as ctx:
-        client = Client(ctx, "stamp_injector")
+        client = FaultInjector(ctx, "stamp_injector")
         states: dict[int, np.ndarray] = {}
         last = [0]
         client.node.create_subscription(
@@ -235,7 +236,8 @@ def lockstep_run(duration: float, inject: int, seed: int = 11,
             PAIRED_INPUT)
         try:
             assert client.wait_for_mpc_node(), mpc.output()
-            client.pub_ref.publish(reference(0, n=100, z=-1.5, revision=REFERENCE_REVISION))
+            client.pub_ref.publish(hover_reference(0, n=100, z=-1.5,
+                                                   revision=REFERENCE_REVISION))
             client.pub_ref.wait_for_all_acked(Duration(seconds=5.0))
             with Proc("sim_node", sim_args) as sim:
                 injector = None
@@ -371,7 +373,7 @@ def injection_campaign(n_messages: int, duration: float = 4.0, seed: int = 11) -
     }
 
 
-def _accounted(client: Client) -> int:
+def _accounted(client: FaultInjector) -> int:
     """Foreign measurements mpc_node has rejected or counted lost (its last status): the
     whole flood has arrived once this reaches its size (gaps count up to the last arrival)."""
     if not client.statuses:
@@ -480,7 +482,7 @@ def flood_campaign(n: int = 5000) -> dict:
     with Proc("mpc_node", ["--ros-args", "-p", "mode:=lockstep", "-p", "stamp_tolerance:=1000.0",
                            "-p", "publish_predicted_path:=false"]) as proc, \
             ros_context() as ctx:
-        client = Client(ctx, "flooder")
+        client = FaultInjector(ctx, "flooder")
         try:
             assert client.wait_for_mpc_node(), proc.output()
             stamp = client.handshake(0)
@@ -531,11 +533,11 @@ def reference_flood_campaign(n: int = 5000) -> dict:
     with Proc("mpc_node", ["--ros-args", "-p", "mode:=lockstep",
                            "-p", "publish_predicted_path:=false"]) as proc, \
             ros_context() as ctx:
-        client = Client(ctx, "reference_flooder")
+        client = FaultInjector(ctx, "reference_flooder")
         try:
             assert client.wait_for_mpc_node(), proc.output()
             stamp_ns = 1_000_000_000
-            msg = reference(stamp_ns)
+            msg = hover_reference(stamp_ns)
             client.pub_ref.publish(msg)
             assert wait_for_output(proc, "revision 0 received", 30.0), proc.output()
             started = time.monotonic()

@@ -13,7 +13,8 @@ Installing quad_mpc registers the pytest plugin :mod:`quad_mpc.testing.plugin` (
   processes and returns a :class:`Flight` (bag, metrics, verdict).
 
 The same objects work without pytest (benches, campaigns): :class:`RosGraph`, :func:`fly`,
-:func:`reserve_domain`.
+:func:`reserve_domain`. :mod:`quad_mpc.testing.faults` (imported on its own) sends forged
+measurements and references to a running ``mpc_node``.
 """
 
 from quad_mpc.testing.domain import DomainReservation, DomainsExhausted, reserve_domain

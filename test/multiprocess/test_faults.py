@@ -13,7 +13,8 @@ import sys
 import numpy as np
 import pytest
 
-from bench.faults.common import CI, REPO, SAMPLE_BAG, TS
+from bench.faults.common import CI, REPO, SAMPLE_BAG
+from quad_mpc.testing.faults import TS
 from bench.faults.corrupt import corrupt_bag_campaign, run_analyze
 from bench.faults.dropouts import dropout_campaign
 from bench.faults.interrupt import (early_interrupt_campaign, interrupt_campaign,
