@@ -13,11 +13,11 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from std_msgs.msg import String
 
-from bench.faults.common import Client
 from quad_mpc.bag import BagReader
 from quad_mpc.lockstep import Announcement, Confirmation
 from quad_mpc.ros import conversions as cv
-from quad_mpc.testing import Proc, ros_context, spin_until
+from quad_mpc.testing import spin_until
+from quad_mpc.testing.faults import FaultInjector
 from quad_mpc.ros.qos import DATA, LATCHED, PAIRED_INPUT
 from quad_mpc.topics import NAMESPACE, TOPICS
 from quad_msgs.msg import ControlInput, Measurement
@@ -71,24 +71,26 @@ class StandInController:
         self.node.destroy_node()
 
 
-def test_sim_node_resends_an_unanswered_measurement_and_drops_a_repeated_answer(tmp_path):
+def test_sim_node_resends_an_unanswered_measurement_and_drops_a_repeated_answer(tmp_path,
+                                                                               ros_graph):
     # resend_period 2 s: far above any answered step's wall time on a loaded machine, so
     # only the silent instant is re-sent
     bag = tmp_path / "bag"
     args = ["--ros-args", "-p", "duration:=0.2", "-p", "resend_period:=2.0",
             "-p", "lockstep_timeout:=30.0", "-p", "on_timeout:=stop",
             "-p", "min_state_subscribers:=1", "-p", "min_measurement_subscribers:=2"]
-    with Proc("recorder_node", ["--ros-args", "-p", f"output_dir:={bag}"]) as rec, \
-            Proc("sim_node", args) as sim, ros_context() as ctx:
-        controller = StandInController(ctx)
-        try:
-            assert spin_until(controller.executor, lambda: sim.popen.poll() is not None,
-                              60.0), sim.output()
-        finally:
-            controller.close()
-        out, err = sim.output()
-        assert rec.stop(signal.SIGINT) == 0
-        rec_out, rec_err = rec.output()
+    rec = ros_graph.start("recorder_node", args=["--ros-args", "-p", f"output_dir:={bag}"])
+    sim = ros_graph.start("sim_node", args=args)
+    ros_graph.node                              # the graph's context, for the stand-in
+    controller = StandInController(ros_graph.context)
+    try:
+        assert spin_until(controller.executor, lambda: sim.popen.poll() is not None,
+                          60.0), sim.output()
+    finally:
+        controller.close()
+    out, err = sim.output()
+    assert rec.stop(signal.SIGINT) == 0
+    rec_out, rec_err = rec.output()
     assert sim.popen.returncode == 0, out + err
     assert "Traceback" not in out + err
     # the silent instant arrived twice, same number; every other instant once
@@ -115,44 +117,44 @@ def test_sim_node_resends_an_unanswered_measurement_and_drops_a_repeated_answer(
     assert "repeated message(s)" in rec_out + rec_err, rec_out + rec_err
 
 
-def test_mpc_node_answers_a_resent_measurement_with_the_same_command():
+def test_mpc_node_answers_a_resent_measurement_with_the_same_command(ros_graph):
     args = ["--ros-args", "-p", "mode:=lockstep", "-p", "start_without_reference:=true",
             "-p", "publish_predicted_path:=false"]
-    with Proc("mpc_node", args) as proc, ros_context() as ctx:
-        client = Client(ctx, "resender")
-        try:
-            assert client.wait_for_mpc_node(), proc.output()
-            stamp = client.handshake(0)
-            msg = Measurement()
-            msg.header.stamp = cv.ns_to_time(stamp)
-            msg.header.frame_id = cv.WORLD_NED
-            msg.indices = bytes((0, 1, 2, 6, 7, 8))
-            msg.values = [0.0] * 6
-            msg.sequence = 41
-            answers = lambda: [m for _, m in client.controls  # noqa: E731
-                               if cv.time_to_ns(m.header.stamp) == stamp]
-            statuses = len(client.statuses)
-            client.pub_meas.publish(msg)
-            assert client.spin_until(lambda: len(answers()) == 1, 30.0), proc.output()
-            client.pub_meas.publish(msg)                  # the same again: a re-send
-            assert client.spin_until(lambda: len(answers()) == 2, 30.0), proc.output()
-            client.spin_for(0.3)
-            first, again = answers()
-            assert again.sequence == first.sequence
-            assert (again.u1, again.u2, again.u3, again.u4) == (first.u1, first.u2,
-                                                                first.u3, first.u4)
-            # estimated and planned once: one step status for the stamp
-            steps = [s for _, s in client.statuses[statuses:]
-                     if cv.time_to_ns(s.header.stamp) == stamp]
-            assert len(steps) == 1, steps
-            msg.sequence = 42                             # a new number: a duplicate stamp
-            client.pub_meas.publish(msg)
-            client.spin_for(0.5)
-            assert len(answers()) == 2
-        finally:
-            client.close()
-        assert proc.stop(signal.SIGINT) == 0
-        out, err = proc.output()
+    proc = ros_graph.start("mpc_node", args=args)
+    client = FaultInjector(ros_graph, "resender")
+    try:
+        assert client.wait_for_mpc_node(), proc.output()
+        stamp = client.handshake(0)
+        msg = Measurement()
+        msg.header.stamp = cv.ns_to_time(stamp)
+        msg.header.frame_id = cv.WORLD_NED
+        msg.indices = bytes((0, 1, 2, 6, 7, 8))
+        msg.values = [0.0] * 6
+        msg.sequence = 41
+        answers = lambda: [m for _, m in client.controls  # noqa: E731
+                           if cv.time_to_ns(m.header.stamp) == stamp]
+        statuses = len(client.statuses)
+        client.pub_meas.publish(msg)
+        assert client.spin_until(lambda: len(answers()) == 1, 30.0), proc.output()
+        client.pub_meas.publish(msg)                  # the same again: a re-send
+        assert client.spin_until(lambda: len(answers()) == 2, 30.0), proc.output()
+        client.spin_for(0.3)
+        first, again = answers()
+        assert again.sequence == first.sequence
+        assert (again.u1, again.u2, again.u3, again.u4) == (first.u1, first.u2,
+                                                            first.u3, first.u4)
+        # estimated and planned once: one step status for the stamp
+        steps = [s for _, s in client.statuses[statuses:]
+                 if cv.time_to_ns(s.header.stamp) == stamp]
+        assert len(steps) == 1, steps
+        msg.sequence = 42                             # a new number: a duplicate stamp
+        client.pub_meas.publish(msg)
+        client.spin_for(0.5)
+        assert len(answers()) == 2
+    finally:
+        client.close()
+    assert proc.stop(signal.SIGINT) == 0
+    out, err = proc.output()
     assert "Traceback" not in out + err
     assert "re-sent measurements answered again: 1" in out + err, out + err
     assert "duplicate 1" in out + err, out + err
