@@ -19,19 +19,20 @@ from __future__ import annotations
 
 import random
 import re
-import shutil
 import signal
 import threading
 import time
 
 import pytest
+from rclpy.node import Node
 
 from quad_mpc.ros import conversions as cv
 from quad_mpc.ros.qos import DATA, with_deadline
 from quad_mpc.topics import TOPICS
 from quad_msgs.msg import ControlInput, Measurement, MpcStatus
-from quad_mpc.testing import Proc, ros_context, wait_for_output
-from bench.faults.common import HOVER, NORMAL, TS, Client, check_command
+from quad_mpc.ros.process import NodeProcess
+from quad_mpc.testing import RosGraph, wait_for_output
+from quad_mpc.testing.faults import FaultInjector, HOVER, NORMAL, TS, check_command
 
 pytestmark = pytest.mark.multiprocess
 
@@ -40,22 +41,15 @@ TIMEOUT = 60.0         # lockstep_timeout: far longer than any detection below [
 SIM = ["--ros-args", "-p", "on_timeout:=stop", "-p", f"lockstep_timeout:={TIMEOUT}"]
 
 
-def _start_pair() -> tuple[Proc, Proc]:
-    """A lockstep sim_node and mpc_node, running (the sim logged its start)."""
-    sim = Proc("sim_node", SIM)
-    mpc = Proc("mpc_node", ["--ros-args", "-p", "mode:=lockstep",
-                            "-p", "start_without_reference:=true"])
+def _start_pair(graph: RosGraph) -> tuple[NodeProcess, NodeProcess]:
+    """A lockstep sim_node and mpc_node on ``graph``, running (the sim logged its start)."""
+    sim = graph.start("sim_node", args=SIM)
+    mpc = graph.start("mpc_node", args=["--ros-args", "-p", "mode:=lockstep",
+                                        "-p", "start_without_reference:=true"])
     assert wait_for_output(sim, "starting the run", 30.0), sim.output()
     time.sleep(0.5)
     assert sim.popen.poll() is None and mpc.popen.poll() is None, sim.output()
     return sim, mpc
-
-
-def _cleanup(*procs: Proc) -> None:
-    for proc in procs:
-        if proc.popen.poll() is None:
-            proc.stop(signal.SIGKILL)
-        shutil.rmtree(proc.dir, ignore_errors=True)
 
 
 def _kill_controller(sim, mpc, wait: float) -> tuple[float, str]:
@@ -72,65 +66,56 @@ def _kill_controller(sim, mpc, wait: float) -> tuple[float, str]:
     return elapsed, out + err
 
 
-def test_sim_ends_the_run_when_its_controller_dies():
-    sim, mpc = _start_pair()
-    try:
-        elapsed, text = _kill_controller(sim, mpc, LEASE + 10.0)
-        # detected through the participant lease, not the 60 s lockstep timeout
-        assert elapsed < LEASE + 5.0, elapsed
-        assert "Traceback" not in text
-    finally:
-        _cleanup(sim, mpc)
+def test_sim_ends_the_run_when_its_controller_dies(ros_graph):
+    sim, mpc = _start_pair(ros_graph)
+    elapsed, text = _kill_controller(sim, mpc, LEASE + 10.0)
+    # detected through the participant lease, not the 60 s lockstep timeout
+    assert elapsed < LEASE + 5.0, elapsed
+    assert "Traceback" not in text
 
 
-def test_a_foreign_control_publisher_does_not_hide_a_dead_controller():
+def test_a_foreign_control_publisher_does_not_hide_a_dead_controller(ros_graph):
     """Before, the foreign publisher kept /quad/control's publisher count above 0: the run
     ended only after the 60 s lockstep timeout."""
-    sim, mpc = _start_pair()
+    sim, mpc = _start_pair(ros_graph)
     stop = threading.Event()
-    with ros_context() as ctx:
-        from rclpy.node import Node
+    ros_graph.node                      # the graph's context, for a node of its own
+    node = Node("foreign_controller", context=ros_graph.context)
+    pub = node.create_publisher(ControlInput, TOPICS["control"], DATA)
 
-        node = Node("foreign_controller", context=ctx)
-        pub = node.create_publisher(ControlInput, TOPICS["control"], DATA)
+    def keep_sending() -> None:
+        msg = ControlInput()
+        msg.run_token, msg.u1 = random.getrandbits(64) or 1, 30.0
+        while not stop.is_set():
+            msg.sequence += 1
+            pub.publish(msg)
+            time.sleep(0.02)
 
-        def keep_sending() -> None:
-            msg = ControlInput()
-            msg.run_token, msg.u1 = random.getrandbits(64) or 1, 30.0
-            while not stop.is_set():
-                msg.sequence += 1
-                pub.publish(msg)
-                time.sleep(0.02)
-
-        sender = threading.Thread(target=keep_sending, daemon=True)
-        sender.start()
-        try:
-            deadline = time.monotonic() + 20.0
-            while pub.get_subscription_count() < 1 and time.monotonic() < deadline:
-                time.sleep(0.05)
-            time.sleep(0.5)
-            elapsed, text = _kill_controller(sim, mpc, LEASE + 15.0)
-            assert "Traceback" not in text
-            assert elapsed < TIMEOUT / 2, elapsed
-        finally:
-            stop.set()
-            sender.join(5.0)
-            node.destroy_node()
-            _cleanup(sim, mpc)
-
-
-def test_a_stopped_controller_is_not_a_lost_one():
-    sim, mpc = _start_pair()
+    sender = threading.Thread(target=keep_sending, daemon=True)
+    sender.start()
     try:
-        assert mpc.stop(signal.SIGINT) == 0, mpc.output()
-        assert wait_for_output(sim, "controller stopped", LEASE + 10.0), sim.output()
+        deadline = time.monotonic() + 20.0
+        while pub.get_subscription_count() < 1 and time.monotonic() < deadline:
+            time.sleep(0.05)
         time.sleep(0.5)
-        assert sim.popen.poll() is None, sim.output()     # the run was not ended as a failure
-        assert sim.stop(signal.SIGINT) == 0
-        out, err = sim.output()
-        assert "controller lost" not in out + err and "Traceback" not in out + err
+        elapsed, text = _kill_controller(sim, mpc, LEASE + 15.0)
+        assert "Traceback" not in text
+        assert elapsed < TIMEOUT / 2, elapsed
     finally:
-        _cleanup(sim, mpc)
+        stop.set()
+        sender.join(5.0)
+        node.destroy_node()
+
+
+def test_a_stopped_controller_is_not_a_lost_one(ros_graph):
+    sim, mpc = _start_pair(ros_graph)
+    assert mpc.stop(signal.SIGINT) == 0, mpc.output()
+    assert wait_for_output(sim, "controller stopped", LEASE + 10.0), sim.output()
+    time.sleep(0.5)
+    assert sim.popen.poll() is None, sim.output()     # the run was not ended as a failure
+    assert sim.stop(signal.SIGINT) == 0
+    out, err = sim.output()
+    assert "controller lost" not in out + err and "Traceback" not in out + err
 
 
 #: The dropout test's state_timeout [s]: the schema's maximum, longer than the test waits for
@@ -139,7 +124,7 @@ STATE_TIMEOUT = 60.0
 STALE_WAIT = 20.0
 
 
-def test_measurement_deadline_detects_a_dropout_before_state_timeout():
+def test_measurement_deadline_detects_a_dropout_before_state_timeout(ros_graph):
     """Each dropout switches to MODE_STALE_STATE by the deadline event, not by state_timeout:
     the stale status is stamped with the node's clock when it decided (``_publish_safe``:
     max(measurement stamp, now)), which is less than state_timeout after the last measurement's
@@ -154,65 +139,64 @@ def test_measurement_deadline_detects_a_dropout_before_state_timeout():
             "-p", f"state_timeout:={state_timeout}",
             "-p", f"measurement_deadline:={deadline}"]
     fig = {"commands": 0, "non_finite": 0, "out_of_bounds": 0}
-    with Proc("mpc_node", args) as proc, ros_context() as ctx:
-        client = Client(ctx, "deadline_injector")
-        # Client's own measurement publisher offers no deadline: it must not match. This one
-        # offers the same deadline as requested.
-        plain = client.pub_meas
-        client.pub_meas = client.node.create_publisher(
-            Measurement, TOPICS["measurement"], with_deadline(DATA, deadline))
-        feed = client.start_feed()
-        try:
-            client.start_normal_control(proc)
-            latencies = []
-            for _ in range(3):
-                feed["on"] = True
-                client.spin_for(0.3)
-                feed["on"] = False
-                last, k0, c0 = feed["last"], len(client.statuses), len(client.controls)
-
-                def dropout_stale() -> list:
-                    """Stale statuses decided after the last measurement was sent (one
-                    stamped earlier answers a gap in the feed, e.g. a starved sender)."""
-                    return [(r, s) for r, s in client.statuses[k0:]
-                            if s.mode == MpcStatus.MODE_STALE_STATE
-                            and cv.time_to_ns(s.header.stamp) >= last]
-
-                assert client.spin_until(dropout_stale, STALE_WAIT), proc.output()
-                received, status = dropout_stale()[0]
-                latencies.append((received - last) * 1e-9)
-                # decided (the status stamp: the node's clock) before state_timeout could
-                # have expired: the deadline event did it
-                decided = cv.time_to_ns(status.header.stamp) - last
-                assert decided < state_timeout * 1e9, (decided, proc.output())
-
-                def stale_commands() -> list:
-                    return [m for _, m in client.controls[c0:]
-                            if cv.time_to_ns(m.header.stamp) > last + (deadline + TS) * 1e9]
-
-                assert client.spin_until(stale_commands, STALE_WAIT), proc.output()
-                assert all((check_command(m, fig) == HOVER).all() for m in stale_commands())
-            # deadline + one deadline-check period + scheduling (a figure, no bound here)
-            print("deadline detection latencies [s]:", latencies)
-            # the other cause of an immediate stale state did not occur (it does at the end,
-            # when the client leaves)
-            assert "measurement source lost" not in "".join(proc.output())
-            # fresh data: normal control again
+    proc = ros_graph.start("mpc_node", args=args)
+    client = FaultInjector(ros_graph, "deadline_injector")
+    # the injector's own measurement publisher offers no deadline: it must not match. This one
+    # offers the same deadline as requested.
+    plain = client.pub_meas
+    client.pub_meas = client.node.create_publisher(
+        Measurement, TOPICS["measurement"], with_deadline(DATA, deadline))
+    feed = client.start_feed()
+    try:
+        client.start_normal_control(proc)
+        latencies = []
+        for _ in range(3):
             feed["on"] = True
-            resume = time.time_ns()
-            assert client.spin_until(lambda: any(
-                s.mode in NORMAL and cv.time_to_ns(s.header.stamp) >= resume
-                for _, s in client.statuses), STALE_WAIT)
-            assert plain.get_subscription_count() == 0     # incompatible: not matched
-        finally:
-            client.close()
-        assert proc.stop(signal.SIGINT) == 0
-        out, err = proc.output()
+            client.spin_for(0.3)
+            feed["on"] = False
+            last, k0, c0 = feed["last"], len(client.statuses), len(client.controls)
+
+            def dropout_stale() -> list:
+                """Stale statuses decided after the last measurement was sent (one
+                stamped earlier answers a gap in the feed, e.g. a starved sender)."""
+                return [(r, s) for r, s in client.statuses[k0:]
+                        if s.mode == MpcStatus.MODE_STALE_STATE
+                        and cv.time_to_ns(s.header.stamp) >= last]
+
+            assert client.spin_until(dropout_stale, STALE_WAIT), proc.output()
+            received, status = dropout_stale()[0]
+            latencies.append((received - last) * 1e-9)
+            # decided (the status stamp: the node's clock) before state_timeout could
+            # have expired: the deadline event did it
+            decided = cv.time_to_ns(status.header.stamp) - last
+            assert decided < state_timeout * 1e9, (decided, proc.output())
+
+            def stale_commands() -> list:
+                return [m for _, m in client.controls[c0:]
+                        if cv.time_to_ns(m.header.stamp) > last + (deadline + TS) * 1e9]
+
+            assert client.spin_until(stale_commands, STALE_WAIT), proc.output()
+            assert all((check_command(m, fig) == HOVER).all() for m in stale_commands())
+        # deadline + one deadline-check period + scheduling (a figure, no bound here)
+        print("deadline detection latencies [s]:", latencies)
+        # the other cause of an immediate stale state did not occur (it does at the end,
+        # when the client leaves)
+        assert "measurement source lost" not in "".join(proc.output())
+        # fresh data: normal control again
+        feed["on"] = True
+        resume = time.time_ns()
+        assert client.spin_until(lambda: any(
+            s.mode in NORMAL and cv.time_to_ns(s.header.stamp) >= resume
+            for _, s in client.statuses), STALE_WAIT)
+        assert plain.get_subscription_count() == 0     # incompatible: not matched
+    finally:
+        client.close()
+    assert proc.stop(signal.SIGINT) == 0
+    out, err = proc.output()
     assert "measurement deadline missed" in out + err and "Traceback" not in out + err
     # QuadNode.watch counts every deadline event (the log line is throttled): >= 1 a dropout
     events = re.search(r"'measurement deadline missed': (\d+)", out + err)
     assert events and int(events.group(1)) >= len(latencies), out + err
     assert "incompatible QoS" in out + err and "DEADLINE" in out + err    # rclpy's warning
     assert fig["non_finite"] == fig["out_of_bounds"] == 0
-    shutil.rmtree(proc.dir, ignore_errors=True)
 
