@@ -18,7 +18,7 @@ from std_msgs.msg import String
 from quad_mpc.lockstep import PROTOCOL_VERSION, Announcement, Confirmation
 from quad_mpc.ros.process import executable
 from quad_mpc.ros.qos import LATCHED
-from quad_mpc.testing import Proc, ros_context, spin_until
+from quad_mpc.testing import spin_until
 from quad_mpc.topics import TOPICS
 
 pytestmark = pytest.mark.multiprocess
@@ -62,27 +62,26 @@ def test_usage_errors_exit_2(tmp_path):
     assert help_.returncode == 0 and "usage" in help_.stdout
 
 
-def test_sim_node_refuses_a_confirmation_of_another_version():
-    with Proc("sim_node", ["--ros-args", "-p", "duration:=0.2"]) as sim, \
-            ros_context() as ctx:
-        node = Node("old_controller", namespace="/quad", context=ctx)
-        executor = SingleThreadedExecutor(context=ctx)
-        executor.add_node(node)
-        announced = []
-        node.create_subscription(String, TOPICS["run_config"],
-                                 lambda m: announced.append(m.data), LATCHED)
-        pub = node.create_publisher(String, TOPICS["controller"], LATCHED)
-        try:
-            assert spin_until(executor, lambda: announced, 60.0), sim.output()
-            token = Announcement.from_json(announced[0]).run_token
-            pub.publish(String(data=Confirmation(
-                "/quad/old_controller", 0.02, token,
-                protocol_version=PROTOCOL_VERSION + 1).to_json()))
-            assert spin_until(executor, lambda: sim.popen.poll() is not None, 60.0)
-        finally:
-            executor.shutdown()
-            node.destroy_node()
-        out, err = sim.output()
+def test_sim_node_refuses_a_confirmation_of_another_version(ros_graph):
+    sim = ros_graph.start("sim_node", args=["--ros-args", "-p", "duration:=0.2"])
+    node = Node("old_controller", namespace="/quad", context=ros_graph.context)
+    executor = SingleThreadedExecutor(context=ros_graph.context)
+    executor.add_node(node)
+    announced = []
+    node.create_subscription(String, TOPICS["run_config"],
+                             lambda m: announced.append(m.data), LATCHED)
+    pub = node.create_publisher(String, TOPICS["controller"], LATCHED)
+    try:
+        assert spin_until(executor, lambda: announced, 60.0), sim.output()
+        token = Announcement.from_json(announced[0]).run_token
+        pub.publish(String(data=Confirmation(
+            "/quad/old_controller", 0.02, token,
+            protocol_version=PROTOCOL_VERSION + 1).to_json()))
+        assert spin_until(executor, lambda: sim.popen.poll() is not None, 60.0)
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+    out, err = sim.output()
     assert sim.popen.returncode == 2, out + err
     lines = [ln for ln in (out + err).splitlines() if "protocol version" in ln]
     assert len(lines) == 1 and f"version {PROTOCOL_VERSION + 1}" in lines[0] \
