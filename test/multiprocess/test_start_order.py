@@ -18,7 +18,6 @@ import time
 import pytest
 
 from quad_mpc.bag import BagReader
-from quad_mpc.testing import Proc
 
 pytestmark = pytest.mark.multiprocess
 
@@ -40,7 +39,7 @@ def _args(name, bag):
     return ["-p", f"output_dir:={bag}", "-p", "stop_after_idle:=1.0"]
 
 
-def fly(order, delays, tmp_path):
+def fly(order, delays, tmp_path, graph):
     bag = tmp_path / "bag"
     cwd = os.getcwd()
     os.chdir(os.path.join(os.path.dirname(__file__), "..", ".."))   # config/ros/ paths
@@ -48,7 +47,9 @@ def fly(order, delays, tmp_path):
     try:
         for name, delay in zip(order, delays):
             time.sleep(delay)
-            procs[name] = Proc(name, ["--ros-args", *_args(name, bag)])
+            # no wait for readiness: the point is an arbitrary start order and pace
+            procs[name] = graph.start(name, args=["--ros-args", *_args(name, bag)],
+                                      ready=False)
         sim_code = procs["sim_node"].wait(120)
         rec_code = procs["recorder_node"].wait(60)
         codes = {"sim_node": sim_code, "recorder_node": rec_code}
@@ -57,8 +58,6 @@ def fly(order, delays, tmp_path):
         sim_log = "".join(procs["sim_node"].output())
     finally:
         os.chdir(cwd)
-        for p in procs.values():
-            p.__exit__(None, None, None)
     assert codes == dict.fromkeys(codes, 0), (order, delays, codes, sim_log)
     assert "lockstep timeouts: 0" in sim_log, sim_log
     counts = BagReader(bag).counts
@@ -74,8 +73,8 @@ def _pick():
 
 
 @pytest.mark.parametrize("order", _pick(), ids="-".join)
-def test_any_start_order_and_pace_starts_cleanly(order, tmp_path):
+def test_any_start_order_and_pace_starts_cleanly(order, tmp_path, ros_graph):
     delays = [random.uniform(0.0, 3.0) for _ in order]
     print(f"order {order}, delays {[round(d, 2) for d in delays]}")
-    fly(order, delays, tmp_path)
+    fly(order, delays, tmp_path, ros_graph)
 
