@@ -13,7 +13,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from quad_mpc.testing import Proc
 
 SAMPLE = Path(__file__).resolve().parents[2] / "bags" / "sample"
 
@@ -21,10 +20,10 @@ SAMPLE = Path(__file__).resolve().parents[2] / "bags" / "sample"
 MACHINE_TOLERANCE = 1e-9
 
 
-def test_sample_bag_replays_within_the_cross_machine_tolerance():
-    with Proc("replay", [str(SAMPLE), "--regression", "--tolerance",
-                         str(MACHINE_TOLERANCE)]) as proc:
-        code = proc.wait(240)
-        out, err = proc.output()
+def test_sample_bag_replays_within_the_cross_machine_tolerance(ros_graph):
+    proc = ros_graph.start("replay", args=[str(SAMPLE), "--regression", "--tolerance",
+                                           str(MACHINE_TOLERANCE)], ready=False)
+    code = ros_graph.wait_for_exit(proc, 240)
+    out, err = proc.output()
     assert code == 0, out + err + "\n(bags/sample is stale: re-record it with `make sample`)"
     assert "steps compared" in out and "within 1e-09" in out

@@ -20,12 +20,13 @@ from quad_mpc.ros import launch
 from quad_mpc.scenario import Scenario
 from quad_mpc.tools import reproduce
 from quad_mpc.viewer.scene import CHANNELS
+from quad_mpc.ros.process import NodeProcess
 from quad_mpc.testing import Proc
 
 pytestmark = pytest.mark.multiprocess
 
 
-def _listening(proc: Proc, timeout: float = 30.0) -> list[tuple[str, int]]:
+def _listening(proc: NodeProcess, timeout: float = 30.0) -> list[tuple[str, int]]:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         assert proc.alive(), proc.output()[1]
@@ -36,23 +37,24 @@ def _listening(proc: Proc, timeout: float = 30.0) -> list[tuple[str, int]]:
     raise AssertionError(f"viewer_node did not listen within {timeout} s: {proc.output()}")
 
 
-def test_listens_on_loopback_only_and_stops_cleanly():
-    with Proc("viewer_node", ["--ros-args", "-p", "port:=0"]) as proc:
-        sockets = _listening(proc)
-        code = proc.stop()
-        out, err = proc.output()
+def test_listens_on_loopback_only_and_stops_cleanly(ros_graph):
+    proc = ros_graph.start("viewer_node", args=["--ros-args", "-p", "port:=0"])
+    sockets = _listening(proc)
+    code = proc.stop()
+    out, err = proc.output()
     assert {addr for addr, _ in sockets} == {"127.0.0.1"}, sockets
     (port,) = {p for _, p in sockets}
     assert f"ws://127.0.0.1:{port}" in out + err
     assert code == 0 and "Traceback" not in out + err
 
 
-def test_a_bad_port_is_one_clear_error():
-    with Proc("viewer_node", ["--ros-args", "-p", "port:=0"]) as first:
-        (_, port), = _listening(first)
-        with Proc("viewer_node", ["--ros-args", "-p", f"port:={port}"]) as second:
-            code = second.wait(60)
-            out, err = second.output()
+def test_a_bad_port_is_one_clear_error(ros_graph):
+    first = ros_graph.start("viewer_node", args=["--ros-args", "-p", "port:=0"])
+    (_, port), = _listening(first)
+    second = ros_graph.start("viewer_node", args=["--ros-args", "-p", f"port:={port}"],
+                             ready=False)      # it exits at once
+    code = ros_graph.wait_for_exit(second, 60)
+    out, err = second.output()
     assert code == 2   # a port that cannot be served is a bad parameter value
     assert f"cannot serve the live view on 127.0.0.1:{port}" in err
     assert "Traceback" not in out + err
@@ -156,7 +158,7 @@ def test_live_poses_match_the_state_and_bad_clients_change_nothing(tmp_path):
         np.testing.assert_allclose(tf["rotation"], enu["orientation"], rtol=0, atol=1e-12)
 
 
-def test_only_the_sdk_subprotocol_is_answered():
+def test_only_the_sdk_subprotocol_is_answered(ros_graph):
     """foxglove-sdk 0.30 speaks foxglove.sdk.v1; a client asking only for the older
     foxglove.websocket.v1 gets HTTP 400 (what the tests' client must ask for)."""
     from tornado.httpclient import HTTPClientError
@@ -168,12 +170,12 @@ def test_only_the_sdk_subprotocol_is_answered():
         conn.close()
         return chosen
 
-    with Proc("viewer_node", ["--ros-args", "-p", "port:=0"]) as proc:
-        (_, port), = _listening(proc)
-        assert asyncio.run(attempt(ws.SUBPROTOCOL)) == ws.SUBPROTOCOL
-        with pytest.raises(HTTPClientError, match="400"):
-            asyncio.run(attempt("foxglove.websocket.v1"))
-        proc.stop()
+    proc = ros_graph.start("viewer_node", args=["--ros-args", "-p", "port:=0"])
+    (_, port), = _listening(proc)
+    assert asyncio.run(attempt(ws.SUBPROTOCOL)) == ws.SUBPROTOCOL
+    with pytest.raises(HTTPClientError, match="400"):
+        asyncio.run(attempt("foxglove.websocket.v1"))
+    proc.stop()
 
 
 def test_a_fleet_is_shown_vehicle_by_vehicle_and_bad_clients_change_nothing(tmp_path):
