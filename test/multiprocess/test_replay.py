@@ -25,7 +25,7 @@ from quad_mpc.ros.qos import DATA, LATCHED
 from quad_mpc.ros.replay import playback_qos
 from quad_mpc.trajectories import SampledTrajectory
 from quad_msgs.msg import ControlInput, Measurement, QuadState, ReferenceTrajectory
-from quad_mpc.testing import Proc, ros_context, wait_for_subscribers
+from quad_mpc.testing import Proc, RosGraph, ros_context
 
 pytestmark = pytest.mark.multiprocess
 
@@ -205,29 +205,22 @@ def run_bag(tmp_path_factory) -> Path:
                              0.05 * t)
     rec_params = {"output_dir": str(d / "bag"),
                   "run_config": json.dumps({"mpc_node": MPC_PARAMS, "seed": 0})}
-    with ros_context() as ctx:
-        node = Node("test_reference_pub", context=ctx)
-        pub = node.create_publisher(ReferenceTrajectory, "/quad/reference", LATCHED)
+    with RosGraph(d / "logs", node_name="test_reference_pub") as graph:
+        pub = graph.node.create_publisher(ReferenceTrajectory, "/quad/reference", LATCHED)
         pub.publish(cv.reference_to_msg(traj, 0, name="regression_test"))
-        procs = []
-        try:
-            procs.append(Proc("recorder_node", ["--ros-args", "--params-file",
-                                                params_file(d, "rec", rec_params)]))
-            procs.append(Proc("mpc_node", ["--ros-args", "--params-file",
-                                           params_file(d, "mpc", MPC_PARAMS)]))
-            wait_for_subscribers(node, {"/quad/measurement": {"mpc_node", "recorder_node"},
-                                  "/quad/reference": {"mpc_node", "recorder_node"},
-                                  "/quad/control": {"recorder_node"}})
-            sim = Proc("sim_node", ["--ros-args", "-p", "duration:=2.0", "-p",
-                                    "min_state_subscribers:=1", "-p", "start_delay:=1.0"])
-            procs.append(sim)
-            assert sim.wait(60) == 0, sim.output()
-            assert procs[1].stop(signal.SIGINT) == 0
-            assert procs[0].stop(signal.SIGINT) == 0, procs[0].output()
-        finally:
-            for p in procs:
-                p.__exit__(None, None, None)
-            node.destroy_node()
+        rec = graph.start("recorder_node", args=["--ros-args", "--params-file",
+                                                 params_file(d, "rec", rec_params)])
+        mpc = graph.start("mpc_node", args=["--ros-args", "--params-file",
+                                            params_file(d, "mpc", MPC_PARAMS)])
+        graph.wait_for_subscribers({"/quad/measurement": {"mpc_node", "recorder_node"},
+                                    "/quad/reference": {"mpc_node", "recorder_node"},
+                                    "/quad/control": {"recorder_node"}})
+        sim = graph.start("sim_node", args=["--ros-args", "-p", "duration:=2.0", "-p",
+                                            "min_state_subscribers:=1", "-p",
+                                            "start_delay:=1.0"])
+        assert sim.wait(60) == 0, sim.output()
+        assert mpc.stop(signal.SIGINT) == 0
+        assert rec.stop(signal.SIGINT) == 0, rec.output()
     return d / "bag"
 
 
