@@ -23,7 +23,7 @@ from quad_mpc.bag import BagReader, recover
 from quad_mpc.ros.nodes.recorder_node import parse_first_on_disk
 from quad_mpc.ros.qos import DATA
 from quad_msgs.msg import QuadState
-from quad_mpc.testing import Proc, ros_context, wait_for_subscribers
+from quad_mpc.testing import Proc, RosGraph, ros_context
 
 pytestmark = pytest.mark.multiprocess
 
@@ -59,30 +59,23 @@ def run(tmp_path_factory):
     mpc_params = {"wait_for_reference": False, "start_without_reference": True}
     run_config = {"scenario": {"name": "recorder_test"}, "seed": 7, "mpc_node": mpc_params,
                   "sim_node": {"duration": DURATION}}
-    rec = recorder(d, output_dir=str(d / "bag"), run_config=json.dumps(run_config),
-                   scenario_file=str(d / "scenario.yaml"))
-    procs = [rec]
-    try:
-        procs.append(Proc("mpc_node", ["--ros-args", "--params-file",
-                                       params_file(d, "mpc", mpc_params)]))
-        with ros_context() as ctx:
-            probe = Node("test_graph_probe", context=ctx)
-            try:
-                wait_for_subscribers(probe, {"/quad/measurement": {"mpc_node", "recorder_node"},
-                                       "/quad/state": {"recorder_node"},
-                                       "/quad/control": {"recorder_node"}})
-            finally:
-                probe.destroy_node()
-        sim = Proc("sim_node", ["--ros-args", "-p", f"duration:={DURATION}",
-                                "-p", "min_state_subscribers:=1", "-p", "start_delay:=1.0"])
-        procs.append(sim)
+    rec_params = {"output_dir": str(d / "bag"), "run_config": json.dumps(run_config),
+                  "scenario_file": str(d / "scenario.yaml")}
+    with RosGraph(d / "logs", node_name="test_graph_probe") as graph:
+        rec = graph.start("recorder_node", args=["--ros-args", "--params-file",
+                                                 params_file(d, "recorder", rec_params)])
+        mpc = graph.start("mpc_node", args=["--ros-args", "--params-file",
+                                            params_file(d, "mpc", mpc_params)])
+        graph.wait_for_subscribers({"/quad/measurement": {"mpc_node", "recorder_node"},
+                                    "/quad/state": {"recorder_node"},
+                                    "/quad/control": {"recorder_node"}})
+        sim = graph.start("sim_node", args=["--ros-args", "-p", f"duration:={DURATION}",
+                                            "-p", "min_state_subscribers:=1",
+                                            "-p", "start_delay:=1.0"])
         codes = {"sim_node": sim.wait(60)}
-        codes["mpc_node"] = procs[1].stop(signal.SIGINT)
+        codes["mpc_node"] = mpc.stop(signal.SIGINT)
         codes["recorder_node"], stop_time = stop_timed(rec, signal.SIGINT)
-        logs = {p.name: "\n".join(p.output()) for p in procs}
-    finally:
-        for p in procs:
-            p.__exit__(None, None, None)
+        logs = {p.name: "\n".join(p.output()) for p in (rec, mpc, sim)}
     return {"bag": d / "bag", "scenario": d / "scenario.yaml", "codes": codes,
             "stop_time": stop_time, "logs": logs, "run_config": run_config}
 
