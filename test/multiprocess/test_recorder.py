@@ -14,7 +14,6 @@ import numpy as np
 import pytest
 import yaml
 from rclpy.duration import Duration
-from rclpy.node import Node
 from std_msgs.msg import String
 
 from quad_mpc.lockstep import Announcement
@@ -23,7 +22,8 @@ from quad_mpc.bag import BagReader, recover
 from quad_mpc.ros.nodes.recorder_node import parse_first_on_disk
 from quad_mpc.ros.qos import DATA
 from quad_msgs.msg import QuadState
-from quad_mpc.testing import Proc, RosGraph, ros_context
+from quad_mpc.ros.process import NodeProcess
+from quad_mpc.testing import Proc, RosGraph
 
 pytestmark = pytest.mark.multiprocess
 
@@ -39,12 +39,15 @@ def params_file(directory: Path, name: str, params: dict) -> str:
     return str(path)
 
 
-def recorder(directory: Path, **params) -> Proc:
-    return Proc("recorder_node", ["--ros-args", "--params-file",
-                                  params_file(directory, "recorder", params)])
+def recorder(graph: RosGraph, directory: Path, ready: bool = True,
+             **params) -> NodeProcess:
+    """recorder_node with ``params`` on ``graph`` (``ready``: once on the graph)."""
+    return graph.start("recorder_node", args=["--ros-args", "--params-file",
+                                              params_file(directory, "recorder", params)],
+                       ready=ready)
 
 
-def stop_timed(proc: Proc, sig: int) -> tuple[int, float]:
+def stop_timed(proc: NodeProcess, sig: int) -> tuple[int, float]:
     t0 = time.monotonic()
     code = proc.stop(sig, timeout=10)
     return code, time.monotonic() - t0
@@ -269,18 +272,13 @@ def test_recorder_measures_when_each_topics_first_message_was_on_disk(run):
 
 # ------------------------------------------------------------------------ other endings
 @contextlib.contextmanager
-def publisher_node(extra_topics=()):
-    """A test-process node publishing /quad/state (and ``extra_topics`` as std_msgs/String),
-    destroyed even when the test fails (a leaked subscriber or publisher would confuse the
-    next test's graph checks)."""
-    with ros_context() as ctx:
-        node = Node("test_recorder_pub", context=ctx)
-        try:
-            pubs = [node.create_publisher(QuadState, "/quad/state", DATA)]
-            pubs += [node.create_publisher(String, t, DATA) for t in extra_topics]
-            yield node, pubs
-        finally:
-            node.destroy_node()
+def publisher_node(graph: RosGraph, extra_topics=()):
+    """The test's node on ``graph`` publishing /quad/state (and ``extra_topics`` as
+    std_msgs/String); the graph, on the test's own domain, is closed after the test."""
+    node = graph.node
+    pubs = [node.create_publisher(QuadState, "/quad/state", DATA)]
+    pubs += [node.create_publisher(String, t, DATA) for t in extra_topics]
+    yield node, pubs
 
 
 def recorder_listens(node, topics, timeout: float = 20.0) -> bool:
@@ -294,12 +292,13 @@ def recorder_listens(node, topics, timeout: float = 20.0) -> bool:
     return False
 
 
-def test_sigterm_closes_the_bag_discovers_types_and_reports_stamp_gaps(tmp_path):
+def test_sigterm_closes_the_bag_discovers_types_and_reports_stamp_gaps(tmp_path, ros_graph):
     """A topic of unknown type is found in the graph; a skipped stamp is reported."""
     bag = tmp_path / "bag"
     stamps = [k * 10**7 for k in range(60) if k != 30]      # one state "lost" at k = 30
-    with recorder(tmp_path, output_dir=str(bag), topics=["/quad/state", "/test/chatter"],
-                  discovery_period=0.1) as rec, publisher_node(["/test/chatter"]) as (node, pubs):
+    with recorder(ros_graph, tmp_path, output_dir=str(bag),
+                  topics=["/quad/state", "/test/chatter"], discovery_period=0.1) as rec, \
+            publisher_node(ros_graph, ["/test/chatter"]) as (node, pubs):
         pub, chatter = pubs
         assert recorder_listens(node, ["/quad/state", "/test/chatter"]), rec.output()
         assert _wait_for(lambda: pub.get_subscription_count() and
@@ -327,7 +326,7 @@ def test_sigterm_closes_the_bag_discovers_types_and_reports_stamp_gaps(tmp_path)
     assert (bag / "metadata.yaml").is_file()
 
 
-def test_gap_statistics_count_per_run_token(tmp_path):
+def test_gap_statistics_count_per_run_token(tmp_path, ros_graph):
     """A foreign publisher (stamps 10 s ahead) and a replayed earlier run (another token,
     stamps from 0) on /quad/state: the run's stream, announced on /quad/run_config, has one
     gap; the other tokens' messages are counted apart. Before, the recorder reported the
@@ -336,8 +335,9 @@ def test_gap_statistics_count_per_run_token(tmp_path):
 
     run, foreign, earlier = 0xABCDEF, 12345, 999
     bag = tmp_path / "bag"
-    with recorder(tmp_path, output_dir=str(bag), topics=["/quad/state", "/quad/run_config"]
-                  ) as rec, publisher_node() as (node, pubs):
+    with recorder(ros_graph, tmp_path, output_dir=str(bag),
+                  topics=["/quad/state", "/quad/run_config"]) as rec, \
+            publisher_node(ros_graph) as (node, pubs):
         (pub,) = pubs
         announce = node.create_publisher(String, "/quad/run_config", LATCHED)
         assert recorder_listens(node, ["/quad/state", "/quad/run_config"]), rec.output()
@@ -381,7 +381,7 @@ def _on_disk(bag: Path) -> int:
         return 0
 
 
-def test_sigkill_leaves_a_bag_readable_up_to_the_last_flushed_chunk(tmp_path):
+def test_sigkill_leaves_a_bag_readable_up_to_the_last_flushed_chunk(tmp_path, ros_graph):
     """Messages reach the file by themselves (time-based chunks, no stop needed); a SIGKILLed
     recorder's bag is refused by nobody once reindexed, by ``recorder_node --reindex``."""
     from mcap.reader import make_reader
@@ -389,8 +389,9 @@ def test_sigkill_leaves_a_bag_readable_up_to_the_last_flushed_chunk(tmp_path):
 
     bag = tmp_path / "bag"
     n = 80
-    with recorder(tmp_path, output_dir=str(bag), topics=["/quad/state"], flush_period=0.1,
-                  run_config="seed: 3") as rec, publisher_node() as (node, (pub,)):
+    with recorder(ros_graph, tmp_path, output_dir=str(bag), topics=["/quad/state"],
+                  flush_period=0.1, run_config="seed: 3") as rec, \
+            publisher_node(ros_graph) as (node, (pub,)):
         assert recorder_listens(node, ["/quad/state"]), rec.output()
         assert _wait_for(pub.get_subscription_count, 20.0)
         for k in range(n):
@@ -429,9 +430,9 @@ def test_sigkill_leaves_a_bag_readable_up_to_the_last_flushed_chunk(tmp_path):
         assert sum(1 for _ in mcap_reader.iter_messages()) == n
 
 
-def test_reindex_refuses_a_bag_being_recorded(tmp_path):
+def test_reindex_refuses_a_bag_being_recorded(tmp_path, ros_graph):
     bag = tmp_path / "bag"
-    with recorder(tmp_path, output_dir=str(bag), topics=["/quad/state"]) as rec:
+    with recorder(ros_graph, tmp_path, output_dir=str(bag), topics=["/quad/state"]) as rec:
         assert _wait_for(lambda: any(bag.glob("*.mcap")), 30.0), rec.output()
         rei = Proc("recorder_node", ["--reindex", str(bag)])
         assert rei.wait(60) == 2
@@ -441,10 +442,10 @@ def test_reindex_refuses_a_bag_being_recorded(tmp_path):
     assert (bag / "metadata.yaml").is_file()
 
 
-def test_stop_after_idle_ends_the_recording_by_itself(tmp_path):
+def test_stop_after_idle_ends_the_recording_by_itself(tmp_path, ros_graph):
     bag = tmp_path / "bag"
-    with recorder(tmp_path, output_dir=str(bag), topics=["/quad/state"],
-                  stop_after_idle=0.5) as rec, publisher_node() as (node, (pub,)):
+    with recorder(ros_graph, tmp_path, output_dir=str(bag), topics=["/quad/state"],
+                  stop_after_idle=0.5) as rec, publisher_node(ros_graph) as (node, (pub,)):
         assert recorder_listens(node, ["/quad/state"]), rec.output()
         assert _wait_for(pub.get_subscription_count, 20.0)
         time.sleep(0.8)                     # idle before the first message does not count
@@ -459,7 +460,7 @@ def test_stop_after_idle_ends_the_recording_by_itself(tmp_path):
     assert not reader.truncated and reader.counts == {"/quad/state": 10}
 
 
-def test_bad_parameters_fail_with_one_line(tmp_path):
+def test_bad_parameters_fail_with_one_line(tmp_path, ros_graph):
     (tmp_path / "taken").mkdir()
     (tmp_path / "taken" / "file").write_text("x")
     cases = [({"output_dir": str(tmp_path / "taken")}, "already exists"),
@@ -471,7 +472,7 @@ def test_bad_parameters_fail_with_one_line(tmp_path):
     for i, (params, _) in enumerate(cases):   # in parallel: each start costs ~1 s
         sub = tmp_path / f"case{i}"
         sub.mkdir()
-        procs.append(recorder(sub, **params))
+        procs.append(recorder(ros_graph, sub, ready=False, **params))
     for proc, (params, needle) in zip(procs, cases):
         with proc:
             code = proc.wait(30)
