@@ -15,7 +15,6 @@ from quad_mpc.analysis import bag_vehicles, evaluate, extract
 from quad_mpc.fleet import Fleet
 from quad_mpc.ros import launch
 from quad_mpc.topics import role_of
-from quad_mpc.testing import Proc, ros_context
 
 pytestmark = pytest.mark.multiprocess
 
@@ -47,22 +46,18 @@ def _endpoints(node) -> dict[str, set[str]]:
     return out
 
 
-def test_two_vehicles_fly_their_solo_runs_and_never_hear_each_other(tmp_path):
+def test_two_vehicles_fly_their_solo_runs_and_never_hear_each_other(tmp_path, ros_graph):
     fleet = Fleet.from_mapping(TWO)
     result: dict = {}
     flight = threading.Thread(target=lambda: result.update(
         run=launch.run_ros(fleet, tmp_path / "bag", timeout=400)), daemon=True)
     seen: dict[str, set[str]] = {}
-    with ros_context() as ctx:
-        from rclpy.node import Node
-
-        probe = Node("fleet_probe", context=ctx)
-        flight.start()
-        while flight.is_alive():
-            for topic, nodes in _endpoints(probe).items():
-                seen.setdefault(topic, set()).update(nodes)
-            time.sleep(0.2)
-        probe.destroy_node()
+    probe = ros_graph.node              # on the test's domain, which the flight inherits
+    flight.start()
+    while flight.is_alive():
+        for topic, nodes in _endpoints(probe).items():
+            seen.setdefault(topic, set()).update(nodes)
+        time.sleep(0.2)
     flight.join()
     run = result["run"]
     assert run.ok, run.exit_codes
@@ -99,9 +94,10 @@ def test_two_vehicles_fly_their_solo_runs_and_never_hear_each_other(tmp_path):
 
     # replay knows the vehicles too: a fresh controller answers uav2's measurements as the
     # recorded one did.
-    with Proc("replay", [str(run.bag_dir), "--regression", "--namespace", "uav2"]) as proc:
-        code = proc.wait(240)
-        out, err = proc.output()
+    proc = ros_graph.start("replay", args=[str(run.bag_dir), "--regression", "--namespace",
+                                           "uav2"], ready=False)
+    code = proc.wait(240)
+    out, err = proc.output()
     assert code == 0 and "recorded /uav2/control" in out and "bit-identical" in out, out + err
 
 
