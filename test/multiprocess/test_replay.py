@@ -25,7 +25,8 @@ from quad_mpc.ros.qos import DATA, LATCHED
 from quad_mpc.ros.replay import playback_qos
 from quad_mpc.trajectories import SampledTrajectory
 from quad_msgs.msg import ControlInput, Measurement, QuadState, ReferenceTrajectory
-from quad_mpc.testing import Proc, RosGraph, ros_context
+from quad_mpc.ros.process import NodeProcess
+from quad_mpc.testing import Proc, RosGraph
 
 pytestmark = pytest.mark.multiprocess
 
@@ -97,7 +98,7 @@ class Receiver:
         self.executor.shutdown()
         self.node.destroy_node()
 
-    def spin_while(self, proc: Proc, timeout: float = 30.0) -> int:
+    def spin_while(self, proc: NodeProcess, timeout: float = 30.0) -> int:
         """Spin while ``proc`` runs (it exits once every message was acknowledged)."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline and proc.popen.poll() is None:
@@ -108,22 +109,22 @@ class Receiver:
         return proc.wait(10)
 
 
-def replay(args, chatter: str = "/test/chatter"):
-    """Run replay with a Receiver; returns (code, out, err, receiver)."""
-    with ros_context() as ctx:
-        rx = Receiver(ctx, chatter)
-        try:
-            with Proc("replay", [str(a) for a in args]) as proc:
-                code = rx.spin_while(proc)
-                out, err = proc.output()
-        finally:
-            rx.close()
+def replay(graph: RosGraph, args, chatter: str = "/test/chatter"):
+    """Run replay on ``graph`` with a Receiver; returns (code, out, err, receiver)."""
+    graph.node                          # the graph's context, for the receiver
+    rx = Receiver(graph.context, chatter)
+    try:
+        proc = graph.start("replay", args=[str(a) for a in args], ready=False)
+        code = rx.spin_while(proc)
+        out, err = proc.output()
+    finally:
+        rx.close()
     return code, out, err, rx
 
 
 # ------------------------------------------------------------------------ playback
-def test_rate_1_reproduces_order_and_timing(bag):
-    code, out, err, rx = replay([bag, "--wait-for-subscribers", 15])
+def test_rate_1_reproduces_order_and_timing(bag, ros_graph):
+    code, out, err, rx = replay(ros_graph, [bag, "--wait-for-subscribers", 15])
     assert code == 0, err
     assert "Traceback" not in out + err and "no subscriber" not in err
     # the latched reference reached a TRANSIENT_LOCAL subscription: published transient local
@@ -136,8 +137,8 @@ def test_rate_1_reproduces_order_and_timing(bag):
           f"{np.max(np.abs(np.diff(arrival) - np.diff(OFFSETS_NS) * 1e-9)) * 1e3:.2f} ms")
 
 
-def test_fast_is_faster_and_keeps_the_order_per_topic(bag):
-    code, out, err, rx = replay([bag, "--fast", "--wait-for-subscribers", 15])
+def test_fast_is_faster_and_keeps_the_order_per_topic(bag, ros_graph):
+    code, out, err, rx = replay(ros_graph, [bag, "--fast", "--wait-for-subscribers", 15])
     assert code == 0, err
     names = [name for name, _ in rx.got]
     for prefix in ("state", "m", "ref"):
@@ -148,8 +149,8 @@ def test_fast_is_faster_and_keeps_the_order_per_topic(bag):
     assert "published 20 messages" in out
 
 
-def test_topics_remap_clock_and_start(bag):
-    code, out, err, rx = replay([bag, "--fast", "--topics", "/test/chatter", "--remap",
+def test_topics_remap_clock_and_start(bag, ros_graph):
+    code, out, err, rx = replay(ros_graph, [bag, "--fast", "--topics", "/test/chatter", "--remap",
                                  "/test/chatter:=/test/echo", "--clock", "--start", 0.5,
                                  "--wait-for-subscribers", 15], chatter="/test/echo")
     assert code == 0, err
@@ -173,13 +174,13 @@ def test_playback_qos_follows_the_recorded_profiles():
     assert playback_qos("").reliability == ReliabilityPolicy.RELIABLE
 
 
-def test_ctrl_c_exits_130_without_traceback(bag):
-    with Proc("replay", [str(bag), "--rate", "0.05"]) as proc:
-        time.sleep(1.5)
-        t0 = time.monotonic()
-        code = proc.stop(signal.SIGINT)
-        elapsed = time.monotonic() - t0
-        out, err = proc.output()
+def test_ctrl_c_exits_130_without_traceback(bag, ros_graph):
+    proc = ros_graph.start("replay", args=[str(bag), "--rate", "0.05"], ready=False)
+    time.sleep(1.5)
+    t0 = time.monotonic()
+    code = proc.stop(signal.SIGINT)
+    elapsed = time.monotonic() - t0
+    out, err = proc.output()
     assert code == 130 and elapsed < 2.5, (code, err)
     assert "Traceback" not in out + err
 
