@@ -14,8 +14,6 @@ import yaml
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 from quad_msgs.msg import ReferenceTrajectory
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rosgraph_msgs.msg import Clock
@@ -25,7 +23,7 @@ from quad_mpc import frames
 from quad_mpc.ros.qos import DATA, LATCHED
 from quad_mpc.topics import NAMESPACE, TOPICS
 from quad_mpc.trajectories import make_trajectory
-from quad_mpc.testing import Proc, ros_context, spin_until, wait_for_output
+from quad_mpc.testing import RosGraph, spin_until, wait_for_output
 
 pytestmark = pytest.mark.multiprocess
 
@@ -37,12 +35,11 @@ SIM_NAME = f"t_ref_sim_{os.getpid()}"
 
 # ------------------------------------------------------------------------ helpers
 class Client:
-    """The test's side of the graph: one node, one executor, parameter clients, subscribers."""
+    """The test's side of the graph: its node and executor, parameter clients, subscribers."""
 
-    def __init__(self, ctx) -> None:
-        self.node = Node(f"t_ref_client_{os.getpid()}", context=ctx)
-        self.ex = SingleThreadedExecutor(context=ctx)
-        self.ex.add_node(self.node)
+    def __init__(self, graph: RosGraph) -> None:
+        self.node = graph.node
+        self.ex = graph.executor
 
     def spin_until(self, predicate, timeout: float = 10.0) -> bool:
         return spin_until(self.ex, predicate, timeout)
@@ -72,9 +69,6 @@ class Client:
         params = [Parameter(k.replace("__", "."), value=v) for k, v in values.items()]
         return self.call(client.set_parameters_atomically(params)).result
 
-    def close(self) -> None:
-        self.ex.shutdown()
-        self.node.destroy_node()
 
 
 def _subscribe(client: Client, msg_type, topic: str, qos=LATCHED) -> list:
@@ -89,24 +83,29 @@ def _arrays(msg: ReferenceTrajectory):
 
 
 @pytest.fixture(scope="module")
-def client():
-    with ros_context() as ctx:
-        c = Client(ctx)
-        yield c
-        c.close()
+def graph(tmp_path_factory):
+    """The module's processes and the test's node (``t_ref_client_<pid>``)."""
+    with RosGraph(tmp_path_factory.mktemp("reference_node"),
+                  node_name=f"t_ref_client_{os.getpid()}") as g:
+        yield g
 
 
 @pytest.fixture(scope="module")
-def wall_node():
+def client(graph):
+    return Client(graph)
+
+
+@pytest.fixture(scope="module")
+def wall_node(graph):
     # Wall time: sim time is the default.
     args = ["--ros-args", "-r", f"__node:={WALL_NAME}", "-p", "use_sim_time:=false",
             "-p", "trajectory.type:=circle",
             "-p", "trajectory.params_yaml:='{radius: 2.0, omega: 0.2}'",
             "-p", f"sample_dt:={DT}", "-p", f"duration:={DURATION}",
             "-p", "setpoint_rate:=20.0"]
-    with Proc("reference_node", args) as proc:
-        assert wait_for_output(proc, "reference revision 0", 20.0), proc.output()[1]
-        yield proc
+    proc = graph.start("reference_node", args=args, node=WALL_NAME, label="wall")
+    assert wait_for_output(proc, "reference revision 0", 20.0), proc.output()[1]
+    return proc
 
 
 #: The sim-time node's topics are remapped, so it never mixes with the wall-clock node.
@@ -114,14 +113,15 @@ SIM_TOPICS = {k: f"/t_sim{TOPICS[k]}" for k in ("reference", "reference_path", "
 
 
 @pytest.fixture(scope="module")
-def sim_node():
+def sim_node(graph):
     args = ["--ros-args", "-r", f"__node:={SIM_NAME}", "-p", "use_sim_time:=true",
             "-p", "setpoint_rate:=50.0"]
     for key, topic in SIM_TOPICS.items():
         args += ["-r", f"{TOPICS[key]}:={topic}"]
-    with Proc("reference_node", args) as proc:
-        assert wait_for_output(proc, "reference revision 0", 20.0), proc.output()[1]
-        yield proc
+    # its topics are remapped: not ready by the package node's publishers, by its log line
+    proc = graph.start("reference_node", args=args, label="sim", ready=False)
+    assert wait_for_output(proc, "reference revision 0", 20.0), proc.output()[1]
+    return proc
 
 
 # ------------------------------------------------------------------------ wall-clock node
