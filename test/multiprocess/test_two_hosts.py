@@ -27,7 +27,6 @@ from quad_mpc.ros import launch
 from quad_mpc.ros.dds import PEERS, PEERS_ENV, PROFILE_ENV
 from quad_mpc.ros.process import NodeProcess
 from quad_mpc.scenario import Scenario
-from quad_mpc.testing import Proc
 from quad_mpc.tools import reproduce
 
 pytestmark = pytest.mark.multiprocess
@@ -176,10 +175,11 @@ def test_a_run_split_over_two_hosts_is_the_single_host_run(two_hosts, tmp_path):
     assert not strays, strays
 
 
-def test_a_node_without_peers_is_one_line_and_exit_code_2():
-    with Proc("sim_node", env={PROFILE_ENV: PEERS, PEERS_ENV: "robot.local"}) as proc:
-        code = proc.wait(60)
-        out, err = proc.output()
+def test_a_node_without_peers_is_one_line_and_exit_code_2(ros_graph):
+    proc = ros_graph.start("sim_node", env={PROFILE_ENV: PEERS, PEERS_ENV: "robot.local"},
+                           ready=False)      # it exits at once
+    code = proc.wait(60)
+    out, err = proc.output()
     assert code == 2, out + err
     assert err.strip() == ("sim_node: QUAD_MPC_DDS_PEERS: 'robot.local' is not an IPv4 unicast "
                            "address (give the address of every computer of the run, e.g. "
