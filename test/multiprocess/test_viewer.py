@@ -21,7 +21,6 @@ from quad_mpc.scenario import Scenario
 from quad_mpc.tools import reproduce
 from quad_mpc.viewer.scene import CHANNELS
 from quad_mpc.ros.process import NodeProcess
-from quad_mpc.testing import Proc
 
 pytestmark = pytest.mark.multiprocess
 
@@ -115,24 +114,24 @@ class _Clients:
             await asyncio.sleep(0.1)
 
 
-def test_live_poses_match_the_state_and_bad_clients_change_nothing(tmp_path):
+def test_live_poses_match_the_state_and_bad_clients_change_nothing(tmp_path, ros_graph):
     # The paper's Ts = 0.25 s leaves room for a solver time limit that a loaded machine does not
     # reach: a solve cut short by the wall clock would differ from the in-process run for
     # reasons that have nothing to do with the viewer.
     scenario = reproduce._variant(Scenario.load("circle"), "circle_viewer", "paper", 0.1,
                                   duration=4.0).with_mpc(time_limit=0.2)
-    with Proc("viewer_node", ["--ros-args", "-p", "port:=0"]) as viewer:
-        (_, port), = _listening(viewer)
-        clients = _Clients(port)
-        assert clients.subscribed.wait(60), clients.error
-        try:
-            run = launch.run_ros(scenario, tmp_path / "bag", timeout=240)
-        finally:
-            clients.stop.set()
-            clients.thread.join(30)
-        assert viewer.alive(), viewer.output()
-        code = viewer.stop()
-        out, err = viewer.output()
+    viewer = ros_graph.start("viewer_node", args=["--ros-args", "-p", "port:=0"])
+    (_, port), = _listening(viewer)
+    clients = _Clients(port)
+    assert clients.subscribed.wait(60), clients.error
+    try:
+        run = launch.run_ros(scenario, tmp_path / "bag", timeout=240)
+    finally:
+        clients.stop.set()
+        clients.thread.join(30)
+    assert viewer.alive(), viewer.output()
+    code = viewer.stop()
+    out, err = viewer.output()
     assert clients.error is None, repr(clients.error)
     assert clients.garbage_sent > 0
     assert code == 0 and "Traceback" not in out + err, err
@@ -178,7 +177,8 @@ def test_only_the_sdk_subprotocol_is_answered(ros_graph):
     proc.stop()
 
 
-def test_a_fleet_is_shown_vehicle_by_vehicle_and_bad_clients_change_nothing(tmp_path):
+def test_a_fleet_is_shown_vehicle_by_vehicle_and_bad_clients_change_nothing(tmp_path,
+                                                                             ros_graph):
     """Two vehicles of a fleet: every received pose is its own vehicle's recorded state, in its
     own body frame, and each vehicle flies its solo run."""
     from quad_mpc.fleet import Fleet
@@ -189,19 +189,19 @@ def test_a_fleet_is_shown_vehicle_by_vehicle_and_bad_clients_change_nothing(tmp_
         "fleet": {"uav1": {"plant": {"initial_state": [0, 1, -4] + [0] * 9}},
                   "uav2": {"trajectory": {"type": "setpoint", "position": [3, 2, -5]},
                            "plant": {"initial_state": [2, 2, -4] + [0] * 9}}}})
-    with Proc("viewer_node", ["--ros-args", "-p", "port:=0", "-p",
-                              "vehicles:=[uav1, uav2]"]) as viewer:
-        (_, port), = _listening(viewer)
-        clients = _Clients(port)
-        assert clients.subscribed.wait(60), clients.error
-        try:
-            run = launch.run_ros(fleet, tmp_path / "bag", timeout=240)
-        finally:
-            clients.stop.set()
-            clients.thread.join(30)
-        assert viewer.alive(), viewer.output()
-        code = viewer.stop()
-        out, err = viewer.output()
+    viewer = ros_graph.start("viewer_node", args=["--ros-args", "-p", "port:=0", "-p",
+                                                  "vehicles:=[uav1, uav2]"])
+    (_, port), = _listening(viewer)
+    clients = _Clients(port)
+    assert clients.subscribed.wait(60), clients.error
+    try:
+        run = launch.run_ros(fleet, tmp_path / "bag", timeout=240)
+    finally:
+        clients.stop.set()
+        clients.thread.join(30)
+    assert viewer.alive(), viewer.output()
+    code = viewer.stop()
+    out, err = viewer.output()
     assert clients.error is None, repr(clients.error)
     assert clients.garbage_sent > 0
     assert code == 0 and "Traceback" not in out + err, err
