@@ -23,7 +23,7 @@ from quad_mpc.ros.nodes.recorder_node import parse_first_on_disk
 from quad_mpc.ros.qos import DATA
 from quad_msgs.msg import QuadState
 from quad_mpc.ros.process import NodeProcess
-from quad_mpc.testing import Proc, RosGraph
+from quad_mpc.testing import RosGraph
 
 pytestmark = pytest.mark.multiprocess
 
@@ -417,7 +417,7 @@ def test_sigkill_leaves_a_bag_readable_up_to_the_last_flushed_chunk(tmp_path, ro
     assert not fixed.truncated and fixed.counts == {"/quad/state": n}
     # in place, as `ros2 bag reindex` does: then rosbags and python mcap's indexed reader
     # (they need metadata.yaml and the summary) read it
-    rei = Proc("recorder_node", ["--reindex", str(bag)])
+    rei = ros_graph.start("recorder_node", args=["--reindex", str(bag)], ready=False)
     assert rei.wait(60) == 0, rei.output()
     assert json.loads(rei.output()[0])["messages"] == n      # python -m quad_mpc.bag's summary
     assert BagReader(bag).counts == {"/quad/state": n} and not BagReader(bag).truncated
@@ -434,7 +434,7 @@ def test_reindex_refuses_a_bag_being_recorded(tmp_path, ros_graph):
     bag = tmp_path / "bag"
     with recorder(ros_graph, tmp_path, output_dir=str(bag), topics=["/quad/state"]) as rec:
         assert _wait_for(lambda: any(bag.glob("*.mcap")), 30.0), rec.output()
-        rei = Proc("recorder_node", ["--reindex", str(bag)])
+        rei = ros_graph.start("recorder_node", args=["--reindex", str(bag)], ready=False)
         assert rei.wait(60) == 2
         assert "still being recorded" in rei.output()[1]
         assert rec.alive()

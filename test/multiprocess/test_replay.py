@@ -26,7 +26,7 @@ from quad_mpc.ros.replay import playback_qos
 from quad_mpc.trajectories import SampledTrajectory
 from quad_msgs.msg import ControlInput, Measurement, QuadState, ReferenceTrajectory
 from quad_mpc.ros.process import NodeProcess
-from quad_mpc.testing import Proc, RosGraph
+from quad_mpc.testing import RosGraph
 
 pytestmark = pytest.mark.multiprocess
 
@@ -246,18 +246,19 @@ def rewrite(src: Path, dst: Path, modify=None, keep_metadata: bool = True) -> Pa
     return dst
 
 
-def regression(bag: Path, *extra) -> tuple[int, str, str]:
-    with Proc("replay", [str(bag), "--regression", *map(str, extra)]) as proc:
-        code = proc.wait(60)
-        out, err = proc.output()
+def regression(graph: RosGraph, bag: Path, *extra) -> tuple[int, str, str]:
+    proc = graph.start("replay", args=[str(bag), "--regression", *map(str, extra)],
+                       ready=False)
+    code = proc.wait(60)
+    out, err = proc.output()
     assert "Traceback" not in out + err
     return code, out, err
 
 
-def test_regression_reproduces_the_recorded_controls_bit_identically(run_bag):
+def test_regression_reproduces_the_recorded_controls_bit_identically(run_bag, ros_graph):
     reader = BagReader(run_bag)
     assert reader.counts["/quad/reference"] == 1 and reader.counts["/quad/measurement"] == 100
-    code, out, err = regression(run_bag)
+    code, out, err = regression(ros_graph, run_bag)
     assert code == 0, out + err
     assert "100 steps compared" in out and "bit-identical" in out
     assert "u1 0.000e+00, u2 0.000e+00, u3 0.000e+00, u4 0.000e+00" in out
@@ -273,14 +274,14 @@ def tamper(message):
     return [(message.topic, message.data, message.log_time_ns)]
 
 
-def test_regression_detects_a_tampered_control(run_bag, tmp_path):
+def test_regression_detects_a_tampered_control(run_bag, tmp_path, ros_graph):
     bag = rewrite(run_bag, tmp_path / "tampered", tamper)
-    code, out, err = regression(bag)
+    code, out, err = regression(ros_graph, bag)
     assert code == 1, out + err
     assert "DIFFERENT: 1 steps exceed the tolerance 0, first at t=0.800000 s" in out
 
 
-def test_regression_tolerance_and_inputs_the_controller_never_saw(run_bag, tmp_path):
+def test_regression_tolerance_and_inputs_the_controller_never_saw(run_bag, tmp_path, ros_graph):
     """A measurement without recorded control or status (the recorded controller never got
     it, e.g. a start-up race) is not fed: feeding this one, 5 m off, would change every
     later control. The tampered step passes a 1e-6 tolerance."""
@@ -297,20 +298,20 @@ def test_regression_tolerance_and_inputs_the_controller_never_saw(run_bag, tmp_p
 
     bag = rewrite(run_bag, tmp_path / "injected", inject)
     assert BagReader(bag).counts["/quad/measurement"] == 101
-    code, out, err = regression(bag, "--tolerance", "1e-6")
+    code, out, err = regression(ros_graph, bag, "--tolerance", "1e-6")
     assert code == 0, out + err
     assert "100 steps compared" in out and "1 recorded /quad/measurement message(s) not fed" in out
 
 
-def test_regression_uses_the_recorded_parameters(run_bag, tmp_path):
+def test_regression_uses_the_recorded_parameters(run_bag, tmp_path, ros_graph):
     """Without run_config the fresh mpc_node runs its defaults (N = 30) and differs."""
     bag = rewrite(run_bag, tmp_path / "no_config", keep_metadata=False)
-    code, out, err = regression(bag)
+    code, out, err = regression(ros_graph, bag)
     assert code == 1, out + err
     assert "no run_config metadata" in err
 
 
-def test_bad_input_exits_2_with_one_line(bag, tmp_path):
+def test_bad_input_exits_2_with_one_line(bag, tmp_path, ros_graph):
     garbage = tmp_path / "garbage.mcap"
     garbage.write_bytes(b"not an mcap file at all")
     for args, needle in (([str(bag), "--regression", "--tolerance", "-1"], "--tolerance"),
@@ -318,27 +319,28 @@ def test_bad_input_exits_2_with_one_line(bag, tmp_path):
                          ([str(tmp_path / "missing")], "does not exist"),
                          ([str(bag), "--regression"], "no /quad/measurement"),
                          ([str(bag), "--topics", "/nope"], "not in the bag")):
-        with Proc("replay", args) as proc:
-            code = proc.wait(30)
-            out, err = proc.output()
+        proc = ros_graph.start("replay", args=args, ready=False)
+        code = proc.wait(30)
+        out, err = proc.output()
         lines = [line for line in err.splitlines()
                  if line.startswith("replay:") and not line.startswith("replay: warning")]
         assert code == 2 and len(lines) == 1 and needle in lines[0], (args, out, err)
         assert "Traceback" not in out + err
 
 
-def test_a_truncated_bag_is_refused_unless_the_readable_part_is_asked_for(bag, tmp_path):
+def test_a_truncated_bag_is_refused_unless_the_readable_part_is_asked_for(bag, tmp_path,
+                                                                          ros_graph):
     cut = tmp_path / "cut"
     shutil.copytree(bag, cut)
     (mcap,) = cut.glob("*.mcap")
     data = mcap.read_bytes()
     mcap.write_bytes(data[:len(data) * 2 // 3])
-    with Proc("replay", [str(cut), "--fast"]) as proc:
-        code = proc.wait(30)
-        out, err = proc.output()
+    proc = ros_graph.start("replay", args=[str(cut), "--fast"], ready=False)
+    code = proc.wait(30)
+    out, err = proc.output()
     assert code == 2 and "damaged or truncated" in err and "readable: " in err, (out, err)
     assert "--readable-part" in err and "Traceback" not in out + err
-    with Proc("replay", [str(cut), "--fast", "--readable-part"]) as proc:
-        code = proc.wait(30)
-        out, err = proc.output()
+    proc = ros_graph.start("replay", args=[str(cut), "--fast", "--readable-part"], ready=False)
+    code = proc.wait(30)
+    out, err = proc.output()
     assert code == 0 and "using the readable part" in err, (out, err)
