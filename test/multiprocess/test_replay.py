@@ -25,7 +25,8 @@ from quad_mpc.ros.qos import DATA, LATCHED
 from quad_mpc.ros.replay import playback_qos
 from quad_mpc.trajectories import SampledTrajectory
 from quad_msgs.msg import ControlInput, Measurement, QuadState, ReferenceTrajectory
-from quad_mpc.testing import Proc, ros_context, wait_for_subscribers
+from quad_mpc.ros.process import NodeProcess
+from quad_mpc.testing import RosGraph
 
 pytestmark = pytest.mark.multiprocess
 
@@ -97,7 +98,7 @@ class Receiver:
         self.executor.shutdown()
         self.node.destroy_node()
 
-    def spin_while(self, proc: Proc, timeout: float = 30.0) -> int:
+    def spin_while(self, proc: NodeProcess, timeout: float = 30.0) -> int:
         """Spin while ``proc`` runs (it exits once every message was acknowledged)."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline and proc.popen.poll() is None:
@@ -108,22 +109,22 @@ class Receiver:
         return proc.wait(10)
 
 
-def replay(args, chatter: str = "/test/chatter"):
-    """Run replay with a Receiver; returns (code, out, err, receiver)."""
-    with ros_context() as ctx:
-        rx = Receiver(ctx, chatter)
-        try:
-            with Proc("replay", [str(a) for a in args]) as proc:
-                code = rx.spin_while(proc)
-                out, err = proc.output()
-        finally:
-            rx.close()
+def replay(graph: RosGraph, args, chatter: str = "/test/chatter"):
+    """Run replay on ``graph`` with a Receiver; returns (code, out, err, receiver)."""
+    graph.node                          # the graph's context, for the receiver
+    rx = Receiver(graph.context, chatter)
+    try:
+        proc = graph.start("replay", args=[str(a) for a in args], ready=False)
+        code = rx.spin_while(proc)
+        out, err = proc.output()
+    finally:
+        rx.close()
     return code, out, err, rx
 
 
 # ------------------------------------------------------------------------ playback
-def test_rate_1_reproduces_order_and_timing(bag):
-    code, out, err, rx = replay([bag, "--wait-for-subscribers", 15])
+def test_rate_1_reproduces_order_and_timing(bag, ros_graph):
+    code, out, err, rx = replay(ros_graph, [bag, "--wait-for-subscribers", 15])
     assert code == 0, err
     assert "Traceback" not in out + err and "no subscriber" not in err
     # the latched reference reached a TRANSIENT_LOCAL subscription: published transient local
@@ -136,8 +137,8 @@ def test_rate_1_reproduces_order_and_timing(bag):
           f"{np.max(np.abs(np.diff(arrival) - np.diff(OFFSETS_NS) * 1e-9)) * 1e3:.2f} ms")
 
 
-def test_fast_is_faster_and_keeps_the_order_per_topic(bag):
-    code, out, err, rx = replay([bag, "--fast", "--wait-for-subscribers", 15])
+def test_fast_is_faster_and_keeps_the_order_per_topic(bag, ros_graph):
+    code, out, err, rx = replay(ros_graph, [bag, "--fast", "--wait-for-subscribers", 15])
     assert code == 0, err
     names = [name for name, _ in rx.got]
     for prefix in ("state", "m", "ref"):
@@ -148,8 +149,8 @@ def test_fast_is_faster_and_keeps_the_order_per_topic(bag):
     assert "published 20 messages" in out
 
 
-def test_topics_remap_clock_and_start(bag):
-    code, out, err, rx = replay([bag, "--fast", "--topics", "/test/chatter", "--remap",
+def test_topics_remap_clock_and_start(bag, ros_graph):
+    code, out, err, rx = replay(ros_graph, [bag, "--fast", "--topics", "/test/chatter", "--remap",
                                  "/test/chatter:=/test/echo", "--clock", "--start", 0.5,
                                  "--wait-for-subscribers", 15], chatter="/test/echo")
     assert code == 0, err
@@ -173,13 +174,13 @@ def test_playback_qos_follows_the_recorded_profiles():
     assert playback_qos("").reliability == ReliabilityPolicy.RELIABLE
 
 
-def test_ctrl_c_exits_130_without_traceback(bag):
-    with Proc("replay", [str(bag), "--rate", "0.05"]) as proc:
-        time.sleep(1.5)
-        t0 = time.monotonic()
-        code = proc.stop(signal.SIGINT)
-        elapsed = time.monotonic() - t0
-        out, err = proc.output()
+def test_ctrl_c_exits_130_without_traceback(bag, ros_graph):
+    proc = ros_graph.start("replay", args=[str(bag), "--rate", "0.05"], ready=False)
+    time.sleep(1.5)
+    t0 = time.monotonic()
+    code = proc.stop(signal.SIGINT)
+    elapsed = time.monotonic() - t0
+    out, err = proc.output()
     assert code == 130 and elapsed < 2.5, (code, err)
     assert "Traceback" not in out + err
 
@@ -205,29 +206,22 @@ def run_bag(tmp_path_factory) -> Path:
                              0.05 * t)
     rec_params = {"output_dir": str(d / "bag"),
                   "run_config": json.dumps({"mpc_node": MPC_PARAMS, "seed": 0})}
-    with ros_context() as ctx:
-        node = Node("test_reference_pub", context=ctx)
-        pub = node.create_publisher(ReferenceTrajectory, "/quad/reference", LATCHED)
+    with RosGraph(d / "logs", node_name="test_reference_pub") as graph:
+        pub = graph.node.create_publisher(ReferenceTrajectory, "/quad/reference", LATCHED)
         pub.publish(cv.reference_to_msg(traj, 0, name="regression_test"))
-        procs = []
-        try:
-            procs.append(Proc("recorder_node", ["--ros-args", "--params-file",
-                                                params_file(d, "rec", rec_params)]))
-            procs.append(Proc("mpc_node", ["--ros-args", "--params-file",
-                                           params_file(d, "mpc", MPC_PARAMS)]))
-            wait_for_subscribers(node, {"/quad/measurement": {"mpc_node", "recorder_node"},
-                                  "/quad/reference": {"mpc_node", "recorder_node"},
-                                  "/quad/control": {"recorder_node"}})
-            sim = Proc("sim_node", ["--ros-args", "-p", "duration:=2.0", "-p",
-                                    "min_state_subscribers:=1", "-p", "start_delay:=1.0"])
-            procs.append(sim)
-            assert sim.wait(60) == 0, sim.output()
-            assert procs[1].stop(signal.SIGINT) == 0
-            assert procs[0].stop(signal.SIGINT) == 0, procs[0].output()
-        finally:
-            for p in procs:
-                p.__exit__(None, None, None)
-            node.destroy_node()
+        rec = graph.start("recorder_node", args=["--ros-args", "--params-file",
+                                                 params_file(d, "rec", rec_params)])
+        mpc = graph.start("mpc_node", args=["--ros-args", "--params-file",
+                                            params_file(d, "mpc", MPC_PARAMS)])
+        graph.wait_for_subscribers({"/quad/measurement": {"mpc_node", "recorder_node"},
+                                    "/quad/reference": {"mpc_node", "recorder_node"},
+                                    "/quad/control": {"recorder_node"}})
+        sim = graph.start("sim_node", args=["--ros-args", "-p", "duration:=2.0", "-p",
+                                            "min_state_subscribers:=1", "-p",
+                                            "start_delay:=1.0"])
+        assert sim.wait(60) == 0, sim.output()
+        assert mpc.stop(signal.SIGINT) == 0
+        assert rec.stop(signal.SIGINT) == 0, rec.output()
     return d / "bag"
 
 
@@ -252,18 +246,19 @@ def rewrite(src: Path, dst: Path, modify=None, keep_metadata: bool = True) -> Pa
     return dst
 
 
-def regression(bag: Path, *extra) -> tuple[int, str, str]:
-    with Proc("replay", [str(bag), "--regression", *map(str, extra)]) as proc:
-        code = proc.wait(60)
-        out, err = proc.output()
+def regression(graph: RosGraph, bag: Path, *extra) -> tuple[int, str, str]:
+    proc = graph.start("replay", args=[str(bag), "--regression", *map(str, extra)],
+                       ready=False)
+    code = proc.wait(60)
+    out, err = proc.output()
     assert "Traceback" not in out + err
     return code, out, err
 
 
-def test_regression_reproduces_the_recorded_controls_bit_identically(run_bag):
+def test_regression_reproduces_the_recorded_controls_bit_identically(run_bag, ros_graph):
     reader = BagReader(run_bag)
     assert reader.counts["/quad/reference"] == 1 and reader.counts["/quad/measurement"] == 100
-    code, out, err = regression(run_bag)
+    code, out, err = regression(ros_graph, run_bag)
     assert code == 0, out + err
     assert "100 steps compared" in out and "bit-identical" in out
     assert "u1 0.000e+00, u2 0.000e+00, u3 0.000e+00, u4 0.000e+00" in out
@@ -279,14 +274,14 @@ def tamper(message):
     return [(message.topic, message.data, message.log_time_ns)]
 
 
-def test_regression_detects_a_tampered_control(run_bag, tmp_path):
+def test_regression_detects_a_tampered_control(run_bag, tmp_path, ros_graph):
     bag = rewrite(run_bag, tmp_path / "tampered", tamper)
-    code, out, err = regression(bag)
+    code, out, err = regression(ros_graph, bag)
     assert code == 1, out + err
     assert "DIFFERENT: 1 steps exceed the tolerance 0, first at t=0.800000 s" in out
 
 
-def test_regression_tolerance_and_inputs_the_controller_never_saw(run_bag, tmp_path):
+def test_regression_tolerance_and_inputs_the_controller_never_saw(run_bag, tmp_path, ros_graph):
     """A measurement without recorded control or status (the recorded controller never got
     it, e.g. a start-up race) is not fed: feeding this one, 5 m off, would change every
     later control. The tampered step passes a 1e-6 tolerance."""
@@ -303,20 +298,20 @@ def test_regression_tolerance_and_inputs_the_controller_never_saw(run_bag, tmp_p
 
     bag = rewrite(run_bag, tmp_path / "injected", inject)
     assert BagReader(bag).counts["/quad/measurement"] == 101
-    code, out, err = regression(bag, "--tolerance", "1e-6")
+    code, out, err = regression(ros_graph, bag, "--tolerance", "1e-6")
     assert code == 0, out + err
     assert "100 steps compared" in out and "1 recorded /quad/measurement message(s) not fed" in out
 
 
-def test_regression_uses_the_recorded_parameters(run_bag, tmp_path):
+def test_regression_uses_the_recorded_parameters(run_bag, tmp_path, ros_graph):
     """Without run_config the fresh mpc_node runs its defaults (N = 30) and differs."""
     bag = rewrite(run_bag, tmp_path / "no_config", keep_metadata=False)
-    code, out, err = regression(bag)
+    code, out, err = regression(ros_graph, bag)
     assert code == 1, out + err
     assert "no run_config metadata" in err
 
 
-def test_bad_input_exits_2_with_one_line(bag, tmp_path):
+def test_bad_input_exits_2_with_one_line(bag, tmp_path, ros_graph):
     garbage = tmp_path / "garbage.mcap"
     garbage.write_bytes(b"not an mcap file at all")
     for args, needle in (([str(bag), "--regression", "--tolerance", "-1"], "--tolerance"),
@@ -324,27 +319,28 @@ def test_bad_input_exits_2_with_one_line(bag, tmp_path):
                          ([str(tmp_path / "missing")], "does not exist"),
                          ([str(bag), "--regression"], "no /quad/measurement"),
                          ([str(bag), "--topics", "/nope"], "not in the bag")):
-        with Proc("replay", args) as proc:
-            code = proc.wait(30)
-            out, err = proc.output()
+        proc = ros_graph.start("replay", args=args, ready=False)
+        code = proc.wait(30)
+        out, err = proc.output()
         lines = [line for line in err.splitlines()
                  if line.startswith("replay:") and not line.startswith("replay: warning")]
         assert code == 2 and len(lines) == 1 and needle in lines[0], (args, out, err)
         assert "Traceback" not in out + err
 
 
-def test_a_truncated_bag_is_refused_unless_the_readable_part_is_asked_for(bag, tmp_path):
+def test_a_truncated_bag_is_refused_unless_the_readable_part_is_asked_for(bag, tmp_path,
+                                                                          ros_graph):
     cut = tmp_path / "cut"
     shutil.copytree(bag, cut)
     (mcap,) = cut.glob("*.mcap")
     data = mcap.read_bytes()
     mcap.write_bytes(data[:len(data) * 2 // 3])
-    with Proc("replay", [str(cut), "--fast"]) as proc:
-        code = proc.wait(30)
-        out, err = proc.output()
+    proc = ros_graph.start("replay", args=[str(cut), "--fast"], ready=False)
+    code = proc.wait(30)
+    out, err = proc.output()
     assert code == 2 and "damaged or truncated" in err and "readable: " in err, (out, err)
     assert "--readable-part" in err and "Traceback" not in out + err
-    with Proc("replay", [str(cut), "--fast", "--readable-part"]) as proc:
-        code = proc.wait(30)
-        out, err = proc.output()
+    proc = ros_graph.start("replay", args=[str(cut), "--fast", "--readable-part"], ready=False)
+    code = proc.wait(30)
+    out, err = proc.output()
     assert code == 0 and "using the readable part" in err, (out, err)
