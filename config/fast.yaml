@@ -33,9 +33,9 @@ mpc:
   fallback_steps: 5
   solver: daqp                              # exact QP solution, 3.5x faster step (README)
 estimator:
-  disturbance_model: input
+  disturbance_model: input_lateral         # input bias + horizontal force (offset-free)
   process_noise: [1.0e-6, 1.0e-6, 1.0e-6, 1.0e-4, 1.0e-4, 1.0e-4,
                   1.0e-6, 1.0e-6, 1.0e-6, 1.0e-3, 1.0e-3, 1.0e-3]
-  disturbance_noise: 1.0e-2
+  disturbance_noise: 1.0e-2                 # input states; the lateral pair 3e-5
   measurement_noise: [1.0e-4, 1.0e-4, 1.0e-4, 1.0e-5, 1.0e-5, 1.0e-5]
   yaw_frame_threshold: 0.1                  # [rad] as for the MPC

@@ -3,7 +3,8 @@
 The estimator of ``mpc.model`` ``ltv`` and ``nmpc``. State ``[x (12, world, absolute); d
 (nd)]`` with the constant-disturbance model of :class:`~quad_mpc.estimator.KalmanEstimator`
 (``"input"``: d adds to the commanded input; ``"acceleration"``: d adds to the translational
-and rotational accelerations), which keeps the MPC offset-free. Each step, at the current
+and rotational accelerations; ``"input_lateral"``: both, the input part and a world-horizontal
+acceleration), which keeps the MPC offset-free. Each step, at the current
 estimate and the applied input:
 
     predict   x- = x + e,  [[Ad, Bd, Ed, e]] from expm([[A, B, E, f], 0] Ts)  (the LTV MPC's
@@ -23,7 +24,8 @@ from typing import Sequence
 
 import numpy as np
 
-from quad_mpc.estimator import EstimatorConfig, KalmanEstimator, _broadcast, _check_vector
+from quad_mpc.estimator import (EstimatorConfig, KalmanEstimator, _broadcast, _check_vector,
+                                disturbance_noise)
 from quad_mpc.heading import wrap_array
 from quad_mpc.linearization import LinearModel, disturbance_size, selection_matrix
 from quad_mpc.mpc.ltv import expm_stack
@@ -69,7 +71,7 @@ class ExtendedKalmanEstimator:
         self._p0 = np.array(steady.covariance)
         self._q = np.diag(np.concatenate([
             _broadcast("process_noise", config.process_noise, NX),
-            _broadcast("disturbance_noise", config.disturbance_noise, nd)]))
+            disturbance_noise(config, nd)]))
         self._r = np.diag(_broadcast("measurement_noise", config.measurement_noise, self._ny))
         self._c = np.hstack([model.C_meas, np.zeros((self._ny, nd))])
         self._lin = Linearization(params, 1)
@@ -116,6 +118,8 @@ class ExtendedKalmanEstimator:
             e = b
         elif self.disturbance_model == "acceleration":
             e = self._acc_sel
+        elif self.disturbance_model == "input_lateral":
+            e = np.hstack([b, self._acc_sel[:, :2]])
         else:
             e = np.zeros((n, 0))
         k = NU + nd + 1

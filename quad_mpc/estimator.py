@@ -35,6 +35,23 @@ from quad_sim.errors import ConfigError, ModelValidityError
 from quad_sim.state import NU, NX, PSI, STATE_NAMES
 
 
+#: A single ``disturbance_noise`` value v gives the lateral pair of ``"input_lateral"`` the
+#: variance v * LATERAL_NOISE_RATIO (its input states v). Why: faster lateral estimation
+#: absorbs the hover model's error in steep manoeuvres -- a 6 m step while turning 3 rad in yaw
+#: (test/core/test_heading.py) diverges with 1e-2 or 1e-4 on the pair, settles with 3e-5.
+LATERAL_NOISE_RATIO = 3e-3
+
+
+def disturbance_noise(config: "EstimatorConfig", nd: int) -> np.ndarray:
+    """The disturbance states' process-noise variances (nd,) of ``config``: its
+    ``disturbance_noise`` broadcast (one value = all but the lateral pair of
+    ``"input_lateral"``, which takes ``LATERAL_NOISE_RATIO`` of it)."""
+    q = _broadcast("disturbance_noise", config.disturbance_noise, nd)
+    if config.disturbance_model == "input_lateral" and len(config.disturbance_noise) == 1:
+        q[NU:] *= LATERAL_NOISE_RATIO
+    return q
+
+
 def _broadcast(name: str, v: tuple[float, ...], size: int) -> np.ndarray:
     if len(v) == 1:
         return np.full(size, v[0])
@@ -63,7 +80,8 @@ class EstimatorConfig:
     disturbance_noise : float or sequence of nd float
         Diagonal of the per-step random-walk covariance on the disturbance states, in squared
         disturbance units (N^2 / (N m)^2 for ``"input"``, (m/s^2)^2 / (rad/s^2)^2 for
-        ``"acceleration"``). Larger = faster disturbance estimation, more noise.
+        ``"acceleration"``). Larger = faster disturbance estimation, more noise. One value:
+        all states, except the lateral pair of ``"input_lateral"`` (:func:`disturbance_noise`).
     measurement_noise : float or sequence of ny float
         Diagonal of the measurement-noise covariance R, one per measured output (m^2, rad^2).
     yaw_frame_threshold : float
@@ -213,7 +231,7 @@ class KalmanEstimator:
                 "with the default measurements), or 'none'.")
 
         q = np.concatenate([_broadcast("process_noise", config.process_noise, NX),
-                            _broadcast("disturbance_noise", config.disturbance_noise, nd)])
+                            disturbance_noise(config, nd)])
         r = _broadcast("measurement_noise", config.measurement_noise, ny)
         try:
             p = scipy.linalg.solve_discrete_are(a.T, c.T, np.diag(q), np.diag(r))
@@ -356,4 +374,5 @@ class PassThroughEstimator:
         return self._x.copy()
 
 
-__all__ = ["EstimatorConfig", "KalmanEstimator", "PassThroughEstimator", "undetectable_modes"]
+__all__ = ["LATERAL_NOISE_RATIO", "EstimatorConfig", "KalmanEstimator",
+           "PassThroughEstimator", "disturbance_noise", "undetectable_modes"]

@@ -27,6 +27,10 @@ import numpy as np
 from quad_sim.errors import ConfigError
 from quad_sim.state import NX, PSI, VX, VY, X, Y
 
+#: Disturbance model -> the indices of its world-horizontal pair (turned with the frame); the
+#: other components are body quantities (see quad_mpc.linearization.disturbance_matrices).
+_WORLD_XY = {"acceleration": (0, 1), "input_lateral": (4, 5)}
+
 
 def wrap(angle: float) -> float:
     """Wrap an angle [rad] to (-pi, pi] (a float, without numpy overhead)."""
@@ -113,17 +117,17 @@ class HeadingFrame:
     def disturbance_in(self, d: np.ndarray, kind: str) -> np.ndarray:
         """A disturbance estimate (see linearization.disturbance_matrices) -> frame. Input
         disturbances are body quantities; of the acceleration disturbance (dvx, dvy, dvz,
-        dp, dq, dr) the first two are world-horizontal."""
+        dp, dq, dr) the first two are world-horizontal, of ``"input_lateral"`` the last two."""
         out = np.array(d, dtype=float)
-        if kind == "acceleration" and not self.identity:
-            self._turn(out, 0, 1, -1.0)
+        if not self.identity and kind in _WORLD_XY:
+            self._turn(out, *_WORLD_XY[kind], -1.0)
         return out
 
     def disturbance_out(self, d_h: np.ndarray, kind: str) -> np.ndarray:
         """Inverse of :meth:`disturbance_in`."""
         out = np.array(d_h, dtype=float)
-        if kind == "acceleration" and not self.identity:
-            self._turn(out, 0, 1, 1.0)
+        if not self.identity and kind in _WORLD_XY:
+            self._turn(out, *_WORLD_XY[kind], 1.0)
         return out
 
     def measurement_in(self, y: np.ndarray, measured: Sequence[int]) -> np.ndarray:

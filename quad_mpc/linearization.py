@@ -30,8 +30,11 @@ from quad_sim.params import VehicleParams
 from quad_sim.state import (NU, NX, PHI, POSITION, PSI, STATE_NAMES, THETA, VX, VY, VZ, P, Q,
                             R)
 
-DISTURBANCE_MODELS = ("none", "input", "acceleration", "output")
+DISTURBANCE_MODELS = ("none", "input", "acceleration", "input_lateral", "output")
 """Disturbance models shared by the estimator and the MPC (see :func:`disturbance_matrices`)."""
+
+#: Number of world-horizontal acceleration states of the ``"input_lateral"`` model (dvx, dvy).
+LATERAL = 2
 
 
 # ---------------------------------------------------------------------------- helpers
@@ -397,10 +400,14 @@ def disturbance_matrices(model: LinearModel, kind: str) -> tuple[np.ndarray, np.
     Parameters
     ----------
     model : LinearModel
-    kind : {"none", "input", "acceleration", "output"}
+    kind : {"none", "input", "acceleration", "input_lateral", "output"}
         ``"input"``: d (4) adds to the commanded input (Ed = Bd, units of u);
         ``"acceleration"``: d (6) adds to (dvx, dvy, dvz)/dt [m/s^2] and (dp, dq, dr)/dt
         [rad/s^2], held constant over each sample (Ed from the same ZOH);
+        ``"input_lateral"``: d (6) = the input disturbance (4, units of u) followed by a
+        world-horizontal acceleration (dvx, dvy)/dt [m/s^2] (a side force / mass: wind). The
+        input part covers thrust and torque offsets (input bias, mass error, a weak rotor), the
+        lateral part what no input offset can: a steady horizontal force;
         ``"output"``: d (len(measured)) adds to the measured outputs (Ed = 0, Cd = I);
         ``"none"``: no disturbance states (nd = 0).
 
@@ -418,6 +425,9 @@ def disturbance_matrices(model: LinearModel, kind: str) -> tuple[np.ndarray, np.
         e = selection_matrix((VX, VY, VZ, P, Q, R)).T
         _, ed = discretize(model.A, e, model.Ts)
         return ed, np.zeros((ny, 6))
+    if kind == "input_lateral":
+        _, ed = discretize(model.A, selection_matrix((VX, VY)).T, model.Ts)
+        return np.hstack([model.Bd, ed]), np.zeros((ny, NU + LATERAL))
     if kind == "output":
         return np.zeros((NX, ny)), np.eye(ny)
     raise ConfigError(f"unknown disturbance model {kind!r}; allowed: {list(DISTURBANCE_MODELS)}")
@@ -425,7 +435,8 @@ def disturbance_matrices(model: LinearModel, kind: str) -> tuple[np.ndarray, np.
 
 def disturbance_size(model: LinearModel, kind: str) -> int:
     """Number of disturbance states nd of a model (see :func:`disturbance_matrices`)."""
-    sizes = {"none": 0, "input": NU, "acceleration": 6, "output": len(model.measured)}
+    sizes = {"none": 0, "input": NU, "acceleration": 6, "input_lateral": NU + LATERAL,
+             "output": len(model.measured)}
     if kind not in sizes:
         raise ConfigError(f"unknown disturbance model {kind!r}; allowed: "
                           f"{list(DISTURBANCE_MODELS)}")

@@ -40,7 +40,7 @@
     mpc.fallback_steps: 5
     mpc.model: hover
     mpc.solver: daqp
-    estimator.disturbance_model: input
+    estimator.disturbance_model: input_lateral
     estimator.process_noise: [1.0e-06, 1.0e-06, 1.0e-06, 0.0001, 0.0001, 0.0001, 1.0e-06,
       1.0e-06, 1.0e-06, 0.001, 0.001, 0.001]
     estimator.disturbance_noise: [0.01]

@@ -24,16 +24,20 @@ Variances = Annotated[tuple[Variance, ...], BeforeValidator(_as_tuple)]
 class EstimatorSchema(Schema):
     """Settings of the Kalman estimator (quad_mpc.estimator.KalmanEstimator)."""
 
-    disturbance_model: Literal["none", "input", "acceleration", "output"] = quantity(
-        "input", "constant disturbance states appended to the state: input (offset-free on "
-        "u), acceleration, none; output is refused for this plant (not detectable)")
+    disturbance_model: Literal["none", "input", "acceleration", "input_lateral",
+                               "output"] = quantity(
+        "input_lateral", "constant disturbance states appended to the state: input (offset-free on "
+        "u), acceleration, input_lateral (input + world-horizontal acceleration: offset-free "
+        "on u and under a side force), none; output is refused for this plant (not "
+        "detectable)")
     process_noise: Variances = quantity(
         (1e-6, 1e-6, 1e-6, 1e-4, 1e-4, 1e-4, 1e-6, 1e-6, 1e-6, 1e-3, 1e-3, 1e-3),
         "diagonal of the per-step process-noise covariance Q on the 12 states (1 value = "
         "all)", "squared state units", min_length=1)
     disturbance_noise: Variances = quantity(
         (1e-2,), "diagonal of the per-step random-walk covariance of the disturbance states "
-        "(1 value = all)", "N^2, (N m)^2 or (m/s^2)^2", min_length=1)
+        "(1 value = all, except the lateral pair of input_lateral, which takes 3e-3 of it)",
+        "N^2, (N m)^2 or (m/s^2)^2", min_length=1)
     measurement_noise: Variances = quantity(
         (1e-4, 1e-4, 1e-4, 1e-5, 1e-5, 1e-5),
         "diagonal of the measurement-noise covariance R, one per measured output (1 value = "

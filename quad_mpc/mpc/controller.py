@@ -127,7 +127,7 @@ class MpcController:
             None holds hover at the position and yaw of the first step without a reference.
         disturbance : ndarray, shape (nd,), optional
             Disturbance estimate (e.g. ``estimator.d_hat``).
-        disturbance_model : {"none", "input", "acceleration"}
+        disturbance_model : {"none", "input", "acceleration", "input_lateral"}
             How ``disturbance`` enters the prediction model.
 
         Returns

@@ -35,8 +35,9 @@ class DisturbanceTerm:
         Parameters
         ----------
         disturbance : ndarray, shape (nd,), or None
-            Disturbance estimate (world axes for ``"acceleration"``).
-        kind : {"none", "input", "acceleration"}
+            Disturbance estimate (world axes for the horizontal acceleration of
+            ``"acceleration"`` and ``"input_lateral"``).
+        kind : {"none", "input", "acceleration", "input_lateral"}
             How the disturbance enters the prediction model.
         frame : HeadingFrame
 
@@ -47,17 +48,17 @@ class DisturbanceTerm:
             or not finite.
         """
         w = self(disturbance, kind)
-        if not frame.identity and kind == "acceleration":
+        if not frame.identity and kind in ("acceleration", "input_lateral"):
             # (validated above) its horizontal components are world axes
-            w = self(frame.disturbance_in(np.asarray(disturbance, dtype=float),
-                                          "acceleration"), "acceleration")
+            w = self(frame.disturbance_in(np.asarray(disturbance, dtype=float), kind), kind)
         return w
 
     def __call__(self, disturbance: np.ndarray | None, kind: str) -> np.ndarray:
         """The per-step additive term w = Ed d of the prediction model, shape (12,)."""
         if kind == "output":
             raise ConfigError("the MPC cannot use an 'output' disturbance model (it is not "
-                              "detectable for this plant); use 'input' or 'acceleration'")
+                              "detectable for this plant); use 'input_lateral', 'input' or "
+                              "'acceleration'")
         cached = self._cache.get(kind)
         if cached is not None and disturbance is not None and cached.shape[1] > 0:
             d = float_array("disturbance", disturbance)

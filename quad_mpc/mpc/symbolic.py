@@ -151,6 +151,10 @@ def split_disturbance(disturbance: np.ndarray | None, kind: str) -> tuple[np.nda
         d_in = np.asarray(disturbance, dtype=float)
     elif kind == "acceleration":
         d_acc = np.asarray(disturbance, dtype=float)
+    elif kind == "input_lateral":
+        d = np.asarray(disturbance, dtype=float)
+        d_in = d[:NU]
+        d_acc[:2] = d[NU:]
     return d_in, d_acc
 
 

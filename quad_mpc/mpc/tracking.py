@@ -100,7 +100,7 @@ class TrackingTargets:
         reference : object with ``sample_many(times)``, or None (hold the first position and
             yaw without a reference)
         disturbance : ndarray, shape (nd,)
-        kind : {"none", "input", "acceleration"}
+        kind : {"none", "input", "acceleration", "input_lateral"}
 
         Returns
         -------

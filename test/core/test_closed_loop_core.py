@@ -87,7 +87,7 @@ def test_step_settles_with_bounded_overshoot(name, duration, max_overshoot):
     assert all(r.status in (MpcStatus.OK, MpcStatus.INACCURATE) for r in results)
 
 
-@pytest.mark.parametrize("kind", ["input", "acceleration"])
+@pytest.mark.parametrize("kind", ["input", "acceleration", "input_lateral"])
 def test_offset_free_under_the_papers_input_disturbance(kind):
     target = np.array([3.0, 2.0, -5.0])
     x0 = np.concatenate([target, np.zeros(9)])

@@ -9,7 +9,7 @@ import pytest
 import scipy.linalg
 
 from quad_mpc.estimator import (EstimatorConfig, KalmanEstimator, PassThroughEstimator,
-                                undetectable_modes)
+                                disturbance_noise, undetectable_modes)
 from quad_mpc.linearization import disturbance_matrices, hover_model
 from quad_sim.errors import ConfigError
 from quad_sim.params import VehicleParams
@@ -23,7 +23,7 @@ FAST = hover_model(PARAMS, 0.02)
 # ---------------------------------------------------------------------------- config
 def test_config_defaults_and_round_trip():
     cfg = EstimatorConfig()
-    assert cfg.disturbance_model == "input"
+    assert cfg.disturbance_model == "input_lateral"
     assert len(cfg.process_noise) == 12
     assert EstimatorConfig.from_mapping(cfg.to_dict()) == cfg
     assert EstimatorConfig.from_mapping(None) == cfg
@@ -58,14 +58,14 @@ def test_noise_sizes_are_checked_against_the_model():
 
 
 # ---------------------------------------------------------------------------- the gain
-@pytest.mark.parametrize("kind", ["none", "input", "acceleration"])
+@pytest.mark.parametrize("kind", ["none", "input", "acceleration", "input_lateral"])
 def test_gain_is_the_steady_state_of_the_riccati_recursion(kind):
     cfg = EstimatorConfig(disturbance_model=kind)
     est = KalmanEstimator(MODEL, cfg)
     a, _, c = est.augmented_model
     n = a.shape[0]
     nd = n - 12
-    q = np.diag(np.concatenate([cfg.process_noise, np.full(nd, cfg.disturbance_noise[0])]))
+    q = np.diag(np.concatenate([cfg.process_noise, disturbance_noise(cfg, nd)]))
     r = np.diag(cfg.measurement_noise)
     # The a-priori covariance solves the filter DARE ...
     p = est.covariance
@@ -118,6 +118,7 @@ def simulate_linear(est, model, kind, d_true, steps, seed=0):
 @pytest.mark.parametrize("kind,d_true", [
     ("input", np.array([0.1, 0.1, 0.1, 0.1])),
     ("acceleration", np.array([0.3, -0.2, 0.1, 0.5, -0.4, 0.2])),
+    ("input_lateral", np.array([0.1, 0.1, 0.1, 0.1, 0.47, -0.3])),
 ])
 def test_disturbance_and_state_are_recovered(kind, d_true):
     # The truth here is the linear model at yaw 0 (the yaw drifts far from 0): heading frame off.
@@ -148,7 +149,7 @@ def test_update_order_predict_then_correct():
 
 def test_bad_measurements_are_rejected_without_corrupting_the_state():
     est = KalmanEstimator(MODEL, EstimatorConfig())
-    est.reset(np.arange(12.0) * 0.01, d0=[0.1, 0.0, 0.0, 0.0])
+    est.reset(np.arange(12.0) * 0.01, d0=[0.1, 0.0, 0.0, 0.0, 0.0, 0.0])
     before_x, before_d = est.x_hat, est.d_hat
     for u, y in ((MODEL.u_op, [np.nan] * 6), (MODEL.u_op, [0.0] * 5),
                  ([np.inf, 0, 0, 0], [0.0] * 6), ([1.0, 2.0], [0.0] * 6)):

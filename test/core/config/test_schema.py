@@ -35,7 +35,7 @@ def test_runtime_objects_take_their_defaults_and_validation_from_the_schema():
     assert dataclasses.asdict(VehicleParams()) == {
         k: v for k, v in VehicleSchema().model_dump().items()}
     assert MpcConfig() == MpcConfig.from_mapping(MpcSchema().model_dump())
-    assert EstimatorConfig().disturbance_model == "input"
+    assert EstimatorConfig().disturbance_model == "input_lateral"
     assert SensorConfig(noise_std=0.5).noise_std == (0.5,) * 6
     with pytest.raises(ConfigError, match=r"^vehicle\.mass: must be greater than 0"):
         VehicleParams(mass=0.0)

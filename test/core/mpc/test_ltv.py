@@ -73,7 +73,7 @@ def test_pipeline_with_ltv_uses_the_ekf_and_steps():
     for k in range(3):
         out = pipe.step(0.02 * k, y, Setpoint([0.0, 0.0, -4.0]))
     np.testing.assert_allclose(out.result.u[0], P.hover_thrust, rtol=0.05)
-    assert out.d_hat.shape == (4,)
+    assert out.d_hat.shape == (6,)          # input_lateral: input bias + lateral pair
 
 
 def test_expm_stack_matches_scipy():
