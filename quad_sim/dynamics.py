@@ -84,7 +84,8 @@ def residual_rotor_speed(omega: Sequence[float]) -> float:
 def state_derivative(x: Sequence[float], u: Sequence[float], params: VehicleParams,
                      omega_r: float = 0.0,
                      force: Sequence[float] = (0.0, 0.0, 0.0),
-                     torque: Sequence[float] = (0.0, 0.0, 0.0)) -> np.ndarray:
+                     torque: Sequence[float] = (0.0, 0.0, 0.0),
+                     wind: Sequence[float] = (0.0, 0.0, 0.0)) -> np.ndarray:
     """Time derivative of the 12-state model for an *applied* input.
 
     Parameters
@@ -100,6 +101,9 @@ def state_derivative(x: Sequence[float], u: Sequence[float], params: VehiclePara
         External force in world NED [N] (e.g. wind).
     torque : array_like, shape (3,)
         External torque in body FRD [N m].
+    wind : array_like, shape (3,)
+        Velocity of the air, world NED [m/s]: the drag acts on the airspeed ``v - wind``
+        (the reference form of :mod:`quad_sim.wind`; zero wind gives the same bits as none).
 
     Returns
     -------
@@ -118,10 +122,11 @@ def state_derivative(x: Sequence[float], u: Sequence[float], params: VehiclePara
     sth, cth = math.sin(theta), math.cos(theta)
     spsi, cpsi = math.sin(psi), math.cos(psi)
 
-    # Translational: m a = R (0, 0, -u1) + m g e3 - kt v + F_ext  (thrust along -z_body).
-    ax = (-u1 * (cphi * sth * cpsi + sphi * spsi) - ktx * vx + force[0]) / m
-    ay = (-u1 * (cphi * sth * spsi - sphi * cpsi) - kty * vy + force[1]) / m
-    az = (-u1 * cphi * cth - ktz * vz + force[2]) / m + g
+    # Translational: m a = R (0, 0, -u1) + m g e3 - kt (v - w) + F_ext  (thrust along -z_body;
+    # the drag on the airspeed v - w).
+    ax = (-u1 * (cphi * sth * cpsi + sphi * spsi) - ktx * (vx - wind[0]) + force[0]) / m
+    ay = (-u1 * (cphi * sth * spsi - sphi * cpsi) - kty * (vy - wind[1]) + force[1]) / m
+    az = (-u1 * cphi * cth - ktz * (vz - wind[2]) + force[2]) / m + g
 
     # Rotational (Euler): I w' = tau - w x I w - w x (0, 0, Ir Omega_r) - kr w + tau_ext.
     pdot = (l * u2 + (iy - iz) * q * r - ir * q * omega_r - krx * p + torque[0]) / ix

@@ -38,6 +38,7 @@ from quad_sim.disturbances import (ConstantInput, ConstantWrench, ExternalWrench
 from quad_sim.errors import ConfigError, ModelValidityError
 from quad_sim.params import PAPER_VEHICLE, VehicleParams
 from quad_sim.state import NU, NX, PHI, PSI, THETA
+from quad_sim.wind import WindField, drag_force, make_wind
 
 #: Margin [rad] kept from the ZYX Euler singularity: |theta| must stay below pi/2 - margin.
 THETA_MARGIN = 1e-6
@@ -273,6 +274,9 @@ class Plant:
         External force (world NED) / torque (body FRD), summed.
     seed : int
         Plant seed (>= 0) mixed into every random disturbance (see ``quad_sim.disturbances``).
+    wind : WindField or mapping or None
+        The air's velocity (:mod:`quad_sim.wind`): the drag acts on the airspeed, so the wind
+        adds the world force ``kt * w(t)``. A steady wind keeps the compiled sub-steps.
     t0 : float
         Initial simulated time [s].
     compiled : bool or None
@@ -298,7 +302,8 @@ class Plant:
     def __init__(self, params: VehicleParams = PAPER_VEHICLE, dt_internal: float = 1e-3,
                  input_disturbances: Sequence[InputDisturbance | Mapping[str, Any]] = (),
                  external: Sequence[ExternalWrench | Mapping[str, Any]] = (),
-                 seed: int = 0, t0: float = 0.0, compiled: bool | None = None) -> None:
+                 seed: int = 0, t0: float = 0.0, compiled: bool | None = None,
+                 wind: WindField | Mapping[str, Any] | None = None) -> None:
         if compiled not in (None, True, False):
             raise ConfigError(f"compiled must be True, False or None, got {compiled!r}")
         if not isinstance(params, VehicleParams):
@@ -319,6 +324,7 @@ class Plant:
         self._seed = int(seed)
         self._inputs = tuple(make_input_disturbance(d) for d in input_disturbances)
         self._external = tuple(make_external(w) for w in external)
+        self._wind = make_wind(wind)
         self._f = make_float_derivative(params)
         tau = params.motor_time_constant
         # Exact decay factors of the first-order lag over half and a whole sub-step.
@@ -352,6 +358,11 @@ class Plant:
     def input_disturbances(self) -> tuple[InputDisturbance, ...]:
         """The input disturbance specs (summed)."""
         return self._inputs
+
+    @property
+    def wind(self) -> WindField | None:
+        """The wind field (None: still air)."""
+        return self._wind
 
     @property
     def external(self) -> tuple[ExternalWrench, ...]:
@@ -428,6 +439,15 @@ class Plant:
                 const_w = [a + b for a, b in zip(const_w, w.force + w.torque)]
             else:
                 self._wrench_evals.append(w.evaluator(self._seed, (1, i)))
+        if self._wind is not None:
+            kt = self._params.kt
+            if self._wind.steady:
+                force = drag_force(kt, self._wind.mean)
+                const_w = [a + b for a, b in zip(const_w, force + (0.0, 0.0, 0.0))]
+            else:
+                air = self._wind.evaluator(self._seed)
+                self._wrench_evals.append(
+                    lambda t: drag_force(kt, air(t)) + (0.0, 0.0, 0.0))
         self._const_u = tuple(const_u)
         self._const_w = tuple(const_w)
         self._stepped = False
