@@ -1,4 +1,4 @@
-"""Steady error under constant wind, and tracking error under Dryden turbulence, per
+"""(Needs the plant.wind scenario key, not yet wired.) Steady error under constant wind, and tracking error under Dryden turbulence, per
 controller model and estimator (in process, quad_mpc.closed_loop).
 
     scripts/run.sh python -m bench.bench_wind [--models hover,ltv] [--quick]

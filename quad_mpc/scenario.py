@@ -107,7 +107,6 @@ class Scenario:
     initial_state: tuple[float, ...] = (0.0,) * 12
     input_disturbances: tuple[Mapping[str, Any], ...] = ()
     external: tuple[Mapping[str, Any], ...] = ()
-    wind: Mapping[str, Any] = field(default_factory=dict)
     sensor_indices: tuple[int, ...] = (0, 1, 2, 6, 7, 8)
     sensor_noise_std: tuple[float, ...] | None = None
     trajectory: Mapping[str, Any] = field(default_factory=lambda: {"type": "hover"})
@@ -150,7 +149,7 @@ class Scenario:
             mismatch=plant.mismatch.model_dump(exclude_unset=True),
             dt_internal=plant.dt_internal, initial_state=plant.initial_state,
             input_disturbances=tuple(dict(d) for d in plant.input_disturbances),
-            external=tuple(dict(d) for d in plant.external), wind=dict(plant.wind),
+            external=tuple(dict(d) for d in plant.external),
             sensor_indices=valid.sensor.indices,
             sensor_noise_std=(noise,) * len(valid.sensor.indices)
             if isinstance(noise, float) else noise,
@@ -224,7 +223,7 @@ class Scenario:
 
         return Plant(self.plant_params(), dt_internal=self.dt_internal,
                      input_disturbances=self.input_disturbances, external=self.external,
-                     seed=self.seed, wind=self.wind or None)
+                     seed=self.seed)
 
     def build_sensor(self):
         from quad_sim.sensor import Sensor
@@ -266,8 +265,7 @@ class Scenario:
             "plant": {"mismatch": dict(self.mismatch), "dt_internal": self.dt_internal,
                       "initial_state": list(self.initial_state),
                       "input_disturbances": [dict(d) for d in self.input_disturbances],
-                      "external": [dict(d) for d in self.external],
-                      **({"wind": copy.deepcopy(dict(self.wind))} if self.wind else {})},
+                      "external": [dict(d) for d in self.external]},
             "sensor": {"indices": list(self.sensor_indices),
                        **({"noise_std": list(self.sensor_noise_std)}
                           if self.sensor_noise_std is not None else {})},

@@ -23,13 +23,6 @@ def _input_disturbances(specs: list) -> list:
     return specs
 
 
-def _wind(spec: dict) -> dict:
-    from quad_sim.wind import make_wind
-
-    make_wind(spec)                   # raises ConfigError (a ValueError) naming the problem
-    return spec
-
-
 def _external(specs: list) -> list:
     from quad_sim.disturbances import parse_external
 
@@ -74,10 +67,6 @@ class PlantSection(Schema):
     external: Annotated[list[dict[str, Any]], AfterValidator(_external)] = quantity(
         [], "external force/torque (wind), e.g. [{kind: constant_force, force: [0.5, 0, 0]}] "
         "(quad_sim.disturbances)", "N, N m")
-    wind: Annotated[dict[str, Any], AfterValidator(_wind)] = quantity(
-        {}, "the air's velocity, seen through the drag on the airspeed: {mean: [vx, vy, vz], "
-        "turbulence: {intensity: light|moderate|severe, altitude, airspeed, period, seed}} "
-        "(Dryden, MIL-F-8785C low altitude; quad_sim.wind); {} = still air", "m/s")
 
 
 class TrajectorySection(Schema):

@@ -121,15 +121,3 @@ def test_the_vehicle_drifts_downwind():
     x = plant.step(np.zeros(12), np.array([params.hover_thrust, 0, 0, 0]), 1.0)
     assert x[4] > 0.5 and abs(x[3]) < 1e-9
 
-
-def test_scenario_key_builds_the_plants_wind_and_refuses_bad_settings_in_one_line():
-    from quad_mpc.scenario import Scenario
-
-    spec = {"mean": [2.0, 0.0, 0.0], "turbulence": {"intensity": "severe"}}
-    scenario = Scenario.from_mapping({"name": "w", "plant": {"wind": spec}})
-    assert scenario.build_plant().wind == make_wind(spec)
-    assert Scenario.from_mapping(scenario.to_mapping()).wind == spec
-    with pytest.raises(ConfigError, match=r"^plant\.wind: .*altitude must lie in") as info:
-        Scenario.from_mapping({"name": "w", "plant": {"wind": {
-            "mean": [2, 0, 0], "turbulence": {"altitude": 900}}}})
-    assert "\n" not in str(info.value)

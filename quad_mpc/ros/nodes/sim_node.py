@@ -139,8 +139,7 @@ class SimNode(QuadNode):
         self.sim = Simulator(
             Plant(nominal.scaled(**dict(plant.mismatch)), dt_internal=plant.dt_internal,
                   input_disturbances=plant.input_disturbances, external=plant.external,
-                  seed=cfg.seed, compiled=None if self.mode == "lockstep" else False,
-                  wind=plant.wind or None),
+                  seed=cfg.seed, compiled=None if self.mode == "lockstep" else False),
             Sensor(indices=cfg.sensor.indices, noise_std=cfg.sensor.noise_std, seed=cfg.seed),
             plant.initial_state, self.ts_ns, cv.seconds_to_ns(out),
             duration_ns=cv.seconds_to_ns(self.duration))
