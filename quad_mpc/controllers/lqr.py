@@ -10,7 +10,9 @@ Kalman filter) and the reference at t:
 where x_ref holds the reference position, velocity and yaw and the roll and pitch that give the
 reference acceleration at hover (theta = -a_x / g, phi = a_y / g in the heading frame),
 u_ref = (m (g - a_z), 0, 0, 0) and d_hat is the filter's input-disturbance estimate
-(``disturbance_model: input``; offset-free), when ``disturbance_compensation`` is on. Positions
+(``disturbance_model: input`` or ``input_lateral``; offset-free), when
+``disturbance_compensation`` is on; with ``input_lateral`` the estimated world-horizontal
+acceleration (a side force) is taken off the reference acceleration as well. Positions
 and velocities are taken in the heading frame (rotated by the current yaw), where the hover
 model holds at any yaw. The command is clipped to the input bounds, as the MPC's.
 """
@@ -94,7 +96,12 @@ class HoverLqr(StateFeedbackController):
         psi = float(x_hat[PSI])
         c, sn = math.cos(psi), math.sin(psi)
         rot = np.array([[c, sn, 0.0], [-sn, c, 0.0], [0.0, 0.0, 1.0]])   # world -> heading
-        acc = rot @ ref["acceleration"]
+        wanted = np.array(ref["acceleration"], dtype=float)
+        compensate = s.disturbance_compensation and self.disturbance_model in ("input",
+                                                                               "input_lateral")
+        if compensate and self.disturbance_model == "input_lateral":
+            wanted[0:2] -= d_hat[4:6]   # a world-horizontal acceleration (a side force) cancelled
+        acc = rot @ wanted
         err = np.array(x_hat, dtype=float)
         err[0:3] = rot @ (x_hat[0:3] - ref["position"])
         err[3:6] = rot @ (x_hat[3:6] - ref["velocity"])
@@ -104,8 +111,8 @@ class HoverLqr(StateFeedbackController):
         err[PSI] = wrap(psi - ref["yaw"])
         err[11] -= ref["yaw_rate"]
         u = np.array([self.vehicle.mass * (g - acc[2]), 0.0, 0.0, 0.0]) - self.gain @ err
-        if s.disturbance_compensation and self.disturbance_model == "input":
-            u -= d_hat
+        if compensate:
+            u -= d_hat[0:4]   # the input bias, in units of u
         return u
 
 
