@@ -23,7 +23,7 @@ from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import MarkerArray
 
 from quad_mpc.ros.qos import LATCHED
-from ros_utils import Proc, ros_context
+from quad_mpc.testing import Proc, ros_context
 
 pytestmark = pytest.mark.multiprocess
 
