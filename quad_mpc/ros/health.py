@@ -98,7 +98,7 @@ class ControllerHealth:
     def __call__(self, status: TaskStatus) -> None:
         n = self.node
         steps, mean, peak = self.solve_times.take()
-        totals = n._totals()
+        totals = n.responder.totals()
         if n.supervisor.last_stamp is None:
             status.summary(STALE, "no control step yet")
             return

@@ -72,11 +72,9 @@ configuration unchanged.
 
 from __future__ import annotations
 
-import math
 import sys
 import time
 
-import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from nav_msgs.msg import Path
@@ -89,13 +87,13 @@ from quad_mpc.controllers import GuardedController, SafeController
 from quad_mpc.controllers.params import build_controller, node_spec
 from quad_mpc.controllers.registry import DEFAULT as CONTROLLER_DEFAULT
 from quad_mpc.ros import conversions as cv
-from quad_mpc.frames import SAFE_STOP_FRAME
 from quad_mpc.lockstep import ControllerSide
 from quad_mpc.mpc import MpcConfig
-from quad_mpc.modes import ControlMode, mode_of
+from quad_mpc.modes import ControlMode
 from quad_mpc.ros.health import ControllerHealth, Window   # /diagnostics
 from quad_mpc.ros.markers import NS_PREDICTED, PREDICTED_PERIOD, PathMarkers
 from quad_mpc.ros.node import QuadNode, main_for
+from quad_mpc.responder import Reply, Responder
 from quad_mpc.ros.qos import DATA, LATCHED, with_deadline
 from quad_mpc.stamps import Cause, clip, revision_key
 from quad_mpc.supervision import Answer, Supervisor
@@ -105,9 +103,10 @@ from quad_sim.params import VehicleParams
 
 
 class MpcNode(QuadNode):
-    """Maps topics and timers onto :class:`ControlPipeline` (estimator + MPC), its
-    :class:`~quad_mpc.supervision.Supervisor` and the protocol's
-    :class:`~quad_mpc.lockstep.ControllerSide`."""
+    """Maps topics and timers onto the guarded controller, its
+    :class:`~quad_mpc.supervision.Supervisor`, the protocol's
+    :class:`~quad_mpc.lockstep.ControllerSide` and the :class:`~quad_mpc.responder.Responder`
+    that turns their answers into replies."""
 
     def __init__(self, **kwargs) -> None:
         super().__init__("mpc_node", **kwargs)
@@ -119,11 +118,8 @@ class MpcNode(QuadNode):
         self.start_without_reference = cfg.start_without_reference
         self.ref_wait = cfg.reference_wait_timeout
         deadline = cfg.measurement_deadline
-        self.publish_path = cfg.publish_predicted_path
-        self.path_period_ns = cv.seconds_to_ns(cfg.predicted_path_period)
-        self.last_path_ns = None
         self.vehicle = build(VehicleParams, cfg.vehicle)
-        self.controller = self._build(cfg)
+        controller = self._build(cfg)
         self.ts_ns = cv.seconds_to_ns(self.mpc_config.Ts)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
@@ -139,6 +135,9 @@ class MpcNode(QuadNode):
 
         # The lockstep protocol's controller side: pairing, numbering, the re-send answer.
         self.protocol = ControllerSide(self.mpc_config.Ts, self.vehicle.to_dict())
+        self.responder = Responder(controller, self.supervisor, self.protocol,
+                                   publish_path=cfg.publish_predicted_path,
+                                   path_period_ns=cv.seconds_to_ns(cfg.predicted_path_period))
         self.pub_ready = self.create_publisher(String, TOPICS["controller"], LATCHED)
         self.pub_u = self.create_publisher(ControlInput, TOPICS["control"], DATA)
         self.pub_status = self.create_publisher(MpcStatus, TOPICS["status"], DATA)
@@ -171,7 +170,12 @@ class MpcNode(QuadNode):
         self.get_logger().info(f"mpc_node ready: {self.mode}, controller {cfg_name}, "
                                f"Ts={cfg.Ts} s, N={cfg.N}, "
                                f"M={cfg.M}, estimator={self.est_mode}/"
-                               f"{self.controller.disturbance_model}")
+                               f"{controller.disturbance_model}")
+
+    @property
+    def controller(self) -> GuardedController:
+        """The controller in use (the responder's; rebuilt by parameter changes)."""
+        return self.responder.controller
 
     # ------------------------------------------------------------------ configuration
     def _build(self, cfg) -> GuardedController:
@@ -197,7 +201,7 @@ class MpcNode(QuadNode):
             controller = self._build(self.schema_values(changes))
         except (QuadError, ValueError, TypeError) as exc:
             return self.refuse(str(exc))
-        self.controller = controller
+        self.responder.controller = controller
         self.get_logger().info("controller rebuilt with the new parameters")
         return SetParametersResult(successful=True)
 
@@ -376,82 +380,38 @@ class MpcNode(QuadNode):
         if answer.kind == "safe":
             self._publish_safe(answer.stamp, answer.mode)
         else:
-            self._control(answer.stamp, answer.y, answer.reference, answer.mode)
+            self._publish(self.responder.control(answer.stamp, answer.y, answer.reference,
+                                                 answer.mode))
 
-    def _control(self, stamp: int, y: np.ndarray, reference, mode_override=None) -> None:
-        started = time.perf_counter()
-        try:
-            out = self.controller.update(stamp * 1e-9, y, reference)
-        except (QuadError, ValueError, ArithmeticError) as exc:
-            self._reject("controller step", exc)
-            self._publish_safe(stamp, ControlMode.INVALID_INPUT)
-            return
-        res = out.result
-        self.solve_times.add(res.solve_time)
-        u = res.u
-        clipped = self.supervisor.bounded(u)
-        if clipped is not None:
-            u = clipped
-            self.controller.applied(u)
-        self.pub_u.publish(self._command(u, stamp))
-        mode = mode_of(res.status) if mode_override is None else mode_override
-        if self.supervisor.solved(stamp, res.status, res.fallback) and not self.quiet("solver"):
-            self.get_logger().warning(f"solver: {res.solver_status} -> {mode.text} ("
-                                      f"{self.supervisor.counters['solver_failures']} failures "
-                                      "so far)")
-        self._publish_status(stamp, mode, res, out, time.perf_counter() - started)
-        if self.publish_path and (self.last_path_ns is None or stamp < self.last_path_ns
-                                  or stamp - self.last_path_ns >= self.path_period_ns):
-            self.last_path_ns = stamp
-            pred = np.asarray(res.predicted_states)
+    def _publish_safe(self, stamp: int, mode: ControlMode) -> None:
+        self._publish(self.responder.safe(stamp, mode))
+
+    def _publish(self, reply: Reply) -> None:
+        """The reply as messages: the command (the run's token, the next sequence number),
+        its status, the predicted path; its warning logged (throttled per kind)."""
+        if reply.warning and not (reply.quiet and self.quiet(reply.quiet)):
+            self.get_logger().warning(reply.warning)
+        if reply.solve_time is not None:
+            self.solve_times.add(reply.solve_time)
+        stamp = reply.stamp
+        token, sequence = self.protocol.next_command(stamp)
+        data = cv.control_to_cdr(reply.u, stamp, stamp + self.ts_ns, token, sequence,
+                                 reply.frame_id)
+        self.protocol.sent(stamp, data)
+        self.pub_u.publish(data)
+        if reply.status is not None:
+            self.pub_status.publish(cv.status_to_cdr(stamp, **reply.status))
+        if reply.predicted is not None:
+            pred = reply.predicted
             stamps = [stamp + i * self.ts_ns for i in range(len(pred))]
             self.pub_path.publish(cv.path_enu_cdr(pred[:, 0:3], pred[:, 8], stamps, stamp))
             self.pub_markers.publish_path(pred[:, 0:3], stamp)
 
-    def _publish_status(self, stamp, mode, res, out, step_time) -> None:
-        self.pub_status.publish(cv.status_to_cdr(
-            stamp, mode=int(mode), mode_text=mode.text, solver_status=res.solver_status,
-            iterations=int(res.iterations), solve_time=float(res.solve_time),
-            step_time=float(step_time), cost=float(res.cost) if math.isfinite(res.cost) else 0.0,
-            fallback=bool(res.fallback), clipped=bool(res.clipped),
-            disturbance_estimate=out.d_hat, disturbance_model=out.disturbance_model,
-            predicted_length=len(res.predicted_states), **self._totals()))
-
-    def _totals(self) -> dict:
-        return self.supervisor.totals(self.protocol.input_gaps.foreign_missing)
-
-    def _command(self, u: np.ndarray, stamp: int, frame_id: str = "base_frd") -> bytes:
-        """The command answering ``stamp`` (CDR bytes): the run's token, the next sequence
-        number."""
-        token, sequence = self.protocol.next_command(stamp)
-        data = cv.control_to_cdr(u, stamp, stamp + self.ts_ns, token, sequence, frame_id)
-        self.protocol.sent(stamp, data)
-        return data
-
-    def _publish_safe(self, stamp: int, mode: int, frame_id: str = "base_frd") -> None:
-        """Level attitude, hover thrust: the documented safe command (and its status)."""
-        safe_u = self.supervisor.safe_u
-        self.pub_u.publish(self._command(safe_u, stamp, frame_id))
-        self.controller.applied(safe_u)
-        if frame_id == SAFE_STOP_FRAME:
-            return   # shutting down: the command is marked, no step status
-        self.supervisor.safe()
-        self.pub_status.publish(cv.status_to_cdr(
-            stamp, mode=int(mode), mode_text=mode.text, fallback=True,
-            disturbance_model=self.controller.disturbance_model, **self._totals()))
-
     def on_stop(self) -> None:
-        sup, gaps = self.supervisor, self.protocol.input_gaps
-        self._publish_safe(sup.stop_stamp(), ControlMode.STALE_STATE, frame_id=SAFE_STOP_FRAME)
+        self._publish(self.responder.stop())
         self.pub_u.wait_for_all_acked(Duration(seconds=1.0))
         self.get_logger().info(f"stopped after publishing a final safe command; "
-                               f"totals: {sup.counters}; measurement stamps: "
-                               f"{sup.measurements.summary()}; reference revisions: "
-                               f"{sup.references.summary()}; messages lost: "
-                               f"{sup.lost(gaps.foreign_missing)} ({gaps.foreign_missing} of "
-                               f"foreign measurement senders); re-sent measurements answered "
-                               f"again: {self.protocol.repeats}; foreign measurement numbers "
-                               f"up to {gaps.foreign_numbered}")
+                               f"{self.responder.summary()}")
 
 
 def main(args=None) -> int:
