@@ -87,7 +87,7 @@ from quad_mpc.ros.markers import FlownMarkers
 from quad_mpc.ros.node import SERVE_ENV, QuadNode, main_for
 from quad_mpc.ros.qos import DATA, GRID, LATCHED, PAIRED_INPUT, with_deadline
 from quad_mpc.ros.tf import TfBroadcaster
-from quad_mpc.startwait import StartWait
+from quad_mpc.startwait import GraphCounts, StartConditions, StartWait
 from quad_mpc.stamps import Cause, clip, draw_token
 from quad_mpc.topics import NAMES as TOPICS   # relative: resolved in the node's namespace
 from quad_sim.dynamics import hover_input
@@ -128,7 +128,6 @@ class SimNode(QuadNode):
         cfg = self.declare_schema()
         self.config = cfg
         self.mode, self.duration = cfg.mode, cfg.duration
-        self.min_subs, self.start_delay = cfg.min_state_subscribers, cfg.start_delay
         self.min_meas_subs = cfg.min_measurement_subscribers
         self.publish_odom = cfg.publish_odom
         self.mirror_ns = cv.seconds_to_ns(cfg.mirror_period)   # /clock, /quad/odom grid
@@ -161,7 +160,6 @@ class SimNode(QuadNode):
         self.u = None                 # input being applied
         self.awaiting_cdr = b""       # the awaited measurement as sent (re-sent unchanged)
         self.started = False
-        self.ready_since = None
         self.rejected = 0
         mismatch = {k: v for k, v in dict(cfg.plant.mismatch).items() if v != 1.0}
         self.protocol = SimulatorSide(
@@ -171,7 +169,7 @@ class SimNode(QuadNode):
             stamp_tolerance_ns=cv.seconds_to_ns(cfg.stamp_tolerance),
             vehicle=cfg.vehicle.model_dump(mode="json"), mismatch=mismatch,
             duration=cfg.duration, control_readers=self.min_meas_subs)
-        self.start_wait = StartWait(cfg.start_timeout)
+        self.start_wait = StartWait(cfg.start_timeout, delay=cfg.start_delay)
 
         self.pub_state = self.create_publisher(QuadState, TOPICS["state"], GRID)
         self.pub_meas = self.create_publisher(Measurement, TOPICS["measurement"],
@@ -183,6 +181,10 @@ class SimNode(QuadNode):
         # body and flown path markers
         self.markers = FlownMarkers(self, nominal.arm_length) if cfg.publish_markers else None
         self.diagnose("simulation", SimulatorHealth(self))   # /diagnostics
+        self.start_conditions = StartConditions(
+            lockstep=self.mode == "lockstep", min_state_readers=cfg.min_state_subscribers,
+            min_measurement_readers=self.min_meas_subs, state_topic=self.pub_state.topic_name,
+            measurement_topic=self.pub_meas.topic_name, control_topic=TOPICS["control"])
         # Raw: the few fields this node reads come straight from the bytes (quad_mpc.cdr).
         self.create_subscription(ControlInput, TOPICS["control"], self._on_control, PAIRED_INPUT,
                                  raw=True, event_callbacks=self.watch(TOPICS["control"],
@@ -311,20 +313,13 @@ class SimNode(QuadNode):
     def ready(self) -> bool:
         """The start conditions hold (for ``start_delay`` already); see the module doc."""
         missing = self.missing_for_start()
-        ready = not missing
         message, timed_out = self.start_wait.update(missing, time.monotonic())
         if message:
             (self.get_logger().error if timed_out else self.get_logger().info)(message)
         if timed_out:
             self._end_run(2, "start conditions not met within start_timeout")
             return False
-        if not ready:
-            self.ready_since = None
-            return False
-        now = time.monotonic()
-        if self.ready_since is None:
-            self.ready_since = now
-        if now - self.ready_since < self.start_delay:
+        if not self.start_wait.held(not missing, time.monotonic()):
             return False
         twins = self.twins(self.get_fully_qualified_name(), self.protocol.controller_node)
         if twins:
@@ -334,41 +329,15 @@ class SimNode(QuadNode):
 
     def missing_for_start(self) -> list[str]:
         """The start conditions that do not hold yet (empty: ready), named for the log."""
-        missing = []
-        have = self.pub_state.get_subscription_count()
-        if have < self.min_subs:
-            missing.append(f"{self.min_subs} subscriber(s) of {self.pub_state.topic_name} "
-                           f"(min_state_subscribers; have {have}: is the recorder running?)")
+        state_readers = self.pub_state.get_subscription_count()
         if self.mode != "lockstep":
-            return missing
-        # The start handshake: the controller confirmed the announced configuration
-        # (which it only does once it holds a reference), and its own measurement
-        # subscription is matched. A recorder alone also subscribes to the measurement,
-        # and starting without the controller would lose t = 0.
-        # The control topic must have as many readers as the measurement (this node in
-        # the controller's place, and the same recorders): a recorder whose control
-        # subscription is not yet discovered would miss the first commands. That is this
-        # node's view of the graph; the controller confirms only once its own control
-        # publisher is matched with as many (``control_readers`` in the run config), since
-        # a reader discovered here may not be matched there yet (test_start_order: the
-        # recorder missed the first control in 2 of ~15 runs under load).
-        if not self.protocol.confirmed:
-            missing.append("a controller's confirmation of the configuration (mpc_node "
-                           "holding a reference)")
-        elif not self._controller_subscribed():
-            missing.append(f"the subscription of {self.protocol.controller_node} to the "
-                           "measurement")
-        have = self.pub_meas.get_subscription_count()
-        if have < self.min_meas_subs:
-            missing.append(f"{self.min_meas_subs} subscriber(s) of {self.pub_meas.topic_name} "
-                           f"(min_measurement_subscribers; have {have})")
-        if self.count_publishers(TOPICS["control"]) == 0:
-            missing.append(f"a publisher of {TOPICS['control']}")
-        have = self.count_subscribers(TOPICS["control"])
-        if have < self.min_meas_subs:
-            missing.append(f"{self.min_meas_subs} subscriber(s) of {TOPICS['control']} "
-                           f"(have {have})")
-        return missing
+            return self.start_conditions.missing(GraphCounts(state_readers))
+        confirmed = self.protocol.confirmed
+        return self.start_conditions.missing(GraphCounts(
+            state_readers, self.pub_meas.get_subscription_count(),
+            self.count_publishers(TOPICS["control"]), self.count_subscribers(TOPICS["control"]),
+            confirmed, confirmed and self._controller_subscribed()),
+            self.protocol.controller_node)
 
     def start(self) -> None:
         """Start the run: the t = 0 measurement and state."""
