@@ -2,9 +2,10 @@
 
 Trajectories: the paper's circle, helix and complex helix and its step to (3, 2, -5); a
 figure-eight (size 2 m) at two speeds and a circle (radius 2 m) at two speeds. Conditions:
-``nominal`` (the exact model, no disturbance) and ``wind+mismatch`` (a constant 0.3/0.2 N
-horizontal wind force, true mass x 1.2 and inertia x 1.2; the controller keeps the nominal
-model). Every run starts at rest on the reference's first point (the step: at the origin, as
+each trajectory with and without wind and with and without model mismatch, the full 2 x 2:
+``nominal`` (the exact model, no disturbance), ``wind`` (a constant 0.3/0.2 N horizontal wind
+force), ``mismatch`` (true mass x 1.2 and inertia x 1.2; the controller keeps the nominal
+model) and ``wind+mismatch`` (both). Every run starts at rest on the reference's first point (the step: at the origin, as
 the paper's), uses the ``fast`` preset's
 control period and estimator, and lasts ``duration`` seconds.
 """
@@ -27,12 +28,15 @@ TRAJECTORIES: dict[str, dict[str, Any]] = {
     "circle_2m_fast": {"type": "circle", "radius": 2.0, "omega": 0.6},
 }
 #: name -> plant section overrides.
+_WIND = {"external": [{"kind": "constant", "force": [0.3, 0.2, 0.0]}]}
+_MISMATCH = {"mismatch": {"mass": 1.2, "inertia": 1.2}}
 CONDITIONS: dict[str, dict[str, Any]] = {
     "nominal": {},
-    "wind+mismatch": {"external": [{"kind": "constant", "force": [0.3, 0.2, 0.0]}],
-                      "mismatch": {"mass": 1.2, "inertia": 1.2}},
+    "wind": _WIND,
+    "mismatch": _MISMATCH,
+    "wind+mismatch": {**_WIND, **_MISMATCH},
 }
-#: The paper's trajectories and step, nominal: the quick suite.
+#: The quick suite: the paper's circle nominal and its step with wind and mismatch.
 QUICK = (("circle", "nominal"), ("step", "wind+mismatch"))
 
 

@@ -15,6 +15,16 @@ def test_suite_covers_every_trajectory_and_condition_per_controller():
     assert circle.mapping["plant"]["initial_state"][0:3] == [0.0, 1.0, -4.0]
 
 
+def test_wind_and_mismatch_are_separate_conditions():
+    plants = {c.condition: c.mapping["plant"] for c in cells(["pid"], 5.0, trajectories=["circle"])}
+    assert list(plants) == ["nominal", "wind", "mismatch", "wind+mismatch"]
+    assert "external" not in plants["nominal"] and "mismatch" not in plants["nominal"]
+    assert "external" in plants["wind"] and "mismatch" not in plants["wind"]
+    assert "external" not in plants["mismatch"] and plants["mismatch"]["mismatch"]["mass"] == 1.2
+    assert plants["wind+mismatch"]["external"] == plants["wind"]["external"]
+    assert plants["wind+mismatch"]["mismatch"] == plants["mismatch"]["mismatch"]
+
+
 def test_quick_bench_writes_one_table(tmp_path, capsys):
     rc = main(["--controllers", "pid,lqr", "--quick", "--jobs", "0", "--duration", "1.0",
                "--out", str(tmp_path)])
