@@ -1,9 +1,10 @@
 """``controller-bench``: fly every selected controller over the standard suite
-(:mod:`~quad_mpc.tools.controller_bench.suite`) in process, on the campaign's Dask cluster,
-and write one table and its figures.
+(:mod:`~quad_mpc.tools.controller_bench.suite`) in process or, with ``--ros``, through the
+ROS graph, on the campaign's Dask cluster, and write one table and its figures.
 
     controller-bench                           # every installed controller, full suite
     controller-bench --controllers mpc,pid --quick --out /tmp/bench
+    controller-bench --controllers pid --quick --ros   # the same cells through the graph
 
 Outputs in ``--out``: ``controller_bench.csv`` and ``controller_bench.md`` (one row per
 controller and cell: worst-axis normalized RMSE [% of the reference's RMS, the project's
@@ -22,14 +23,21 @@ import time
 from pathlib import Path
 from typing import Any
 
+from quad_mpc.tools.campaign.execute import DOMAIN_BASE, default_domain_base
 from quad_sim.errors import QuadError
 
 COLUMNS = ("controller", "trajectory", "condition", "nrmse_pct", "rmse_m", "max_error_m",
            "verdict", "step_p50_ms", "step_p99_ms", "error")
 
 
-def bench_one(mapping: dict[str, Any]) -> dict[str, Any]:
-    """Fly one cell in process (in a worker) and return its row; never raises."""
+def bench_one(mapping: dict[str, Any], ros: bool = False, bag_root: str | None = None,
+              domain_base: int = DOMAIN_BASE) -> dict[str, Any]:
+    """Fly one cell (in a worker) and return its row; never raises.
+
+    ``ros``: through the four node processes (on this worker's own ROS domain,
+    ``domain_base`` + the worker's index, as ``campaign --ros``), the bag under ``bag_root``;
+    else in process. The metrics come from the same evaluation either way.
+    """
     from quad_mpc import closed_loop
     from quad_mpc.analysis import evaluate
     from quad_mpc.analysis.verdict import classify
@@ -40,8 +48,12 @@ def bench_one(mapping: dict[str, Any]) -> dict[str, Any]:
     row["error"] = ""
     run = result = None
     try:
-        run = closed_loop.run(Scenario.from_mapping(mapping))
-        row["error"] = run.error
+        scenario = Scenario.from_mapping(mapping)
+        if ros:
+            run, row["error"] = _fly_ros(scenario, Path(bag_root or "."), domain_base)
+        else:
+            run = closed_loop.run(scenario)
+            row["error"] = run.error
         result = evaluate(run)
         data = result.to_json()
         track = data["tracking"]
@@ -60,8 +72,28 @@ def bench_one(mapping: dict[str, Any]) -> dict[str, Any]:
     return row
 
 
+def _fly_ros(scenario: Any, bag_root: Path, domain_base: int) -> tuple[Any, str]:
+    """One cell through the ROS graph: its run data from the bag, and the flight's error."""
+    from quad_mpc.analysis import extract
+    from quad_mpc.tools.campaign.execute import _domain_id
+    from quad_mpc.tools.reproduce.cases import Case
+    from quad_mpc.tools.reproduce.runner import fly_case
+
+    try:
+        from distributed import get_worker
+
+        get_worker()
+        domain = _domain_id(domain_base)     # a worker: base + its index
+    except (ImportError, ValueError):
+        domain = domain_base                 # --jobs 0: this process flies alone
+    rec = fly_case(Case(scenario, "bench", ros=True), bag_root, domain_id=domain)
+    if "bag" not in rec:
+        raise QuadError(rec["error"] or "the ROS flight left no bag")
+    return extract(Path(rec["bag"])), rec["error"]
+
+
 def _parser() -> argparse.ArgumentParser:
-    from quad_mpc.tools.controller_bench.suite import TRAJECTORIES
+    from quad_mpc.tools.controller_bench.suite import CONDITIONS, TRAJECTORIES
 
     p = argparse.ArgumentParser(prog="controller-bench", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -69,10 +101,18 @@ def _parser() -> argparse.ArgumentParser:
                    "(default: every installed controller)")
     p.add_argument("--trajectories", default="", help="comma-separated subset of the suite's "
                    f"trajectories ({', '.join(TRAJECTORIES)})")
+    p.add_argument("--conditions", default="", help="comma-separated subset of the suite's "
+                   f"conditions ({', '.join(CONDITIONS)})")
     p.add_argument("--duration", type=float, default=20.0, help="simulated time per run [s] "
                    "(default 20)")
     p.add_argument("--quick", action="store_true", help="two cells only (circle nominal, step "
                    "with wind and mismatch)")
+    p.add_argument("--ros", action="store_true", help="fly every cell through the ROS graph "
+                   "(the four node processes, each worker on its own ROS domain; bags in "
+                   "OUT/bags) instead of in process")
+    p.add_argument("--domain-base", type=int, default=None, help="ROS_DOMAIN_ID of worker 0 "
+                   "with --ros (worker i: base + i; default: this shell's ROS_DOMAIN_ID, else "
+                   f"{DOMAIN_BASE})")
     p.add_argument("--jobs", type=int, default=None, help="local worker processes (default: "
                    "every core); 0: fly in this process, no cluster")
     p.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
@@ -81,9 +121,9 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _select(args: argparse.Namespace) -> tuple[list[str], list[str] | None]:
+def _select(args: argparse.Namespace) -> tuple[list[str], list[str] | None, list[str] | None]:
     from quad_mpc.controllers import installed, load
-    from quad_mpc.tools.controller_bench.suite import TRAJECTORIES
+    from quad_mpc.tools.controller_bench.suite import CONDITIONS, TRAJECTORIES
 
     names = [n for n in args.controllers.split(",") if n] or list(installed())
     for name in names:
@@ -92,9 +132,13 @@ def _select(args: argparse.Namespace) -> tuple[list[str], list[str] | None]:
     for t in trajs or ():
         if t not in TRAJECTORIES:
             raise QuadError(f"unknown trajectory {t!r}; the suite has {', '.join(TRAJECTORIES)}")
+    conds = [c for c in args.conditions.split(",") if c] or None
+    for c in conds or ():
+        if c not in CONDITIONS:
+            raise QuadError(f"unknown condition {c!r}; the suite has {', '.join(CONDITIONS)}")
     if not (args.duration > 0 and math.isfinite(args.duration)):
         raise QuadError(f"--duration must be a positive number of seconds, got {args.duration}")
-    return names, trajs
+    return names, trajs, conds
 
 
 def _fly(cells: list, args: argparse.Namespace) -> list[dict[str, Any]]:
@@ -106,17 +150,19 @@ def _fly(cells: list, args: argparse.Namespace) -> list[dict[str, Any]]:
         print(f"  {len(rows)}/{len(cells)} {cell.name}: {row['verdict']}, nRMSE "
               f"{row['nrmse_pct']:.2f} %", flush=True)
 
+    base = default_domain_base() if args.domain_base is None else args.domain_base
+    bench = (args.ros, str((args.out / "bags").resolve()) if args.ros else None, base)
     if args.jobs == 0 and not args.scheduler:
         for cell in cells:
-            keep(cell, bench_one(cell.mapping))
+            keep(cell, bench_one(cell.mapping, *bench))
     else:
         from distributed import as_completed
 
         from quad_mpc.tools.campaign.execute import cluster
 
         with cluster(args.scheduler, args.jobs) as client:
-            futures = {client.submit(bench_one, c.mapping, key=f"bench-{c.name}", pure=False): c
-                       for c in cells}
+            futures = {client.submit(bench_one, c.mapping, *bench, key=f"bench-{c.name}",
+                                     pure=False): c for c in cells}
             try:
                 for fut in as_completed(futures):
                     keep(futures[fut], fut.result())
@@ -193,11 +239,11 @@ def main(argv: list[str] | None = None) -> int:
 
     args = _parser().parse_args(argv)
     try:
-        names, trajs = _select(args)
+        names, trajs, conds = _select(args)
     except QuadError as exc:
         print(f"controller-bench: {exc}", file=sys.stderr)
         return 2
-    todo = cells(names, args.duration, args.quick, trajs)
+    todo = cells(names, args.duration, args.quick, trajs, conds)
     command = "controller-bench " + " ".join(argv if argv is not None else sys.argv[1:])
     print(f"controller-bench: {len(todo)} runs ({', '.join(names)})", flush=True)
     start = time.perf_counter()

@@ -5,9 +5,9 @@ figure-eight (size 2 m) at two speeds and a circle (radius 2 m) at two speeds. C
 each trajectory with and without wind and with and without model mismatch, the full 2 x 2:
 ``nominal`` (the exact model, no disturbance), ``wind`` (a constant 0.3/0.2 N horizontal wind
 force), ``mismatch`` (true mass x 1.2 and inertia x 1.2; the controller keeps the nominal
-model) and ``wind+mismatch`` (both). Every run starts at rest on the reference's first point (the step: at the origin, as
-the paper's), uses the ``fast`` preset's
-control period and estimator, and lasts ``duration`` seconds.
+model) and ``wind+mismatch`` (both). Every run starts at rest on the reference's first point
+(the step: at the origin, as the paper's), uses the ``fast`` preset's control period and
+estimator, and lasts ``duration`` seconds.
 """
 
 from __future__ import annotations
@@ -70,10 +70,12 @@ def _start(trajectory: dict[str, Any]) -> list[float]:
 
 
 def cells(controllers: list[str], duration: float, quick: bool = False,
-          trajectories: list[str] | None = None) -> list[Cell]:
-    """The suite's scenario mappings, controller-major."""
+          trajectories: list[str] | None = None,
+          conditions: list[str] | None = None) -> list[Cell]:
+    """The suite's scenario mappings, controller-major (``trajectories``, ``conditions``:
+    subsets of :data:`TRAJECTORIES` and :data:`CONDITIONS`, default all)."""
     pairs = list(QUICK) if quick else [(t, c) for t in (trajectories or TRAJECTORIES)
-                                       for c in CONDITIONS]
+                                       for c in (conditions or CONDITIONS)]
     out = []
     for controller in controllers:
         for traj, cond in pairs:

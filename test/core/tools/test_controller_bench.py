@@ -16,7 +16,8 @@ def test_suite_covers_every_trajectory_and_condition_per_controller():
 
 
 def test_wind_and_mismatch_are_separate_conditions():
-    plants = {c.condition: c.mapping["plant"] for c in cells(["pid"], 5.0, trajectories=["circle"])}
+    todo = cells(["pid"], 5.0, trajectories=["circle"])
+    plants = {c.condition: c.mapping["plant"] for c in todo}
     assert list(plants) == ["nominal", "wind", "mismatch", "wind+mismatch"]
     assert "external" not in plants["nominal"] and "mismatch" not in plants["nominal"]
     assert "external" in plants["wind"] and "mismatch" not in plants["wind"]
@@ -43,3 +44,9 @@ def test_unknown_controller_is_one_line(tmp_path, capsys):
     assert main(["--controllers", "nope", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "unknown controller 'nope'" in err and "pid" in err and err.count("\n") == 1
+
+
+def test_unknown_condition_is_one_line(tmp_path, capsys):
+    assert main(["--controllers", "pid", "--conditions", "storm", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "unknown condition 'storm'" in err and "wind+mismatch" in err and err.count("\n") == 1
