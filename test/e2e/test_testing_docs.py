@@ -1,4 +1,4 @@
-"""docs/testing.md's user test file, run as it stands in a directory outside the project
+"""docs/guides/testing.md's user test file, run as it stands in a directory outside the project
 against the installed package (the plugin comes from its pytest11 entry point), beside a test
 that fails on purpose: its report holds the node's log."""
 
@@ -15,7 +15,7 @@ import pytest
 
 pytestmark = pytest.mark.e2e
 
-DOC = Path(__file__).resolve().parents[2] / "docs" / "testing.md"
+DOC = Path(__file__).resolve().parents[2] / "docs" / "guides" / "testing.md"
 
 
 def user_files() -> dict[str, str]:
@@ -35,7 +35,7 @@ def test_the_documented_test_file_passes_outside_the_project(tmp_path):
         """)
     for name, text in files.items():
         (tmp_path / name).write_text(text)
-    repo = str(DOC.parents[1])
+    repo = str(DOC.parents[2])
     # the installed package only: nothing of the source tree on the path, no conftest, no ini
     path = [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep)
             if p and os.path.realpath(p) != os.path.realpath(repo)]

@@ -1,4 +1,4 @@
-"""quad_mpc.testing.faults against a real mpc_node: docs/testing.md's example, a forged
+"""quad_mpc.testing.faults against a real mpc_node: docs/guides/testing.md's example, a forged
 reference and measurement, and the figures of a clean stop."""
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from quad_mpc.testing.faults import (HOVER_Y, MEASURED, FaultInjector, check_com
 
 pytestmark = pytest.mark.multiprocess
 
-DOC = Path(__file__).resolve().parents[2] / "docs" / "testing.md"
+DOC = Path(__file__).resolve().parents[2] / "docs" / "guides" / "testing.md"
 
 
 def test_the_documented_example(ros_graph):
