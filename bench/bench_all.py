@@ -25,6 +25,11 @@ load average is printed with each part and at the end):
    and the floor under it: a bare round trip between two rclpy processes
    (``bench/bench_dds_floor.py``);
 7. ``make demo``'s wall time (``reproduce``, environment built): target <= 60 s.
+
+A full run (not ``--quick``, which measures only a part) then writes what it printed into
+docs/performance.md, between the lines ``<!-- bench:start -->`` and ``<!-- bench:end -->``,
+with the machine (``uname -m``, CPU model, core count) and the load average at the start and
+the end, replacing the figures there: the page holds the last measured figures only.
 """
 
 from __future__ import annotations
@@ -37,6 +42,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
 import importlib.util  # noqa: E402
+import io  # noqa: E402
+import platform  # noqa: E402
 import statistics  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
@@ -55,10 +62,67 @@ from quad_mpc.tools import reproduce  # noqa: E402
 TARGET_IN_PROCESS_RTF = 100.0
 TARGET_DEMO_S = 60.0
 BENCH_DEPS = ROOT / "build" / "bench-deps"
+#: The performance page and the markers around its generated section.
+PAGE = ROOT / "docs" / "performance.md"
+START, END = "<!-- bench:start -->", "<!-- bench:end -->"
 
 
 def _load() -> str:
     return f"load average {os.getloadavg()[0]:.1f}"
+
+
+def machine() -> str:
+    """The machine in one line: ``uname -m``, the CPU model of /proc/cpuinfo, the core count."""
+    model = platform.processor() or "CPU model unknown"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"{platform.machine()}, {model}, {os.cpu_count()} cores"
+
+
+def figures_section(output: str, machine: str, when: str, load_start: str,
+                    load_end: str) -> str:
+    """The generated section of the performance page: the printed figures and their setting."""
+    return (f"{START}\n"
+            f"Measured by `make bench` on {when}, on {machine}; {load_start} at the start, "
+            f"{load_end} at the end.\n\n"
+            f"```text\n{output.strip()}\n```\n{END}")
+
+
+def write_figures(page: Path, section: str) -> None:
+    """Replace the section between :data:`START` and :data:`END` of ``page`` by ``section``.
+
+    Raises
+    ------
+    ValueError
+        If the page does not hold each marker exactly once, ``START`` first (the page is then
+        left as it was).
+    """
+    text = page.read_text(encoding="utf-8")
+    if text.count(START) != 1 or text.count(END) != 1 or text.index(START) > text.index(END):
+        raise ValueError(f"{page}: needs one line {START} and, after it, one line {END} "
+                         "around the generated figures")
+    head, rest = text.split(START)
+    tail = rest.split(END)[1]
+    page.write_text(head + section + tail, encoding="utf-8")
+
+
+class _Tee(io.TextIOBase):
+    """sys.stdout that also keeps what was written (the figures for the page)."""
+
+    def __init__(self, stream) -> None:
+        self.stream, self.kept = stream, io.StringIO()
+
+    def write(self, text: str) -> int:
+        self.kept.write(text)
+        return self.stream.write(text)
+
+    def flush(self) -> None:
+        self.stream.flush()
 
 
 def bench_env() -> dict[str, str]:
@@ -122,8 +186,13 @@ def in_process(duration: float, repeat: int) -> None:
 def script(name: str, *args: str) -> None:
     """Run another bench script of this directory (same interpreter, same environment)."""
     print(f"\n=== bench/{name} {' '.join(args)} ({_load()})", flush=True)
-    subprocess.run([sys.executable, str(ROOT / "bench" / name), *args], check=True,
-                   cwd=ROOT, env=bench_env())
+    # line by line through print: shown as it comes, and kept for the page
+    with subprocess.Popen([sys.executable, str(ROOT / "bench" / name), *args], cwd=ROOT,
+                          env=bench_env(), stdout=subprocess.PIPE, text=True) as proc:
+        for line in proc.stdout:
+            print(line, end="", flush=True)
+    if proc.returncode:
+        raise subprocess.CalledProcessError(proc.returncode, proc.args)
 
 
 def demo() -> None:
@@ -149,6 +218,20 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--quick", action="store_true",
                         help="skip the ROS lockstep runs and make demo")
     args = parser.parse_args(argv)
+    when, load_start = time.strftime("%Y-%m-%d %H:%M %Z"), _load()
+    tee = sys.stdout = _Tee(sys.stdout)
+    try:
+        run_all(args)
+    finally:
+        sys.stdout = tee.stream
+    if not args.quick:
+        write_figures(PAGE, figures_section(tee.kept.getvalue(), machine(), when, load_start,
+                                            _load()))
+        print(f"figures written to {PAGE.relative_to(ROOT)}")
+
+
+def run_all(args: argparse.Namespace) -> None:
+    """Every part, printed."""
     print(f"speed figures, {time.strftime('%Y-%m-%d %H:%M')}, {_load()} on {os.cpu_count()} "
           f"CPUs (other load inflates every figure), OPENBLAS_NUM_THREADS="
           f"{os.environ['OPENBLAS_NUM_THREADS']}")
