@@ -17,6 +17,8 @@ def test_the_docs_build_without_a_warning(tmp_path):
     html = tmp_path / "html"
     pages = {p.relative_to(html).as_posix() for p in html.rglob("*.html")}
     for page in ("index.html", "guides/by_hand.html", "reference/nodes.html",
+                 "guides/getting_started.html", "guides/controllers.html",
+                 "guides/testing.html", "guides/campaigns.html", "performance.html",
                  "configuration.html"):
         assert page in pages, sorted(pages)
     assert any(p.startswith("api/") for p in pages)
