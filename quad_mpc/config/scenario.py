@@ -32,7 +32,8 @@ class ControllerSection(Schema):
     """The controller: a plugin by name, a preset (``config/<preset>.yaml``) and overrides."""
 
     name: str = quantity("mpc", "controller plugin by name (entry-point group "
-                         "quad_mpc.controllers; shipped: mpc, pid, lqr; docs/controllers.md)",
+                         "quad_mpc.controllers; shipped: mpc, pid, lqr; "
+                         "docs/guides/controllers.md)",
                          pattern=r"^[a-z][a-z0-9_]*$")
     settings: dict[str, Any] = quantity({}, "the plugin's own settings (its ROS parameters "
                                         "<name>.*); the mpc plugin takes mpc: instead")

@@ -1,7 +1,7 @@
 """Controllers: the interface (:mod:`~quad_mpc.controllers.base`), the registry by entry
 point (:mod:`~quad_mpc.controllers.registry`), the safety net
 (:mod:`~quad_mpc.controllers.guard`) and the built-in controllers ``mpc``, ``pid``, ``lqr``.
-Writing one in a package of one's own: ``docs/controllers.md``."""
+Writing one in a package of one's own: ``docs/guides/controllers.md``."""
 
 from quad_mpc.controllers.base import (CommandError, Controller, NoSettings,
                                        PipelineController, StateFeedbackController)

@@ -13,7 +13,7 @@ Two ways to write one:
 * subclass :class:`Controller` and implement ``update`` and ``reset`` yourself.
 
 Controllers are found by name through the entry-point group ``quad_mpc.controllers``
-(:mod:`quad_mpc.controllers.registry`); a guide is in ``docs/controllers.md``.
+(:mod:`quad_mpc.controllers.registry`); a guide is in ``docs/guides/controllers.md``.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Launch-free integration tests of quad_mpc graphs with pytest (docs/testing.md).
+"""Launch-free integration tests of quad_mpc graphs with pytest (docs/guides/testing.md).
 
 Installing quad_mpc registers the pytest plugin :mod:`quad_mpc.testing.plugin` (entry point
 ``pytest11``), whose fixtures any test can ask for:

@@ -10,7 +10,7 @@ itself does not load it).
 
 Examples
 --------
-In a test with the ``ros_graph`` fixture (docs/testing.md has it as a test the suite runs):
+In a test with the ``ros_graph`` fixture (docs/guides/testing.md has it as a test the suite runs):
 
 >>> from quad_mpc.testing.faults import FaultInjector, hover_reference   # doctest: +SKIP
 >>> ros_graph.start("mpc_node", params={"mode": "lockstep"})             # doctest: +SKIP
