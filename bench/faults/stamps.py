@@ -273,10 +273,14 @@ def lockstep_run(duration: float, inject: int, seed: int = 11,
                     if flood_measurements and instant >= 10 * TS_NS and not fig.get("flooded"):
                         fig["flooded"] = injector.flood_measurements(instant,
                                                                      flood_measurements)
-                    if flood_measurements and fig.get("flooded") and not done() \
-                            and _accounted(client) >= flood_measurements:
-                        # the last of the flood reached mpc_node while the run went on
-                        fig["flood during the run"] = True
+                    if flood_measurements and fig.get("flooded") and not done():
+                        # The run went on after the flood: mpc_node has taken all of it, or
+                        # answered AFTER_FLOOD more instants since the flood was sent (its one
+                        # executor takes the queued flood before those measurements).
+                        after = fig.setdefault("flood sent by instant", instant)
+                        if _accounted(client) >= flood_measurements \
+                                or instant >= after + AFTER_FLOOD * TS_NS:
+                            fig["flood during the run"] = True
                 # take what is still queued (a client starved of CPU lags behind the run)
                 seen, deadline = -1, time.monotonic() + 30.0
                 while seen != len(states) and time.monotonic() < deadline:
@@ -373,6 +377,12 @@ def injection_campaign(n_messages: int, duration: float = 4.0, seed: int = 11) -
     }
 
 
+#: Control instants the run must go on after a measurement flood was sent for the flood to
+#: count as during the run (1 s at 50 Hz), when the controller's status has not yet shown all
+#: of it: a client starved of CPU reads mpc_node's status late, not the run.
+AFTER_FLOOD = 50
+
+
 def _accounted(client: FaultInjector) -> int:
     """Foreign measurements mpc_node has rejected or counted lost (its last status): the
     whole flood has arrived once this reaches its size (gaps count up to the last arrival)."""
@@ -437,8 +447,8 @@ def measurement_flood_campaign(n: int = 5000, duration: float | None = None,
     arrived; ``not accounted`` is the rest of those (0). ``duration``: :func:`flood_duration`.
 
     The flood starts once the run is seen running (its clock at 10 Ts) and counts as during the
-    run only if mpc_node has taken all of it (its status accounts for every foreign sample)
-    while the simulator still runs. A run that ended first is flown again, twice as long, up
+    run only if, while the simulator still runs, mpc_node's status accounts for every foreign
+    sample or the run has gone on :data:`AFTER_FLOOD` instants since the flood was sent. A run that ended first is flown again, twice as long, up
     to ``attempts`` times (``flooded runs``, ``durations`` say so); the clean run is flown
     once, at the duration that held."""
     duration = flood_duration(n) if duration is None else duration

@@ -67,8 +67,10 @@ def test_a_foreign_measurement_flood_is_counted_and_does_not_stall_the_run():
     is sent again after ``resend_period`` (it was a lockstep stall before).
 
     The precondition is established, not hoped for: the flood starts once the run is seen
-    running, and counts only once mpc_node's status accounts for all of it while the
-    simulator still runs; a run that ended first is flown again, longer (``durations``)."""
+    running, and counts only once mpc_node's status accounts for all of it, or the run has gone
+    on 1 s (``AFTER_FLOOD`` instants) after it, while the simulator still runs; a run that
+    ended first is flown again, longer (``durations``). The final status must account for
+    all of it either way."""
     fig = measurement_flood_campaign(CI["flood"])
     print(fig)
     assert fig["flood during the run"], fig

@@ -155,7 +155,10 @@ def test_a_run_split_over_two_hosts_is_the_single_host_run(two_hosts, tmp_path):
     single = launch.run_ros(scenario, tmp_path / "single", timeout=180)
     assert single.ok, single.exit_codes
     split, alone = extract(bag_dir), extract(single.bag_dir)
-    assert BagReader(bag_dir).counts == BagReader(single.bag_dir).counts
+    # /diagnostics goes at 1 Hz of wall time: its count follows how long each run took.
+    counts = [{t: n for t, n in BagReader(d).counts.items() if t != "/diagnostics"}
+              for d in (bag_dir, single.bag_dir)]
+    assert counts[0] == counts[1]
     assert split.states.shape == alone.states.shape, (split.states.shape, alone.states.shape)
     assert np.array_equal(split.t_ns, alone.t_ns)
     assert np.array_equal(split.controls, alone.controls)
