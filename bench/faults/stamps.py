@@ -264,7 +264,9 @@ def lockstep_run(duration: float, inject: int, seed: int = 11,
                     # Injections start once the sim reads the injector's controls.
                     if injector is not None and instant >= TS_NS and inject and \
                             injector.pub_u.get_subscription_count() >= 2:
-                        left = max(1, (round(duration * S) - instant) // TS_NS - 1)
+                        # spread over the first half of the run: a campaign starved of CPU,
+                        # that sees the run's instants late, still injects all of them
+                        left = max(1, (round(duration * S) // 2 - instant) // TS_NS - 1)
                         todo = inject - sum(injector.kinds.values())
                         injector.burst(instant - TS_NS, max(0, -(-todo // left)))
                     if flood_controls and instant >= 10 * TS_NS and not fig.get("flooded"):
